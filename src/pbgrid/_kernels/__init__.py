@@ -1,0 +1,1 @@
+"""Numba kernels: arrays and numbers only, nothing about plates or files."""

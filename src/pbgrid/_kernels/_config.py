@@ -1,0 +1,7 @@
+"""The one place that sets numba compile flags for pbgrid's kernels."""
+
+from numba import njit as _numba_njit
+
+# cache=True: compiled code is reused across processes (compile time dominates small
+# solves). No fastmath: overflow of exp/sinh must stay visible as inf.
+njit = _numba_njit(cache=True, nogil=True)

@@ -1,0 +1,56 @@
+"""One place for input checks, so every entry point fails the same way, early."""
+
+from __future__ import annotations
+
+import math
+from numbers import Real
+
+# Largest |u| for which cosh(u) stays finite in float64 (cosh overflows near 710.5).
+MAX_POTENTIAL = 700.0
+
+
+def real(name: str, value, *, positive: bool = False, nonnegative: bool = False,
+         low: float | None = None, high: float | None = None, hint: str = "") -> float:
+    """Return ``value`` as a float after checking it is a finite real in range.
+
+    Raises a one-line ``TypeError``/``ValueError`` naming ``name``, the value and
+    what would be valid.
+    """
+    if isinstance(value, bool) or not isinstance(value, Real):
+        try:
+            import numpy as np
+            if isinstance(value, np.generic) and np.isrealobj(value):
+                value = float(value)
+            else:
+                raise TypeError
+        except TypeError:
+            raise TypeError(f"{name} must be a real number, got {value!r}") from None
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{name} = {value} is not finite; give a finite number")
+    if positive and not value > 0:
+        raise ValueError(f"{name} = {value:g} must be > 0")
+    if nonnegative and value < 0:
+        raise ValueError(f"{name} = {value:g} must be >= 0")
+    if low is not None and value < low or high is not None and value > high:
+        lo = "-inf" if low is None else f"{low:g}"
+        hi = "inf" if high is None else f"{high:g}"
+        extra = f"; {hint}" if hint else ""
+        raise ValueError(f"{name} = {value:g} is outside the valid range [{lo}, {hi}]{extra}")
+    return value
+
+
+def integer(name: str, value, *, low: int = 0) -> int:
+    """Return ``value`` as an int >= ``low``."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        try:
+            import numpy as np
+            if isinstance(value, np.integer):
+                value = int(value)
+            else:
+                raise TypeError
+        except TypeError:
+            raise TypeError(f"{name} must be an integer, got {value!r}") from None
+    if value < low:
+        raise ValueError(f"{name} = {value} must be >= {low}")
+    return int(value)

@@ -1,0 +1,104 @@
+"""Full multigrid with the full approximation scheme (FAS) on a list of `Level` records."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._kernels import stencil as K
+from .grid import Level
+
+# The coarsest grid is small; it is solved by smoothing until its residual has fallen by
+# this factor (or COARSE_SWEEPS run out), so the cycle's quality never hinges on it.
+COARSE_REDUCTION = 1e-10
+COARSE_SWEEPS = 20000
+
+
+def operator(lev: Level, u, out):
+    K.apply_operator(u, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, lev.active, out)
+
+
+def residual(lev: Level, u, f, r):
+    K.residual(u, f, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, lev.active, r)
+
+
+def smooth(lev: Level, u, f, sweeps: int, omega: float = 1.0, maxstep: float = 1.0) -> float:
+    return K.smooth(u, f, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, lev.active,
+                    sweeps, omega, maxstep)
+
+
+def restrict(fine: Level, rf, rc):
+    K.restrict(rf, fine.cE, fine.cW, fine.cN, fine.cS, fine.active, rc)
+
+
+def prolong_add(fine: Level, ec, uf):
+    K.prolong_add(ec, fine.cE, fine.cW, fine.cN, fine.cS, fine.active, uf)
+
+
+def norm(lev: Level, r) -> float:
+    return K.norm2(r, lev.active, lev.h)
+
+
+class Workspace:
+    """Per-level scratch arrays, allocated once per solve."""
+
+    def __init__(self, levels: list[Level]):
+        self.u = [lev.fixed.copy() for lev in levels]
+        self.f = [np.zeros(lev.shape) for lev in levels]
+        self.r = [np.zeros(lev.shape) for lev in levels]
+        self.u_start = [np.zeros(lev.shape) for lev in levels]
+        self.tmp = [np.zeros(lev.shape) for lev in levels]
+
+
+def truncation_norm(levels: list[Level], u) -> float:
+    """Norm of A_c(I u) - R A(u) on the level below ``levels[0]`` (tau estimate x 3)."""
+    fine, coarse = levels[0], levels[1]
+    au = np.zeros(fine.shape)
+    operator(fine, u, au)
+    rau = np.zeros(coarse.shape)
+    restrict(fine, au, rau)
+    uc = np.zeros(coarse.shape)
+    K.inject(u, uc)
+    acu = np.zeros(coarse.shape)
+    operator(coarse, uc, acu)
+    return norm(coarse, acu - rau)
+
+
+def coarse_solve(lev: Level, u, f, r) -> None:
+    residual(lev, u, f, r)
+    r0 = norm(lev, r)
+    for _ in range(COARSE_SWEEPS // 50):
+        smooth(lev, u, f, 50)
+        residual(lev, u, f, r)
+        if norm(lev, r) <= COARSE_REDUCTION * r0 or norm(lev, r) < 1e-300:
+            return
+
+
+def vcycle(levels: list[Level], ws: Workspace, k: int, presmooth: int, postsmooth: int) -> float:
+    """One FAS V-cycle on level k; the level's equation is A(u) = f with u, f in ``ws``.
+
+    Returns, for k = 0, the norm of the tau correction A_c(I u) - R A(u) that FAS puts
+    on the coarse right-hand side: about 3 times the fine truncation error for a
+    second-order scheme (see `pbgrid.solver`). Other levels return 0.
+    """
+    lev, u, f, r = levels[k], ws.u[k], ws.f[k], ws.r[k]
+    if k == len(levels) - 1:
+        coarse_solve(lev, u, f, r)
+        return 0.0
+    coarse = levels[k + 1]
+    uc, fc, u_start = ws.u[k + 1], ws.f[k + 1], ws.u_start[k + 1]
+    smooth(lev, u, f, presmooth)
+    residual(lev, u, f, r)
+    K.inject(u, uc)
+    np.copyto(u_start, uc)
+    restrict(lev, r, fc)                 # fc = R r
+    operator(coarse, uc, ws.tmp[k + 1])
+    fc += ws.tmp[k + 1]                  # fc = A_c(I u) + R (f - A u)
+    tau = 0.0
+    if k == 0:                           # tau = fc - R f
+        restrict(lev, f, ws.tmp[k + 1])
+        tau = norm(coarse, fc - ws.tmp[k + 1])
+    vcycle(levels, ws, k + 1, presmooth, postsmooth)
+    uc -= u_start                        # the coarse correction
+    prolong_add(lev, uc, u)
+    smooth(lev, u, f, postsmooth)
+    return tau

@@ -1,0 +1,248 @@
+"""`solve`: the nonlinear Poisson-Boltzmann equation around a plate pair."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import xarray as xr
+
+from . import _validate as V
+from . import multigrid as MG
+from .errors import ConvergenceError
+from .geometry import ConstantCharge, ConstantPotential, PlatePair, Surface
+from .grid import DEFAULT_MARGIN, Level, build_levels, coarsest_spacing_limit
+from .sor import optimal_omega
+
+__all__ = ["Solution", "solve", "default_spacing"]
+
+METHODS = ("fas", "sor")
+# Grids above this many nodes would need more memory than a workstation should give
+# one solve (about 30 float64 arrays per node over all levels).
+MAX_NODES = 60_000_000
+
+
+@dataclass
+class Solution:
+    """Potential around a plate pair on the half domain y >= 0, with diagnostics.
+
+    Attributes
+    ----------
+    potential : xarray.DataArray
+        u(x, y) in units of kT/(z e) on the finest grid (dims x, y).
+    pair, surface : the inputs.
+    grid : Level
+        The finest level (coordinates, stencil, masks).
+    method : "fas" or "sor".
+    residual_history : list of float
+        Nonlinear residual norm after each cycle (FAS) or check (SOR).
+    iterations : int
+        V-cycles after full multigrid (FAS) or sweeps (SOR).
+    converged : bool
+    truncation_error : float
+        Estimated norm of the truncation error, the yardstick the residual is held to.
+    seconds : float
+        Wall time of the solve.
+    """
+
+    potential: xr.DataArray
+    pair: PlatePair
+    surface: Surface
+    grid: Level
+    method: str
+    residual_history: list = field(default_factory=list)
+    iterations: int = 0
+    converged: bool = False
+    truncation_error: float = float("nan")
+    seconds: float = 0.0
+    levels: list = field(default_factory=list, repr=False)
+
+    @property
+    def spacing(self) -> float:
+        return self.grid.h
+
+    @property
+    def unknowns(self) -> int:
+        return self.grid.unknowns
+
+    @property
+    def u(self) -> np.ndarray:
+        """The potential as a plain array indexed [i, j]."""
+        return self.potential.values
+
+
+def default_spacing(pair: PlatePair) -> float:
+    """A finest spacing that resolves the gap, the plate and its thickness.
+
+    A power of two (in Debye lengths) no larger than 1/16, gap/8 and length/16, so
+    refinement studies and the box stay aligned.
+    """
+    target = min(1.0 / 16.0, pair.gap / 8.0, pair.length / 16.0)
+    if pair.thickness > 0:
+        target = min(target, pair.thickness / 4.0)
+    return 2.0 ** math.floor(math.log2(target))
+
+
+def _check_options(pair, surface, spacing, method, rtol, atol, maxiter, margin):
+    if not isinstance(pair, PlatePair):
+        raise TypeError(f"pair must be a pbgrid.PlatePair, got {type(pair).__name__}")
+    if isinstance(surface, ConstantCharge):
+        raise ValueError("constant-charge plates are not supported yet; "
+                         "use pbgrid.ConstantPotential(u0)")
+    if not isinstance(surface, ConstantPotential):
+        raise TypeError("surface must be pbgrid.ConstantPotential(u0), "
+                        f"got {type(surface).__name__}")
+    if pair.thickness > 0:
+        raise ValueError(f"thickness = {pair.thickness:g}: plates of finite thickness are "
+                         "not supported yet; use thickness=0 (a thin plate)")
+    if method not in METHODS:
+        raise ValueError(f"method = {method!r} is not one of {METHODS}")
+    h = default_spacing(pair) if spacing is None else V.real("spacing", spacing, positive=True)
+    hmax = coarsest_spacing_limit(pair) / 2.0
+    if h > hmax:
+        raise ValueError(f"spacing = {h:g} is too coarse for this plate; give at most "
+                         f"{hmax:g} (half of min(1, length/2))")
+    V.real("rtol", rtol, positive=True)
+    V.real("atol", atol, nonnegative=True)
+    margin = V.real("margin", margin, low=2.0, high=1e3,
+                    hint="the distance from the plates to the outer boundary in Debye lengths")
+    if maxiter is not None:
+        maxiter = V.integer("maxiter", maxiter, low=1)
+    xmin, xmax, _, ymax = pair.bounds
+    nodes = ((xmax - xmin + 2 * margin + 2) / h) * ((ymax + margin + 1) / h)
+    if nodes > MAX_NODES:
+        raise ValueError(f"spacing = {h:g} needs about {nodes:.3g} grid nodes, more than "
+                         f"the {MAX_NODES:.0e} allowed; use a larger spacing")
+    return h, margin, maxiter
+
+
+def solve(pair: PlatePair, surface: Surface, spacing: float | None = None, method: str = "fas",
+          rtol: float = 1e-3, atol: float = 0.0, maxiter: int | None = None,
+          margin: float = DEFAULT_MARGIN, presmooth: int = 2, postsmooth: int = 2,
+          callback: Callable[[int, float], None] | None = None) -> Solution:
+    """Solve laplacian(u) = sinh(u) around the plate pair.
+
+    Parameters
+    ----------
+    pair : PlatePair
+    surface : ConstantPotential
+    spacing : float, optional
+        Finest grid spacing in Debye lengths; default `default_spacing(pair)`.
+    method : {"fas", "sor"}
+        Full multigrid with FAS V(presmooth, postsmooth) cycles and a pointwise Newton
+        red-black Gauss-Seidel smoother, or nonlinear red-black SOR.
+    rtol : float
+        Stop when the nonlinear residual norm is below ``rtol`` times the estimated
+        truncation error, i.e. when the algebraic error is a small fraction of the
+        discretisation error.
+    atol : float
+        Also stop when the residual norm is below ``atol``.
+    maxiter : int, optional
+        Largest number of V-cycles (default 60) or SOR sweeps (default 200000).
+    margin : float
+        Distance in Debye lengths from the plates to the outer boundary, where u = 0.
+    callback : callable(iteration, residual), optional
+        Called after each V-cycle or SOR check.
+
+    Returns
+    -------
+    Solution
+
+    Raises
+    ------
+    ConvergenceError
+        If the tolerance is not met within ``maxiter`` (or the iteration diverges).
+
+    Examples
+    --------
+    >>> import pbgrid
+    >>> sol = pbgrid.solve(pbgrid.PlatePair(4.0, 1.0), pbgrid.ConstantPotential(2.0),
+    ...                    spacing=0.125)
+    >>> sol.converged
+    True
+    """
+    h, margin, maxiter = _check_options(pair, surface, spacing, method, rtol, atol, maxiter,
+                                        margin)
+    start = time.perf_counter()
+    levels = build_levels(pair, surface.u0, h, margin)
+    if method == "fas":
+        u, history, iterations, tau = _solve_fas(levels, rtol, atol, maxiter or 60,
+                                                 presmooth, postsmooth, callback)
+    else:
+        u, history, iterations, tau = _solve_sor(levels, rtol, atol, maxiter or 200_000,
+                                                 callback)
+    fine = levels[0]
+    potential = xr.DataArray(
+        u, coords={"x": fine.x, "y": fine.y}, dims=("x", "y"), name="potential",
+        attrs={"long_name": "dimensionless electric potential z e psi / kT",
+               "units": "1"})
+    return Solution(potential=potential, pair=pair, surface=surface, grid=fine, method=method,
+                    residual_history=history, iterations=iterations, converged=True,
+                    truncation_error=tau, seconds=time.perf_counter() - start, levels=levels)
+
+
+def _target(tau_norm: float, rtol: float, atol: float) -> float:
+    return max(atol, rtol * tau_norm)
+
+
+def _fail(method, r, target, it):
+    what = "V-cycles" if method == "fas" else "sweeps"
+    raise ConvergenceError(
+        f"{method.upper()} did not converge: residual {r:.3e} after {it} {what}, "
+        f"target {target:.3e}", residual=r, target=target, iterations=it)
+
+
+def _solve_fas(levels, rtol, atol, maxiter, presmooth, postsmooth, callback):
+    ws = MG.Workspace(levels)
+    # Full multigrid: solve on the coarsest grid, then interpolate and cycle upwards.
+    last = len(levels) - 1
+    MG.coarse_solve(levels[last], ws.u[last], ws.f[last], ws.r[last])
+    for k in range(last - 1, -1, -1):
+        lev = levels[k]
+        MG.K.interpolate(ws.u[k + 1], ws.u[k])
+        inactive = lev.active == 0
+        ws.u[k][inactive] = lev.fixed[inactive]
+        if k > 0:
+            MG.vcycle(levels, ws, k, presmooth, postsmooth)
+    fine, u, f, r = levels[0], ws.u[0], ws.f[0], ws.r[0]
+    history = []
+    for it in range(1, maxiter + 1):
+        tau = MG.vcycle(levels, ws, 0, presmooth, postsmooth) / 3.0
+        MG.residual(fine, u, f, r)
+        res = MG.norm(fine, r)
+        history.append(res)
+        if callback is not None:
+            callback(it, res)
+        if not np.isfinite(res):
+            _fail("fas", res, _target(tau, rtol, atol), it)
+        if res <= _target(tau, rtol, atol):
+            return u, history, it, tau
+    _fail("fas", res, _target(tau, rtol, atol), maxiter)
+
+
+def _solve_sor(levels, rtol, atol, maxiter, callback, check_every=25):
+    fine = levels[0]
+    u = fine.fixed.copy()
+    f = np.zeros(fine.shape)
+    r = np.zeros(fine.shape)
+    omega = optimal_omega(fine)
+    history = []
+    it = 0
+    while it < maxiter:
+        n = min(check_every, maxiter - it)
+        MG.smooth(fine, u, f, n, omega=omega)
+        it += n
+        MG.residual(fine, u, f, r)
+        res = MG.norm(fine, r)
+        history.append(res)
+        if callback is not None:
+            callback(it, res)
+        if not np.isfinite(res):
+            break
+        tau = MG.truncation_norm(levels, u) / 3.0
+        if res <= _target(tau, rtol, atol):
+            return u, history, it, tau
+    _fail("sor", res, _target(MG.truncation_norm(levels, u) / 3.0, rtol, atol), it)
