@@ -30,6 +30,8 @@ ON_PLATE = 1e-7
 # Default distance from the plate to the outer boundary (Debye lengths). The error
 # from the u = 0 far condition decays like exp(-2 margin) near the plates.
 DEFAULT_MARGIN = 7.0
+# Half-width, in cells, of the window of extra relaxation around each plate corner.
+END_WINDOW = 8
 
 
 @dataclass
@@ -52,6 +54,7 @@ class Level:
     tW: np.ndarray = field(repr=False, default=None)
     tN: np.ndarray = field(repr=False, default=None)
     tS: np.ndarray = field(repr=False, default=None)
+    end_windows: np.ndarray = field(repr=False, default=None)  # (m, 4): i0, i1, j0, j1
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -217,8 +220,13 @@ def build_level(pair: PlatePair, box: Box, h: float, plate_value: float) -> Leve
     for c in (cE, cW, cN, cS, cC, b):
         c[~keep] = 0.0
     cC[~keep] = 1.0
+    windows = []
+    for cx, cy in pair.corners:
+        i, j = int(round((cx - box.x0) / h)), int(round(cy / h))
+        windows.append((i - END_WINDOW, i + END_WINDOW + 1, j - END_WINDOW, j + END_WINDOW + 1))
     return Level(h=h, x=x, y=y, cE=cE, cW=cW, cN=cN, cS=cS, cC=cC, b=b, active=active,
-                 fixed=fixed, on_plate=on, tE=tE, tW=tW, tN=tN, tS=tS)
+                 fixed=fixed, on_plate=on, tE=tE, tW=tW, tN=tN, tS=tS,
+                 end_windows=np.array(windows, dtype=np.int64))
 
 
 def build_levels(pair: PlatePair, plate_value: float, spacing: float,

@@ -11,6 +11,8 @@ from .grid import Level
 # this factor (or COARSE_SWEEPS run out), so the cycle's quality never hinges on it.
 COARSE_REDUCTION = 1e-10
 COARSE_SWEEPS = 20000
+# Local sweeps around each plate corner, per smoothing step (see `smooth_ends`).
+END_SWEEPS = 16
 
 
 def operator(lev: Level, u, out):
@@ -21,9 +23,22 @@ def residual(lev: Level, u, f, r):
     K.residual(u, f, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, lev.active, r)
 
 
-def smooth(lev: Level, u, f, sweeps: int, omega: float = 1.0, maxstep: float = 1.0) -> float:
+def smooth(lev: Level, u, f, sweeps: int, omega: float = 1.0, maxstep: float = 1.0,
+           window=(0, 1 << 62, 0, 1 << 62)) -> float:
     return K.smooth(u, f, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, lev.active,
-                    sweeps, omega, maxstep)
+                    sweeps, omega, maxstep, *window)
+
+
+def smooth_ends(lev: Level, u, f, sweeps: int) -> None:
+    """Extra sweeps in small windows around the plate's corners.
+
+    The potential is singular at a plate end (like the square root of the distance for a
+    thin plate), so the error there is not smooth and the coarse grid cannot remove it;
+    without these local sweeps the V-cycle's convergence factor grows under refinement
+    (Brandt's local relaxation).
+    """
+    for window in lev.end_windows:
+        smooth(lev, u, f, sweeps, window=tuple(int(v) for v in window))
 
 
 def restrict(fine: Level, rf, rc):
@@ -87,6 +102,7 @@ def vcycle(levels: list[Level], ws: Workspace, k: int, presmooth: int, postsmoot
     coarse = levels[k + 1]
     uc, fc, u_start = ws.u[k + 1], ws.f[k + 1], ws.u_start[k + 1]
     smooth(lev, u, f, presmooth)
+    smooth_ends(lev, u, f, END_SWEEPS)
     residual(lev, u, f, r)
     K.inject(u, uc)
     np.copyto(u_start, uc)
@@ -100,5 +116,6 @@ def vcycle(levels: list[Level], ws: Workspace, k: int, presmooth: int, postsmoot
     vcycle(levels, ws, k + 1, presmooth, postsmooth)
     uc -= u_start                        # the coarse correction
     prolong_add(lev, uc, u)
+    smooth_ends(lev, u, f, END_SWEEPS)
     smooth(lev, u, f, postsmooth)
     return tau

@@ -58,22 +58,26 @@ def residual(u, f, cE, cW, cN, cS, cC, b, active, r):
 
 
 @njit
-def smooth(u, f, cE, cW, cN, cS, cC, b, active, sweeps, omega, maxstep):
+def smooth(u, f, cE, cW, cN, cS, cC, b, active, sweeps, omega, maxstep, i0, i1, j0, j1):
     """Red-black nonlinear Gauss-Seidel (omega = 1) or SOR (omega > 1) sweeps.
 
+    The sweeps cover nodes i0 <= i < i1, j0 <= j < j1 (clipped to the interior), so the
+    same kernel does whole-grid sweeps and local ones around the plate ends.
     Each node takes one Newton step on its own equation, du = omega r / (cC + cosh u),
     limited to |du| <= maxstep: for large potentials an early iterate can overshoot,
     and cosh grows fast enough that an unlimited step may not come back.
     Returns the largest |du| of the last sweep.
     """
     nx, ny = u.shape
+    ia, ib = max(i0, 1), min(i1, nx - 1)
+    ja, jb = max(j0, 0), min(j1, ny - 1)
     big = 0.0
     for _ in range(sweeps):
         big = 0.0
         for colour in range(2):
-            for i in range(1, nx - 1):
-                j0 = (i + colour) % 2
-                for j in range(j0, ny - 1, 2):
+            for i in range(ia, ib):
+                js = ja + (i + ja + colour) % 2
+                for j in range(js, jb, 2):
                     if active[i, j] == 0:
                         continue
                     s = 0.0
@@ -157,7 +161,11 @@ def prolong_add(ec, cE, cW, cN, cS, active, uf):
 
 @njit
 def restrict(rf, cE, cW, cN, cS, active, rc):
-    """rc = P^T rf / 4: full weighting, the transpose of `prolong_add`."""
+    """rc = P^T rf / 4: full weighting, the transpose of `prolong_add`.
+
+    On the mid-plane row the mirror half of the stencil is added (see below), which is
+    the transpose with respect to the half-weighted inner product of the full domain.
+    """
     rc[:, :] = 0.0
     nx, ny = rf.shape
     I = np.zeros(4, dtype=np.int64)
@@ -168,8 +176,14 @@ def restrict(rf, cE, cW, cN, cS, active, rc):
             if rf[i, j] == 0.0:
                 continue
             n = _weights(i, j, cE, cW, cN, cS, active, I, J, w)
+            # Row j = 1 also stands for its mirror image j = -1, which would restrict
+            # onto the mid-plane row too: count it twice there.
+            m = 2.0 if j == 1 else 1.0
             for k in range(n):
-                rc[I[k], J[k]] += 0.25 * w[k] * rf[i, j]
+                if J[k] == 0:
+                    rc[I[k], J[k]] += m * 0.25 * w[k] * rf[i, j]
+                else:
+                    rc[I[k], J[k]] += 0.25 * w[k] * rf[i, j]
 
 
 @njit

@@ -1,0 +1,484 @@
+"""Time pbgrid's solvers against each other and against Newton + a sparse direct solver.
+
+    python benchmarks/bench_solver.py [--quick] [--out PATH]
+
+Case: PlatePair(length=10, gap=1, angle=0), ConstantPotential(4) on a refinement series,
+plus the default spacing, an inclined plate (30 degrees) and u0 = 10 at one size.
+
+Methods, all on the same discretisation:
+  fas       pbgrid.solve(method="fas"), default tolerance (residual vs truncation error)
+  sor       pbgrid.solve(method="sor"), same stopping rule; skipped where it would take
+            longer than --sor-limit seconds (predicted from the previous size)
+  newton    pbgrid.baseline.newton_direct (Newton + SuperLU), stopped at the max-norm
+            residual the FAS solution reached, so both are equally converged
+Wall times include building the grid (all levels for FAS/SOR, the finest for Newton);
+the level build is also timed on its own ("setup"). FAS takes the best of --repeats runs,
+SOR and Newton the best of up to --repeats runs within a few seconds. Numba JIT time is
+measured in fresh processes: with an empty cache (compile) and with the on-disk cache
+(load), each as the first tiny solve minus a second identical one.
+
+Writes a table to stdout and JSON to benchmarks/results/bench_solver.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+import traceback
+from pathlib import Path
+
+import numpy as np
+
+import pbgrid
+from pbgrid.baseline import newton_direct
+from pbgrid.grid import build_level, build_levels, make_box
+
+HERE = Path(__file__).resolve().parent
+DEFAULT_OUT = HERE / "results" / "bench_solver.json"
+
+LENGTH, GAP, U0 = 10.0, 1.0, 4.0
+FULL_SPACINGS = [1 / 8, 1 / 16, 1 / 32, 1 / 64, 1 / 128]
+QUICK_SPACINGS = [1 / 8, 1 / 16, 1 / 32]
+NEAR_UNKNOWNS = 400_000          # the size of the headline FAS-vs-Newton ratio
+# Newton + SuperLU is run up to about this many unknowns (its cost grows superlinearly).
+NEWTON_MAX_UNKNOWNS = 420_000
+QUICK_NEWTON_MAX_UNKNOWNS = 60_000
+# Doubling the resolution multiplies SOR's work by about 8 (4x the nodes, 2x the sweeps).
+SOR_GROWTH = 8.0
+# Repeat SOR / Newton runs only while the runs so far took less than this (seconds).
+REPEAT_BUDGET = 3.0
+
+TINY = "pbgrid.solve(pbgrid.PlatePair(4.0, 1.0), pbgrid.ConstantPotential(2.0), spacing=0.125)"
+
+
+# ------------------------------------------------------------------ environment / JIT
+def environment() -> dict:
+    import numba
+    import scipy
+    return {
+        "date": _dt.datetime.now().isoformat(timespec="seconds"),
+        "python": platform.python_version(),
+        "implementation": platform.python_implementation(),
+        "platform": platform.platform(),
+        "machine": platform.machine(),
+        "processor": platform.processor(),
+        "cpu_count": os.cpu_count(),
+        "cpu_affinity": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+        else None,
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "numba": numba.__version__,
+        "pbgrid": pbgrid.__version__,
+        "numba_num_threads": numba.get_num_threads(),
+        "numba_threading_layer_env": os.environ.get("NUMBA_THREADING_LAYER"),
+        "omp_num_threads_env": os.environ.get("OMP_NUM_THREADS"),
+    }
+
+
+_JIT_SNIPPET = f"""
+import json, time
+t0 = time.perf_counter()
+import pbgrid
+t1 = time.perf_counter()
+{TINY}
+t2 = time.perf_counter()
+{TINY}
+t3 = time.perf_counter()
+print(json.dumps({{"import": t1 - t0, "first": t2 - t1, "second": t3 - t2}}))
+"""
+
+
+def _jit_run(cache_dir: str | None) -> dict:
+    env = dict(os.environ)
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = cache_dir
+    t = time.perf_counter()
+    out = subprocess.run([sys.executable, "-c", _JIT_SNIPPET], env=env, capture_output=True,
+                         text=True, timeout=600)
+    wall = time.perf_counter() - t
+    if out.returncode != 0:
+        return {"error": out.stderr.strip().splitlines()[-1] if out.stderr else "failed"}
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    r["jit_seconds"] = r["first"] - r["second"]
+    r["process_wall"] = wall
+    return r
+
+
+def jit_times() -> dict:
+    """Compile time (empty numba cache) and cache-load time, each in a fresh process."""
+    with tempfile.TemporaryDirectory(prefix="pbgrid-numba-") as d:
+        cold = _jit_run(d)
+    warm = _jit_run(None)
+    return {"cold_cache": cold, "warm_cache": warm, "tiny_case": TINY}
+
+
+# ------------------------------------------------------------------ timing helpers
+def _residual_max(level, u) -> float:
+    """Max-norm of A(u) over the active nodes (the stencil formula of pbgrid.grid)."""
+    uE = np.zeros_like(u); uE[:-1] = u[1:]
+    uW = np.zeros_like(u); uW[1:] = u[:-1]
+    uN = np.zeros_like(u); uN[:, :-1] = u[:, 1:]
+    uS = np.zeros_like(u); uS[:, 1:] = u[:, :-1]
+    a = (level.cC * u - (level.cE * uE + level.cW * uW + level.cN * uN + level.cS * uS)
+         - level.b + np.sinh(u))
+    return float(np.max(np.abs(a[level.active != 0])))
+
+
+def _error(exc: BaseException) -> dict:
+    return {"error": f"{type(exc).__name__}: {exc}",
+            "traceback": traceback.format_exc(limit=3)}
+
+
+def time_setup(pair, u0, h) -> float:
+    t = time.perf_counter()
+    build_levels(pair, u0, h)
+    return time.perf_counter() - t
+
+
+def run_pbgrid(pair, u0, h, method, repeats, budget=None) -> dict:
+    """Best wall time of pbgrid.solve, with a per-cycle breakdown from the callback."""
+    best = None
+    total = 0.0
+    runs = 0
+    for _ in range(repeats):
+        stamps = []
+        t0 = time.perf_counter()
+        sol = pbgrid.solve(pair, pbgrid.ConstantPotential(u0), spacing=h, method=method,
+                           callback=lambda it, r: stamps.append(time.perf_counter()))
+        dt = time.perf_counter() - t0
+        runs += 1
+        total += dt
+        if best is None or dt < best["seconds"]:
+            best = {"seconds": dt, "stamps": [s - t0 for s in stamps], "sol": sol}
+        if budget is not None and total > budget:
+            break
+    sol = best.pop("sol")
+    stamps = best.pop("stamps")
+    res = {
+        "seconds": best["seconds"],
+        "runs": runs,
+        "unknowns": sol.unknowns,
+        "iterations": sol.iterations,
+        "levels": len(sol.levels),
+        "shape": list(sol.grid.shape),
+        "residual_l2": sol.residual_history[-1] if sol.residual_history else None,
+        "truncation_error": sol.truncation_error,
+        "residual_max": _residual_max(sol.grid, sol.u),
+        "us_per_unknown": best["seconds"] / sol.unknowns * 1e6,
+    }
+    if method == "fas" and len(stamps) >= 2:
+        per_cycle = float(np.mean(np.diff(stamps)))
+        res["vcycle_seconds"] = per_cycle
+        res["us_per_unknown_per_vcycle"] = per_cycle / sol.unknowns * 1e6
+        # Start to the end of the first V-cycle, less one V-cycle: setup + FMG.
+        res["setup_plus_fmg_seconds"] = stamps[0] - per_cycle
+        res["tail_seconds"] = best["seconds"] - stamps[-1]
+    return res, sol
+
+
+def run_newton(pair, u0, h, atol, repeats, budget=REPEAT_BUDGET) -> dict:
+    best = None
+    total = 0.0
+    runs = 0
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        box, _ = make_box(pair, h)
+        level = build_level(pair, box, h, u0)
+        t1 = time.perf_counter()
+        u, steps, history = newton_direct(level, rtol=1e-10, atol=atol)
+        t2 = time.perf_counter()
+        runs += 1
+        total += t2 - t0
+        if best is None or t2 - t0 < best["seconds"]:
+            best = {"seconds": t2 - t0, "setup_seconds": t1 - t0, "newton_seconds": t2 - t1,
+                    "steps": steps, "history": history, "unknowns": level.unknowns}
+        if total > budget:
+            break
+    best["runs"] = runs
+    best["atol"] = atol
+    best["seconds_per_step"] = best["newton_seconds"] / max(best["steps"], 1)
+    best["us_per_unknown"] = best["seconds"] / best["unknowns"] * 1e6
+    return best, u
+
+
+def slope(n, t) -> float | None:
+    n, t = np.asarray(n, float), np.asarray(t, float)
+    ok = np.isfinite(t) & (t > 0)
+    if ok.sum() < 2:
+        return None
+    return float(np.polyfit(np.log(n[ok]), np.log(t[ok]), 1)[0])
+
+
+def near_spacing(pair, target) -> float:
+    """A spacing 1/n (n in 40..56) whose finest grid has about ``target`` unknowns.
+
+    Any 1/n works: make_box picks the coarsest spacing n_c/n <= 1 with n_c a power of two.
+    Counted from the box alone (interior nodes, plate nodes ignored), no grid built.
+    """
+    best = None
+    for n in range(40, 57):
+        box, k = make_box(pair, 1.0 / n)
+        r = 2 ** k
+        count = (box.nx_cells * r - 1) * (box.ny_cells * r)
+        if best is None or abs(count - target) < abs(best[1] - target):
+            best = (1.0 / n, count)
+    return best[0]
+
+
+# ------------------------------------------------------------------ the benchmark
+def run_size(pair, u0, h, args, sor_prediction, newton_max) -> dict:
+    row = {"spacing": h, "spacing_label": f"1/{round(1 / h)}" if abs(1 / h - round(1 / h)) < 1e-9
+           else f"{h:g}"}
+    print(f"  spacing {row['spacing_label']}: ", end="", flush=True)
+    try:
+        row["setup_seconds"] = time_setup(pair, u0, h)
+    except Exception as exc:  # noqa: BLE001 - the solver may be mid-edit; report, go on
+        row["setup_seconds"] = None
+        row["setup_error"] = _error(exc)
+    fas_sol = None
+    try:
+        row["fas"], fas_sol = run_pbgrid(pair, u0, h, "fas", args.repeats)
+        row["unknowns"] = row["fas"]["unknowns"]
+        print(f"fas {row['fas']['seconds']:.3f}s", end="", flush=True)
+    except Exception as exc:  # noqa: BLE001
+        row["fas"] = _error(exc)
+        print("fas FAILED", end="", flush=True)
+    if sor_prediction is not None and sor_prediction > args.sor_limit:
+        row["sor"] = {"skipped": f"predicted {sor_prediction:.0f} s > limit {args.sor_limit:g} s"}
+        print(", sor skipped", end="", flush=True)
+    else:
+        try:
+            row["sor"], _ = run_pbgrid(pair, u0, h, "sor", args.repeats, budget=REPEAT_BUDGET)
+            row.setdefault("unknowns", row["sor"]["unknowns"])
+            print(f", sor {row['sor']['seconds']:.3f}s", end="", flush=True)
+        except Exception as exc:  # noqa: BLE001
+            row["sor"] = _error(exc)
+            print(", sor FAILED", end="", flush=True)
+    unknowns = row.get("unknowns")
+    if unknowns is not None and unknowns > newton_max:
+        row["newton"] = {"skipped": f"{unknowns} unknowns > {newton_max} (baseline limit)"}
+        print(", newton skipped", flush=True)
+    else:
+        try:
+            atol = row["fas"]["residual_max"] if "residual_max" in row.get("fas", {}) else 0.0
+            row["newton"], u = run_newton(pair, u0, h, atol, args.repeats)
+            if fas_sol is not None:
+                row["newton"]["max_diff_vs_fas"] = float(np.max(np.abs(u - fas_sol.u)))
+            print(f", newton {row['newton']['seconds']:.3f}s", flush=True)
+        except Exception as exc:  # noqa: BLE001
+            row["newton"] = _error(exc)
+            print(", newton FAILED", flush=True)
+    fas_t = row.get("fas", {}).get("seconds")
+    for name in ("sor", "newton"):
+        t = row.get(name, {}).get("seconds")
+        row[f"ratio_{name}_fas"] = t / fas_t if t and fas_t else None
+    return row
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="small sizes only (< 1 minute)")
+    p.add_argument("--repeats", type=int, default=3, help="runs per FAS timing (best of)")
+    p.add_argument("--sor-limit", type=float, default=60.0,
+                   help="skip SOR where its predicted time exceeds this (seconds)")
+    p.add_argument("--no-jit", action="store_true", help="skip the fresh-process JIT timings")
+    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="JSON output path")
+    args = p.parse_args(argv)
+
+    np.seterr(all="raise", under="ignore")
+    t_start = time.perf_counter()
+    result = {"environment": environment(), "quick": args.quick,
+              "settings": {"repeats": args.repeats, "sor_limit_seconds": args.sor_limit}}
+    env = result["environment"]
+    print(f"pbgrid {env['pbgrid']}  python {env['python']}  numpy {env['numpy']}  "
+          f"scipy {env['scipy']}  numba {env['numba']}")
+    print(f"cpus {env['cpu_count']} (affinity {env['cpu_affinity']})  "
+          f"numba threads {env['numba_num_threads']}  {env['platform']}")
+
+    if not args.no_jit:
+        print("JIT: fresh processes (empty cache, then on-disk cache) ...", flush=True)
+        result["jit"] = jit_times()
+    # In this process: the first call loads the cache (or compiles); time it apart.
+    t = time.perf_counter(); eval(TINY); first = time.perf_counter() - t
+    t = time.perf_counter(); eval(TINY); second = time.perf_counter() - t
+    result["jit_in_process"] = {"first": first, "second": second, "jit_seconds": first - second}
+
+    pair = pbgrid.PlatePair(LENGTH, GAP, 0.0)
+    spacings = QUICK_SPACINGS if args.quick else FULL_SPACINGS
+    newton_max = QUICK_NEWTON_MAX_UNKNOWNS if args.quick else NEWTON_MAX_UNKNOWNS
+    series = sorted(set(spacings), reverse=True)
+    near = None
+    if not args.quick:
+        near = near_spacing(pair, NEAR_UNKNOWNS)
+        series = sorted(set(series) | {near}, reverse=True)
+    result["case"] = {"length": LENGTH, "gap": GAP, "angle": 0.0, "u0": U0,
+                      "near_400k_spacing": near}
+    print(f"\nRefinement series: L={LENGTH:g}, D={GAP:g}, angle 0, u0={U0:g}", flush=True)
+    rows = []
+    prev = None
+    for h in series:
+        pred = None
+        if prev is not None:
+            t = prev.get("sor", {}).get("seconds")
+            pred_base = t if t else prev.get("sor_predicted")
+            if pred_base:
+                pred = pred_base * SOR_GROWTH ** math.log2(prev["spacing"] / h)
+        row = run_size(pair, U0, h, args, pred, newton_max)
+        if pred is not None:
+            row["sor_predicted"] = pred
+        rows.append(row)
+        prev = row
+    result["sizes"] = rows
+
+    # Fits over the power-of-two series (the 1/n point has another box and cut pattern).
+    pow2 = [r for r in rows if r["spacing"] in spacings and "seconds" in r.get("fas", {})]
+    n = [r["unknowns"] for r in pow2]
+    fits = {
+        "fas_all": slope(n, [r["fas"]["seconds"] for r in pow2]),
+        "fas_solve_minus_setup": slope(
+            n, [r["fas"]["seconds"] - (r["setup_seconds"] or 0.0) for r in pow2]),
+        "setup": slope(n, [r["setup_seconds"] or np.nan for r in pow2]),
+    }
+    big = [r for r in pow2 if r["unknowns"] >= 100_000]
+    fits["fas_ge_1e5_unknowns"] = slope([r["unknowns"] for r in big],
+                                        [r["fas"]["seconds"] for r in big])
+    sr = [r for r in pow2 if "seconds" in r.get("sor", {})]
+    fits["sor"] = slope([r["unknowns"] for r in sr], [r["sor"]["seconds"] for r in sr])
+    nr = [r for r in rows if "seconds" in r.get("newton", {})]
+    fits["newton"] = slope([r["unknowns"] for r in nr], [r["newton"]["seconds"] for r in nr])
+    result["fits_loglog_slope_time_vs_unknowns"] = fits
+
+    # Extra cases, one size each.
+    h_extra = 1 / 16 if args.quick else 1 / 32
+    extras = [
+        ("default spacing", pbgrid.PlatePair(LENGTH, GAP, 0.0), U0, None),
+        ("angle 30", pbgrid.PlatePair(LENGTH, GAP, 30.0), U0, h_extra),
+        ("u0 = 10", pbgrid.PlatePair(LENGTH, GAP, 0.0), 10.0, h_extra),
+    ]
+    print("\nExtra cases", flush=True)
+    result["extra"] = []
+    for name, pr, u0, h in extras:
+        entry = {"name": name, "length": pr.length, "gap": pr.gap, "angle": pr.angle, "u0": u0}
+        print(f"  {name}: ", end="", flush=True)
+        try:
+            entry["fas"], sol = run_pbgrid(pr, u0, h, "fas", args.repeats)
+            entry["spacing"] = sol.spacing
+            entry["unknowns"] = sol.unknowns
+            print(f"fas {entry['fas']['seconds']:.3f}s", end="", flush=True)
+            entry["newton"], u = run_newton(pr, u0, sol.spacing, entry["fas"]["residual_max"],
+                                            args.repeats)
+            entry["newton"]["max_diff_vs_fas"] = float(np.max(np.abs(u - sol.u)))
+            entry["ratio_newton_fas"] = entry["newton"]["seconds"] / entry["fas"]["seconds"]
+            print(f", newton {entry['newton']['seconds']:.3f}s", flush=True)
+        except Exception as exc:  # noqa: BLE001
+            entry.setdefault("fas", None)
+            entry["error"] = _error(exc)
+            print(" FAILED", flush=True)
+        result["extra"].append(entry)
+
+    result["total_seconds"] = time.perf_counter() - t_start
+    print()
+    print_report(result)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=2, default=_json_default))
+    print(f"\nJSON written to {args.out}")
+    return 0
+
+
+def _json_default(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return str(o)
+
+
+# ------------------------------------------------------------------ the table
+def _f(x, fmt):
+    return format(x, fmt) if isinstance(x, (int, float)) and x is not None else "-"
+
+
+def print_report(result):
+    jit = result.get("jit", {})
+    jip = result["jit_in_process"]
+    print("JIT / first call (tiny solve, 9k unknowns):")
+    for key, label in (("cold_cache", "empty numba cache (compile)"),
+                       ("warm_cache", "on-disk cache (load)")):
+        r = jit.get(key)
+        if r and "jit_seconds" in r:
+            print(f"  fresh process, {label:28s}: import {r['import']:.2f}s, first solve "
+                  f"{r['first']:.2f}s, second {r['second']:.3f}s -> JIT {r['jit_seconds']:.2f}s")
+        elif r:
+            print(f"  fresh process, {label}: {r.get('error')}")
+    print(f"  this process: first {jip['first']:.3f}s, second {jip['second']:.3f}s")
+    print()
+    hdr = (f"{'spacing':>8} {'unknowns':>9} | {'FAS s':>7} {'us/unk':>6} {'cyc':>3} "
+           f"{'setup s':>7} {'us/unk/cyc':>10} | {'SOR s':>7} {'us/unk':>6} {'sweeps':>6} "
+           f"{'SOR/FAS':>7} | {'Newton s':>8} {'us/unk':>6} {'steps':>5} {'s/step':>6} "
+           f"{'N/FAS':>6}")
+    print("Refinement series: PlatePair(10, 1, angle 0), u0 = 4 "
+          "(times include grid setup; best of repeats)")
+    print(hdr)
+    print("-" * len(hdr))
+    for r in result["sizes"]:
+        fas, sor, nw = r.get("fas", {}), r.get("sor", {}), r.get("newton", {})
+        line = f"{r['spacing_label']:>8} {_f(r.get('unknowns'), 'd'):>9} | "
+        if "seconds" in fas:
+            line += (f"{fas['seconds']:7.3f} {fas['us_per_unknown']:6.2f} {fas['iterations']:3d} "
+                     f"{_f(r.get('setup_seconds'), '7.3f'):>7} "
+                     f"{_f(fas.get('us_per_unknown_per_vcycle'), '10.3f'):>10} | ")
+        else:
+            line += f"{'FAILED':>38} | "
+        if "seconds" in sor:
+            line += (f"{sor['seconds']:7.3f} {sor['us_per_unknown']:6.2f} {sor['iterations']:6d} "
+                     f"{_f(r.get('ratio_sor_fas'), '7.1f'):>7} | ")
+        else:
+            line += f"{'skipped' if 'skipped' in sor else 'FAILED':>30} | "
+        if "seconds" in nw:
+            line += (f"{nw['seconds']:8.3f} {nw['us_per_unknown']:6.2f} {nw['steps']:5d} "
+                     f"{nw['seconds_per_step']:6.2f} {_f(r.get('ratio_newton_fas'), '6.1f'):>6}")
+        else:
+            line += f"{'skipped' if 'skipped' in nw else 'FAILED':>36}"
+        print(line)
+    for r in result["sizes"]:
+        for name in ("fas", "sor", "newton"):
+            d = r.get(name, {})
+            if "skipped" in d:
+                print(f"  {name} at {r['spacing_label']} skipped: {d['skipped']}")
+            if "error" in d:
+                print(f"  {name} at {r['spacing_label']} failed: {d['error']}")
+    fits = result["fits_loglog_slope_time_vs_unknowns"]
+    print("\nlog-log slope of time vs unknowns (1 = linear):")
+    print("  FAS " + ", ".join(f"{k}: {_f(fits[k], '.3f')}"
+                                for k in ("fas_all", "fas_ge_1e5_unknowns",
+                                          "fas_solve_minus_setup")) +
+          f"; setup {_f(fits['setup'], '.3f')}; SOR {_f(fits['sor'], '.3f')}; "
+          f"Newton {_f(fits['newton'], '.3f')}")
+    near = result["case"].get("near_400k_spacing")
+    for r in result["sizes"]:
+        if near is not None and r["spacing"] == near and r.get("ratio_newton_fas"):
+            print(f"  headline: at {r['unknowns']} unknowns (spacing {r['spacing_label']}) "
+                  f"Newton+SuperLU / FAS = {r['ratio_newton_fas']:.1f}")
+    print("\nExtra cases:")
+    for e in result["extra"]:
+        if "error" in e:
+            print(f"  {e['name']:16s} FAILED: {e['error']['error']}")
+            continue
+        print(f"  {e['name']:16s} spacing {e['spacing']:.5g} unknowns {e['unknowns']:8d}: "
+              f"FAS {e['fas']['seconds']:.3f}s ({e['fas']['iterations']} cycles, "
+              f"{e['fas']['us_per_unknown']:.2f} us/unk), Newton {e['newton']['seconds']:.3f}s "
+              f"({e['newton']['steps']} steps) ratio {e['ratio_newton_fas']:.1f}, "
+              f"max |u_N - u_FAS| {e['newton']['max_diff_vs_fas']:.1e}")
+    print(f"\ntotal benchmark time {result['total_seconds']:.0f}s")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
