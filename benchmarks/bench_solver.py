@@ -174,13 +174,13 @@ def run_pbgrid(pair, u0, h, method, repeats, budget=None) -> dict:
         "residual_max": _residual_max(sol.grid, sol.u),
         "us_per_unknown": best["seconds"] / sol.unknowns * 1e6,
     }
+    # Seconds from the call to the end of each cycle/check: the first includes grid
+    # setup (and FMG for FAS), the last is followed by building the Solution.
+    res["callback_seconds"] = stamps
     if method == "fas" and len(stamps) >= 2:
         per_cycle = float(np.mean(np.diff(stamps)))
         res["vcycle_seconds"] = per_cycle
         res["us_per_unknown_per_vcycle"] = per_cycle / sol.unknowns * 1e6
-        # Start to the end of the first V-cycle, less one V-cycle: setup + FMG.
-        res["setup_plus_fmg_seconds"] = stamps[0] - per_cycle
-        res["tail_seconds"] = best["seconds"] - stamps[-1]
     return res, sol
 
 

@@ -34,15 +34,8 @@ def apply_operator(u, cE, cW, cN, cS, cC, b, active, out):
             if active[i, j] == 0:
                 out[i, j] = 0.0
                 continue
-            s = 0.0
-            if cE[i, j] != 0.0:
-                s += cE[i, j] * u[i + 1, j]
-            if cW[i, j] != 0.0:
-                s += cW[i, j] * u[i - 1, j]
-            if cN[i, j] != 0.0:
-                s += cN[i, j] * u[i, j + 1]
-            if cS[i, j] != 0.0:
-                s += cS[i, j] * u[i, j - 1]
+            s = (cE[i, j] * u[i + 1, j] + cW[i, j] * u[i - 1, j]
+                 + cN[i, j] * u[i, j + 1] + cS[i, j] * u[i, j - 1])
             out[i, j] = cC[i, j] * u[i, j] - s - b[i, j] + math.sinh(u[i, j])
 
 
@@ -80,15 +73,10 @@ def smooth(u, f, cE, cW, cN, cS, cC, b, active, sweeps, omega, maxstep, i0, i1, 
                 for j in range(js, jb, 2):
                     if active[i, j] == 0:
                         continue
-                    s = 0.0
-                    if cE[i, j] != 0.0:
-                        s += cE[i, j] * u[i + 1, j]
-                    if cW[i, j] != 0.0:
-                        s += cW[i, j] * u[i - 1, j]
-                    if cN[i, j] != 0.0:
-                        s += cN[i, j] * u[i, j + 1]
-                    if cS[i, j] != 0.0:
-                        s += cS[i, j] * u[i, j - 1]
+                    # Active nodes are interior, so every neighbour index exists (on the
+                    # mid-plane row j - 1 wraps to the top row, where cS = 0).
+                    s = (cE[i, j] * u[i + 1, j] + cW[i, j] * u[i - 1, j]
+                         + cN[i, j] * u[i, j + 1] + cS[i, j] * u[i, j - 1])
                     uij = u[i, j]
                     sh, ch = _sinh_cosh(uij)
                     r = f[i, j] - (cC[i, j] * uij - s - b[i, j] + sh)
@@ -145,27 +133,97 @@ def _weights(i, j, cE, cW, cN, cS, active, I, J, w):
 
 @njit
 def prolong_add(ec, cE, cW, cN, cS, active, uf):
-    """uf += P ec: add the coarse correction ec to the fine solution uf."""
+    """uf += P ec: add the coarse correction ec to the fine solution uf.
+
+    The same weights as `_weights`, written out per parity class for speed.
+    """
     nx, ny = uf.shape
-    I = np.zeros(4, dtype=np.int64)
-    J = np.zeros(4, dtype=np.int64)
-    w = np.zeros(4)
-    for i in range(nx):
-        for j in range(ny):
-            n = _weights(i, j, cE, cW, cN, cS, active, I, J, w)
-            s = 0.0
-            for k in range(n):
-                s += w[k] * ec[I[k], J[k]]
-            uf[i, j] += s
+    for i in range(1, nx - 1):
+        I = i >> 1
+        odd_i = i & 1
+        for j in range(ny - 1):
+            if active[i, j] == 0:
+                continue
+            J = j >> 1
+            if j & 1 == 0:
+                if odd_i == 0:
+                    uf[i, j] += ec[I, J]
+                else:
+                    s = 0.0
+                    if cW[i, j] != 0.0:
+                        s += ec[I, J]
+                    if cE[i, j] != 0.0:
+                        s += ec[I + 1, J]
+                    uf[i, j] += 0.5 * s
+            elif odd_i == 0:
+                s = 0.0
+                if cS[i, j] != 0.0:
+                    s += ec[I, J]
+                if cN[i, j] != 0.0:
+                    s += ec[I, J + 1]
+                uf[i, j] += 0.5 * s
+            else:
+                s = 0.0
+                if cS[i, j] != 0.0:
+                    if cW[i, j - 1] != 0.0:
+                        s += ec[I, J]
+                    if cE[i, j - 1] != 0.0:
+                        s += ec[I + 1, J]
+                if cN[i, j] != 0.0:
+                    if cW[i, j + 1] != 0.0:
+                        s += ec[I, J + 1]
+                    if cE[i, j + 1] != 0.0:
+                        s += ec[I + 1, J + 1]
+                uf[i, j] += 0.25 * s
 
 
 @njit
 def restrict(rf, cE, cW, cN, cS, active, rc):
     """rc = P^T rf / 4: full weighting, the transpose of `prolong_add`.
 
-    On the mid-plane row the mirror half of the stencil is added (see below), which is
-    the transpose with respect to the half-weighted inner product of the full domain.
+    Written as a gather over coarse nodes: a fine node contributes to coarse node (I, J)
+    with the weight `prolong_add` gives (I, J) at that fine node. The fine row j = 1 also
+    stands for its mirror image j = -1, which restricts onto the mid-plane row as well,
+    so it counts twice there (the transpose in the full-domain inner product).
     """
+    nxc, nyc = rc.shape
+    nx, ny = rf.shape
+    for I in range(nxc):
+        i = 2 * I
+        for J in range(nyc):
+            j = 2 * J
+            if i == 0 or i == nx - 1 or j == ny - 1:
+                rc[I, J] = 0.0
+                continue
+            s = rf[i, j] if active[i, j] != 0 else 0.0
+            edge = 0.0
+            if cE[i - 1, j] != 0.0:
+                edge += rf[i - 1, j]
+            if cW[i + 1, j] != 0.0:
+                edge += rf[i + 1, j]
+            up = 0.0
+            if cS[i, j + 1] != 0.0:
+                up += rf[i, j + 1]
+            if cS[i - 1, j + 1] != 0.0 and cE[i - 1, j] != 0.0:
+                up += 0.5 * rf[i - 1, j + 1]
+            if cS[i + 1, j + 1] != 0.0 and cW[i + 1, j] != 0.0:
+                up += 0.5 * rf[i + 1, j + 1]
+            down = 0.0
+            if j > 0:
+                if cN[i, j - 1] != 0.0:
+                    down += rf[i, j - 1]
+                if cN[i - 1, j - 1] != 0.0 and cE[i - 1, j] != 0.0:
+                    down += 0.5 * rf[i - 1, j - 1]
+                if cN[i + 1, j - 1] != 0.0 and cW[i + 1, j] != 0.0:
+                    down += 0.5 * rf[i + 1, j - 1]
+            else:
+                down = up
+            rc[I, J] = 0.25 * s + 0.125 * (edge + up + down)
+
+
+@njit
+def restrict_scatter(rf, cE, cW, cN, cS, active, rc):
+    """`restrict` written as the literal transpose of `_weights` (slow; for tests)."""
     rc[:, :] = 0.0
     nx, ny = rf.shape
     I = np.zeros(4, dtype=np.int64)
@@ -176,8 +234,6 @@ def restrict(rf, cE, cW, cN, cS, active, rc):
             if rf[i, j] == 0.0:
                 continue
             n = _weights(i, j, cE, cW, cN, cS, active, I, J, w)
-            # Row j = 1 also stands for its mirror image j = -1, which would restrict
-            # onto the mid-plane row too: count it twice there.
             m = 2.0 if j == 1 else 1.0
             for k in range(n):
                 if J[k] == 0:
