@@ -137,10 +137,15 @@ def _error(exc: BaseException) -> dict:
             "traceback": traceback.format_exc(limit=3)}
 
 
-def time_setup(pair, u0, h) -> float:
-    t = time.perf_counter()
-    build_levels(pair, u0, h)
-    return time.perf_counter() - t
+def time_setup(pair, u0, h, repeats) -> float:
+    """Best time to build all levels. Best of several: the first build at a new size
+    also pays for fresh memory pages (up to ~3x the later builds at 3e6 nodes)."""
+    best = math.inf
+    for _ in range(repeats):
+        t = time.perf_counter()
+        build_levels(pair, u0, h)
+        best = min(best, time.perf_counter() - t)
+    return best
 
 
 def run_pbgrid(pair, u0, h, method, repeats, budget=None) -> dict:
@@ -239,7 +244,7 @@ def run_size(pair, u0, h, args, sor_prediction, newton_max) -> dict:
            else f"{h:g}"}
     print(f"  spacing {row['spacing_label']}: ", end="", flush=True)
     try:
-        row["setup_seconds"] = time_setup(pair, u0, h)
+        row["setup_seconds"] = time_setup(pair, u0, h, args.repeats)
     except Exception as exc:  # noqa: BLE001 - the solver may be mid-edit; report, go on
         row["setup_seconds"] = None
         row["setup_error"] = _error(exc)

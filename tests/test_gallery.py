@@ -176,7 +176,8 @@ def test_pressure_decreases_with_gap_and_grows_with_potential():
     Pu = G.parallel_plates_pressure(1.0, np.array([0.5, 1.0, 2.0, 4.0, 8.0]))
     assert np.all(np.diff(Pu) > 0)
     # Small gaps: u_m -> u0 and P -> 2 (cosh u0 - 1).
-    assert G.parallel_plates_pressure(1e-4, 4.0) == pytest.approx(2 * (math.cosh(4.0) - 1), rel=1e-6)
+    P0 = 2 * (math.cosh(4.0) - 1)
+    assert G.parallel_plates_pressure(1e-4, 4.0) == pytest.approx(P0, rel=1e-6)
 
 
 def test_zero_potential_and_broadcasting():
@@ -288,7 +289,8 @@ def test_constant_charge_sign_zero_and_shapes():
     um, us = G.parallel_plates_charge(1.0, -3.0)
     um2, us2 = G.parallel_plates_charge(1.0, 3.0)
     assert (um, us) == (-um2, -us2)
-    assert G.parallel_plates_pressure_charge(1.0, -3.0) == G.parallel_plates_pressure_charge(1.0, 3.0)
+    P = G.parallel_plates_pressure_charge
+    assert P(1.0, -3.0) == P(1.0, 3.0)
     assert G.parallel_plates_charge(2.0, 0.0) == (0.0, 0.0)
     um, us = G.parallel_plates_charge(np.array([1.0, 2.0]), 3.0)
     assert um.shape == us.shape == (2,)

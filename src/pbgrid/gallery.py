@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.optimize import brentq
 
 from . import _validate as V
@@ -44,8 +45,9 @@ __all__ = [
 ]
 
 # 16-point Gauss-Legendre on panels of width <= min(1, 4/u0): the integrand's nearest
-# singularity (sinh x = 0 or sinh w = 0 off the real axis, |du| = 2 pi) is >= pi panel
-# half-widths away, so each panel's error is ~(2 pi)^-32, far below rounding.
+# singularity (sinh x = 0 or sinh w = 0 off the real axis, |du| = 2 pi, and |du/dtau| <= u)
+# is >= pi panel half-widths away: Bernstein ellipse rho ~ 6.4, panel error ~rho^-32 ~ 1e-26.
+# (Tests still pass with panels 3x wider; the margin is deliberate.)
 _XI, _WEIGHTS = np.polynomial.legendre.leggauss(16)
 # Beyond D ~ 1000 the mid-plane potential (~exp(-D/2)) and the pressure underflow.
 MAX_GAP = 1000.0
@@ -92,7 +94,9 @@ def _sqrt_z_over_sinh(z: np.ndarray) -> np.ndarray:
 
 def _integrand(tau: np.ndarray, um: float) -> np.ndarray:
     """du / sqrt(2 (cosh u - cosh u_m)) per unit tau, with u = u_m cosh(tau)."""
-    x = um * np.sinh(0.5 * tau) ** 2
+    # (sqrt(um) sinh)^2 rather than um sinh^2: sinh^2 overflows at large gaps, where
+    # um ~ exp(-T) keeps the product O(u0).
+    x = (math.sqrt(um) * np.sinh(0.5 * tau)) ** 2
     return _sqrt_z_over_sinh(x) * _sqrt_z_over_sinh(um + x)
 
 
@@ -162,10 +166,12 @@ def _solve_potential(gap: float, u0: float) -> tuple[float, float]:
     def residual(T: float) -> float:
         return _half_gap(_mid_from_T(u0, T), T, u0) - d
 
-    # The integrand is <= 1, so T >= d: start there and double until the root is bracketed.
-    hi = max(2.0 * d, 1.0)
+    # The integrand is <= 1, so T >= d, and it is ~1 wherever u << 1, so T - d stays
+    # O(log u0): step beyond d with growing strides until the root is bracketed.
+    step, hi = 1.0, d + 1.0
     while residual(hi) < 0.0:
-        hi *= 2.0
+        hi += step
+        step *= 2.0
     # xtol relative to d (<= T): T, hence u_m, to ~1e-15 relative.
     T = brentq(residual, 0.0, hi, xtol=1e-15 * d, rtol=8.9e-16, maxiter=400)
     return _mid_from_T(u0, T), T
@@ -210,7 +216,7 @@ def _solve_charge(gap: float, s: float) -> tuple[float, float]:
 
 
 # --------------------------------------------------------------------- single plate
-def gouy_chapman(X, u0):
+def gouy_chapman(X: ArrayLike, u0: ArrayLike) -> float | np.ndarray:
     """Potential at distance X from a flat plate held at potential u0 (Gouy-Chapman).
 
     Solves tanh(u/4) = tanh(u0/4) exp(-X), the exact solution of u'' = sinh(u) on
@@ -252,7 +258,7 @@ def gouy_chapman(X, u0):
     return _scalar_or_array(np.copysign(out, u), X, u0)
 
 
-def grahame_charge(u0):
+def grahame_charge(u0: ArrayLike) -> float | np.ndarray:
     """Surface charge of an isolated plate at potential u0 (Grahame): s = 2 sinh(u0/2).
 
     Parameters
@@ -274,7 +280,7 @@ def grahame_charge(u0):
     return _scalar_or_array(2.0 * np.sinh(0.5 * u), u0)
 
 
-def grahame_potential(s):
+def grahame_potential(s: ArrayLike) -> float | np.ndarray:
     """Surface potential of an isolated plate with charge s: u0 = 2 asinh(s/2).
 
     Inverse of :func:`grahame_charge`.
@@ -314,7 +320,7 @@ def _potential_scalar(gap, u0) -> float:
     return math.copysign(um, u)
 
 
-def parallel_plates_potential(gap, u0):
+def parallel_plates_potential(gap: ArrayLike, u0: ArrayLike) -> float | np.ndarray:
     """Mid-plane potential between two infinite plates held at potential u0.
 
     Solves D/2 = integral from u_m to u0 of du / sqrt(2 (cosh u - cosh u_m)) for u_m,
@@ -343,7 +349,7 @@ def parallel_plates_potential(gap, u0):
     return _elementwise(_potential_scalar, gap, u0)
 
 
-def parallel_plates_pressure(gap, u0):
+def parallel_plates_pressure(gap: ArrayLike, u0: ArrayLike) -> float | np.ndarray:
     """Disjoining pressure between two plates at potential u0 (Langmuir).
 
     P = 2 (cosh u_m - 1) in units of n0 kT, repulsive; the same for u0 and -u0.
@@ -372,7 +378,7 @@ def parallel_plates_pressure(gap, u0):
     return _scalar_or_array(4.0 * np.sinh(0.5 * np.asarray(um)) ** 2, gap, u0)
 
 
-def parallel_plates_profile(y, gap: float, u0: float):
+def parallel_plates_profile(y: ArrayLike, gap: float, u0: float) -> float | np.ndarray:
     """Potential across the gap between two plates held at potential u0.
 
     Inverts y(u) = integral from u_m to u of du' / sqrt(2 (cosh u' - cosh u_m)) by
@@ -436,7 +442,9 @@ def _charge_scalar(gap, s) -> tuple[float, float]:
     return math.copysign(um, q), math.copysign(us, q)
 
 
-def parallel_plates_charge(gap, s):
+def parallel_plates_charge(
+    gap: ArrayLike, s: ArrayLike
+) -> tuple[float, float] | tuple[np.ndarray, np.ndarray]:
     """Mid-plane and surface potentials between two plates with charge s per face.
 
     The surface potential u0 follows from s^2 = 2 (cosh u0 - cosh u_m) (the first
@@ -471,7 +479,7 @@ def parallel_plates_charge(gap, s):
     return _scalar_or_array(um, gap, s), _scalar_or_array(us, gap, s)
 
 
-def parallel_plates_pressure_charge(gap, s):
+def parallel_plates_pressure_charge(gap: ArrayLike, s: ArrayLike) -> float | np.ndarray:
     """Disjoining pressure P = 2 (cosh u_m - 1) between two plates with charge s.
 
     Parameters

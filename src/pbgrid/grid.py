@@ -183,8 +183,13 @@ def _inside(corners, X, Y):
     return inside
 
 
-def build_level(pair: PlatePair, box: Box, h: float, plate_value: float) -> Level:
-    """Rediscretise the operator on the grid of spacing ``h`` inside ``box``."""
+def build_level(pair: PlatePair, box: Box, h: float, plate_value, outer_value=None) -> Level:
+    """Rediscretise the operator on the grid of spacing ``h`` inside ``box``.
+
+    ``plate_value`` is the Dirichlet value on the plate: a number, or a callable g(x, y)
+    of arrays (used by manufactured-solution tests). ``outer_value`` is a callable for
+    the far boundary, default 0.
+    """
     r = int(round(box.coarse_spacing / h))
     nx, ny = box.nx_cells * r + 1, box.ny_cells * r + 1
     x = box.x0 + h * np.arange(nx)
@@ -194,7 +199,12 @@ def build_level(pair: PlatePair, box: Box, h: float, plate_value: float) -> Leve
     active[0, :] = active[-1, :] = 0
     active[:, -1] = 0
     active[on] = 0
-    fixed = np.where(on, plate_value, 0.0)
+    X, Y = np.meshgrid(x, y, indexing="ij")
+    g = plate_value if callable(plate_value) else (lambda xx, yy: np.full(np.shape(xx), float(plate_value)))
+    fixed = np.zeros((nx, ny))
+    if outer_value is not None:
+        fixed[active == 0] = outer_value(X[active == 0], Y[active == 0])
+    fixed[on] = g(X[on], Y[on])
     # The mirror image of the north arm on the mid-plane row.
     tS[:, 0] = tN[:, 0]
 
@@ -206,14 +216,17 @@ def build_level(pair: PlatePair, box: Box, h: float, plate_value: float) -> Leve
     cN[:, 0] += cS[:, 0]
     cS[:, 0] = 0.0
     b = np.zeros((nx, ny))
-    for c, t, shift in ((cE, tE, (-1, 0)), (cW, tW, (1, 0)), (cN, tN, (0, -1)), (cS, tS, (0, 1))):
+    arms = ((cE, tE, (-1, 0), (1, 0)), (cW, tW, (1, 0), (-1, 0)),
+            (cN, tN, (0, -1), (0, 1)), (cS, tS, (0, 1), (0, -1)))
+    for c, t, shift, (dx, dy) in arms:
         # Value behind each arm: the plate where the arm is cut, else the neighbour's
         # fixed value if that neighbour is not an unknown.
         nb_fixed = np.roll(fixed, shift, axis=(0, 1))
         nb_active = np.roll(active, shift, axis=(0, 1)).astype(bool)
         cut = t < 1.0
         to_b = cut | ~nb_active
-        value = np.where(cut, plate_value, nb_fixed)
+        value = nb_fixed.copy()
+        value[cut] = g(X[cut] + dx * t[cut] * h, Y[cut] + dy * t[cut] * h)
         b += np.where(to_b, c * value, 0.0)
         c[to_b] = 0.0
     keep = active.astype(bool)
@@ -229,8 +242,9 @@ def build_level(pair: PlatePair, box: Box, h: float, plate_value: float) -> Leve
                  end_windows=np.array(windows, dtype=np.int64))
 
 
-def build_levels(pair: PlatePair, plate_value: float, spacing: float,
-                 margin: float = DEFAULT_MARGIN) -> list[Level]:
+def build_levels(pair: PlatePair, plate_value, spacing: float,
+                 margin: float = DEFAULT_MARGIN, outer_value=None) -> list[Level]:
     """Finest-first list of levels, each with the plate rediscretised on it."""
     box, k = make_box(pair, spacing, margin)
-    return [build_level(pair, box, spacing * 2 ** m, plate_value) for m in range(k + 1)]
+    return [build_level(pair, box, spacing * 2 ** m, plate_value, outer_value)
+            for m in range(k + 1)]

@@ -65,7 +65,11 @@ class Workspace:
 
 
 def truncation_norm(levels: list[Level], u) -> float:
-    """Norm of A_c(I u) - R A(u) on the level below ``levels[0]`` (tau estimate x 3)."""
+    """Norm of A_c(I u) - R A(u) on the level below ``levels[0]``.
+
+    This is the tau correction FAS would put on the coarse grid, about 3 times the fine
+    truncation error for a second-order scheme once u is near the discrete solution.
+    """
     fine, coarse = levels[0], levels[1]
     au = np.zeros(fine.shape)
     operator(fine, u, au)

@@ -168,12 +168,9 @@ def solve(pair: PlatePair, surface: Surface, spacing: float | None = None, metho
                                         margin)
     start = time.perf_counter()
     levels = build_levels(pair, surface.u0, h, margin)
-    if method == "fas":
-        u, history, iterations, tau = _solve_fas(levels, rtol, atol, maxiter or 60,
-                                                 presmooth, postsmooth, callback)
-    else:
-        u, history, iterations, tau = _solve_sor(levels, rtol, atol, maxiter or 200_000,
-                                                 callback)
+    u, history, iterations, tau = solve_levels(levels, method=method, rtol=rtol, atol=atol,
+                                               maxiter=maxiter, presmooth=presmooth,
+                                               postsmooth=postsmooth, callback=callback)
     fine = levels[0]
     potential = xr.DataArray(
         u, coords={"x": fine.x, "y": fine.y}, dims=("x", "y"), name="potential",
@@ -182,6 +179,20 @@ def solve(pair: PlatePair, surface: Surface, spacing: float | None = None, metho
     return Solution(potential=potential, pair=pair, surface=surface, grid=fine, method=method,
                     residual_history=history, iterations=iterations, converged=True,
                     truncation_error=tau, seconds=time.perf_counter() - start, levels=levels)
+
+
+def solve_levels(levels: list[Level], f: np.ndarray | None = None, method: str = "fas",
+                 rtol: float = 1e-3, atol: float = 0.0, maxiter: int | None = None,
+                 presmooth: int = 2, postsmooth: int = 2, callback=None):
+    """Solve A(u) = f on a prepared hierarchy (f = 0 by default).
+
+    The array-level engine under `solve`, also used with a source term by the
+    manufactured-solution tests. Returns (u, residual_history, iterations, tau).
+    """
+    f = np.zeros(levels[0].shape) if f is None else np.where(levels[0].active != 0, f, 0.0)
+    if method == "fas":
+        return _solve_fas(levels, f, rtol, atol, maxiter or 60, presmooth, postsmooth, callback)
+    return _solve_sor(levels, f, rtol, atol, maxiter or 200_000, callback)
 
 
 def _target(tau_norm: float, rtol: float, atol: float) -> float:
@@ -195,8 +206,11 @@ def _fail(method, r, target, it):
         f"target {target:.3e}", residual=r, target=target, iterations=it)
 
 
-def _solve_fas(levels, rtol, atol, maxiter, presmooth, postsmooth, callback):
+def _solve_fas(levels, f, rtol, atol, maxiter, presmooth, postsmooth, callback):
     ws = MG.Workspace(levels)
+    ws.f[0][:] = f
+    for k in range(len(levels) - 1):
+        MG.restrict(levels[k], ws.f[k], ws.f[k + 1])
     # Full multigrid: solve on the coarsest grid, then interpolate and cycle upwards.
     last = len(levels) - 1
     MG.coarse_solve(levels[last], ws.u[last], ws.f[last], ws.r[last])
@@ -223,10 +237,9 @@ def _solve_fas(levels, rtol, atol, maxiter, presmooth, postsmooth, callback):
     _fail("fas", res, _target(tau, rtol, atol), maxiter)
 
 
-def _solve_sor(levels, rtol, atol, maxiter, callback, check_every=25):
+def _solve_sor(levels, f, rtol, atol, maxiter, callback, check_every=25):
     fine = levels[0]
     u = fine.fixed.copy()
-    f = np.zeros(fine.shape)
     r = np.zeros(fine.shape)
     omega = optimal_omega(fine)
     history = []

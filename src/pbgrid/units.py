@@ -13,6 +13,7 @@ import re
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy import constants as C
 
 from . import _validate as V
@@ -24,7 +25,7 @@ MAX_CONCENTRATION = 10.0  # mol/L
 MIN_TEMPERATURE, MAX_TEMPERATURE = 150.0, 1000.0  # K
 
 
-def _scaled(value, factor: float):
+def _scaled(value: ArrayLike, factor: float) -> float | np.ndarray:
     """value * factor, keeping floats as floats and array-likes as arrays."""
     out = np.asarray(value, dtype=float) * factor
     return float(out) if out.ndim == 0 else out
@@ -125,7 +126,7 @@ class Electrolyte:
         return self.permittivity * self.thermal_voltage / self.debye_length
 
     # ------------------------------------------------------------- conversions
-    def to_length(self, value_m):
+    def to_length(self, value_m: ArrayLike) -> float | np.ndarray:
         """Metres to Debye lengths.
 
         Examples
@@ -136,7 +137,7 @@ class Electrolyte:
         """
         return _scaled(value_m, 1.0 / self.debye_length)
 
-    def from_length(self, dimensionless):
+    def from_length(self, dimensionless: ArrayLike) -> float | np.ndarray:
         """Debye lengths to metres.
 
         Examples
@@ -147,7 +148,7 @@ class Electrolyte:
         """
         return _scaled(dimensionless, self.debye_length)
 
-    def to_potential(self, volts):
+    def to_potential(self, volts: ArrayLike) -> float | np.ndarray:
         """Volts to u = z e psi / kT.
 
         Examples
@@ -157,7 +158,7 @@ class Electrolyte:
         """
         return _scaled(volts, 1.0 / self.thermal_voltage)
 
-    def from_potential(self, dimensionless):
+    def from_potential(self, dimensionless: ArrayLike) -> float | np.ndarray:
         """u = z e psi / kT to volts.
 
         Examples
@@ -167,7 +168,7 @@ class Electrolyte:
         """
         return _scaled(dimensionless, self.thermal_voltage)
 
-    def to_charge(self, sigma_C_per_m2):
+    def to_charge(self, sigma_C_per_m2: ArrayLike) -> float | np.ndarray:
         """Surface charge density in C/m^2 to s = z e sigma lambda_D / (eps kT).
 
         Examples
@@ -177,7 +178,7 @@ class Electrolyte:
         """
         return _scaled(sigma_C_per_m2, 1.0 / self.charge_scale)
 
-    def from_charge(self, dimensionless):
+    def from_charge(self, dimensionless: ArrayLike) -> float | np.ndarray:
         """s to surface charge density in C/m^2.
 
         Examples
@@ -188,7 +189,7 @@ class Electrolyte:
         """
         return _scaled(dimensionless, self.charge_scale)
 
-    def pressure_to_si(self, P):
+    def pressure_to_si(self, P: ArrayLike) -> float | np.ndarray:
         """Dimensionless pressure (units of n0 kT) to Pa.
 
         Examples
@@ -198,7 +199,7 @@ class Electrolyte:
         """
         return _scaled(P, self.pressure_scale)
 
-    def force_to_si(self, F):
+    def force_to_si(self, F: ArrayLike) -> float | np.ndarray:
         """Dimensionless force per unit depth (units of n0 kT lambda_D) to N/m.
 
         Examples
@@ -209,7 +210,7 @@ class Electrolyte:
         """
         return _scaled(F, self.force_scale)
 
-    def moment_to_si(self, M):
+    def moment_to_si(self, M: ArrayLike) -> float | np.ndarray:
         """Dimensionless moment per unit depth (units of n0 kT lambda_D^2) to N.
 
         Examples

@@ -1,0 +1,74 @@
+"""The embedded-boundary discretisation: cut distances, slits, exactness on quadratics."""
+
+import numpy as np
+import pytest
+
+import pbgrid
+from pbgrid.grid import build_levels, make_box
+
+
+def quadratic(x, y):
+    # Even in y, so the mid-plane symmetry condition holds exactly.
+    return 0.3 + 0.2 * x - 0.05 * x**2 + 0.1 * y**2 + 0.02 * x * y**2 / (1 + 0 * x)
+
+
+def quad_laplacian(x, y):
+    return -0.1 + 0.2 + 0.04 * x
+
+
+@pytest.mark.parametrize("angle", [0.0, 20.0, 45.0, 90.0, 150.0])
+@pytest.mark.parametrize("gap", [0.3, 0.25, 1.0])
+def test_shortley_weller_exact_for_quadratics(angle, gap):
+    """With Dirichlet data from a quadratic, -A(u) + sinh(u) is its exact Laplacian.
+
+    The three-point formula with unequal arms is exact for quadratics in each direction,
+    so this checks every cut distance and every folded boundary value at once. (x y^2 is
+    cubic but linear in x and quadratic in y, so each 1D formula is still exact.)
+    """
+    pair = pbgrid.PlatePair(2.0, gap, angle)
+    lev = build_levels(pair, quadratic, 0.125, margin=1.5, outer_value=quadratic)[0]
+    X, Y = np.meshgrid(lev.x, lev.y, indexing="ij")
+    u = quadratic(X, Y)
+    out = np.empty_like(u)
+    pbgrid.multigrid.operator(lev, u, out)
+    act = lev.active != 0
+    lap = -(out - np.sinh(u))
+    np.testing.assert_allclose(lap[act], quad_laplacian(X, Y)[act], atol=1e-9)
+    assert lev.on_plate.any() or (lev.tE < 1).any() or (lev.tN < 1).any()
+
+
+def test_thin_plate_is_a_slit():
+    """No stencil couples nodes on opposite sides of a thin plate."""
+    pair = pbgrid.PlatePair(3.0, 0.7, 30.0)
+    lev = build_levels(pair, 1.0, 0.0625, margin=1.0)[0]
+    X, Y = np.meshgrid(lev.x, lev.y, indexing="ij")
+    (x0, y0), (x1, y1) = pair.corners
+    side = np.sign((x1 - x0) * (Y - y0) - (y1 - y0) * (X - x0))
+    along = ((X - x0) * (x1 - x0) + (Y - y0) * (y1 - y0)) / pair.length**2
+    over = (along > 0) & (along < 1)
+    for c, di, dj in ((lev.cE, 1, 0), (lev.cW, -1, 0), (lev.cN, 0, 1), (lev.cS, 0, -1)):
+        i, j = np.nonzero((c != 0) & over)
+        i2, j2 = i + di, j + dj
+        ok = (i2 >= 0) & (i2 < X.shape[0]) & (j2 >= 0) & (j2 < X.shape[1])
+        i, j, i2, j2 = i[ok], j[ok], i2[ok], j2[ok]
+        crosses = side[i, j] * side[i2, j2] < 0
+        # A crossing edge over the plate's span would couple the two sides.
+        assert not (crosses & over[i2, j2]).any()
+
+
+def test_midplane_row_mirrors_north_arm():
+    lev = build_levels(pbgrid.PlatePair(4.0, 0.2), 2.0, 0.0625, margin=2.0)[0]
+    assert np.all(lev.cS[:, 0] == 0)
+    # Under the plate the north arm is cut at t = 0.1 / 0.0625 = 1.6 -> no cut; the node
+    # at y = 0.0625 is cut at 0.0375 / 0.0625.
+    i = np.argmin(abs(lev.x - 2.0))
+    assert lev.tN[i, 1] == pytest.approx(0.0375 / 0.0625)
+    assert lev.cN[i, 1] == 0.0 and lev.b[i, 1] > 0
+
+
+def test_box_is_shared_by_refinements():
+    pair = pbgrid.PlatePair(10.0, 1.0, 30.0)
+    boxes = [make_box(pair, h)[0] for h in (0.25, 0.125, 0.0625)]
+    assert boxes[0] == boxes[1] == boxes[2]
+    levels = [make_box(pair, h)[1] for h in (0.25, 0.125, 0.0625)]
+    assert levels == [2, 3, 4]

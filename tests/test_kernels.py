@@ -1,0 +1,125 @@
+"""Each numba kernel against its plain numpy twin, on random grids and on real levels."""
+
+import numpy as np
+import pytest
+
+import pbgrid
+from pbgrid._kernels import _reference as R
+from pbgrid._kernels import stencil as K
+from pbgrid.grid import build_levels
+
+
+def random_level(seed, nxc=6, nyc=5):
+    """Random stencil with cut-like zero patterns; nodes of a (2 nxc - 1) x (2 nyc - 1) grid."""
+    rng = np.random.default_rng(seed)
+    nx, ny = 2 * nxc - 1, 2 * nyc - 1
+    active = (rng.random((nx, ny)) < 0.85).astype(np.uint8)
+    active[0, :] = active[-1, :] = 0
+    active[:, -1] = 0
+    c = {}
+    for name in ("cE", "cW", "cN", "cS"):
+        a = rng.uniform(0.5, 5.0, (nx, ny))
+        a[rng.random((nx, ny)) < 0.15] = 0.0      # cut arms
+        c[name] = a
+    # No coefficient towards an inactive neighbour; mid-plane row has no south arm.
+    c["cE"][:-1][active[1:] == 0] = 0.0
+    c["cW"][1:][active[:-1] == 0] = 0.0
+    c["cN"][:, :-1][active[:, 1:] == 0] = 0.0
+    c["cS"][:, 1:][active[:, :-1] == 0] = 0.0
+    c["cS"][:, 0] = 0.0
+    cC = sum(c.values()) + rng.uniform(0.1, 1.0, (nx, ny))
+    b = rng.normal(size=(nx, ny))
+    for a in list(c.values()) + [b]:
+        a[active == 0] = 0.0
+    u = rng.uniform(-2.0, 2.0, (nx, ny))
+    f = rng.normal(size=(nx, ny))
+    return dict(c, cC=cC, b=b, active=active), u, f, (nxc, nyc)
+
+
+def real_level(angle):
+    lev = build_levels(pbgrid.PlatePair(2.0, 0.3, angle), 3.0, 0.125, margin=2.0)[0]
+    rng = np.random.default_rng(1)
+    u = np.where(lev.active != 0, rng.uniform(0, 3, lev.shape), lev.fixed)
+    f = np.where(lev.active != 0, rng.normal(size=lev.shape), 0.0)
+    st = dict(cE=lev.cE, cW=lev.cW, cN=lev.cN, cS=lev.cS, cC=lev.cC, b=lev.b,
+              active=lev.active)
+    return st, u, f, ((lev.shape[0] + 1) // 2, (lev.shape[1] + 1) // 2)
+
+
+CASES = [("random", s) for s in range(4)] + [("plate", a) for a in (0.0, 37.0, 90.0)]
+
+
+def make(case):
+    kind, arg = case
+    return random_level(arg) if kind == "random" else real_level(arg)
+
+
+def args(st):
+    return st["cE"], st["cW"], st["cN"], st["cS"], st["cC"], st["b"], st["active"]
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_operator_and_residual(case):
+    st, u, f, _ = make(case)
+    out = np.empty_like(u)
+    K.apply_operator(u, *args(st), out)
+    np.testing.assert_allclose(out, R.apply_operator(u, *args(st)), rtol=1e-13, atol=1e-12)
+    K.residual(u, f, *args(st), out)
+    np.testing.assert_allclose(out, R.residual(u, f, *args(st)), rtol=1e-13, atol=1e-12)
+
+
+@pytest.mark.parametrize("case", CASES)
+@pytest.mark.parametrize("omega,window", [(1.0, None), (1.6, None), (1.0, (2, 7, 1, 5))])
+def test_smooth(case, omega, window):
+    st, u, f, _ = make(case)
+    window = window or (0, 10**9, 0, 10**9)
+    expected = R.smooth(u, f, *args(st), 3, omega, 0.5, *window)
+    got = u.copy()
+    K.smooth(got, f, *args(st), 3, omega, 0.5, *window)
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
+    assert not np.array_equal(got, u)
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_transfers(case):
+    st, u, f, (nxc, nyc) = make(case)
+    cE, cW, cN, cS, _, _, active = args(st)
+    rng = np.random.default_rng(7)
+    ec = rng.normal(size=(nxc, nyc))
+    got = u.copy()
+    K.prolong_add(ec, cE, cW, cN, cS, active, got)
+    np.testing.assert_allclose(got, R.prolong_add(ec, cE, cW, cN, cS, active, u), atol=1e-14)
+
+    rf = np.where(active != 0, f, 0.0)
+    rc = np.empty((nxc, nyc))
+    K.restrict(rf, cE, cW, cN, cS, active, rc)
+    expected = R.restrict(rf, cE, cW, cN, cS, active, (nxc, nyc))
+    np.testing.assert_allclose(rc, expected, atol=1e-13)
+    K.restrict_scatter(rf, cE, cW, cN, cS, active, rc)
+    np.testing.assert_allclose(rc, expected, atol=1e-13)
+
+    uc = np.empty((nxc, nyc))
+    K.inject(u, uc)
+    np.testing.assert_array_equal(uc, R.inject(u))
+    uf = np.empty_like(u)
+    K.interpolate(ec, uf)
+    np.testing.assert_allclose(uf, R.interpolate(ec, u.shape), atol=1e-14)
+
+    h = 0.3
+    assert K.norm2(f, active, h) == pytest.approx(R.norm2(f, active, h), rel=1e-13)
+
+
+def test_restriction_is_transpose_of_prolongation():
+    """<R r, e>_c (mid-plane row half-weighted) = <r, P e>_f / 4 (row j = 0 half-weighted)."""
+    st, u, f, (nxc, nyc) = make(("plate", 30.0))
+    cE, cW, cN, cS, _, _, active = args(st)
+    rng = np.random.default_rng(3)
+    rf = np.where(active != 0, rng.normal(size=u.shape), 0.0)
+    ec = rng.normal(size=(nxc, nyc))
+    rc = np.empty((nxc, nyc))
+    K.restrict(rf, cE, cW, cN, cS, active, rc)
+    pe = np.zeros_like(u)
+    K.prolong_add(ec, cE, cW, cN, cS, active, pe)
+    wf = np.ones(u.shape); wf[:, 0] = 0.5
+    wc = np.ones((nxc, nyc)); wc[:, 0] = 0.5
+    assert np.sum(wc * rc * ec) == pytest.approx(0.25 * np.sum(wf * rf * pe), rel=1e-12)
