@@ -1,0 +1,196 @@
+"""The nonlinear solve: exact 1D limits, convergence order, multigrid efficiency."""
+
+import numpy as np
+import pytest
+
+import pbgrid
+from pbgrid import gallery
+from pbgrid.grid import build_levels
+from pbgrid.solver import solve_levels
+
+
+def fitted_order(hs, errors):
+    return np.polyfit(np.log(hs), np.log(errors), 1)[0]
+
+
+# --- manufactured solution around an inclined plate -------------------------------
+def u_exact(x, y):
+    return 1.0 + np.exp(-0.1 * ((x - 1) ** 2 + y**2)) * np.cos(0.7 * x)
+
+
+def laplacian_exact(x, y):
+    E = np.exp(-0.1 * ((x - 1) ** 2 + y**2))
+    c, s = np.cos(0.7 * x), np.sin(0.7 * x)
+    Ex, Exx, Eyy = -0.2 * (x - 1) * E, (-0.2 + 0.04 * (x - 1) ** 2) * E, (-0.2 + 0.04 * y**2) * E
+    return Exx * c - 1.4 * Ex * s - 0.49 * E * c + Eyy * c
+
+
+@pytest.mark.parametrize("angle", [60.0, 17.0])
+def test_manufactured_second_order(angle):
+    """-lap(u) + sinh(u) = f with u_exact on the (inclined, off-grid) plate and the box."""
+    pair = pbgrid.PlatePair(2.0, 0.6, angle)
+    hs = [1 / 8, 1 / 16, 1 / 32, 1 / 64]
+    errors = []
+    for h in hs:
+        levels = build_levels(pair, u_exact, h, margin=2.0, outer_value=u_exact)
+        X, Y = np.meshgrid(levels[0].x, levels[0].y, indexing="ij")
+        f = -laplacian_exact(X, Y) + np.sinh(u_exact(X, Y))
+        u, *_ = solve_levels(levels, f=f, rtol=1e-6)
+        errors.append(np.abs(u - u_exact(X, Y))[levels[0].active != 0].max())
+    assert fitted_order(hs, errors) == pytest.approx(2.0, abs=0.2)
+
+
+# --- exact 1D limits ----------------------------------------------------------------
+def richardson_check(h_values, solve_at, exact):
+    """Error at the finest grid within the Richardson estimate, and second order."""
+    values = [solve_at(h) for h in h_values]
+    errors = [abs(v - exact) for v in values]
+    estimate = abs(values[-1] - values[-2]) / 3.0
+    assert errors[-1] <= 2.0 * estimate + 1e-9
+    assert fitted_order(h_values, errors) == pytest.approx(2.0, abs=0.25)
+
+
+@pytest.mark.parametrize("u0", [1.0, 4.0])
+def test_single_long_plate_is_gouy_chapman(u0):
+    """Far from its ends and from its mirror image, a plate's field is 1D Gouy-Chapman."""
+    pair = pbgrid.PlatePair(length=30.0, gap=24.0)
+    heights = np.array([0.25, 0.5, 1.0, 2.0])
+
+    def solve_at(h):
+        sol = pbgrid.solve(pair, pbgrid.ConstantPotential(u0), spacing=h, rtol=1e-6)
+        return sol.potential.sel(x=15.0, y=12.0 + heights).values
+
+    hs = [1 / 4, 1 / 8, 1 / 16]
+    values = [solve_at(h) for h in hs]
+    exact = gallery.gouy_chapman(heights, u0)
+    errors = [np.abs(v - exact).max() for v in values]
+    assert errors[-1] <= 2.0 * np.abs(values[-1] - values[-2]).max() / 3.0 + 1e-9
+    assert fitted_order(hs, errors) == pytest.approx(2.0, abs=0.25)
+
+
+@pytest.mark.parametrize("u0,gap", [(4.0, 1.0), (2.0, 1.0), (4.0, 2.0)])
+def test_long_parallel_plates_midplane_potential(u0, gap):
+    pair = pbgrid.PlatePair(length=30.0, gap=gap)
+
+    def solve_at(h):
+        sol = pbgrid.solve(pair, pbgrid.ConstantPotential(u0), spacing=h, rtol=1e-6)
+        return sol.potential.sel(x=15.0, y=0.0).item()
+
+    richardson_check([1 / 8, 1 / 16, 1 / 32], solve_at, gallery.parallel_plates_potential(gap, u0))
+
+
+def test_long_parallel_plates_profile_across_gap():
+    u0, gap = 4.0, 1.0
+    sol = pbgrid.solve(pbgrid.PlatePair(30.0, gap), pbgrid.ConstantPotential(u0), spacing=1 / 32,
+                       rtol=1e-6)
+    column = sol.potential.sel(x=15.0).sel(y=slice(0, gap / 2))
+    exact = gallery.parallel_plates_profile(column.y.values, gap, u0)
+    assert np.abs(column.values - exact).max() < 2e-3
+
+
+# --- multigrid ----------------------------------------------------------------------
+def cycle_factors(pair, u0, h):
+    sol = pbgrid.solve(pair, pbgrid.ConstantPotential(u0), spacing=h, rtol=1e-10, margin=4.0)
+    hist = np.array(sol.residual_history)
+    hist = hist[hist > 1e-11 * hist[0]]          # stay above the round-off floor
+    return hist[1:] / hist[:-1]
+
+
+@pytest.mark.parametrize("u0", [1.0, 4.0, 10.0])
+@pytest.mark.parametrize("angle", [0.0, 30.0, 90.0])
+def test_multigrid_factor_bounded_and_h_independent(u0, angle):
+    pair = pbgrid.PlatePair(4.0, 1.0, angle)
+    worst = [cycle_factors(pair, u0, h).max() for h in (1 / 8, 1 / 16, 1 / 32)]
+    assert max(worst) <= 0.2
+    # "Does not grow": the finest grid is no worse than the coarsest, up to noise.
+    assert worst[-1] <= worst[0] + 0.03
+
+
+def test_fas_and_sor_agree():
+    pair = pbgrid.PlatePair(2.0, 0.5, 30.0)
+    surface = pbgrid.ConstantPotential(3.0)
+    fas = pbgrid.solve(pair, surface, spacing=1 / 16, margin=4.0, rtol=1e-7)
+    sor = pbgrid.solve(pair, surface, spacing=1 / 16, margin=4.0, rtol=1e-7, method="sor")
+    assert sor.iterations > 50                    # really a different iteration
+    assert np.abs(fas.u - sor.u).max() < 1e-6
+
+
+def test_large_potential_converges_with_both_methods():
+    pair = pbgrid.PlatePair(2.0, 0.25, 60.0)
+    for method in ("fas", "sor"):
+        sol = pbgrid.solve(pair, pbgrid.ConstantPotential(12.0), spacing=1 / 16, margin=4.0,
+                           method=method)
+        assert sol.converged and np.isfinite(sol.u).all()
+        assert sol.u.max() <= 12.0 + 1e-9 and sol.u.min() >= -1e-12   # maximum principle
+
+
+def test_box_large_enough():
+    """Growing the box leaves the potential near the plates unchanged within tolerance."""
+    pair = pbgrid.PlatePair(3.0, 1.0, 45.0)
+    surface = pbgrid.ConstantPotential(4.0)
+    a = pbgrid.solve(pair, surface, spacing=1 / 8, rtol=1e-8)
+    b = pbgrid.solve(pair, surface, spacing=1 / 8, rtol=1e-8, margin=11.0)
+    common = b.potential.sel(x=a.potential.x, y=a.potential.y)
+    X, Y = np.meshgrid(a.potential.x, a.potential.y, indexing="ij")
+    near = (X > -1) & (X < 3.2) & (Y < 3.5)
+    assert np.abs(a.u - common.values)[near].max() < 1e-5
+
+
+def test_symmetric_in_sign_of_potential():
+    pair = pbgrid.PlatePair(2.0, 0.5, 20.0)
+    a = pbgrid.solve(pair, pbgrid.ConstantPotential(3.0), spacing=1 / 8, rtol=1e-8)
+    b = pbgrid.solve(pair, pbgrid.ConstantPotential(-3.0), spacing=1 / 8, rtol=1e-8)
+    np.testing.assert_allclose(a.u, -b.u, atol=1e-9)
+
+
+def test_solution_object():
+    sol = pbgrid.solve(pbgrid.PlatePair(2.0, 1.0), pbgrid.ConstantPotential(1.0), spacing=1 / 8)
+    assert sol.potential.dims == ("x", "y")
+    assert sol.potential.sizes["x"] == sol.grid.x.size
+    assert sol.converged and sol.iterations == len(sol.residual_history)
+    assert sol.residual_history[-1] <= 1e-3 * sol.truncation_error
+    assert sol.potential.sel(x=1.0, y=0.5).item() == 1.0        # on the plate
+
+
+def test_nonconvergence_raises():
+    with pytest.raises(pbgrid.ConvergenceError) as info:
+        pbgrid.solve(pbgrid.PlatePair(2.0, 1.0), pbgrid.ConstantPotential(4.0), spacing=1 / 16,
+                     rtol=1e-12, maxiter=1)
+    assert info.value.residual > info.value.target > 0
+    assert "did not converge" in str(info.value)
+    with pytest.raises(pbgrid.ConvergenceError):
+        pbgrid.solve(pbgrid.PlatePair(2.0, 1.0), pbgrid.ConstantPotential(4.0), spacing=1 / 16,
+                     method="sor", rtol=1e-12, maxiter=30)
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    (dict(length=-1.0, gap=1.0), "length = -1 must be > 0"),
+    (dict(length=1.0, gap=0.0), "gap = 0 must be > 0"),
+    (dict(length=float("nan"), gap=1.0), "length = nan is not finite"),
+    (dict(length=1.0, gap=float("inf")), "gap = inf is not finite"),
+    (dict(length=1.0, gap=1.0, angle=200.0), r"angle = 200 is outside the valid range \[0, 180\]"),
+    (dict(length=1.0, gap=1.0, angle=-5.0), "angle = -5 is outside"),
+    (dict(length=1.0, gap=1.0, thickness=1.0), "thickness = 1 must be smaller than length = 1"),
+    (dict(length=1.0, gap=1.0, thickness=-0.1), "thickness = -0.1 must be >= 0"),
+])
+def test_bad_geometry(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        pbgrid.PlatePair(**kwargs)
+
+
+def test_bad_surface_and_options():
+    with pytest.raises(ValueError, match="potential u0 = 800 is outside the valid range"):
+        pbgrid.ConstantPotential(800.0)
+    with pytest.raises(ValueError, match="not finite"):
+        pbgrid.ConstantPotential(float("nan"))
+    with pytest.raises(TypeError, match="must be a real number"):
+        pbgrid.ConstantPotential("4")
+    pair, surface = pbgrid.PlatePair(2.0, 1.0), pbgrid.ConstantPotential(1.0)
+    with pytest.raises(ValueError, match="spacing = -0.1 must be > 0"):
+        pbgrid.solve(pair, surface, spacing=-0.1)
+    with pytest.raises(ValueError, match="spacing = 0.75 is too coarse"):
+        pbgrid.solve(pair, surface, spacing=0.75)
+    with pytest.raises(ValueError, match="method = 'newton' is not one of"):
+        pbgrid.solve(pair, surface, method="newton")
+    with pytest.raises(ValueError, match="needs about .* grid nodes"):
+        pbgrid.solve(pbgrid.PlatePair(50.0, 1.0), surface, spacing=1e-3)
