@@ -3,8 +3,10 @@
 from importlib.metadata import PackageNotFoundError, version as _version
 
 from .errors import ConvergenceError
+from .force import ContourForce, Force, compute_force, contour_force, midplane_force
 from .geometry import ConstantCharge, ConstantPotential, PlatePair
 from .solver import Solution, solve
+from .units import Electrolyte
 
 try:
     __version__ = _version("pbgrid")
@@ -14,5 +16,7 @@ except PackageNotFoundError:  # running from a source tree without installation
 __all__ = [
     "PlatePair", "ConstantPotential", "ConstantCharge",
     "solve", "Solution", "ConvergenceError",
+    "midplane_force", "contour_force", "compute_force", "Force", "ContourForce",
+    "Electrolyte",
     "__version__",
 ]

@@ -19,7 +19,8 @@ import numpy as np
 
 from .solver import Solution
 
-__all__ = ["Force", "ContourForce", "midplane_force", "midplane_traction", "contour_force"]
+__all__ = ["Force", "ContourForce", "midplane_force", "midplane_traction", "contour_force",
+           "compute_force"]
 
 
 @dataclass(frozen=True)
@@ -51,6 +52,9 @@ class Force:
     x_center: float
     moment: float
     error_estimate: float = float("nan")
+    spacing: float = float("nan")
+    unknowns: int = 0
+    seconds: float = 0.0
 
     @property
     def maxwell_fraction(self) -> float:
@@ -108,7 +112,8 @@ def midplane_force(solution: Solution) -> Force:
     x_center = first / total if total else float("nan")
     xg = solution.pair.centroid[0]
     return Force(total=total, osmotic=osmotic, maxwell=maxwell, x_center=x_center,
-                 moment=(x_center - xg) * total if total else 0.0)
+                 moment=(x_center - xg) * total if total else 0.0, spacing=h,
+                 unknowns=solution.unknowns, seconds=solution.seconds)
 
 
 @dataclass(frozen=True)
@@ -188,3 +193,139 @@ def contour_force(solution: Solution, rectangle) -> ContourForce:
         mz += trapezoid(rx * ty - ry * tx)
     return ContourForce(fx=float(fx), fy=float(fy), moment=float(mz),
                         rectangle=(float(x[i0]), float(x[i1]), float(y[j0]), float(y[j1])))
+
+
+# --- force to a requested accuracy ---------------------------------------------------
+# Largest finest grid compute_force will use by default (nodes); about 1 GB of arrays.
+DEFAULT_MAX_UNKNOWNS = 8_000_000
+
+
+def extrapolate(spacings, values):
+    """Limit h -> 0 of the last three values under the model F(h) = F* + a h + b h^2.
+
+    The ends of a thin Dirichlet plate make the potential behave like sqrt(distance), and
+    the error that this spreads over the grid is first order (the pollution of a crack
+    singularity is O(h^(2 * 1/2))), while the smooth part of the error is second order.
+    Fitting both terms removes them together; the model was checked against grids down to
+    spacing 1/256 (README, "Accuracy").
+    """
+    h = np.asarray(spacings[-3:], dtype=float)
+    A = np.vstack([np.ones(3), h, h**2]).T
+    return np.linalg.solve(A, np.asarray(values, dtype=float)[-3:])[0]
+
+
+def default_start_spacing(pair) -> float:
+    """Coarsest spacing of compute_force's ladder: two cells across the half gap, eight
+    along the plate, at most 1/4; a power of two so the ladder shares one box."""
+    target = min(0.25, pair.gap / 4.0, pair.length / 8.0)
+    return 2.0 ** math.floor(math.log2(target))
+
+
+def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None = None,
+                  method: str = "fas", max_unknowns: int = DEFAULT_MAX_UNKNOWNS,
+                  rtol: float = 1e-5, margin: float | None = None) -> Force:
+    """Solve on a ladder of grids and return the extrapolated force with its error.
+
+    Solves at spacings h0, h0/2, h0/4, ..., extrapolates each force component with
+    `extrapolate` over the last three, and estimates the error of the extrapolated total
+    as the change of that extrapolation from the previous three grids, but never less
+    than 5 % of the remaining gap between the finest grid and the extrapolation. It
+    stops when the estimate is below ``accuracy * |total|``, or warns and returns
+    (with the honest estimate) when the next grid would exceed ``max_unknowns``.
+
+    Parameters
+    ----------
+    pair : PlatePair
+    surface : ConstantPotential
+    accuracy : float
+        Target relative error of the total force (default 0.1 %).
+    spacing : float, optional
+        Coarsest spacing of the ladder; default `default_start_spacing`.
+    method : {"fas", "sor"}
+    max_unknowns : int
+        Largest finest grid (nodes) to use.
+    rtol : float
+        Solver tolerance relative to the truncation error; tight, because the
+        extrapolation weights amplify algebraic error.
+
+    Returns
+    -------
+    Force
+        With ``error_estimate`` set, plus ``spacing`` (finest), ``unknowns`` (finest) and
+        ``seconds`` (all solves).
+
+    Examples
+    --------
+    >>> import pbgrid
+    >>> f = pbgrid.compute_force(pbgrid.PlatePair(2.0, 1.0), pbgrid.ConstantPotential(2.0))
+    >>> f.error_estimate < 1e-3 * f.total
+    True
+    """
+    import time
+    import warnings
+
+    from . import _validate as V
+    from .grid import DEFAULT_MARGIN, make_box
+    from .solver import solve, solve_ladder
+
+    accuracy = V.real("accuracy", accuracy, positive=True, high=1.0,
+                      hint="a relative error, e.g. 1e-3 for 0.1 %")
+    max_unknowns = V.integer("max_unknowns", max_unknowns, low=1000)
+    h = default_start_spacing(pair) if spacing is None else V.real("spacing", spacing,
+                                                                      positive=True)
+    margin = DEFAULT_MARGIN if margin is None else margin
+    start = time.perf_counter()
+    spacings, totals, osmotics, firsts = [], [], [], []
+    sol = None
+    estimate = float("inf")
+
+    def record(solution):
+        f = midplane_force(solution)
+        spacings.append(solution.spacing)
+        totals.append(f.total)
+        osmotics.append(f.osmotic)
+        firsts.append(f.x_center * f.total)
+
+    box, _ = make_box(pair, h / 4.0, margin)
+    first_nodes = (box.nx_cells * box.coarse_spacing / (h / 4.0) + 1) * (
+        box.ny_cells * box.coarse_spacing / (h / 4.0) + 1)
+    if first_nodes > max_unknowns:
+        raise ValueError(f"max_unknowns = {max_unknowns} is too small: the third grid of the "
+                         f"ladder (spacing {h / 4:g}) already has {first_nodes:.3g} nodes; "
+                         "raise max_unknowns or the start spacing")
+    # The first three grids come from one nested multigrid solve.
+    ladder = solve_ladder(pair, surface, h / 4.0, count=3, method=method, rtol=rtol,
+                          margin=margin)
+    for solution in ladder[:0:-1]:
+        record(solution)
+    h /= 4.0
+    while True:
+        sol = ladder[0] if sol is None else solve(pair, surface, spacing=h, method=method,
+                                                  rtol=rtol, margin=margin)
+        record(sol)
+        best = extrapolate(spacings, totals)
+        floor = 0.05 * abs(totals[-1] - best)
+        if len(spacings) >= 4:
+            estimate = max(abs(best - extrapolate(spacings[:-1], totals[:-1])), floor)
+        else:
+            # Three grids give no second extrapolation to compare with: use the (larger)
+            # difference to first-order Richardson on the two finest.
+            estimate = max(abs(best - (2 * totals[-1] - totals[-2])), floor)
+        if estimate <= accuracy * abs(best):
+            break
+        next_nodes = sol.grid.cC.size * 4
+        if next_nodes > max_unknowns:
+            warnings.warn(f"compute_force: estimated relative error {estimate / abs(best):.2g} "
+                          f"exceeds accuracy = {accuracy:g}; the next grid would need "
+                          f"{next_nodes:.3g} nodes (> max_unknowns = {max_unknowns})",
+                          RuntimeWarning, stacklevel=2)
+            break
+        h /= 2.0
+    total = best
+    osmotic = extrapolate(spacings, osmotics)
+    x_center = extrapolate(spacings, firsts) / total if total else float("nan")
+    xg = pair.centroid[0]
+    return Force(total=total, osmotic=osmotic, maxwell=total - osmotic, x_center=x_center,
+                 moment=(x_center - xg) * total, error_estimate=estimate,
+                 spacing=spacings[-1], unknowns=sol.unknowns,
+                 seconds=time.perf_counter() - start)

@@ -9,8 +9,8 @@ from .grid import Level
 
 # The coarsest grid is small; it is solved by smoothing until its residual has fallen by
 # this factor (or COARSE_SWEEPS run out), so the cycle's quality never hinges on it.
-COARSE_REDUCTION = 1e-10
-COARSE_SWEEPS = 20000
+COARSE_REDUCTION = 1e-6
+COARSE_SWEEPS = 5000
 # Local sweeps around each plate corner, per smoothing step (see `smooth_ends`).
 END_SWEEPS = 16
 
@@ -95,9 +95,9 @@ def coarse_solve(lev: Level, u, f, r) -> None:
 def vcycle(levels: list[Level], ws: Workspace, k: int, presmooth: int, postsmooth: int) -> float:
     """One FAS V-cycle on level k; the level's equation is A(u) = f with u, f in ``ws``.
 
-    Returns, for k = 0, the norm of the tau correction A_c(I u) - R A(u) that FAS puts
-    on the coarse right-hand side: about 3 times the fine truncation error for a
-    second-order scheme (see `pbgrid.solver`). Other levels return 0.
+    Returns the norm of the tau correction A_c(I u) - R A(u) that FAS puts on the coarse
+    right-hand side: about 3 times the truncation error of level k for a second-order
+    scheme (see `pbgrid.solver`); 0 on the coarsest level.
     """
     lev, u, f, r = levels[k], ws.u[k], ws.f[k], ws.r[k]
     if k == len(levels) - 1:
@@ -113,10 +113,8 @@ def vcycle(levels: list[Level], ws: Workspace, k: int, presmooth: int, postsmoot
     restrict(lev, r, fc)                 # fc = R r
     operator(coarse, uc, ws.tmp[k + 1])
     fc += ws.tmp[k + 1]                  # fc = A_c(I u) + R (f - A u)
-    tau = 0.0
-    if k == 0:                           # tau = fc - R f
-        restrict(lev, f, ws.tmp[k + 1])
-        tau = norm(coarse, fc - ws.tmp[k + 1])
+    restrict(lev, f, ws.tmp[k + 1])      # tau = fc - R f
+    tau = norm(coarse, fc - ws.tmp[k + 1])
     vcycle(levels, ws, k + 1, presmooth, postsmooth)
     uc -= u_start                        # the coarse correction
     prolong_add(lev, uc, u)

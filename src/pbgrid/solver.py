@@ -195,6 +195,43 @@ def solve_levels(levels: list[Level], f: np.ndarray | None = None, method: str =
     return _solve_sor(levels, f, rtol, atol, maxiter or 200_000, callback)
 
 
+def solve_ladder(pair: PlatePair, surface: Surface, spacing: float, count: int = 3,
+                 method: str = "fas", rtol: float = 1e-3, atol: float = 0.0,
+                 maxiter: int | None = None, margin: float = DEFAULT_MARGIN) -> list[Solution]:
+    """Converged solutions at ``spacing``, 2 ``spacing``, ... (``count`` grids, finest first).
+
+    With FAS the grids are the levels of one hierarchy, each converged in turn from the
+    interpolated coarser solution (nested iteration), so the whole ladder costs little
+    more than the finest solve. With SOR each grid is solved on its own.
+    """
+    h, margin, maxiter = _check_options(pair, surface, spacing, method, rtol, atol, maxiter,
+                                        margin)
+    count = V.integer("count", count, low=1)
+    start = time.perf_counter()
+    levels = build_levels(pair, surface.u0, h, margin)
+    if count > len(levels):
+        raise ValueError(f"count = {count} grids need spacing * 2**{count - 1} <= "
+                         f"{coarsest_spacing_limit(pair):g}; spacing = {h:g} allows "
+                         f"{len(levels)}")
+    if method == "sor":
+        return [solve(pair, surface, spacing=h * 2**k, method="sor", rtol=rtol, atol=atol,
+                      maxiter=maxiter, margin=margin) for k in range(count)]
+    results = _solve_fas(levels, np.zeros(levels[0].shape), rtol, atol, maxiter or 60, 2, 2,
+                         None, nested=True)
+    seconds = time.perf_counter() - start
+    out = []
+    for k in range(count):
+        u, history, iterations, tau = results[k]
+        lev = levels[k]
+        potential = xr.DataArray(u, coords={"x": lev.x, "y": lev.y}, dims=("x", "y"),
+                                 name="potential")
+        out.append(Solution(potential=potential, pair=pair, surface=surface, grid=lev,
+                            method="fas", residual_history=history, iterations=iterations,
+                            converged=True, truncation_error=tau, seconds=seconds,
+                            levels=levels[k:]))
+    return out
+
+
 def _target(tau_norm: float, rtol: float, atol: float) -> float:
     return max(atol, rtol * tau_norm)
 
@@ -206,34 +243,47 @@ def _fail(method, r, target, it):
         f"target {target:.3e}", residual=r, target=target, iterations=it)
 
 
-def _solve_fas(levels, f, rtol, atol, maxiter, presmooth, postsmooth, callback):
+def _solve_fas(levels, f, rtol, atol, maxiter, presmooth, postsmooth, callback,
+               nested=False):
+    """Full multigrid. With ``nested``, every level is converged in turn (coarse to fine)
+    and (u, history, iterations, tau) is returned for each, finest first; otherwise the
+    coarser levels get one V-cycle each, as in textbook FMG, and only the finest is
+    returned."""
     ws = MG.Workspace(levels)
     ws.f[0][:] = f
     for k in range(len(levels) - 1):
         MG.restrict(levels[k], ws.f[k], ws.f[k + 1])
-    # Full multigrid: solve on the coarsest grid, then interpolate and cycle upwards.
     last = len(levels) - 1
     MG.coarse_solve(levels[last], ws.u[last], ws.f[last], ws.r[last])
+    results = []
     for k in range(last - 1, -1, -1):
         lev = levels[k]
         MG.K.interpolate(ws.u[k + 1], ws.u[k])
         inactive = lev.active == 0
         ws.u[k][inactive] = lev.fixed[inactive]
-        if k > 0:
+        if k == 0 or nested:
+            results.append(_cycle_to_tolerance(levels, ws, k, rtol, atol, maxiter, presmooth,
+                                               postsmooth, callback if k == 0 else None))
+        else:
             MG.vcycle(levels, ws, k, presmooth, postsmooth)
-    fine, u, f, r = levels[0], ws.u[0], ws.f[0], ws.r[0]
+    return results[::-1] if nested else results[0]
+
+
+def _cycle_to_tolerance(levels, ws, k, rtol, atol, maxiter, presmooth, postsmooth, callback):
+    lev, u, f, r = levels[k], ws.u[k], ws.f[k], ws.r[k]
+    # A nested level's right-hand side is the restricted one, not an FAS one.
     history = []
     for it in range(1, maxiter + 1):
-        tau = MG.vcycle(levels, ws, 0, presmooth, postsmooth) / 3.0
-        MG.residual(fine, u, f, r)
-        res = MG.norm(fine, r)
+        tau = MG.vcycle(levels, ws, k, presmooth, postsmooth) / 3.0
+        MG.residual(lev, u, f, r)
+        res = MG.norm(lev, r)
         history.append(res)
         if callback is not None:
             callback(it, res)
         if not np.isfinite(res):
             _fail("fas", res, _target(tau, rtol, atol), it)
         if res <= _target(tau, rtol, atol):
-            return u, history, it, tau
+            return u.copy(), history, it, tau
     _fail("fas", res, _target(tau, rtol, atol), maxiter)
 
 
