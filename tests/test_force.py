@@ -1,0 +1,134 @@
+"""Force on plate 1: mid-plane vs contour, exact limits, symmetry, honest error estimates."""
+
+import numpy as np
+import pytest
+
+import pbgrid
+from pbgrid import gallery
+from pbgrid.force import extrapolate
+
+
+CONFIGS = [  # length, gap, angle, u0
+    (2.0, 1.0, 0.0, 4.0),
+    (2.0, 0.5, 30.0, 2.0),
+    (3.0, 0.25, 60.0, 4.0),
+    (2.0, 3.0, 90.0, 6.0),
+]
+
+
+def rectangles(pair, h):
+    xmin, xmax, ymin, ymax = pair.bounds
+    yield (xmin - 1.0, xmax + 1.0, 0.0, ymax + 1.0)                    # on the mid-plane
+    if ymin / 2.0 <= ymin - 2 * h:                                     # room between plates
+        yield (xmin - 0.5, xmax + 2.0, ymin / 2.0, ymax + 0.5)
+    yield (xmin - 3 * h, xmax + 3 * h, max(0.0, ymin - 3 * h), ymax + 3 * h)  # tight
+
+
+@pytest.mark.parametrize("config", CONFIGS)
+def test_midplane_force_equals_contour_force(config):
+    """Both integrals of the divergence-free stress agree within their discretisation error."""
+    L, D, angle, u0 = config
+    pair = pbgrid.PlatePair(L, D, angle)
+    sols = [pbgrid.solve(pair, pbgrid.ConstantPotential(u0), spacing=h, rtol=1e-6)
+            for h in (1 / 16, 1 / 32)]
+    mid = [pbgrid.midplane_force(s) for s in sols]
+    for rect in rectangles(pair, 1 / 16):
+        cont = [pbgrid.contour_force(s, rect) for s in sols]
+        discretisation = abs(mid[1].total - mid[0].total) + abs(cont[1].fy - cont[0].fy)
+        assert abs(cont[1].fy - mid[1].total) <= discretisation + 1e-9
+        assert abs(cont[1].fy - mid[1].total) <= 0.02 * mid[1].total
+        # Mirror symmetry makes the force normal to the mid-plane.
+        assert abs(cont[1].fx) <= 0.02 * mid[1].total
+        # Same moment about the centroid from the contour.
+        assert abs(cont[1].moment - mid[1].moment) <= 0.05 * abs(mid[1].total) * L + 1e-9
+
+
+def test_contour_rejects_bad_rectangles():
+    sol = pbgrid.solve(pbgrid.PlatePair(2.0, 1.0), pbgrid.ConstantPotential(1.0), spacing=1 / 8)
+    with pytest.raises(ValueError, match="must enclose plate 1"):
+        pbgrid.contour_force(sol, (0.5, 3.0, 0.0, 2.0))          # cuts through the plate
+    with pytest.raises(ValueError, match="must lie inside the box"):
+        pbgrid.contour_force(sol, (-100.0, 3.0, 0.0, 2.0))
+    with pytest.raises(TypeError, match="rectangle must be"):
+        pbgrid.contour_force(sol, "everything")
+
+
+def test_long_parallel_plates_tend_to_langmuir_pressure():
+    """F_total / L -> P, and F_total - L P (the two ends) stays bounded as L grows."""
+    u0, gap = 4.0, 1.0
+    P = gallery.parallel_plates_pressure(gap, u0)
+    ends = []
+    for L in (5.0, 10.0, 20.0, 40.0):
+        f = pbgrid.compute_force(pbgrid.PlatePair(L, gap), pbgrid.ConstantPotential(u0),
+                                 accuracy=3e-3)
+        ends.append(f.total - L * P)
+        assert f.osmotic < f.total
+    ends = np.array(ends)
+    assert np.all(ends > 0)                               # the ends add repulsion
+    assert ends.max() - ends.min() < 0.05 * ends.mean()   # and do not grow with L
+    # F/L approaches P like 1/L.
+    assert abs(ends[-1] / 40.0) < 0.02 * P
+
+
+@pytest.mark.parametrize("u0", [2.0, -2.0])
+def test_parallel_plates_have_no_moment(u0):
+    sol = pbgrid.solve(pbgrid.PlatePair(3.0, 0.5), pbgrid.ConstantPotential(u0), spacing=1 / 16)
+    f = pbgrid.midplane_force(sol)
+    assert f.x_center == pytest.approx(1.5, abs=1e-10)
+    assert abs(f.moment) < 1e-9 * f.total
+    # The field itself is symmetric about the plates' centre.
+    u = sol.potential
+    xs = u.x.values[(u.x.values > -2) & (u.x.values < 5)]
+    np.testing.assert_allclose(u.sel(x=xs).values, u.sel(x=3.0 - xs, method="nearest").values,
+                               atol=1e-7)
+
+
+def test_sign_of_potential_does_not_change_force():
+    pair = pbgrid.PlatePair(2.0, 0.5, 40.0)
+    a = pbgrid.midplane_force(pbgrid.solve(pair, pbgrid.ConstantPotential(3.0), spacing=1 / 16))
+    b = pbgrid.midplane_force(pbgrid.solve(pair, pbgrid.ConstantPotential(-3.0), spacing=1 / 16))
+    for name in ("total", "osmotic", "maxwell", "x_center", "moment"):
+        assert getattr(a, name) == pytest.approx(getattr(b, name), rel=1e-9)
+
+
+def test_inclined_plates_push_their_near_ends_apart():
+    """The traction is largest near the narrow end, so the line of action lies between the
+    near end and the centroid and the moment is clockwise (it opens the V further)."""
+    pair = pbgrid.PlatePair(4.0, 0.5, 30.0)
+    f = pbgrid.midplane_force(pbgrid.solve(pair, pbgrid.ConstantPotential(4.0), spacing=1 / 16))
+    assert 0 < f.x_center < pair.centroid[0]
+    assert f.moment < 0
+    assert 0 < f.maxwell < f.total
+
+
+def test_extrapolation_model_is_exact_for_its_model():
+    hs = [0.25, 0.125, 0.0625]
+    values = [3.0 + 2.0 * h - 5.0 * h**2 for h in hs]
+    assert extrapolate(hs, values) == pytest.approx(3.0, rel=1e-12)
+
+
+@pytest.mark.parametrize("config", CONFIGS)
+def test_error_estimate_is_honest(config):
+    """A loose request's true error (against a much tighter one) is within 2x its estimate."""
+    L, D, angle, u0 = config
+    pair, surface = pbgrid.PlatePair(L, D, angle), pbgrid.ConstantPotential(u0)
+    loose = pbgrid.compute_force(pair, surface, accuracy=2e-2)
+    tight = pbgrid.compute_force(pair, surface, accuracy=2e-4)
+    assert tight.error_estimate <= 2e-4 * tight.total
+    assert abs(loose.total - tight.total) <= 2.0 * loose.error_estimate + tight.error_estimate
+    assert loose.spacing >= tight.spacing
+
+
+def test_compute_force_bad_input():
+    pair, surface = pbgrid.PlatePair(2.0, 1.0), pbgrid.ConstantPotential(1.0)
+    with pytest.raises(ValueError, match="accuracy = 0 must be > 0"):
+        pbgrid.compute_force(pair, surface, accuracy=0.0)
+    with pytest.raises(ValueError, match="max_unknowns = 1000 is too small"):
+        pbgrid.compute_force(pair, surface, max_unknowns=1000)
+
+
+def test_compute_force_warns_when_budget_runs_out():
+    with pytest.warns(RuntimeWarning, match="exceeds accuracy"):
+        f = pbgrid.compute_force(pbgrid.PlatePair(2.0, 1.0, 30.0), pbgrid.ConstantPotential(4.0),
+                                 accuracy=1e-7, max_unknowns=300_000)
+    assert f.error_estimate > 1e-7 * f.total
