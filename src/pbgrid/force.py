@@ -150,13 +150,14 @@ def contour_force(solution: Solution, rectangle) -> ContourForce:
         x0, x1, y0, y1 = (float(v) for v in rectangle)
     except (TypeError, ValueError):
         raise TypeError(f"rectangle must be (x0, x1, y0, y1), got {rectangle!r}") from None
+    hy = lev.hy
     i0, i1 = int(round((x0 - x[0]) / h)), int(round((x1 - x[0]) / h))
-    j0, j1 = int(round(y0 / h)), int(round(y1 / h))
+    j0, j1 = int(round(y0 / hy)), int(round(y1 / hy))
     if not (0 < i0 < i1 < x.size - 1 and 0 <= j0 < j1 < y.size - 1):
         raise ValueError(f"rectangle = {tuple(rectangle)} must lie inside the box "
                          f"x in ({x[0]:g}, {x[-1]:g}), y in [0, {y[-1]:g}) with x0 < x1, y0 < y1")
     xmin, xmax, ymin, ymax = solution.pair.bounds
-    clear = 2 * h
+    clear = 2 * max(h, hy)
     tol = 1e-9
     if not (x[i0] <= xmin - clear + tol and x[i1] >= xmax + clear - tol
             and y[j0] <= ymin - clear + tol and y[j1] >= ymax + clear - tol):
@@ -168,29 +169,29 @@ def contour_force(solution: Solution, rectangle) -> ContourForce:
     ux = np.zeros_like(u)
     uy = np.zeros_like(u)
     ux[1:-1, :] = (u[2:, :] - u[:-2, :]) / (2 * h)
-    uy[:, 1:-1] = (u[:, 2:] - u[:, :-2]) / (2 * h)
+    uy[:, 1:-1] = (u[:, 2:] - u[:, :-2]) / (2 * hy)
     osm = 2.0 * (np.cosh(u) - 1.0)
     txx = -osm + ux**2 - uy**2
     tyy = -osm + uy**2 - ux**2
     txy = 2.0 * ux * uy
     xg, yg = solution.pair.centroid
 
-    def trapezoid(values):
-        return h * (values.sum() - 0.5 * (values[0] + values[-1]))
+    def trapezoid(values, step):
+        return step * (values.sum() - 0.5 * (values[0] + values[-1]))
 
     X, Y = np.meshgrid(x, y, indexing="ij")
     fx = fy = mz = 0.0
     # Each edge: traction t = T n with the outward normal n; moment (r - r_g) x t.
-    for sl, (nx_, ny_) in (((slice(i0, i1 + 1), j0), (0.0, -1.0)),
-                           ((slice(i0, i1 + 1), j1), (0.0, 1.0)),
-                           ((i0, slice(j0, j1 + 1)), (-1.0, 0.0)),
-                           ((i1, slice(j0, j1 + 1)), (1.0, 0.0))):
+    for sl, (nx_, ny_), step in (((slice(i0, i1 + 1), j0), (0.0, -1.0), h),
+                                 ((slice(i0, i1 + 1), j1), (0.0, 1.0), h),
+                                 ((i0, slice(j0, j1 + 1)), (-1.0, 0.0), hy),
+                                 ((i1, slice(j0, j1 + 1)), (1.0, 0.0), hy)):
         tx = txx[sl] * nx_ + txy[sl] * ny_
         ty = txy[sl] * nx_ + tyy[sl] * ny_
         rx, ry = X[sl] - xg, Y[sl] - yg
-        fx += trapezoid(tx)
-        fy += trapezoid(ty)
-        mz += trapezoid(rx * ty - ry * tx)
+        fx += trapezoid(tx, step)
+        fy += trapezoid(ty, step)
+        mz += trapezoid(rx * ty - ry * tx, step)
     return ContourForce(fx=float(fx), fy=float(fy), moment=float(mz),
                         rectangle=(float(x[i0]), float(x[i1]), float(y[j0]), float(y[j1])))
 
@@ -286,9 +287,8 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
         osmotics.append(f.osmotic)
         firsts.append(f.x_center * f.total)
 
-    box, _ = make_box(pair, h / 4.0, margin)
-    first_nodes = (box.nx_cells * box.coarse_spacing / (h / 4.0) + 1) * (
-        box.ny_cells * box.coarse_spacing / (h / 4.0) + 1)
+    box, _, (hx, hy) = make_box(pair, h / 4.0, margin)
+    first_nodes = np.prod(box.nodes(hx, hy))
     if first_nodes > max_unknowns:
         raise ValueError(f"max_unknowns = {max_unknowns} is too small: the third grid of the "
                          f"ladder (spacing {h / 4:g}) already has {first_nodes:.3g} nodes; "
@@ -298,10 +298,12 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
                           margin=margin)
     for solution in ladder[:0:-1]:
         record(solution)
-    h /= 4.0
     while True:
-        sol = ladder[0] if sol is None else solve(pair, surface, spacing=h, method=method,
-                                                  rtol=rtol, margin=margin)
+        if sol is None:
+            sol = ladder[0]
+        else:
+            sol = solve(pair, surface, spacing=(sol.grid.hx / 2, sol.grid.hy / 2),
+                        method=method, rtol=rtol, margin=margin)
         record(sol)
         best = extrapolate(spacings, totals)
         floor = 0.05 * abs(totals[-1] - best)
@@ -320,7 +322,6 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
                           f"{next_nodes:.3g} nodes (> max_unknowns = {max_unknowns})",
                           RuntimeWarning, stacklevel=2)
             break
-        h /= 2.0
     total = best
     osmotic = extrapolate(spacings, osmotics)
     x_center = extrapolate(spacings, firsts) / total if total else float("nan")

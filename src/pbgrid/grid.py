@@ -38,7 +38,8 @@ END_WINDOW = 8
 class Level:
     """One grid of the hierarchy with its rediscretised operator."""
 
-    h: float
+    hx: float
+    hy: float
     x: np.ndarray
     y: np.ndarray
     cE: np.ndarray
@@ -61,26 +62,36 @@ class Level:
         return self.cC.shape
 
     @property
+    def h(self) -> float:
+        """The x spacing; hy / hx is the same on every level and every refinement."""
+        return self.hx
+
+    @property
     def unknowns(self) -> int:
         return int(self.active.sum())
 
 
 @dataclass(frozen=True)
 class Box:
-    """The half domain [x0, x0 + nx_c H] x [0, ny_c H] in units of the coarsest spacing H."""
+    """The half domain [x0, x0 + nx_cells Hx] x [0, ny_cells Hy], Hx, Hy the coarsest spacings."""
 
     x0: float
-    coarse_spacing: float
+    coarse_hx: float
+    coarse_hy: float
     nx_cells: int   # on the coarsest level
     ny_cells: int
 
     @property
     def x1(self) -> float:
-        return self.x0 + self.nx_cells * self.coarse_spacing
+        return self.x0 + self.nx_cells * self.coarse_hx
 
     @property
     def y1(self) -> float:
-        return self.ny_cells * self.coarse_spacing
+        return self.ny_cells * self.coarse_hy
+
+    def nodes(self, hx: float, hy: float) -> tuple[int, int]:
+        return (self.nx_cells * int(round(self.coarse_hx / hx)) + 1,
+                self.ny_cells * int(round(self.coarse_hy / hy)) + 1)
 
 
 def coarsest_spacing_limit(pair: PlatePair) -> float:
@@ -93,20 +104,43 @@ def coarsest_spacing_limit(pair: PlatePair) -> float:
     return min(1.0, pair.length / 2.0)
 
 
-def make_box(pair: PlatePair, spacing: float, margin: float = DEFAULT_MARGIN) -> tuple[Box, int]:
-    """Box around plate 1 and the number of coarsenings for the finest ``spacing``.
+def aligned_spacings(pair: PlatePair, spacing: float, multiple: int = 1) -> tuple[float, float]:
+    """Spacings (hx, hy) <= about ``spacing`` that put both plate ends on grid lines.
 
-    The coarsest spacing is ``spacing * 2**k`` with the largest k that keeps it below
-    `coarsest_spacing_limit`, so halving ``spacing`` keeps the same box and adds a level.
+    hy divides gap/2, so the near end (0, gap/2) is a node; hx divides the plate's
+    x-extent L cos(angle/2), so the far end lies on a vertical grid line, where the cut
+    distances see it exactly. With an end between grid lines the unresolved piece of
+    plate (up to one cell) changes the force by an irregular O(h) amount from grid to
+    grid, which spoils extrapolation. hx is chosen as close to hy as that allows.
+    With ``multiple`` = 2**k the ends stay on grid lines after k coarsenings too.
     """
+    half_gap = pair.gap / 2.0
+    hy = half_gap / (multiple * max(1, math.ceil(half_gap / (spacing * multiple) - 1e-9)))
+    extent = pair.length * pair.direction[0]
+    cells = multiple * max(1, round(extent / (hy * multiple)))
+    hx = extent / cells if extent >= hy * multiple else hy
+    return hx, hy
+
+
+def make_box(pair: PlatePair, spacing, margin: float = DEFAULT_MARGIN) -> tuple[Box, int, tuple]:
+    """Box around plate 1, number of coarsenings and the finest (hx, hy).
+
+    ``spacing`` is a nominal spacing (see `aligned_spacings`) or an exact (hx, hy). The
+    coarsest spacings are (hx, hy) * 2**k with the largest k that keeps both below
+    `coarsest_spacing_limit`, so halving the spacings keeps the box and adds a level.
+    """
+    hx, hy = (aligned_spacings(pair, spacing) if np.ndim(spacing) == 0
+              else (float(spacing[0]), float(spacing[1])))
     hmax = coarsest_spacing_limit(pair)
-    k = max(0, int(math.floor(math.log2(hmax / spacing) + 1e-9)))
-    H = spacing * 2 ** k
+    # 1.25: aligned spacings may exceed the nominal one by a little.
+    k = max(0, int(math.floor(math.log2(1.25 * hmax / max(hx, hy)))))
+    Hx, Hy = hx * 2 ** k, hy * 2 ** k
     xmin, xmax, _, ymax = pair.bounds
-    ix0 = math.floor((xmin - margin) / H)
-    ix1 = math.ceil((xmax + margin) / H)
-    iy1 = math.ceil((ymax + margin) / H)
-    return Box(x0=ix0 * H, coarse_spacing=H, nx_cells=ix1 - ix0, ny_cells=iy1), k
+    ix0 = math.floor((xmin - margin) / Hx)
+    ix1 = math.ceil((xmax + margin) / Hx)
+    iy1 = math.ceil((ymax + margin) / Hy)
+    box = Box(x0=ix0 * Hx, coarse_hx=Hx, coarse_hy=Hy, nx_cells=ix1 - ix0, ny_cells=iy1)
+    return box, k, (hx, hy)
 
 
 def _cuts(pair: PlatePair, x: np.ndarray, y: np.ndarray):
@@ -116,7 +150,7 @@ def _cuts(pair: PlatePair, x: np.ndarray, y: np.ndarray):
     else the fraction of h to the first crossing) and a boolean mask of nodes on or
     inside the plate.
     """
-    h = x[1] - x[0]
+    hx, hy = x[1] - x[0], y[1] - y[0]
     nx, ny = x.size, y.size
     X, Y = np.meshgrid(x, y, indexing="ij")
     tE = np.ones((nx, ny)); tW = np.ones((nx, ny))
@@ -125,8 +159,8 @@ def _cuts(pair: PlatePair, x: np.ndarray, y: np.ndarray):
     for x0, y0, x1, y1 in pair.segments:
         on |= _distance_to_segment(X, Y, x0, y0, x1, y1) < ON_PLATE
         # Rows y = y_j (arrays viewed as [j, i]) and columns x = x_i ([i, j]).
-        _cut_lines(y, x, h, (y0, y1), (x0, x1), tE.T, tW.T)
-        _cut_lines(x, y, h, (x0, x1), (y0, y1), tN, tS)
+        _cut_lines(y, x, hx, (y0, y1), (x0, x1), tE.T, tW.T)
+        _cut_lines(x, y, hy, (x0, x1), (y0, y1), tN, tS)
     if pair.thickness > 0:
         on |= _inside(pair.corners, X, Y)
     return tE, tW, tN, tS, on
@@ -183,17 +217,17 @@ def _inside(corners, X, Y):
     return inside
 
 
-def build_level(pair: PlatePair, box: Box, h: float, plate_value, outer_value=None) -> Level:
-    """Rediscretise the operator on the grid of spacing ``h`` inside ``box``.
+def build_level(pair: PlatePair, box: Box, hx: float, hy: float, plate_value,
+                outer_value=None) -> Level:
+    """Rediscretise the operator on the grid of spacings (hx, hy) inside ``box``.
 
     ``plate_value`` is the Dirichlet value on the plate: a number, or a callable g(x, y)
     of arrays (used by manufactured-solution tests). ``outer_value`` is a callable for
     the far boundary, default 0.
     """
-    r = int(round(box.coarse_spacing / h))
-    nx, ny = box.nx_cells * r + 1, box.ny_cells * r + 1
-    x = box.x0 + h * np.arange(nx)
-    y = h * np.arange(ny)
+    nx, ny = box.nodes(hx, hy)
+    x = box.x0 + hx * np.arange(nx)
+    y = hy * np.arange(ny)
     tE, tW, tN, tS, on = _cuts(pair, x, y)
     active = np.ones((nx, ny), dtype=np.uint8)
     active[0, :] = active[-1, :] = 0
@@ -208,7 +242,7 @@ def build_level(pair: PlatePair, box: Box, h: float, plate_value, outer_value=No
     # The mirror image of the north arm on the mid-plane row.
     tS[:, 0] = tN[:, 0]
 
-    hE, hW, hN, hS = tE * h, tW * h, tN * h, tS * h
+    hE, hW, hN, hS = tE * hx, tW * hx, tN * hy, tS * hy
     cE = 2.0 / (hE * (hE + hW)); cW = 2.0 / (hW * (hE + hW))
     cN = 2.0 / (hN * (hN + hS)); cS = 2.0 / (hS * (hN + hS))
     cC = cE + cW + cN + cS
@@ -226,7 +260,7 @@ def build_level(pair: PlatePair, box: Box, h: float, plate_value, outer_value=No
         cut = t < 1.0
         to_b = cut | ~nb_active
         value = nb_fixed.copy()
-        value[cut] = g(X[cut] + dx * t[cut] * h, Y[cut] + dy * t[cut] * h)
+        value[cut] = g(X[cut] + dx * t[cut] * hx, Y[cut] + dy * t[cut] * hy)
         b += np.where(to_b, c * value, 0.0)
         c[to_b] = 0.0
     keep = active.astype(bool)
@@ -235,16 +269,19 @@ def build_level(pair: PlatePair, box: Box, h: float, plate_value, outer_value=No
     cC[~keep] = 1.0
     windows = []
     for cx, cy in pair.corners:
-        i, j = int(round((cx - box.x0) / h)), int(round(cy / h))
+        i, j = int(round((cx - box.x0) / hx)), int(round(cy / hy))
         windows.append((i - END_WINDOW, i + END_WINDOW + 1, j - END_WINDOW, j + END_WINDOW + 1))
-    return Level(h=h, x=x, y=y, cE=cE, cW=cW, cN=cN, cS=cS, cC=cC, b=b, active=active,
+    return Level(hx=hx, hy=hy, x=x, y=y, cE=cE, cW=cW, cN=cN, cS=cS, cC=cC, b=b, active=active,
                  fixed=fixed, on_plate=on, tE=tE, tW=tW, tN=tN, tS=tS,
                  end_windows=np.array(windows, dtype=np.int64))
 
 
-def build_levels(pair: PlatePair, plate_value, spacing: float,
+def build_levels(pair: PlatePair, plate_value, spacing,
                  margin: float = DEFAULT_MARGIN, outer_value=None) -> list[Level]:
-    """Finest-first list of levels, each with the plate rediscretised on it."""
-    box, k = make_box(pair, spacing, margin)
-    return [build_level(pair, box, spacing * 2 ** m, plate_value, outer_value)
+    """Finest-first list of levels, each with the plate rediscretised on it.
+
+    ``spacing``: nominal (aligned to the plate ends, see `aligned_spacings`) or (hx, hy).
+    """
+    box, k, (hx, hy) = make_box(pair, spacing, margin)
+    return [build_level(pair, box, hx * 2 ** m, hy * 2 ** m, plate_value, outer_value)
             for m in range(k + 1)]

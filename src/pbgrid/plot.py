@@ -36,9 +36,20 @@ def _mirrored(solution):
     u = np.asarray(solution.potential.transpose("x", "y").values)
     x = np.asarray(solution.potential["x"].values)
     y = np.asarray(solution.potential["y"].values)
-    y_full = np.concatenate([-y[:0:-1], y])
-    u_full = np.concatenate([u[:, :0:-1], u], axis=1)
+    first = 1 if y[0] == 0.0 else 0   # do not duplicate a row on the mid-plane
+    y_full = np.concatenate([-y[first:][::-1], y])
+    u_full = np.concatenate([u[:, first:][:, ::-1], u], axis=1)
     return x, y_full, u_full
+
+
+def _fit(lim, low, high):
+    """Shift the interval ``lim`` into [low, high], then clip it if still too long."""
+    a, b = lim
+    if a < low:
+        a, b = low, b + (low - a)
+    if b > high:
+        a, b = a - (b - high), high
+    return [max(a, low), b]
 
 
 def plot_force(solution, path: str | os.PathLike, title: str | None = None) -> None:
@@ -68,38 +79,44 @@ def plot_force(solution, path: str | os.PathLike, title: str | None = None) -> N
     """
     from .force import midplane_force, midplane_traction
 
-    fig = _figure(figsize=(7.5, 8.0), layout="constrained")
-    ax_u, ax_p = fig.subplots(2, 1, height_ratios=(1.3, 1.0))
     pair = solution.pair
     xmin, xmax, _, ymax = pair.bounds
-    xlim = (xmin - ZOOM_DEBYE, xmax + ZOOM_DEBYE)
-    ylim = (-(ymax + ZOOM_DEBYE), ymax + ZOOM_DEBYE)
+    xlim = [xmin - ZOOM_DEBYE, xmax + ZOOM_DEBYE]
+    ylim = [-(ymax + ZOOM_DEBYE), ymax + ZOOM_DEBYE]
+    # Size the potential panel to the zoom box at equal aspect, within reason; the box
+    # is widened to fill the panel once the layout is known (see the end).
+    width = 7.5
+    top = float(np.clip((width - 1.3) * (ylim[1] - ylim[0]) / (xlim[1] - xlim[0]), 2.8, 6.0))
+
+    fig = _figure(figsize=(width, top + 5.2), layout="constrained")
+    ax_u, ax_p = fig.subplots(2, 1, height_ratios=(top + 1.4, 3.4))
 
     # --- potential -------------------------------------------------------------------
     x, y, u = _mirrored(solution)
-    ix = (x >= xlim[0] - solution.spacing) & (x <= xlim[1] + solution.spacing)
-    iy = (y >= ylim[0] - solution.spacing) & (y <= ylim[1] + solution.spacing)
+    extent = (float(x[0]), float(x[-1]), float(y[0]), float(y[-1]))
+    pad = 0.5 * max(xlim[1] - xlim[0], ylim[1] - ylim[0])  # room to widen the box
+    ix = (x >= xlim[0] - pad) & (x <= xlim[1] + pad)
+    iy = (y >= ylim[0] - pad) & (y <= ylim[1] + pad)
     x, y, u = x[ix], y[iy], u[np.ix_(ix, iy)]
     lo, hi = float(min(u.min(), 0.0)), float(max(u.max(), 0.0))
     if hi - lo == 0.0:
         hi = lo + 1.0
     filled = ax_u.contourf(x, y, u.T, levels=np.linspace(lo, hi, 21), cmap="viridis")
-    fig.colorbar(filled, ax=ax_u, label=r"$u = ze\psi/kT$")
+    # On top, so that the potential panel keeps the traction panel's width.
+    fig.colorbar(filled, ax=ax_u, location="top", shrink=0.6, aspect=40,
+                 label=r"$u = ze\psi/kT$")
     corners = pair.corners
-    for sign, label in ((1.0, "plate 1"), (-1.0, "plate 2")):
+    for sign in (1.0, -1.0):
         c = np.vstack([corners, corners[:1]]) if len(corners) > 2 else corners
         ax_u.plot(c[:, 0], sign * c[:, 1], color="white", lw=2.5)
         ax_u.plot(c[:, 0], sign * c[:, 1], color="crimson", lw=1.2)
     ax_u.axhline(0.0, color="white", lw=0.6, ls=":")
-    ax_u.set_xlim(xlim)
-    ax_u.set_ylim(ylim)
-    ax_u.set_aspect("equal")
     ax_u.set_xlabel(r"$x\,/\,\lambda_D$")
     ax_u.set_ylabel(r"$y\,/\,\lambda_D$")
     u0 = getattr(solution.surface, "value", float("nan"))
-    ax_u.set_title(title if title is not None else
-                   f"L = {pair.length:g}, D = {pair.gap:g}, angle = {pair.angle:g} deg, "
-                   f"u0 = {u0:g}   (spacing {solution.spacing:g})")
+    fig.suptitle(title if title is not None else
+                 f"L = {pair.length:g}, D = {pair.gap:g}, angle = {pair.angle:g} deg, "
+                 f"u0 = {u0:g}   (spacing {solution.spacing:.4g})")
 
     # --- mid-plane traction ----------------------------------------------------------
     xp, osmotic, maxwell = midplane_traction(solution)
@@ -113,13 +130,29 @@ def plot_force(solution, path: str | os.PathLike, title: str | None = None) -> N
                     f"({100.0 * force.maxwell_fraction:.1f} %)")
     ax_p.axvline(force.x_center, color="gray", ls="--", lw=1.0,
                  label=f"line of action $x_c$ = {force.x_center:.3g}")
-    ax_p.set_xlim(xlim)
-    ax_p.set_ylim(bottom=0.0)
+    # Headroom above the curves for the legend (a long parallel pair fills the width).
+    ax_p.set_ylim(0.0, 1.45 * float(np.max(osmotic + maxwell)))
     ax_p.set_xlabel(r"$x\,/\,\lambda_D$")
     ax_p.set_ylabel(r"$p\,/\,n_0 kT$")
     ax_p.set_title("traction on the mid-plane y = 0 (force per depth in $n_0 kT \\lambda_D$)")
     ax_p.legend(loc="upper right", fontsize="small")
     ax_p.grid(alpha=0.3)
+    # Equal aspect by widening the zoom box to the panel's final shape (not with
+    # set_aspect, which would shrink the panel and misalign it with the traction panel).
+    fig.canvas.draw()
+    box = ax_u.get_window_extent()
+    shape = box.height / box.width
+    rx, ry = xlim[1] - xlim[0], ylim[1] - ylim[0]
+    if ry / rx < shape:
+        ylim = [-0.5 * shape * rx, 0.5 * shape * rx]
+    else:
+        grow = 0.5 * (ry / shape - rx)
+        xlim = [xlim[0] - grow, xlim[1] + grow]
+    xlim = _fit(xlim, extent[0], extent[1])
+    ylim = _fit(ylim, extent[2], extent[3])
+    ax_u.set_xlim(xlim)
+    ax_u.set_ylim(ylim)
+    ax_p.set_xlim(xlim)
     fig.savefig(os.fspath(path), dpi=120)
 
 

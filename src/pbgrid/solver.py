@@ -14,7 +14,8 @@ from . import _validate as V
 from . import multigrid as MG
 from .errors import ConvergenceError
 from .geometry import ConstantCharge, ConstantPotential, PlatePair, Surface
-from .grid import DEFAULT_MARGIN, Level, build_levels, coarsest_spacing_limit
+from .grid import (DEFAULT_MARGIN, Level, aligned_spacings, build_levels,
+                   coarsest_spacing_limit, make_box)
 from .sor import optimal_omega
 
 __all__ = ["Solution", "solve", "default_spacing"]
@@ -100,11 +101,19 @@ def _check_options(pair, surface, spacing, method, rtol, atol, maxiter, margin):
                          "not supported yet; use thickness=0 (a thin plate)")
     if method not in METHODS:
         raise ValueError(f"method = {method!r} is not one of {METHODS}")
-    h = default_spacing(pair) if spacing is None else V.real("spacing", spacing, positive=True)
-    hmax = coarsest_spacing_limit(pair) / 2.0
-    if h > hmax:
-        raise ValueError(f"spacing = {h:g} is too coarse for this plate; give at most "
+    if spacing is None:
+        spacing = default_spacing(pair)
+    elif np.ndim(spacing) == 1 and len(spacing) == 2:
+        spacing = (V.real("spacing hx", spacing[0], positive=True),
+                   V.real("spacing hy", spacing[1], positive=True))
+    else:
+        spacing = V.real("spacing", spacing, positive=True)
+    _, levels, (hx, hy) = make_box(pair, spacing, 1.0)
+    if levels < 1:
+        hmax = coarsest_spacing_limit(pair) / 2.0
+        raise ValueError(f"spacing = {spacing} is too coarse for this plate; give at most "
                          f"{hmax:g} (half of min(1, length/2))")
+    h = spacing
     V.real("rtol", rtol, positive=True)
     V.real("atol", atol, nonnegative=True)
     margin = V.real("margin", margin, low=2.0, high=1e3,
@@ -112,9 +121,9 @@ def _check_options(pair, surface, spacing, method, rtol, atol, maxiter, margin):
     if maxiter is not None:
         maxiter = V.integer("maxiter", maxiter, low=1)
     xmin, xmax, _, ymax = pair.bounds
-    nodes = ((xmax - xmin + 2 * margin + 2) / h) * ((ymax + margin + 1) / h)
+    nodes = ((xmax - xmin + 2 * margin + 2) / hx) * ((ymax + margin + 1) / hy)
     if nodes > MAX_NODES:
-        raise ValueError(f"spacing = {h:g} needs about {nodes:.3g} grid nodes, more than "
+        raise ValueError(f"spacing = {spacing} needs about {nodes:.3g} grid nodes, more than "
                          f"the {MAX_NODES:.0e} allowed; use a larger spacing")
     return h, margin, maxiter
 
@@ -129,8 +138,10 @@ def solve(pair: PlatePair, surface: Surface, spacing: float | None = None, metho
     ----------
     pair : PlatePair
     surface : ConstantPotential
-    spacing : float, optional
-        Finest grid spacing in Debye lengths; default `default_spacing(pair)`.
+    spacing : float or (float, float), optional
+        Finest grid spacing in Debye lengths; default `default_spacing(pair)`. A number
+        is an upper bound: the actual (hx, hy) are adjusted down so that both plate ends
+        lie on grid lines (`pbgrid.grid.aligned_spacings`); a pair is used exactly.
     method : {"fas", "sor"}
         Full multigrid with FAS V(presmooth, postsmooth) cycles and a pointwise Newton
         red-black Gauss-Seidel smoother, or nonlinear red-black SOR.
@@ -208,14 +219,16 @@ def solve_ladder(pair: PlatePair, surface: Surface, spacing: float, count: int =
                                         margin)
     count = V.integer("count", count, low=1)
     start = time.perf_counter()
+    if np.ndim(h) == 0:         # keep the plate ends on grid lines on all ``count`` grids
+        h = aligned_spacings(pair, h, multiple=2 ** (count - 1))
     levels = build_levels(pair, surface.u0, h, margin)
-    if count > len(levels):
-        raise ValueError(f"count = {count} grids need spacing * 2**{count - 1} <= "
-                         f"{coarsest_spacing_limit(pair):g}; spacing = {h:g} allows "
-                         f"{len(levels)}")
+    if count > len(levels) - 1:
+        raise ValueError(f"count = {count} grids need spacing * 2**{count} <= "
+                         f"{coarsest_spacing_limit(pair):g}; spacing = {h} allows "
+                         f"{len(levels) - 1}")
     if method == "sor":
-        return [solve(pair, surface, spacing=h * 2**k, method="sor", rtol=rtol, atol=atol,
-                      maxiter=maxiter, margin=margin) for k in range(count)]
+        return [solve(pair, surface, spacing=(lev.hx, lev.hy), method="sor", rtol=rtol,
+                      atol=atol, maxiter=maxiter, margin=margin) for lev in levels[:count]]
     results = _solve_fas(levels, np.zeros(levels[0].shape), rtol, atol, maxiter or 60, 2, 2,
                          None, nested=True)
     seconds = time.perf_counter() - start

@@ -1,0 +1,288 @@
+"""The `pbgrid` command line: output contract, physical units, one-line errors, exit codes."""
+
+import json
+import math
+import runpy
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import pytest
+
+import pbgrid
+from pbgrid import cli
+from pbgrid.cli import JSON_KEYS, main
+
+SMALL = ["--length", "2", "--gap", "1", "--potential", "2"]
+FAST = SMALL + ["--spacing", "0.125"]
+
+
+def run(capsys, *args):
+    code = main(["force", *args] if args and args[0].startswith("--") else list(args))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def table_value(out, key, column):
+    """Number in a result row of the table: column 1 dimensionless, 2 SI."""
+    for line in out.splitlines():
+        words = line.split()
+        if words and words[0] == key:
+            return float(words[column])
+    raise AssertionError(f"no row {key!r} in:\n{out}")
+
+
+# ---------------------------------------------------------------- output contract
+def test_json_single_solve_matches_library(capsys):
+    code, out, err = run(capsys, *FAST, "--json")
+    assert code == 0 and err == ""
+    record = json.loads(out)
+    assert tuple(record) == JSON_KEYS
+    sol = pbgrid.solve(pbgrid.PlatePair(2.0, 1.0), pbgrid.ConstantPotential(2.0), spacing=0.125)
+    force = pbgrid.midplane_force(sol)
+    assert record["F_total"] == pytest.approx(force.total, rel=1e-12)
+    assert record["F_osmotic"] == pytest.approx(force.osmotic, rel=1e-12)
+    assert record["F_maxwell"] == pytest.approx(force.maxwell, rel=1e-12)
+    assert record["x_center"] == pytest.approx(force.x_center, rel=1e-12)
+    assert record["moment"] == pytest.approx(force.moment, abs=1e-9)
+    assert record["error_estimate"] is None  # NaN from a single solve
+    assert record["unknowns"] == sol.unknowns
+    assert record["seconds"] >= 0
+
+
+def test_json_extrapolated_matches_compute_force(capsys):
+    code, out, _ = run(capsys, *SMALL, "--angle", "10", "--accuracy", "0.05", "--json")
+    assert code == 0
+    record = json.loads(out)
+    assert tuple(record) == JSON_KEYS
+    force = pbgrid.compute_force(pbgrid.PlatePair(2.0, 1.0, angle=10.0),
+                                 pbgrid.ConstantPotential(2.0), accuracy=0.05)
+    assert record["F_total"] == pytest.approx(force.total, rel=1e-10)
+    assert record["x_center"] == pytest.approx(force.x_center, rel=1e-10)
+    assert record["error_estimate"] == pytest.approx(force.error_estimate, rel=1e-10)
+    assert 0 < record["error_estimate"] <= 0.05 * record["F_total"]
+
+
+def test_table(capsys):
+    code, out, err = run(capsys, *FAST)
+    assert code == 0 and err == ""
+    for key in JSON_KEYS:
+        assert key in out
+    total = table_value(out, "F_total", 1)
+    maxwell = table_value(out, "F_maxwell", 1)
+    assert f"({100 * maxwell / total:.3g} % of F_total)" in out
+    assert "SI" not in out.split("results")[1]  # no SI column without a concentration
+
+
+def test_sign_of_potential_does_not_matter(capsys):
+    # "-2" is glued to its flag, so argparse does not take it for an option.
+    _, plus, _ = run(capsys, *FAST, "--json")
+    code, minus, _ = run(capsys, "--length", "2", "--gap", "1", "--potential", "-2",
+                         "--spacing", "0.125", "--json")
+    assert code == 0
+    assert json.loads(minus)["F_total"] == pytest.approx(json.loads(plus)["F_total"], rel=1e-9)
+
+
+# ---------------------------------------------------------------- physical units
+def test_physical_units_equal_si_of_dimensionless(capsys):
+    el = pbgrid.Electrolyte(1e-3)
+    length_nm = el.from_length(2.0) * 1e9
+    gap_m = el.from_length(1.0)
+    potential_mV = el.from_potential(2.0) * 1e3
+    physical = ["--concentration", "1e-3", "--length", f"{length_nm!r}nm",
+                "--gap", f"{gap_m!r} m", "--potential", f"{potential_mV!r} mV",
+                "--spacing", "0.125"]
+    _, out, _ = run(capsys, *FAST, "--json")
+    reference = json.loads(out)
+    code, table, err = run(capsys, *physical)
+    assert code == 0 and err == ""
+    assert table_value(table, "F_total", 2) == pytest.approx(
+        el.force_to_si(reference["F_total"]), rel=1e-5)
+    assert table_value(table, "F_osmotic", 2) == pytest.approx(
+        el.force_to_si(reference["F_osmotic"]), rel=1e-5)
+    assert table_value(table, "x_center", 2) == pytest.approx(
+        el.from_length(reference["x_center"]), rel=1e-5)
+    assert table_value(table, "F_total", 1) == pytest.approx(reference["F_total"], rel=1e-5)
+    assert "N/m" in table and "Debye length" in table and "9.62 nm" in table
+    # --json keeps exactly the dimensionless contract keys, also with a concentration.
+    code, out, _ = run(capsys, *physical, "--json")
+    record = json.loads(out)
+    assert code == 0 and tuple(record) == JSON_KEYS
+    assert record["F_total"] == pytest.approx(reference["F_total"], rel=1e-9)
+
+
+def test_salt_options_change_the_scales(capsys):
+    code, out, _ = run(capsys, "--concentration", "10mM", "--valence", "2",
+                       "--temperature", "310", "--permittivity", "70",
+                       "--length", "2 nm", "--gap", "1nm", "--potential", "0.02 V",
+                       "--spacing", "0.0625")
+    assert code == 0
+    el = pbgrid.Electrolyte(0.01, valence=2, temperature=310, relative_permittivity=70)
+    assert table_value(out, "length", 1) == pytest.approx(el.to_length(2e-9), rel=1e-5)
+    assert table_value(out, "potential", 2) == pytest.approx(el.to_potential(0.02), rel=1e-5)
+
+
+# ---------------------------------------------------------------- bad input: exit 2
+BAD = [
+    (["--length", "2", "--gap", "1", "--potential", "2", "--charge", "1"], "--charge"),
+    (["--length", "2", "--gap", "1"], "--potential"),
+    (["--gap", "1", "--potential", "2"], "--length"),
+    (["--length", "2", "--potential", "2"], "--gap"),
+    (["--length", "abc", "--gap", "1", "--potential", "2"], "'abc'"),
+    (["--length", "nan", "--gap", "1", "--potential", "2"], "nan"),
+    (["--length", "inf", "--gap", "1", "--potential", "2"], "inf"),
+    (["--length", "-1", "--gap", "1", "--potential", "2"], "-1"),
+    (["--length", "-1e-3", "--gap", "1", "--potential", "2"], "-0.001"),
+    (["--length", "2", "--gap", "0", "--potential", "2"], "gap = 0"),
+    (SMALL + ["--angle", "200"], "200"),
+    (SMALL + ["--angle", "-5"], "-5"),
+    (SMALL + ["--angle", "30deg"], "30deg"),
+    (["--length", "2", "--gap", "1", "--potential", "x1"], "'x1'"),
+    (["--length", "2", "--gap", "1", "--potential", "800"], "800"),
+    (["--length", "100nm", "--gap", "1", "--potential", "2"], "--concentration"),
+    (["--length", "2", "--gap", "1", "--potential", "25mV"], "--concentration"),
+    (SMALL + ["--concentration", "1e-3"], "--length 2 needs a unit"),
+    (["--length", "20nm", "--gap", "1nm", "--potential", "2", "--concentration", "1e-3"],
+     "--potential 2 needs a unit"),
+    (["--length", "2parsec", "--gap", "1nm", "--potential", "2mV", "--concentration", "1e-3"],
+     "parsec"),
+    (["--length", "-20nm", "--gap", "1nm", "--potential", "2mV", "--concentration", "1e-3"],
+     "-20nm"),
+    (["--length", "20nm", "--gap", "1nm", "--potential", "2mV", "--concentration", "-1"],
+     "-1"),
+    (["--length", "20nm", "--gap", "1nm", "--potential", "2mV", "--concentration", "lots"],
+     "lots"),
+    (["--length", "20nm", "--gap", "1nm", "--potential", "2mV", "--concentration", "1e-3",
+      "--temperature", "25"], "25"),
+    (["--length", "20nm", "--gap", "1nm", "--potential", "2mV", "--concentration", "1e-3",
+      "--valence", "1.5"], "1.5"),
+    (SMALL + ["--valence", "2"], "--valence"),
+    (["--length", "2", "--gap", "1", "--charge", "2"], "charge"),
+    (SMALL + ["--thickness", "0.5"], "thickness = 0.5"),
+    (SMALL + ["--thickness", "-1"], "-1"),
+    (SMALL + ["--spacing", "0"], "spacing = 0"),
+    (SMALL + ["--spacing", "1e-5"], "spacing = 1e-05"),
+    (SMALL + ["--accuracy", "2"], "accuracy = 2"),
+    (SMALL + ["--accuracy", "1e-3", "--spacing", "0.125"], "--accuracy"),
+    (SMALL + ["--method", "newton"], "newton"),
+    (FAST + ["--plot", "figure.gif"], "figure.gif"),
+    (FAST + ["--plot", "/no/such/dir/f.png"], "/no/such/dir"),
+    (FAST + ["--bogus"], "--bogus"),
+    (["frobnicate"], "frobnicate"),
+    ([], "command"),
+]
+
+
+@pytest.mark.parametrize("args, needle", BAD, ids=[" ".join(a[-2:]) or "empty" for a, _ in BAD])
+def test_bad_input_is_one_line_exit_2(capsys, args, needle):
+    code = main(args if not args or not args[0].startswith("--") else ["force", *args])
+    out, err = capsys.readouterr()
+    assert code == 2
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("pbgrid: error: ")
+    assert needle in lines[0]
+    assert "Traceback" not in err
+
+
+def test_plot_without_matplotlib(capsys, monkeypatch):
+    monkeypatch.setattr(cli, "_have_matplotlib", lambda: False)
+    code, out, err = run(capsys, *FAST, "--plot", "f.png")
+    assert code == 2 and out == ""
+    assert err.count("\n") == 1 and "pip install 'pbgrid[plot]'" in err
+
+
+def test_plot_writes_png(capsys, tmp_path):
+    pytest.importorskip("matplotlib")
+    path = tmp_path / "force.png"
+    code, out, err = run(capsys, *FAST, "--plot", str(path), "--json")
+    assert code == 0, err
+    assert tuple(json.loads(out)) == JSON_KEYS
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+# ---------------------------------------------------------------- failures: exit 1
+@pytest.mark.parametrize("extra", [["--spacing", "0.125"], []], ids=["solve", "compute_force"])
+def test_convergence_failure_exit_1(capsys, monkeypatch, extra):
+    def fail(*args, **kwargs):
+        raise pbgrid.ConvergenceError("FAS did not converge: residual 1 after 3 V-cycles",
+                                      1.0, 0.1, 3)
+
+    monkeypatch.setattr(pbgrid, "solve", fail)
+    monkeypatch.setattr(pbgrid, "compute_force", fail)
+    code, out, err = run(capsys, *SMALL, *extra)
+    assert code == 1 and out == ""
+    assert err.count("\n") == 1 and "did not converge" in err and "Traceback" not in err
+
+
+def test_accuracy_warning_is_one_line_and_result_printed(capsys, monkeypatch):
+    def warn(pair, surface, **kwargs):
+        warnings.warn("compute_force: estimated relative error 0.01 exceeds accuracy = "
+                      "0.001; the next grid would need\n1e7 nodes", RuntimeWarning)
+        return pbgrid.Force(total=1.0, osmotic=0.75, maxwell=0.25, x_center=1.0, moment=0.0,
+                            error_estimate=0.01, spacing=0.0625, unknowns=10, seconds=0.1)
+
+    monkeypatch.setattr(pbgrid, "compute_force", warn)
+    code, out, err = run(capsys, *SMALL, "--json")
+    assert code == 0
+    assert json.loads(out)["error_estimate"] == 0.01
+    assert err.count("\n") == 1 and err.startswith("pbgrid: warning: compute_force")
+
+
+# ---------------------------------------------------------------- other commands
+def test_version(capsys):
+    code = main(["--version"])
+    out = capsys.readouterr().out
+    assert code == 0 and out.strip() == f"pbgrid {pbgrid.__version__}"
+
+
+def test_help_exits_0(capsys):
+    code, out, _ = run(capsys, "force", "--help")
+    assert code == 0 and "--concentration" in out
+
+
+def test_bench_missing_script(capsys, monkeypatch, tmp_path):
+    monkeypatch.setattr(cli, "_bench_script", lambda: tmp_path / "bench_solver.py")
+    code, out, err = run(capsys, "bench")
+    assert code == 2 and err.count("\n") == 1 and "source tree" in err
+
+
+@pytest.mark.parametrize("status", [0, 3])
+def test_bench_runs_script_with_same_python(capfd, monkeypatch, tmp_path, status):
+    script = tmp_path / "bench_solver.py"
+    script.write_text("import sys\nprint('ARGS', sys.executable, sys.argv[1:])\n"
+                      f"sys.exit({status})\n")
+    monkeypatch.setattr(cli, "_bench_script", lambda: script)
+    code = main(["bench", "--quick"])
+    out, err = capfd.readouterr()
+    assert f"ARGS {sys.executable} ['--quick']" in out
+    assert code == (0 if status == 0 else 1)
+    if status:
+        assert "status 3" in err
+
+
+def test_bench_script_location():
+    assert cli._bench_script() == Path(cli.__file__).resolve().parents[2] / "benchmarks" / \
+        "bench_solver.py"
+
+
+def test_python_dash_m(capsys, monkeypatch):
+    monkeypatch.setattr(sys, "argv", ["pbgrid", "--version"])
+    with pytest.raises(SystemExit) as exc:
+        runpy.run_module("pbgrid", run_name="__main__")
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.startswith("pbgrid ")
+
+
+def test_console_script_json():
+    script = Path(sys.executable).with_name("pbgrid")
+    if not script.exists():
+        pytest.skip("console script not installed next to this python")
+    proc = subprocess.run([str(script), "force", *FAST, "--json"], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    record = json.loads(proc.stdout)
+    assert set(record) == set(JSON_KEYS) and len(record) == len(JSON_KEYS)
+    assert math.isfinite(record["F_total"]) and record["F_total"] > 0
