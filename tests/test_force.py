@@ -21,7 +21,7 @@ CONFIGS = [  # length, gap, angle, u0
 def rectangles(pair, h):
     xmin, xmax, ymin, ymax = pair.bounds
     yield (xmin - 1.0, xmax + 1.0, 0.0, ymax + 1.0)                    # on the mid-plane
-    if ymin / 2.0 <= ymin - 2 * h:                                     # room between plates
+    if ymin / 2.0 < ymin - 1.2 * h:                                    # room between plates
         yield (xmin - 0.5, xmax + 2.0, ymin / 2.0, ymax + 0.5)
     yield (xmin - 3 * h, xmax + 3 * h, max(0.0, ymin - 3 * h), ymax + 3 * h)  # tight
 
@@ -119,7 +119,7 @@ def test_error_estimate_is_honest(config):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)    # may stop at the grid budget
         fine = pbgrid.compute_force(pair, surface, accuracy=1e-4, max_unknowns=4_000_000)
-    assert fine.spacing < loose.spacing / 2
+    assert fine.spacing <= loose.spacing / 2
     assert fine.error_estimate < loose.error_estimate
     assert abs(loose.total - fine.total) <= 2.0 * loose.error_estimate + fine.error_estimate
 

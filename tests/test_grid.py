@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import pbgrid
-from pbgrid.grid import build_levels, make_box
+from pbgrid.grid import build_levels, make_coordinates
 
 
 def quadratic(x, y):
@@ -59,16 +59,32 @@ def test_thin_plate_is_a_slit():
 def test_midplane_row_mirrors_north_arm():
     lev = build_levels(pbgrid.PlatePair(4.0, 0.2), 2.0, 0.0625, margin=2.0)[0]
     assert np.all(lev.cS[:, 0] == 0)
-    # Under the plate the north arm is cut at t = 0.1 / 0.0625 = 1.6 -> no cut; the node
-    # at y = 0.0625 is cut at 0.0375 / 0.0625.
+    # The plate (y = 0.1) is a grid line: the rows below it have 0.1 / 0.0625 -> 2 cells
+    # of 0.05, so the node at y = 0.05 has its north neighbour on the plate.
     i = np.argmin(abs(lev.x - 2.0))
-    assert lev.tN[i, 1] == pytest.approx(0.0375 / 0.0625)
+    assert lev.y[1] == pytest.approx(0.05) and lev.on_plate[i, 2]
     assert lev.cN[i, 1] == 0.0 and lev.b[i, 1] > 0
 
 
-def test_box_is_shared_by_refinements():
+@pytest.mark.parametrize("angle", [0.0, 30.0, 90.0])
+def test_plate_ends_are_nodes_on_every_ladder_grid(angle):
+    pair = pbgrid.PlatePair(2.0, 0.5, angle)
+    coords = make_coordinates(pair, 1 / 32, multiple=4)
+    for m in range(3):                                   # the three grids of a ladder
+        x, y = coords.x[::2**m], coords.y[::2**m]
+        for cx, cy in pair.corners:
+            assert np.abs(x - cx).min() < 1e-12 and np.abs(y - cy).min() < 1e-12
+    # Nearly uniform: cells within 10 % of the nominal spacing.
+    for c in (coords.x, coords.y):
+        assert np.all(np.abs(np.diff(c) / coords.h - 1) < 0.1)
+
+
+def test_refinement_nests():
     pair = pbgrid.PlatePair(10.0, 1.0, 30.0)
-    boxes = [make_box(pair, h)[0] for h in (0.25, 0.125, 0.0625)]
-    assert boxes[0] == boxes[1] == boxes[2]
-    levels = [make_box(pair, h)[1] for h in (0.25, 0.125, 0.0625)]
-    assert levels == [2, 3, 4]
+    c = make_coordinates(pair, 1 / 8)
+    r = c.refined()
+    np.testing.assert_array_equal(r.x[::2], c.x)
+    assert r.h == c.h / 2 and r.coarsenings == c.coarsenings + 1
+    levels = build_levels(pair, 1.0, r)
+    assert len(levels) == r.coarsenings + 1
+    assert all(lev.x.size == (levels[0].x.size - 1) // 2**m + 1 for m, lev in enumerate(levels))

@@ -119,7 +119,7 @@ def test_large_potential_converges_with_both_methods():
     pair = pbgrid.PlatePair(2.0, 0.25, 60.0)
     for method in ("fas", "sor"):
         sol = pbgrid.solve(pair, pbgrid.ConstantPotential(12.0), spacing=1 / 16, margin=4.0,
-                           method=method)
+                           method=method, rtol=1e-6)
         assert sol.converged and np.isfinite(sol.u).all()
         assert sol.u.max() <= 12.0 + 1e-9 and sol.u.min() >= -1e-12   # maximum principle
 

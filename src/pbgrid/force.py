@@ -73,18 +73,15 @@ def midplane_traction(solution: Solution):
     """
     u = solution.u[:, 0]
     x = solution.grid.x
-    h = solution.grid.h
     osmotic = 2.0 * (np.cosh(u) - 1.0)
-    dudx = np.zeros_like(u)
-    dudx[1:-1] = (u[2:] - u[:-2]) / (2.0 * h)
-    return x, osmotic, dudx**2
+    return x, osmotic, np.gradient(u, x) ** 2
 
 
 def midplane_force(solution: Solution) -> Force:
     """Integrate the mid-plane traction of a solution (second-order quadrature).
 
     The osmotic part uses the trapezoidal rule on the nodes; the Maxwell part the
-    midpoint rule on the one-sided differences (u_{i+1} - u_i)/h, which sit at the cell
+    midpoint rule on the one-sided differences (u_{i+1} - u_i)/dx, which sit at the cell
     midpoints. Both are second order, like the solver. Beyond the box u = 0 is imposed,
     so the tail outside it contributes at the exp(-2 margin) level only.
 
@@ -99,20 +96,21 @@ def midplane_force(solution: Solution) -> Force:
     """
     u = solution.u[:, 0]
     x = solution.grid.x
-    h = solution.grid.h
+    dx = np.diff(x)
     osm = 2.0 * (np.cosh(u) - 1.0)
-    w = np.full(u.size, h)
-    w[0] = w[-1] = 0.5 * h
+    w = np.zeros(u.size)
+    w[:-1] += 0.5 * dx
+    w[1:] += 0.5 * dx
     osmotic = float(np.sum(w * osm))
-    slope = np.diff(u) / h
+    maxwell_cells = np.diff(u) ** 2 / dx          # (du/dx)^2 dx on each cell
     xm = 0.5 * (x[1:] + x[:-1])
-    maxwell = float(np.sum(h * slope**2))
+    maxwell = float(np.sum(maxwell_cells))
     total = osmotic + maxwell
-    first = float(np.sum(w * osm * x) + np.sum(h * slope**2 * xm))
+    first = float(np.sum(w * osm * x) + np.sum(maxwell_cells * xm))
     x_center = first / total if total else float("nan")
     xg = solution.pair.centroid[0]
     return Force(total=total, osmotic=osmotic, maxwell=maxwell, x_center=x_center,
-                 moment=(x_center - xg) * total if total else 0.0, spacing=h,
+                 moment=(x_center - xg) * total if total else 0.0, spacing=solution.spacing,
                  unknowns=solution.unknowns, seconds=solution.seconds)
 
 
@@ -144,48 +142,47 @@ def contour_force(solution: Solution, rectangle) -> ContourForce:
         discretisation error.
     """
     lev = solution.grid
-    h = lev.h
     x, y = lev.x, lev.y
     try:
         x0, x1, y0, y1 = (float(v) for v in rectangle)
     except (TypeError, ValueError):
         raise TypeError(f"rectangle must be (x0, x1, y0, y1), got {rectangle!r}") from None
-    hy = lev.hy
-    i0, i1 = int(round((x0 - x[0]) / h)), int(round((x1 - x[0]) / h))
-    j0, j1 = int(round(y0 / hy)), int(round(y1 / hy))
-    if not (0 < i0 < i1 < x.size - 1 and 0 <= j0 < j1 < y.size - 1):
+    i0, i1 = int(np.abs(x - x0).argmin()), int(np.abs(x - x1).argmin())
+    j0, j1 = int(np.abs(y - y0).argmin()), int(np.abs(y - y1).argmin())
+    if not (x[0] < x0 < x1 < x[-1] and 0 <= y0 < y1 < y[-1]
+            and 0 < i0 < i1 < x.size - 1 and 0 <= j0 < j1 < y.size - 1):
         raise ValueError(f"rectangle = {tuple(rectangle)} must lie inside the box "
                          f"x in ({x[0]:g}, {x[-1]:g}), y in [0, {y[-1]:g}) with x0 < x1, y0 < y1")
     xmin, xmax, ymin, ymax = solution.pair.bounds
-    clear = 2 * max(h, hy)
-    tol = 1e-9
-    if not (x[i0] <= xmin - clear + tol and x[i1] >= xmax + clear - tol
-            and y[j0] <= ymin - clear + tol and y[j1] >= ymax + clear - tol):
+    # The central differences on the contour must not reach the plate: the next grid
+    # line inside each edge must still be clear of it.
+    if not (x[i0 + 1] < xmin and x[i1 - 1] > xmax and y[j0 + 1] < ymin and y[j1 - 1] > ymax):
         raise ValueError(f"rectangle = {tuple(rectangle)} must enclose plate 1 "
-                         f"(x {xmin:g}..{xmax:g}, y {ymin:g}..{ymax:g}) with a clearance of "
-                         f"two grid spacings ({clear:g})")
+                         f"(x {xmin:g}..{xmax:g}, y {ymin:g}..{ymax:g}) with more than one "
+                         "grid cell to spare on every side")
     u = solution.u
-    # Central differences; on the mid-plane row the mirror node gives du/dy = 0.
-    ux = np.zeros_like(u)
-    uy = np.zeros_like(u)
-    ux[1:-1, :] = (u[2:, :] - u[:-2, :]) / (2 * h)
-    uy[:, 1:-1] = (u[:, 2:] - u[:, :-2]) / (2 * hy)
+    # Second-order differences on the tensor grid; on the mid-plane row the mirror node
+    # gives du/dy = 0 exactly.
+    ux = np.gradient(u, x, axis=0)
+    uy = np.gradient(u, y, axis=1)
+    uy[:, 0] = 0.0
     osm = 2.0 * (np.cosh(u) - 1.0)
     txx = -osm + ux**2 - uy**2
     tyy = -osm + uy**2 - ux**2
     txy = 2.0 * ux * uy
     xg, yg = solution.pair.centroid
 
-    def trapezoid(values, step):
-        return step * (values.sum() - 0.5 * (values[0] + values[-1]))
+    def trapezoid(values, coords):
+        return float(np.sum(0.5 * (values[1:] + values[:-1]) * np.diff(coords)))
 
     X, Y = np.meshgrid(x, y, indexing="ij")
     fx = fy = mz = 0.0
     # Each edge: traction t = T n with the outward normal n; moment (r - r_g) x t.
-    for sl, (nx_, ny_), step in (((slice(i0, i1 + 1), j0), (0.0, -1.0), h),
-                                 ((slice(i0, i1 + 1), j1), (0.0, 1.0), h),
-                                 ((i0, slice(j0, j1 + 1)), (-1.0, 0.0), hy),
-                                 ((i1, slice(j0, j1 + 1)), (1.0, 0.0), hy)):
+    xs, ys = x[i0:i1 + 1], y[j0:j1 + 1]
+    for sl, (nx_, ny_), step in (((slice(i0, i1 + 1), j0), (0.0, -1.0), xs),
+                                 ((slice(i0, i1 + 1), j1), (0.0, 1.0), xs),
+                                 ((i0, slice(j0, j1 + 1)), (-1.0, 0.0), ys),
+                                 ((i1, slice(j0, j1 + 1)), (1.0, 0.0), ys)):
         tx = txx[sl] * nx_ + txy[sl] * ny_
         ty = txy[sl] * nx_ + tyy[sl] * ny_
         rx, ry = X[sl] - xg, Y[sl] - yg
@@ -266,7 +263,7 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
     import warnings
 
     from . import _validate as V
-    from .grid import DEFAULT_MARGIN, make_box
+    from .grid import DEFAULT_MARGIN, make_coordinates
     from .solver import solve, solve_ladder
 
     accuracy = V.real("accuracy", accuracy, positive=True, high=1.0,
@@ -287,8 +284,7 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
         osmotics.append(f.osmotic)
         firsts.append(f.x_center * f.total)
 
-    box, _, (hx, hy) = make_box(pair, h / 4.0, margin)
-    first_nodes = np.prod(box.nodes(hx, hy))
+    first_nodes = make_coordinates(pair, h / 4.0, margin, multiple=4).nodes
     if first_nodes > max_unknowns:
         raise ValueError(f"max_unknowns = {max_unknowns} is too small: the third grid of the "
                          f"ladder (spacing {h / 4:g}) already has {first_nodes:.3g} nodes; "
@@ -298,12 +294,14 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
                           margin=margin)
     for solution in ladder[:0:-1]:
         record(solution)
+    coords = make_coordinates(pair, h / 4.0, margin, multiple=4)
     while True:
         if sol is None:
             sol = ladder[0]
         else:
-            sol = solve(pair, surface, spacing=(sol.grid.hx / 2, sol.grid.hy / 2),
-                        method=method, rtol=rtol, margin=margin)
+            coords = coords.refined()
+            sol = solve(pair, surface, spacing=coords, method=method, rtol=rtol,
+                        margin=margin)
         record(sol)
         best = extrapolate(spacings, totals)
         floor = 0.05 * abs(totals[-1] - best)
@@ -315,7 +313,7 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
             estimate = max(abs(best - (2 * totals[-1] - totals[-2])), floor)
         if estimate <= accuracy * abs(best):
             break
-        next_nodes = sol.grid.cC.size * 4
+        next_nodes = coords.refined().nodes
         if next_nodes > max_unknowns:
             warnings.warn(f"compute_force: estimated relative error {estimate / abs(best):.2g} "
                           f"exceeds accuracy = {accuracy:g}; the next grid would need "

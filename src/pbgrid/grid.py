@@ -22,7 +22,7 @@ import numpy as np
 
 from .geometry import PlatePair
 
-__all__ = ["Level", "Box", "make_box", "build_levels"]
+__all__ = ["Level", "Coordinates", "make_coordinates", "build_levels"]
 
 # Distance below which a node counts as lying on the plate (Debye lengths). Absolute,
 # so the same node is classified the same way on every level.
@@ -38,8 +38,7 @@ END_WINDOW = 8
 class Level:
     """One grid of the hierarchy with its rediscretised operator."""
 
-    hx: float
-    hy: float
+    h: float                    # nominal spacing: doubles exactly from level to level
     x: np.ndarray
     y: np.ndarray
     cE: np.ndarray
@@ -61,10 +60,6 @@ class Level:
     def shape(self) -> tuple[int, int]:
         return self.cC.shape
 
-    @property
-    def h(self) -> float:
-        """The x spacing; hy / hx is the same on every level and every refinement."""
-        return self.hx
 
     @property
     def unknowns(self) -> int:
@@ -72,75 +67,99 @@ class Level:
 
 
 @dataclass(frozen=True)
-class Box:
-    """The half domain [x0, x0 + nx_cells Hx] x [0, ny_cells Hy], Hx, Hy the coarsest spacings."""
+class Coordinates:
+    """Finest-level grid lines of a tensor-product grid and its number of coarsenings.
 
-    x0: float
-    coarse_hx: float
-    coarse_hy: float
-    nx_cells: int   # on the coarsest level
-    ny_cells: int
+    The grid is piecewise uniform: the plate ends' coordinates are grid lines, each piece
+    between them has a multiple of ``multiple`` cells of about ``h``, and the margins
+    have cells of exactly ``h``. Level m takes every 2**m-th line, so ``h`` (the nominal
+    spacing) doubles exactly from level to level and from refinement to refinement.
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    h: float
+    coarsenings: int
+
+    def refined(self) -> "Coordinates":
+        """The same grid with every cell halved (one more level below it)."""
+        def halve(c):
+            out = np.empty(2 * c.size - 1)
+            out[::2] = c
+            out[1::2] = 0.5 * (c[1:] + c[:-1])
+            return out
+        return Coordinates(halve(self.x), halve(self.y), self.h / 2.0, self.coarsenings + 1)
 
     @property
-    def x1(self) -> float:
-        return self.x0 + self.nx_cells * self.coarse_hx
-
-    @property
-    def y1(self) -> float:
-        return self.ny_cells * self.coarse_hy
-
-    def nodes(self, hx: float, hy: float) -> tuple[int, int]:
-        return (self.nx_cells * int(round(self.coarse_hx / hx)) + 1,
-                self.ny_cells * int(round(self.coarse_hy / hy)) + 1)
+    def nodes(self) -> int:
+        return self.x.size * self.y.size
 
 
 def coarsest_spacing_limit(pair: PlatePair) -> float:
     """Largest coarsest-level spacing that still sees the plate as a plate.
 
     A plate shorter than two cells could fall between grid lines and vanish from a coarse
-    level, which stalls multigrid; a thick plate must span a cell across its thickness or
-    be thin enough that its cut distances describe it.
+    level, which stalls multigrid.
     """
     return min(1.0, pair.length / 2.0)
 
 
-def aligned_spacings(pair: PlatePair, spacing: float, multiple: int = 1) -> tuple[float, float]:
-    """Spacings (hx, hy) <= about ``spacing`` that put both plate ends on grid lines.
+def _breaks(values, minimum):
+    """Sorted distinct values, dropping any closer than ``minimum`` to the previous one."""
+    out = []
+    for v in sorted(values):
+        if not out or v - out[-1] >= minimum:
+            out.append(float(v))
+    return out
 
-    hy divides gap/2, so the near end (0, gap/2) is a node; hx divides the plate's
-    x-extent L cos(angle/2), so the far end lies on a vertical grid line, where the cut
-    distances see it exactly. With an end between grid lines the unresolved piece of
-    plate (up to one cell) changes the force by an irregular O(h) amount from grid to
-    grid, which spoils extrapolation. hx is chosen as close to hy as that allows.
-    With ``multiple`` = 2**k the ends stay on grid lines after k coarsenings too.
+
+def _lines(breaks, h, multiple):
+    """Grid lines from breaks[0] to breaks[-1] through every break, cells of about h."""
+    lines = [np.array([breaks[0]])]
+    for a, b in zip(breaks[:-1], breaks[1:]):
+        n = multiple * max(1, round((b - a) / (h * multiple)))
+        lines.append(np.linspace(a, b, n + 1)[1:])
+    return np.concatenate(lines)
+
+
+def make_coordinates(pair: PlatePair, spacing: float, margin: float = DEFAULT_MARGIN,
+                     multiple: int = 1) -> Coordinates:
+    """Grid lines through the plate's ends, about ``spacing`` apart, ``margin`` around it.
+
+    The near end (0, gap/2) becomes a node and so does the far end (where it is more
+    than a cell away from the near end's lines). With an end between grid lines the
+    local grid pattern around that singular point changes irregularly from one
+    refinement to the next, and so does the O(h) error it spreads (the force then
+    converges erratically and cannot be extrapolated); with the ends on nodes the
+    pattern is self-similar and the error is a clean a h + b h^2 (see
+    `pbgrid.force.extrapolate`). ``multiple`` = 2**k keeps the ends on nodes k
+    coarsenings down (the grids of a refinement ladder).
     """
-    half_gap = pair.gap / 2.0
-    hy = half_gap / (multiple * max(1, math.ceil(half_gap / (spacing * multiple) - 1e-9)))
-    extent = pair.length * pair.direction[0]
-    cells = multiple * max(1, round(extent / (hy * multiple)))
-    hx = extent / cells if extent >= hy * multiple else hy
-    return hx, hy
-
-
-def make_box(pair: PlatePair, spacing, margin: float = DEFAULT_MARGIN) -> tuple[Box, int, tuple]:
-    """Box around plate 1, number of coarsenings and the finest (hx, hy).
-
-    ``spacing`` is a nominal spacing (see `aligned_spacings`) or an exact (hx, hy). The
-    coarsest spacings are (hx, hy) * 2**k with the largest k that keeps both below
-    `coarsest_spacing_limit`, so halving the spacings keeps the box and adds a level.
-    """
-    hx, hy = (aligned_spacings(pair, spacing) if np.ndim(spacing) == 0
-              else (float(spacing[0]), float(spacing[1])))
+    h = float(spacing)
     hmax = coarsest_spacing_limit(pair)
-    # 1.25: aligned spacings may exceed the nominal one by a little.
-    k = max(0, int(math.floor(math.log2(1.25 * hmax / max(hx, hy)))))
-    Hx, Hy = hx * 2 ** k, hy * 2 ** k
-    xmin, xmax, _, ymax = pair.bounds
-    ix0 = math.floor((xmin - margin) / Hx)
-    ix1 = math.ceil((xmax + margin) / Hx)
-    iy1 = math.ceil((ymax + margin) / Hy)
-    box = Box(x0=ix0 * Hx, coarse_hx=Hx, coarse_hy=Hy, nx_cells=ix1 - ix0, ny_cells=iy1)
-    return box, k, (hx, hy)
+    # Aligned pieces may have cells a little larger than h, hence 1.25.
+    k = max(0, int(math.floor(math.log2(1.25 * hmax / h))))
+    corners = pair.corners
+    half = 0.5 * multiple * h
+    bx = _breaks(corners[:, 0], half)
+    # The mid-plane and the near end's height always; higher corners if not too close.
+    by = [0.0] + _breaks(corners[:, 1], half)
+    inner_x = _lines(bx, h, multiple)
+    inner_y = _lines(by, h, multiple)
+    block = 2 ** k
+
+    def extend(inner, left_cells, right_cells):
+        total = left_cells + (inner.size - 1) + right_cells
+        right_cells += (-total) % block          # coarsenable k times
+        left = inner[0] - h * np.arange(left_cells, 0, -1)
+        right = inner[-1] + h * np.arange(1, right_cells + 1)
+        return np.concatenate([left, inner, right])
+
+    n_margin = int(math.ceil(margin / h))
+    n_left = multiple * int(math.ceil(n_margin / multiple))
+    x = extend(inner_x, n_left, n_margin)
+    y = extend(inner_y, 0, n_margin)
+    return Coordinates(x=x, y=y, h=h, coarsenings=k)
 
 
 def _cuts(pair: PlatePair, x: np.ndarray, y: np.ndarray):
@@ -150,7 +169,6 @@ def _cuts(pair: PlatePair, x: np.ndarray, y: np.ndarray):
     else the fraction of h to the first crossing) and a boolean mask of nodes on or
     inside the plate.
     """
-    hx, hy = x[1] - x[0], y[1] - y[0]
     nx, ny = x.size, y.size
     X, Y = np.meshgrid(x, y, indexing="ij")
     tE = np.ones((nx, ny)); tW = np.ones((nx, ny))
@@ -159,19 +177,20 @@ def _cuts(pair: PlatePair, x: np.ndarray, y: np.ndarray):
     for x0, y0, x1, y1 in pair.segments:
         on |= _distance_to_segment(X, Y, x0, y0, x1, y1) < ON_PLATE
         # Rows y = y_j (arrays viewed as [j, i]) and columns x = x_i ([i, j]).
-        _cut_lines(y, x, hx, (y0, y1), (x0, x1), tE.T, tW.T)
-        _cut_lines(x, y, hy, (x0, x1), (y0, y1), tN, tS)
+        _cut_lines(y, x, (y0, y1), (x0, x1), tE.T, tW.T)
+        _cut_lines(x, y, (x0, x1), (y0, y1), tN, tS)
     if pair.thickness > 0:
         on |= _inside(pair.corners, X, Y)
     return tE, tW, tN, tS, on
 
 
-def _cut_lines(lines, along, h, across_ends, along_ends, t_plus, t_minus):
+def _cut_lines(lines, along, across_ends, along_ends, t_plus, t_minus):
     """Record where grid lines ``lines[l]`` cross one segment.
 
     ``across_ends``/``along_ends`` are the segment's end coordinates across and along the
-    lines; ``t_plus[l, k]`` is the cut fraction of the edge from node k towards k + 1,
-    ``t_minus[l, k]`` that of the edge towards k - 1. Only the nearest crossing is kept.
+    lines (``along``: the node coordinates on each line); ``t_plus[l, k]`` is the cut
+    fraction of the edge from node k towards k + 1, ``t_minus[l, k]`` that of the edge
+    towards k - 1. Only the nearest crossing is kept.
     """
     a0, a1 = across_ends
     b0, b1 = along_ends
@@ -186,18 +205,16 @@ def _cut_lines(lines, along, h, across_ends, along_ends, t_plus, t_minus):
             if s < 0.0 or s > 1.0:
                 continue
             lo = hi = b0 + s * (b1 - b0)
-        k = int(math.floor((lo - along[0]) / h))
-        for kk in (k - 1, k):
-            if 0 <= kk < n - 1:
-                d = lo - along[kk]
-                if ON_PLATE <= d <= h:
-                    t_plus[l, kk] = min(t_plus[l, kk], d / h)
-        k = int(math.floor((hi - along[0]) / h))
-        for kk in (k + 1, k + 2):
-            if 0 < kk < n:
-                d = along[kk] - hi
-                if ON_PLATE <= d <= h:
-                    t_minus[l, kk] = min(t_minus[l, kk], d / h)
+        k = int(np.searchsorted(along, lo, side="right")) - 1     # along[k] <= lo
+        if 0 <= k < n - 1:
+            d = lo - along[k]
+            if d >= ON_PLATE:
+                t_plus[l, k] = min(t_plus[l, k], d / (along[k + 1] - along[k]))
+        k = int(np.searchsorted(along, hi, side="left"))          # hi <= along[k]
+        if 0 < k < n:
+            d = along[k] - hi
+            if d >= ON_PLATE:
+                t_minus[l, k] = min(t_minus[l, k], d / (along[k] - along[k - 1]))
 
 
 def _distance_to_segment(X, Y, x0, y0, x1, y1):
@@ -217,17 +234,15 @@ def _inside(corners, X, Y):
     return inside
 
 
-def build_level(pair: PlatePair, box: Box, hx: float, hy: float, plate_value,
+def build_level(pair: PlatePair, x: np.ndarray, y: np.ndarray, h: float, plate_value,
                 outer_value=None) -> Level:
-    """Rediscretise the operator on the grid of spacings (hx, hy) inside ``box``.
+    """Rediscretise the operator on the tensor grid ``x`` x ``y`` (nominal spacing h).
 
     ``plate_value`` is the Dirichlet value on the plate: a number, or a callable g(x, y)
     of arrays (used by manufactured-solution tests). ``outer_value`` is a callable for
     the far boundary, default 0.
     """
-    nx, ny = box.nodes(hx, hy)
-    x = box.x0 + hx * np.arange(nx)
-    y = hy * np.arange(ny)
+    nx, ny = x.size, y.size
     tE, tW, tN, tS, on = _cuts(pair, x, y)
     active = np.ones((nx, ny), dtype=np.uint8)
     active[0, :] = active[-1, :] = 0
@@ -242,7 +257,13 @@ def build_level(pair: PlatePair, box: Box, hx: float, hy: float, plate_value,
     # The mirror image of the north arm on the mid-plane row.
     tS[:, 0] = tN[:, 0]
 
-    hE, hW, hN, hS = tE * hx, tW * hx, tN * hy, tS * hy
+    dx, dy = np.diff(x), np.diff(y)
+    # Arm lengths to the four neighbours (boundary nodes get a copy; they are not solved).
+    ax_e = np.append(dx, dx[-1])[:, None]
+    ax_w = np.insert(dx, 0, dx[0])[:, None]
+    ay_n = np.append(dy, dy[-1])[None, :]
+    ay_s = np.insert(dy, 0, dy[0])[None, :]
+    hE, hW, hN, hS = tE * ax_e, tW * ax_w, tN * ay_n, tS * ay_s
     cE = 2.0 / (hE * (hE + hW)); cW = 2.0 / (hW * (hE + hW))
     cN = 2.0 / (hN * (hN + hS)); cS = 2.0 / (hS * (hN + hS))
     cC = cE + cW + cN + cS
@@ -252,7 +273,7 @@ def build_level(pair: PlatePair, box: Box, hx: float, hy: float, plate_value,
     b = np.zeros((nx, ny))
     arms = ((cE, tE, (-1, 0), (1, 0)), (cW, tW, (1, 0), (-1, 0)),
             (cN, tN, (0, -1), (0, 1)), (cS, tS, (0, 1), (0, -1)))
-    for c, t, shift, (dx, dy) in arms:
+    for c, t, shift, (ddx, ddy) in arms:
         # Value behind each arm: the plate where the arm is cut, else the neighbour's
         # fixed value if that neighbour is not an unknown.
         nb_fixed = np.roll(fixed, shift, axis=(0, 1))
@@ -260,7 +281,8 @@ def build_level(pair: PlatePair, box: Box, hx: float, hy: float, plate_value,
         cut = t < 1.0
         to_b = cut | ~nb_active
         value = nb_fixed.copy()
-        value[cut] = g(X[cut] + dx * t[cut] * hx, Y[cut] + dy * t[cut] * hy)
+        arm = {(1, 0): hE, (-1, 0): hW, (0, 1): hN, (0, -1): hS}[(ddx, ddy)]
+        value[cut] = g(X[cut] + ddx * arm[cut], Y[cut] + ddy * arm[cut])
         b += np.where(to_b, c * value, 0.0)
         c[to_b] = 0.0
     keep = active.astype(bool)
@@ -269,19 +291,20 @@ def build_level(pair: PlatePair, box: Box, hx: float, hy: float, plate_value,
     cC[~keep] = 1.0
     windows = []
     for cx, cy in pair.corners:
-        i, j = int(round((cx - box.x0) / hx)), int(round(cy / hy))
+        i, j = int(np.abs(x - cx).argmin()), int(np.abs(y - cy).argmin())
         windows.append((i - END_WINDOW, i + END_WINDOW + 1, j - END_WINDOW, j + END_WINDOW + 1))
-    return Level(hx=hx, hy=hy, x=x, y=y, cE=cE, cW=cW, cN=cN, cS=cS, cC=cC, b=b, active=active,
+    return Level(h=h, x=x, y=y, cE=cE, cW=cW, cN=cN, cS=cS, cC=cC, b=b, active=active,
                  fixed=fixed, on_plate=on, tE=tE, tW=tW, tN=tN, tS=tS,
                  end_windows=np.array(windows, dtype=np.int64))
 
 
-def build_levels(pair: PlatePair, plate_value, spacing,
-                 margin: float = DEFAULT_MARGIN, outer_value=None) -> list[Level]:
+def build_levels(pair: PlatePair, plate_value, spacing, margin: float = DEFAULT_MARGIN,
+                 outer_value=None, multiple: int = 1) -> list[Level]:
     """Finest-first list of levels, each with the plate rediscretised on it.
 
-    ``spacing``: nominal (aligned to the plate ends, see `aligned_spacings`) or (hx, hy).
+    ``spacing``: a nominal spacing (see `make_coordinates`) or a `Coordinates`.
     """
-    box, k, (hx, hy) = make_box(pair, spacing, margin)
-    return [build_level(pair, box, hx * 2 ** m, hy * 2 ** m, plate_value, outer_value)
-            for m in range(k + 1)]
+    c = spacing if isinstance(spacing, Coordinates) else make_coordinates(
+        pair, spacing, margin, multiple)
+    return [build_level(pair, c.x[::2 ** m], c.y[::2 ** m], c.h * 2 ** m, plate_value,
+                        outer_value) for m in range(c.coarsenings + 1)]

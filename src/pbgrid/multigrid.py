@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ._kernels import stencil as K
@@ -52,7 +50,7 @@ def prolong_add(fine: Level, ec, uf):
 
 
 def norm(lev: Level, r) -> float:
-    return K.norm2(r, lev.active, math.sqrt(lev.hx * lev.hy))
+    return K.norm2(r, lev.active, lev.h)
 
 
 class Workspace:

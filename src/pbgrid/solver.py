@@ -14,8 +14,8 @@ from . import _validate as V
 from . import multigrid as MG
 from .errors import ConvergenceError
 from .geometry import ConstantCharge, ConstantPotential, PlatePair, Surface
-from .grid import (DEFAULT_MARGIN, Level, aligned_spacings, build_levels,
-                   coarsest_spacing_limit, make_box)
+from .grid import (DEFAULT_MARGIN, Coordinates, Level, build_levels, coarsest_spacing_limit,
+                   make_coordinates)
 from .sor import optimal_omega
 
 __all__ = ["Solution", "solve", "default_spacing"]
@@ -103,16 +103,12 @@ def _check_options(pair, surface, spacing, method, rtol, atol, maxiter, margin):
         raise ValueError(f"method = {method!r} is not one of {METHODS}")
     if spacing is None:
         spacing = default_spacing(pair)
-    elif np.ndim(spacing) == 1 and len(spacing) == 2:
-        spacing = (V.real("spacing hx", spacing[0], positive=True),
-                   V.real("spacing hy", spacing[1], positive=True))
-    else:
+    elif not isinstance(spacing, Coordinates):
         spacing = V.real("spacing", spacing, positive=True)
-    _, levels, (hx, hy) = make_box(pair, spacing, 1.0)
-    if levels < 1:
         hmax = coarsest_spacing_limit(pair) / 2.0
-        raise ValueError(f"spacing = {spacing} is too coarse for this plate; give at most "
-                         f"{hmax:g} (half of min(1, length/2))")
+        if spacing > hmax:
+            raise ValueError(f"spacing = {spacing:g} is too coarse for this plate; give at "
+                             f"most {hmax:g} (half of min(1, length/2))")
     h = spacing
     V.real("rtol", rtol, positive=True)
     V.real("atol", atol, nonnegative=True)
@@ -121,9 +117,10 @@ def _check_options(pair, surface, spacing, method, rtol, atol, maxiter, margin):
     if maxiter is not None:
         maxiter = V.integer("maxiter", maxiter, low=1)
     xmin, xmax, _, ymax = pair.bounds
+    hx = hy = h.h if isinstance(h, Coordinates) else min(h, pair.gap / 2.0)
     nodes = ((xmax - xmin + 2 * margin + 2) / hx) * ((ymax + margin + 1) / hy)
     if nodes > MAX_NODES:
-        raise ValueError(f"spacing = {spacing} needs about {nodes:.3g} grid nodes, more than "
+        raise ValueError(f"spacing = {hx:g} needs about {nodes:.3g} grid nodes, more than "
                          f"the {MAX_NODES:.0e} allowed; use a larger spacing")
     return h, margin, maxiter
 
@@ -138,10 +135,11 @@ def solve(pair: PlatePair, surface: Surface, spacing: float | None = None, metho
     ----------
     pair : PlatePair
     surface : ConstantPotential
-    spacing : float or (float, float), optional
-        Finest grid spacing in Debye lengths; default `default_spacing(pair)`. A number
-        is an upper bound: the actual (hx, hy) are adjusted down so that both plate ends
-        lie on grid lines (`pbgrid.grid.aligned_spacings`); a pair is used exactly.
+    spacing : float, optional
+        Nominal finest grid spacing in Debye lengths; default `default_spacing(pair)`.
+        The grid is uniform except between the plate's ends, where cells are adjusted
+        (by a few per cent) so that both ends are grid nodes
+        (`pbgrid.grid.make_coordinates`). A `pbgrid.grid.Coordinates` is used as given.
     method : {"fas", "sor"}
         Full multigrid with FAS V(presmooth, postsmooth) cycles and a pointwise Newton
         red-black Gauss-Seidel smoother, or nonlinear red-black SOR.
@@ -219,16 +217,17 @@ def solve_ladder(pair: PlatePair, surface: Surface, spacing: float, count: int =
                                         margin)
     count = V.integer("count", count, low=1)
     start = time.perf_counter()
-    if np.ndim(h) == 0:         # keep the plate ends on grid lines on all ``count`` grids
-        h = aligned_spacings(pair, h, multiple=2 ** (count - 1))
-    levels = build_levels(pair, surface.u0, h, margin)
+    levels = build_levels(pair, surface.u0, h, margin, multiple=2 ** (count - 1))
     if count > len(levels) - 1:
         raise ValueError(f"count = {count} grids need spacing * 2**{count} <= "
                          f"{coarsest_spacing_limit(pair):g}; spacing = {h} allows "
                          f"{len(levels) - 1}")
     if method == "sor":
-        return [solve(pair, surface, spacing=(lev.hx, lev.hy), method="sor", rtol=rtol,
-                      atol=atol, maxiter=maxiter, margin=margin) for lev in levels[:count]]
+        coords = make_coordinates(pair, h, margin, multiple=2 ** (count - 1))
+        return [solve(pair, surface, spacing=Coordinates(lev.x, lev.y, lev.h,
+                                                         coords.coarsenings - k),
+                      method="sor", rtol=rtol, atol=atol, maxiter=maxiter, margin=margin)
+                for k, lev in enumerate(levels[:count])]
     results = _solve_fas(levels, np.zeros(levels[0].shape), rtol, atol, maxiter or 60, 2, 2,
                          None, nested=True)
     seconds = time.perf_counter() - start
