@@ -212,10 +212,25 @@ def extrapolate(spacings, values):
     return np.linalg.solve(A, np.asarray(values, dtype=float)[-3:])[0]
 
 
+def richardson(spacings, values):
+    """Classical Richardson extrapolation of the last three values with the fitted order.
+
+    A second model of the same data: where it and `extrapolate` disagree, the grids are
+    not yet in the asymptotic range, and the disagreement is the error estimate. Falls
+    back to the finest value when the differences do not shrink monotonically.
+    """
+    f1, f2, f3 = (float(v) for v in values[-3:])
+    ratio = (f1 - f2) / (f2 - f3) if f2 != f3 else float("inf")
+    if not (ratio > 1.0 and math.isfinite(ratio)):
+        return f3
+    order = math.log(ratio, spacings[-3] / spacings[-2])
+    return f3 + (f3 - f2) / ((spacings[-2] / spacings[-1]) ** order - 1.0)
+
+
 def default_start_spacing(pair) -> float:
-    """Coarsest spacing of compute_force's ladder: two cells across the half gap, eight
-    along the plate, at most 1/4; a power of two so the ladder shares one box."""
-    target = min(0.25, pair.gap / 4.0, pair.length / 8.0)
+    """Coarsest spacing of compute_force's ladder: four cells across the gap, sixteen
+    along the plate, at most 1/8 (coarser grids are not yet in the asymptotic range)."""
+    target = min(0.125, pair.gap / 4.0, pair.length / 16.0)
     return 2.0 ** math.floor(math.log2(target))
 
 
@@ -224,12 +239,14 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
                   rtol: float = 1e-5, margin: float | None = None) -> Force:
     """Solve on a ladder of grids and return the extrapolated force with its error.
 
-    Solves at spacings h0, h0/2, h0/4, ..., extrapolates each force component with
-    `extrapolate` over the last three, and estimates the error of the extrapolated total
-    as the change of that extrapolation from the previous three grids, but never less
-    than 5 % of the remaining gap between the finest grid and the extrapolation. It
-    stops when the estimate is below ``accuracy * |total|``, or warns and returns
-    (with the honest estimate) when the next grid would exceed ``max_unknowns``.
+    Solves at spacings h0, h0/2, h0/4 (one nested multigrid solve), then h0/8, ... as
+    needed; extrapolates each force component with `extrapolate` over the last three
+    grids. The error estimate of the extrapolated total is the largest of: its distance
+    to classical Richardson extrapolation with the fitted order (`richardson`), its
+    change from the previous three grids (from four grids on), and 5 % of the distance
+    between the finest grid and the extrapolation. It stops when the estimate is below
+    ``accuracy * |total|``, or warns and returns (with the honest estimate) when the
+    next grid would exceed ``max_unknowns``.
 
     Parameters
     ----------
@@ -263,7 +280,7 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
     import warnings
 
     from . import _validate as V
-    from .grid import DEFAULT_MARGIN, make_coordinates
+    from .grid import DEFAULT_MARGIN, coarsest_spacing_limit, make_coordinates
     from .solver import solve, solve_ladder
 
     accuracy = V.real("accuracy", accuracy, positive=True, high=1.0,
@@ -284,11 +301,13 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
         osmotics.append(f.osmotic)
         firsts.append(f.x_center * f.total)
 
-    first_nodes = make_coordinates(pair, h / 4.0, margin, multiple=4).nodes
-    if first_nodes > max_unknowns:
-        raise ValueError(f"max_unknowns = {max_unknowns} is too small: the third grid of the "
-                         f"ladder (spacing {h / 4:g}) already has {first_nodes:.3g} nodes; "
-                         "raise max_unknowns or the start spacing")
+    # The ladder's three grids must fit the budget: start coarser if they do not.
+    hmax = coarsest_spacing_limit(pair) / 2.0
+    while make_coordinates(pair, h / 4.0, margin, multiple=4).nodes > max_unknowns:
+        if 2.0 * h > hmax:
+            raise ValueError(f"max_unknowns = {max_unknowns} is too small for this plate: "
+                             "even the coarsest ladder of three grids needs more nodes")
+        h *= 2.0
     # The first three grids come from one nested multigrid solve.
     ladder = solve_ladder(pair, surface, h / 4.0, count=3, method=method, rtol=rtol,
                           margin=margin)
@@ -304,13 +323,10 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
                         margin=margin)
         record(sol)
         best = extrapolate(spacings, totals)
-        floor = 0.05 * abs(totals[-1] - best)
+        estimate = max(abs(best - richardson(spacings, totals)),
+                       0.05 * abs(totals[-1] - best))
         if len(spacings) >= 4:
-            estimate = max(abs(best - extrapolate(spacings[:-1], totals[:-1])), floor)
-        else:
-            # Three grids give no second extrapolation to compare with: use the (larger)
-            # difference to first-order Richardson on the two finest.
-            estimate = max(abs(best - (2 * totals[-1] - totals[-2])), floor)
+            estimate = max(estimate, abs(best - extrapolate(spacings[:-1], totals[:-1])))
         if estimate <= accuracy * abs(best):
             break
         next_nodes = coords.refined().nodes
