@@ -123,3 +123,12 @@ def test_restriction_is_transpose_of_prolongation():
     wf = np.ones(u.shape); wf[:, 0] = 0.5
     wc = np.ones((nxc, nyc)); wc[:, 0] = 0.5
     assert np.sum(wc * rc * ec) == pytest.approx(0.25 * np.sum(wf * rf * pe), rel=1e-12)
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_parallel_smooth_matches_serial(case):
+    st, u, f, _ = make(case)
+    expected = R.smooth(u, f, *args(st), 3, 1.3, 0.5, 0, 10**9, 0, 10**9)
+    got = u.copy()
+    K.smooth_parallel(got, f, *args(st), 3, 1.3, 0.5)
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)

@@ -23,8 +23,16 @@ def residual(lev: Level, u, f, r):
     K.residual(u, f, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, lev.active, r)
 
 
+# Grids smaller than this are swept on one thread (thread start-up would dominate).
+PARALLEL_NODES = 20_000
+
+
 def smooth(lev: Level, u, f, sweeps: int, omega: float = 1.0, maxstep: float = 1.0,
-           window=(0, 1 << 62, 0, 1 << 62)) -> float:
+           window=None) -> float:
+    if window is None and u.size >= PARALLEL_NODES:
+        return K.smooth_parallel(u, f, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b,
+                                 lev.active, sweeps, omega, maxstep)
+    window = window or (0, 1 << 62, 0, 1 << 62)
     return K.smooth(u, f, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, lev.active,
                     sweeps, omega, maxstep, *window)
 

@@ -14,7 +14,9 @@ import math
 
 import numpy as np
 
-from ._config import njit
+from numba import prange
+
+from ._config import njit, pjit
 
 
 @njit
@@ -26,28 +28,56 @@ def _sinh_cosh(u):
 
 
 @njit
+def _apply_row(u, cE, cW, cN, cS, cC, b, active, out, i):
+    for j in range(u.shape[1]):
+        if active[i, j] == 0:
+            out[i, j] = 0.0
+            continue
+        s = (cE[i, j] * u[i + 1, j] + cW[i, j] * u[i - 1, j]
+             + cN[i, j] * u[i, j + 1] + cS[i, j] * u[i, j - 1])
+        out[i, j] = cC[i, j] * u[i, j] - s - b[i, j] + math.sinh(u[i, j])
+
+
+@pjit
 def apply_operator(u, cE, cW, cN, cS, cC, b, active, out):
     """out = A(u) at active nodes, 0 elsewhere."""
-    nx, ny = u.shape
-    for i in range(nx):
-        for j in range(ny):
-            if active[i, j] == 0:
-                out[i, j] = 0.0
-                continue
-            s = (cE[i, j] * u[i + 1, j] + cW[i, j] * u[i - 1, j]
-                 + cN[i, j] * u[i, j + 1] + cS[i, j] * u[i, j - 1])
-            out[i, j] = cC[i, j] * u[i, j] - s - b[i, j] + math.sinh(u[i, j])
+    for i in prange(u.shape[0]):
+        _apply_row(u, cE, cW, cN, cS, cC, b, active, out, i)
+
+
+@pjit
+def residual(u, f, cE, cW, cN, cS, cC, b, active, r):
+    """r = f - A(u) at active nodes, 0 elsewhere."""
+    for i in prange(u.shape[0]):
+        _apply_row(u, cE, cW, cN, cS, cC, b, active, r, i)
+        for j in range(u.shape[1]):
+            if active[i, j] != 0:
+                r[i, j] = f[i, j] - r[i, j]
 
 
 @njit
-def residual(u, f, cE, cW, cN, cS, cC, b, active, r):
-    """r = f - A(u) at active nodes, 0 elsewhere."""
-    apply_operator(u, cE, cW, cN, cS, cC, b, active, r)
-    nx, ny = u.shape
-    for i in range(nx):
-        for j in range(ny):
-            if active[i, j] != 0:
-                r[i, j] = f[i, j] - r[i, j]
+def _relax_row(u, f, cE, cW, cN, cS, cC, b, active, omega, maxstep, i, ja, jb, colour):
+    """Newton-relax the nodes of one colour in row i, ja <= j < jb; returns max |du|."""
+    big = 0.0
+    for j in range(ja + (i + ja + colour) % 2, jb, 2):
+        if active[i, j] == 0:
+            continue
+        # Active nodes are interior, so every neighbour index exists (on the mid-plane
+        # row j - 1 wraps to the top row, where cS = 0).
+        s = (cE[i, j] * u[i + 1, j] + cW[i, j] * u[i - 1, j]
+             + cN[i, j] * u[i, j + 1] + cS[i, j] * u[i, j - 1])
+        uij = u[i, j]
+        sh, ch = _sinh_cosh(uij)
+        r = f[i, j] - (cC[i, j] * uij - s - b[i, j] + sh)
+        du = omega * r / (cC[i, j] + ch)
+        if du > maxstep:
+            du = maxstep
+        elif du < -maxstep:
+            du = -maxstep
+        u[i, j] = uij + du
+        if abs(du) > big:
+            big = abs(du)
+    return big
 
 
 @njit
@@ -69,26 +99,26 @@ def smooth(u, f, cE, cW, cN, cS, cC, b, active, sweeps, omega, maxstep, i0, i1, 
         big = 0.0
         for colour in range(2):
             for i in range(ia, ib):
-                js = ja + (i + ja + colour) % 2
-                for j in range(js, jb, 2):
-                    if active[i, j] == 0:
-                        continue
-                    # Active nodes are interior, so every neighbour index exists (on the
-                    # mid-plane row j - 1 wraps to the top row, where cS = 0).
-                    s = (cE[i, j] * u[i + 1, j] + cW[i, j] * u[i - 1, j]
-                         + cN[i, j] * u[i, j + 1] + cS[i, j] * u[i, j - 1])
-                    uij = u[i, j]
-                    sh, ch = _sinh_cosh(uij)
-                    r = f[i, j] - (cC[i, j] * uij - s - b[i, j] + sh)
-                    du = omega * r / (cC[i, j] + ch)
-                    if du > maxstep:
-                        du = maxstep
-                    elif du < -maxstep:
-                        du = -maxstep
-                    u[i, j] = uij + du
-                    if abs(du) > big:
-                        big = abs(du)
+                big = max(big, _relax_row(u, f, cE, cW, cN, cS, cC, b, active, omega,
+                                          maxstep, i, ja, jb, colour))
     return big
+
+
+@pjit
+def smooth_parallel(u, f, cE, cW, cN, cS, cC, b, active, sweeps, omega, maxstep):
+    """`smooth` over the whole grid with the rows of each colour shared among threads.
+
+    Nodes of one colour only read nodes of the other, so the rows are independent and
+    the result is identical to `smooth`.
+    """
+    nx, ny = u.shape
+    rows = np.zeros(nx)
+    for _ in range(sweeps):
+        for colour in range(2):
+            for i in prange(1, nx - 1):
+                rows[i] = _relax_row(u, f, cE, cW, cN, cS, cC, b, active, omega, maxstep,
+                                     i, 0, ny - 1, colour)
+    return rows.max()
 
 
 @njit
@@ -131,14 +161,14 @@ def _weights(i, j, cE, cW, cN, cS, active, I, J, w):
     return n
 
 
-@njit
+@pjit
 def prolong_add(ec, cE, cW, cN, cS, active, uf):
     """uf += P ec: add the coarse correction ec to the fine solution uf.
 
     The same weights as `_weights`, written out per parity class for speed.
     """
     nx, ny = uf.shape
-    for i in range(1, nx - 1):
+    for i in prange(1, nx - 1):
         I = i >> 1
         odd_i = i & 1
         for j in range(ny - 1):
@@ -177,7 +207,7 @@ def prolong_add(ec, cE, cW, cN, cS, active, uf):
                 uf[i, j] += 0.25 * s
 
 
-@njit
+@pjit
 def restrict(rf, cE, cW, cN, cS, active, rc):
     """rc = P^T rf / 4: full weighting, the transpose of `prolong_add`.
 
@@ -188,7 +218,7 @@ def restrict(rf, cE, cW, cN, cS, active, rc):
     """
     nxc, nyc = rc.shape
     nx, ny = rf.shape
-    for I in range(nxc):
+    for I in prange(nxc):
         i = 2 * I
         for J in range(nyc):
             j = 2 * J
