@@ -6,16 +6,19 @@ Case: PlatePair(length=10, gap=1, angle=0), ConstantPotential(4) on a refinement
 plus the default spacing, an inclined plate (30 degrees) and u0 = 10 at one size.
 
 Methods, all on the same discretisation:
-  fas       pbgrid.solve(method="fas"), default tolerance (residual vs truncation error)
-  sor       pbgrid.solve(method="sor"), same stopping rule; skipped where it would take
-            longer than --sor-limit seconds (predicted from the previous size)
-  newton    pbgrid.baseline.newton_direct (Newton + SuperLU), stopped at the max-norm
-            residual the FAS solution reached, so both are equally converged
+  fas       pbgrid.solve(method="fas"), default tolerance (residual vs truncation error),
+            timed twice: on all numba threads and on one (numba.set_num_threads)
+  sor       pbgrid.solve(method="sor"), same stopping rule, all threads; skipped where it
+            would take longer than --sor-limit seconds (predicted from the previous size)
+  newton    pbgrid.baseline.newton_direct (Newton + SuperLU, single-threaded), stopped at
+            the max-norm residual the FAS solution reached, so both are equally converged
+Newton / FAS is reported against both FAS timings: all threads (what a user gets) and one
+thread (the like-for-like comparison with the single-threaded SuperLU baseline).
 Wall times include building the grid (all levels for FAS/SOR, the finest for Newton);
 the level build is also timed on its own ("setup"). FAS takes the best of --repeats runs,
 SOR and Newton the best of up to --repeats runs within a few seconds. Numba JIT time is
 measured in fresh processes: with an empty cache (compile) and with the on-disk cache
-(load), each as the first tiny solve minus a second identical one.
+(load), each as the first small solve minus a second identical one.
 
 Writes a table to stdout and JSON to benchmarks/results/bench_solver.json.
 """
@@ -35,11 +38,12 @@ import time
 import traceback
 from pathlib import Path
 
+import numba
 import numpy as np
 
 import pbgrid
 from pbgrid.baseline import newton_direct
-from pbgrid.grid import build_level, build_levels, make_box
+from pbgrid.grid import build_level, build_levels, make_coordinates
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_OUT = HERE / "results" / "bench_solver.json"
@@ -56,12 +60,15 @@ SOR_GROWTH = 8.0
 # Repeat SOR / Newton runs only while the runs so far took less than this (seconds).
 REPEAT_BUDGET = 3.0
 
-TINY = "pbgrid.solve(pbgrid.PlatePair(4.0, 1.0), pbgrid.ConstantPotential(2.0), spacing=0.125)"
+# About 34,000 nodes: above multigrid.PARALLEL_NODES, so the first call also compiles (or
+# loads) the threaded smoother, not only the serial one used on small grids.
+TINY = "pbgrid.solve(pbgrid.PlatePair(4.0, 1.0), pbgrid.ConstantPotential(2.0), spacing=0.0625)"
+# All the threads numba was started with; set_num_threads can only lower it.
+ALL_THREADS = numba.config.NUMBA_NUM_THREADS
 
 
 # ------------------------------------------------------------------ environment / JIT
 def environment() -> dict:
-    import numba
     import scipy
     return {
         "date": _dt.datetime.now().isoformat(timespec="seconds"),
@@ -78,6 +85,7 @@ def environment() -> dict:
         "numba": numba.__version__,
         "pbgrid": pbgrid.__version__,
         "numba_num_threads": numba.get_num_threads(),
+        "numba_max_threads": ALL_THREADS,
         "numba_threading_layer_env": os.environ.get("NUMBA_THREADING_LAYER"),
         "omp_num_threads_env": os.environ.get("OMP_NUM_THREADS"),
     }
@@ -148,27 +156,33 @@ def time_setup(pair, u0, h, repeats) -> float:
     return best
 
 
-def run_pbgrid(pair, u0, h, method, repeats, budget=None) -> dict:
-    """Best wall time of pbgrid.solve, with a per-cycle breakdown from the callback."""
+def run_pbgrid(pair, u0, h, method, repeats, budget=None, threads=ALL_THREADS) -> dict:
+    """Best wall time of pbgrid.solve on ``threads`` numba threads, with a per-cycle
+    breakdown from the callback."""
     best = None
     total = 0.0
     runs = 0
-    for _ in range(repeats):
-        stamps = []
-        t0 = time.perf_counter()
-        sol = pbgrid.solve(pair, pbgrid.ConstantPotential(u0), spacing=h, method=method,
-                           callback=lambda it, r: stamps.append(time.perf_counter()))
-        dt = time.perf_counter() - t0
-        runs += 1
-        total += dt
-        if best is None or dt < best["seconds"]:
-            best = {"seconds": dt, "stamps": [s - t0 for s in stamps], "sol": sol}
-        if budget is not None and total > budget:
-            break
+    numba.set_num_threads(threads)
+    try:
+        for _ in range(repeats):
+            stamps = []
+            t0 = time.perf_counter()
+            sol = pbgrid.solve(pair, pbgrid.ConstantPotential(u0), spacing=h, method=method,
+                               callback=lambda it, r: stamps.append(time.perf_counter()))
+            dt = time.perf_counter() - t0
+            runs += 1
+            total += dt
+            if best is None or dt < best["seconds"]:
+                best = {"seconds": dt, "stamps": [s - t0 for s in stamps], "sol": sol}
+            if budget is not None and total > budget:
+                break
+    finally:
+        numba.set_num_threads(ALL_THREADS)
     sol = best.pop("sol")
     stamps = best.pop("stamps")
     res = {
         "seconds": best["seconds"],
+        "threads": threads,
         "runs": runs,
         "unknowns": sol.unknowns,
         "iterations": sol.iterations,
@@ -189,14 +203,20 @@ def run_pbgrid(pair, u0, h, method, repeats, budget=None) -> dict:
     return res, sol
 
 
+def newton_level(pair, u0, h):
+    """The finest level only: the same Level as build_levels(pair, u0, h)[0] (level m = 0
+    of the same Coordinates), without paying for the coarse levels Newton does not use."""
+    c = make_coordinates(pair, h)
+    return build_level(pair, c.x, c.y, c.h, u0)
+
+
 def run_newton(pair, u0, h, atol, repeats, budget=REPEAT_BUDGET) -> dict:
     best = None
     total = 0.0
     runs = 0
     for _ in range(repeats):
         t0 = time.perf_counter()
-        box, _ = make_box(pair, h)
-        level = build_level(pair, box, h, u0)
+        level = newton_level(pair, u0, h)
         t1 = time.perf_counter()
         u, steps, history = newton_direct(level, rtol=1e-10, atol=atol)
         t2 = time.perf_counter()
@@ -222,26 +242,32 @@ def slope(n, t) -> float | None:
     return float(np.polyfit(np.log(n[ok]), np.log(t[ok]), 1)[0])
 
 
-def near_spacing(pair, target) -> float:
-    """A spacing 1/n (n in 40..56) whose finest grid has about ``target`` unknowns.
+def estimated_unknowns(pair, h) -> int:
+    """Interior nodes of the finest grid (plate nodes ignored), from the coordinates alone."""
+    c = make_coordinates(pair, h)
+    return (c.x.size - 2) * (c.y.size - 1)
 
-    Any 1/n works: make_box picks the coarsest spacing n_c/n <= 1 with n_c a power of two.
-    Counted from the box alone (interior nodes, plate nodes ignored), no grid built.
+
+def near_spacing(pair, target) -> float:
+    """A nominal spacing whose finest grid has about ``target`` unknowns.
+
+    Any positive spacing works (make_coordinates fits the cells to the plate), so this
+    just inverts unknowns ~ 1/h^2, refined a few times on the exact node counts.
     """
-    best = None
-    for n in range(40, 57):
-        box, k = make_box(pair, 1.0 / n)
-        r = 2 ** k
-        count = (box.nx_cells * r - 1) * (box.ny_cells * r)
-        if best is None or abs(count - target) < abs(best[1] - target):
-            best = (1.0 / n, count)
-    return best[0]
+    h = 1.0 / 32.0
+    for _ in range(6):
+        h *= math.sqrt(estimated_unknowns(pair, h) / target)
+    return h
+
+
+def spacing_label(h) -> str:
+    n = 1.0 / h
+    return f"1/{round(n)}" if abs(n - round(n)) < 1e-9 else f"1/{n:.2f}"
 
 
 # ------------------------------------------------------------------ the benchmark
 def run_size(pair, u0, h, args, sor_prediction, newton_max) -> dict:
-    row = {"spacing": h, "spacing_label": f"1/{round(1 / h)}" if abs(1 / h - round(1 / h)) < 1e-9
-           else f"{h:g}"}
+    row = {"spacing": h, "spacing_label": spacing_label(h)}
     print(f"  spacing {row['spacing_label']}: ", end="", flush=True)
     try:
         row["setup_seconds"] = time_setup(pair, u0, h, args.repeats)
@@ -252,10 +278,19 @@ def run_size(pair, u0, h, args, sor_prediction, newton_max) -> dict:
     try:
         row["fas"], fas_sol = run_pbgrid(pair, u0, h, "fas", args.repeats)
         row["unknowns"] = row["fas"]["unknowns"]
-        print(f"fas {row['fas']['seconds']:.3f}s", end="", flush=True)
+        print(f"fas {row['fas']['seconds']:.3f}s ({ALL_THREADS} threads)", end="", flush=True)
     except Exception as exc:  # noqa: BLE001
         row["fas"] = _error(exc)
         print("fas FAILED", end="", flush=True)
+    try:
+        row["fas_1t"], sol_1t = run_pbgrid(pair, u0, h, "fas", args.repeats, threads=1)
+        if fas_sol is not None:
+            # Red-black ordering: the threaded sweeps should give the serial result.
+            row["fas_1t"]["max_diff_vs_threaded"] = float(np.max(np.abs(sol_1t.u - fas_sol.u)))
+        print(f", {row['fas_1t']['seconds']:.3f}s (1 thread)", end="", flush=True)
+    except Exception as exc:  # noqa: BLE001
+        row["fas_1t"] = _error(exc)
+        print(", fas 1-thread FAILED", end="", flush=True)
     if sor_prediction is not None and sor_prediction > args.sor_limit:
         row["sor"] = {"skipped": f"predicted {sor_prediction:.0f} s > limit {args.sor_limit:g} s"}
         print(", sor skipped", end="", flush=True)
@@ -282,9 +317,13 @@ def run_size(pair, u0, h, args, sor_prediction, newton_max) -> dict:
             row["newton"] = _error(exc)
             print(", newton FAILED", flush=True)
     fas_t = row.get("fas", {}).get("seconds")
+    fas_1t = row.get("fas_1t", {}).get("seconds")
     for name in ("sor", "newton"):
         t = row.get(name, {}).get("seconds")
         row[f"ratio_{name}_fas"] = t / fas_t if t and fas_t else None
+    t = row.get("newton", {}).get("seconds")
+    row["ratio_newton_fas_1t"] = t / fas_1t if t and fas_1t else None
+    row["fas_thread_speedup"] = fas_1t / fas_t if fas_1t and fas_t else None
     return row
 
 
@@ -306,7 +345,7 @@ def main(argv=None) -> int:
     print(f"pbgrid {env['pbgrid']}  python {env['python']}  numpy {env['numpy']}  "
           f"scipy {env['scipy']}  numba {env['numba']}")
     print(f"cpus {env['cpu_count']} (affinity {env['cpu_affinity']})  "
-          f"numba threads {env['numba_num_threads']}  {env['platform']}")
+          f"numba threads {env['numba_num_threads']} (max {ALL_THREADS})  {env['platform']}")
 
     if not args.no_jit:
         print("JIT: fresh processes (empty cache, then on-disk cache) ...", flush=True)
@@ -315,6 +354,10 @@ def main(argv=None) -> int:
     t = time.perf_counter(); eval(TINY); first = time.perf_counter() - t
     t = time.perf_counter(); eval(TINY); second = time.perf_counter() - t
     result["jit_in_process"] = {"first": first, "second": second, "jit_seconds": first - second}
+    try:
+        env["numba_threading_layer"] = numba.threading_layer()
+    except ValueError:  # no parallel kernel has run
+        env["numba_threading_layer"] = None
 
     pair = pbgrid.PlatePair(LENGTH, GAP, 0.0)
     spacings = QUICK_SPACINGS if args.quick else FULL_SPACINGS
@@ -325,7 +368,9 @@ def main(argv=None) -> int:
         near = near_spacing(pair, NEAR_UNKNOWNS)
         series = sorted(set(series) | {near}, reverse=True)
     result["case"] = {"length": LENGTH, "gap": GAP, "angle": 0.0, "u0": U0,
-                      "near_400k_spacing": near}
+                      "near_400k_spacing": near,
+                      "near_400k_estimated_unknowns":
+                          estimated_unknowns(pair, near) if near else None}
     print(f"\nRefinement series: L={LENGTH:g}, D={GAP:g}, angle 0, u0={U0:g}", flush=True)
     rows = []
     prev = None
@@ -343,19 +388,23 @@ def main(argv=None) -> int:
         prev = row
     result["sizes"] = rows
 
-    # Fits over the power-of-two series (the 1/n point has another box and cut pattern).
-    pow2 = [r for r in rows if r["spacing"] in spacings and "seconds" in r.get("fas", {})]
-    n = [r["unknowns"] for r in pow2]
+    # Fits over all sizes: every spacing now gets the same kind of grid (plate ends on
+    # nodes, cells within a few per cent of h), the ~400k point included.
+    ok = [r for r in rows if "seconds" in r.get("fas", {})]
+    n = [r["unknowns"] for r in ok]
     fits = {
-        "fas_all": slope(n, [r["fas"]["seconds"] for r in pow2]),
+        "fas_all": slope(n, [r["fas"]["seconds"] for r in ok]),
+        "fas_1thread_all": slope(n, [r.get("fas_1t", {}).get("seconds", np.nan) for r in ok]),
         "fas_solve_minus_setup": slope(
-            n, [r["fas"]["seconds"] - (r["setup_seconds"] or 0.0) for r in pow2]),
-        "setup": slope(n, [r["setup_seconds"] or np.nan for r in pow2]),
+            n, [r["fas"]["seconds"] - (r["setup_seconds"] or 0.0) for r in ok]),
+        "setup": slope(n, [r["setup_seconds"] or np.nan for r in ok]),
     }
-    big = [r for r in pow2 if r["unknowns"] >= 100_000]
+    big = [r for r in ok if r["unknowns"] >= 100_000]
     fits["fas_ge_1e5_unknowns"] = slope([r["unknowns"] for r in big],
                                         [r["fas"]["seconds"] for r in big])
-    sr = [r for r in pow2 if "seconds" in r.get("sor", {})]
+    fits["fas_1thread_ge_1e5_unknowns"] = slope(
+        [r["unknowns"] for r in big], [r.get("fas_1t", {}).get("seconds", np.nan) for r in big])
+    sr = [r for r in rows if "seconds" in r.get("sor", {})]
     fits["sor"] = slope([r["unknowns"] for r in sr], [r["sor"]["seconds"] for r in sr])
     nr = [r for r in rows if "seconds" in r.get("newton", {})]
     fits["newton"] = slope([r["unknowns"] for r in nr], [r["newton"]["seconds"] for r in nr])
@@ -378,10 +427,14 @@ def main(argv=None) -> int:
             entry["spacing"] = sol.spacing
             entry["unknowns"] = sol.unknowns
             print(f"fas {entry['fas']['seconds']:.3f}s", end="", flush=True)
+            entry["fas_1t"], _ = run_pbgrid(pr, u0, h, "fas", args.repeats, threads=1)
+            print(f", {entry['fas_1t']['seconds']:.3f}s (1 thread)", end="", flush=True)
             entry["newton"], u = run_newton(pr, u0, sol.spacing, entry["fas"]["residual_max"],
                                             args.repeats)
             entry["newton"]["max_diff_vs_fas"] = float(np.max(np.abs(u - sol.u)))
             entry["ratio_newton_fas"] = entry["newton"]["seconds"] / entry["fas"]["seconds"]
+            entry["ratio_newton_fas_1t"] = (entry["newton"]["seconds"]
+                                            / entry["fas_1t"]["seconds"])
             print(f", newton {entry['newton']['seconds']:.3f}s", flush=True)
         except Exception as exc:  # noqa: BLE001
             entry.setdefault("fas", None)
@@ -414,7 +467,8 @@ def _f(x, fmt):
 def print_report(result):
     jit = result.get("jit", {})
     jip = result["jit_in_process"]
-    print("JIT / first call (tiny solve, 9k unknowns):")
+    threads = result["environment"]["numba_max_threads"]
+    print("JIT / first call (small solve, 34k nodes, threaded and serial kernels):")
     for key, label in (("cold_cache", "empty numba cache (compile)"),
                        ("warm_cache", "on-disk cache (load)")):
         r = jit.get(key)
@@ -426,15 +480,18 @@ def print_report(result):
     print(f"  this process: first {jip['first']:.3f}s, second {jip['second']:.3f}s")
     print()
     hdr = (f"{'spacing':>8} {'unknowns':>9} | {'FAS s':>7} {'us/unk':>6} {'cyc':>3} "
-           f"{'setup s':>7} {'us/unk/cyc':>10} | {'SOR s':>7} {'us/unk':>6} {'sweeps':>6} "
-           f"{'SOR/FAS':>7} | {'Newton s':>8} {'us/unk':>6} {'steps':>5} {'s/step':>6} "
-           f"{'N/FAS':>6}")
+           f"{'setup s':>7} {'us/unk/cyc':>10} | {'FAS1 s':>7} {'x thr':>5} | "
+           f"{'SOR s':>7} {'us/unk':>6} {'sweeps':>6} {'SOR/FAS':>7} | {'Newton s':>8} "
+           f"{'us/unk':>6} {'steps':>5} {'s/step':>6} {'N/FAS':>6} {'N/FAS1':>6}")
     print("Refinement series: PlatePair(10, 1, angle 0), u0 = 4 "
           "(times include grid setup; best of repeats)")
+    print(f"  FAS on {threads} threads, FAS1 on 1 thread (x thr = FAS1/FAS); SOR on "
+          f"{threads} threads; Newton+SuperLU single-threaded")
     print(hdr)
     print("-" * len(hdr))
     for r in result["sizes"]:
-        fas, sor, nw = r.get("fas", {}), r.get("sor", {}), r.get("newton", {})
+        fas, fas1 = r.get("fas", {}), r.get("fas_1t", {})
+        sor, nw = r.get("sor", {}), r.get("newton", {})
         line = f"{r['spacing_label']:>8} {_f(r.get('unknowns'), 'd'):>9} | "
         if "seconds" in fas:
             line += (f"{fas['seconds']:7.3f} {fas['us_per_unknown']:6.2f} {fas['iterations']:3d} "
@@ -442,6 +499,10 @@ def print_report(result):
                      f"{_f(fas.get('us_per_unknown_per_vcycle'), '10.3f'):>10} | ")
         else:
             line += f"{'FAILED':>38} | "
+        if "seconds" in fas1:
+            line += f"{fas1['seconds']:7.3f} {_f(r.get('fas_thread_speedup'), '5.2f'):>5} | "
+        else:
+            line += f"{'FAILED':>13} | "
         if "seconds" in sor:
             line += (f"{sor['seconds']:7.3f} {sor['us_per_unknown']:6.2f} {sor['iterations']:6d} "
                      f"{_f(r.get('ratio_sor_fas'), '7.1f'):>7} | ")
@@ -449,38 +510,49 @@ def print_report(result):
             line += f"{'skipped' if 'skipped' in sor else 'FAILED':>30} | "
         if "seconds" in nw:
             line += (f"{nw['seconds']:8.3f} {nw['us_per_unknown']:6.2f} {nw['steps']:5d} "
-                     f"{nw['seconds_per_step']:6.2f} {_f(r.get('ratio_newton_fas'), '6.1f'):>6}")
+                     f"{nw['seconds_per_step']:6.2f} {_f(r.get('ratio_newton_fas'), '6.1f'):>6} "
+                     f"{_f(r.get('ratio_newton_fas_1t'), '6.1f'):>6}")
         else:
-            line += f"{'skipped' if 'skipped' in nw else 'FAILED':>36}"
+            line += f"{'skipped' if 'skipped' in nw else 'FAILED':>43}"
         print(line)
     for r in result["sizes"]:
-        for name in ("fas", "sor", "newton"):
+        for name in ("fas", "fas_1t", "sor", "newton"):
             d = r.get(name, {})
             if "skipped" in d:
                 print(f"  {name} at {r['spacing_label']} skipped: {d['skipped']}")
             if "error" in d:
                 print(f"  {name} at {r['spacing_label']} failed: {d['error']}")
+        diff = r.get("fas_1t", {}).get("max_diff_vs_threaded")
+        if diff:
+            print(f"  note: at {r['spacing_label']} 1-thread and threaded FAS differ by "
+                  f"{diff:.1e} (max |du|)")
     fits = result["fits_loglog_slope_time_vs_unknowns"]
     print("\nlog-log slope of time vs unknowns (1 = linear):")
     print("  FAS " + ", ".join(f"{k}: {_f(fits[k], '.3f')}"
                                 for k in ("fas_all", "fas_ge_1e5_unknowns",
                                           "fas_solve_minus_setup")) +
-          f"; setup {_f(fits['setup'], '.3f')}; SOR {_f(fits['sor'], '.3f')}; "
+          f"; FAS 1 thread all: {_f(fits['fas_1thread_all'], '.3f')}, "
+          f">= 1e5: {_f(fits['fas_1thread_ge_1e5_unknowns'], '.3f')}")
+    print(f"  setup {_f(fits['setup'], '.3f')}; SOR {_f(fits['sor'], '.3f')}; "
           f"Newton {_f(fits['newton'], '.3f')}")
     near = result["case"].get("near_400k_spacing")
     for r in result["sizes"]:
         if near is not None and r["spacing"] == near and r.get("ratio_newton_fas"):
             print(f"  headline: at {r['unknowns']} unknowns (spacing {r['spacing_label']}) "
-                  f"Newton+SuperLU / FAS = {r['ratio_newton_fas']:.1f}")
+                  f"Newton+SuperLU / FAS = {r['ratio_newton_fas']:.1f} with FAS on "
+                  f"{threads} threads, {_f(r.get('ratio_newton_fas_1t'), '.1f')} with FAS on "
+                  f"1 thread (Newton {r['newton']['seconds']:.2f}s, FAS "
+                  f"{r['fas']['seconds']:.3f}s / {_f(r.get('fas_1t', {}).get('seconds'), '.3f')}s)")
     print("\nExtra cases:")
     for e in result["extra"]:
         if "error" in e:
             print(f"  {e['name']:16s} FAILED: {e['error']['error']}")
             continue
         print(f"  {e['name']:16s} spacing {e['spacing']:.5g} unknowns {e['unknowns']:8d}: "
-              f"FAS {e['fas']['seconds']:.3f}s ({e['fas']['iterations']} cycles, "
-              f"{e['fas']['us_per_unknown']:.2f} us/unk), Newton {e['newton']['seconds']:.3f}s "
-              f"({e['newton']['steps']} steps) ratio {e['ratio_newton_fas']:.1f}, "
+              f"FAS {e['fas']['seconds']:.3f}s / {e['fas_1t']['seconds']:.3f}s 1 thread "
+              f"({e['fas']['iterations']} cycles, {e['fas']['us_per_unknown']:.2f} us/unk), "
+              f"Newton {e['newton']['seconds']:.3f}s ({e['newton']['steps']} steps) "
+              f"ratio {e['ratio_newton_fas']:.1f} / {e['ratio_newton_fas_1t']:.1f} 1 thread, "
               f"max |u_N - u_FAS| {e['newton']['max_diff_vs_fas']:.1e}")
     print(f"\ntotal benchmark time {result['total_seconds']:.0f}s")
 

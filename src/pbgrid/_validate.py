@@ -33,10 +33,15 @@ def real(name: str, value, *, positive: bool = False, nonnegative: bool = False,
     if nonnegative and value < 0:
         raise ValueError(f"{name} = {value:g} must be >= 0")
     if low is not None and value < low or high is not None and value > high:
-        lo = "-inf" if low is None else f"{low:g}"
-        hi = "inf" if high is None else f"{high:g}"
+        if positive:
+            lo = "(0"
+        elif nonnegative:
+            lo = "[0"
+        else:
+            lo = "[-inf" if low is None else f"[{low:g}"
+        hi = "inf)" if high is None else f"{high:g}]"
         extra = f"; {hint}" if hint else ""
-        raise ValueError(f"{name} = {value:g} is outside the valid range [{lo}, {hi}]{extra}")
+        raise ValueError(f"{name} = {value:g} is outside the valid range {lo}, {hi}{extra}")
     return value
 
 

@@ -91,14 +91,14 @@ def _check_options(pair, surface, spacing, method, rtol, atol, maxiter, margin):
     if not isinstance(pair, PlatePair):
         raise TypeError(f"pair must be a pbgrid.PlatePair, got {type(pair).__name__}")
     if isinstance(surface, ConstantCharge):
-        raise ValueError("constant-charge plates are not supported yet; "
-                         "use pbgrid.ConstantPotential(u0)")
+        raise ValueError(f"charge s = {surface.s:g}: constant-charge plates are not supported "
+                         "yet; give a constant surface potential instead")
     if not isinstance(surface, ConstantPotential):
         raise TypeError("surface must be pbgrid.ConstantPotential(u0), "
                         f"got {type(surface).__name__}")
     if pair.thickness > 0:
         raise ValueError(f"thickness = {pair.thickness:g}: plates of finite thickness are "
-                         "not supported yet; use thickness=0 (a thin plate)")
+                         "not supported yet; use thickness 0 (a thin plate)")
     if method not in METHODS:
         raise ValueError(f"method = {method!r} is not one of {METHODS}")
     if spacing is None:
