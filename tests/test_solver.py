@@ -194,3 +194,15 @@ def test_bad_surface_and_options():
         pbgrid.solve(pair, surface, method="newton")
     with pytest.raises(ValueError, match="needs about .* grid nodes"):
         pbgrid.solve(pbgrid.PlatePair(50.0, 1.0), surface, spacing=1e-3)
+
+
+def test_small_potential_is_linear_regime():
+    """For u0 -> 0 the equation linearises: u scales with u0 and the force with u0^2."""
+    pair = pbgrid.PlatePair(3.0, 0.5, 30.0)
+    sols = [pbgrid.solve(pair, pbgrid.ConstantPotential(u0), spacing=1 / 16, rtol=1e-6)
+            for u0 in (0.05, 0.1)]
+    ratio = sols[1].u / np.where(sols[0].u == 0, 1, sols[0].u)
+    near = np.abs(sols[0].u) > 1e-3
+    np.testing.assert_allclose(ratio[near], 2.0, rtol=2e-3)
+    forces = [pbgrid.midplane_force(s).total for s in sols]
+    assert forces[1] / forces[0] == pytest.approx(4.0, rel=2e-3)
