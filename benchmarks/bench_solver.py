@@ -26,16 +26,13 @@ Writes a table to stdout and JSON to benchmarks/results/bench_solver.json.
 from __future__ import annotations
 
 import argparse
-import datetime as _dt
 import json
 import math
 import os
-import platform
 import subprocess
 import sys
 import tempfile
 import time
-import traceback
 from pathlib import Path
 
 import numba
@@ -46,7 +43,12 @@ from pbgrid.baseline import newton_direct
 from pbgrid.grid import build_level, build_levels, make_coordinates
 
 HERE = Path(__file__).resolve().parent
-DEFAULT_OUT = HERE / "results" / "bench_solver.json"
+sys.path.insert(0, str(HERE))
+from _common import (RESULTS, OtherLoad, busy_note, environment,  # noqa: E402
+                     error as _error,
+                     fmt as _f, load_average, threading_layer, write_json)
+
+DEFAULT_OUT = RESULTS / "bench_solver.json"
 
 LENGTH, GAP, U0 = 10.0, 1.0, 4.0
 FULL_SPACINGS = [1 / 8, 1 / 16, 1 / 32, 1 / 64, 1 / 128]
@@ -68,29 +70,6 @@ ALL_THREADS = numba.config.NUMBA_NUM_THREADS
 
 
 # ------------------------------------------------------------------ environment / JIT
-def environment() -> dict:
-    import scipy
-    return {
-        "date": _dt.datetime.now().isoformat(timespec="seconds"),
-        "python": platform.python_version(),
-        "implementation": platform.python_implementation(),
-        "platform": platform.platform(),
-        "machine": platform.machine(),
-        "processor": platform.processor(),
-        "cpu_count": os.cpu_count(),
-        "cpu_affinity": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-        else None,
-        "numpy": np.__version__,
-        "scipy": scipy.__version__,
-        "numba": numba.__version__,
-        "pbgrid": pbgrid.__version__,
-        "numba_num_threads": numba.get_num_threads(),
-        "numba_max_threads": ALL_THREADS,
-        "numba_threading_layer_env": os.environ.get("NUMBA_THREADING_LAYER"),
-        "omp_num_threads_env": os.environ.get("OMP_NUM_THREADS"),
-    }
-
-
 _JIT_SNIPPET = f"""
 import json, time
 t0 = time.perf_counter()
@@ -138,11 +117,6 @@ def _residual_max(level, u) -> float:
     a = (level.cC * u - (level.cE * uE + level.cW * uW + level.cN * uN + level.cS * uS)
          - level.b + np.sinh(u))
     return float(np.max(np.abs(a[level.active != 0])))
-
-
-def _error(exc: BaseException) -> dict:
-    return {"error": f"{type(exc).__name__}: {exc}",
-            "traceback": traceback.format_exc(limit=3)}
 
 
 def time_setup(pair, u0, h, repeats) -> float:
@@ -339,6 +313,7 @@ def main(argv=None) -> int:
 
     np.seterr(all="raise", under="ignore")
     t_start = time.perf_counter()
+    whole = OtherLoad().__enter__()
     result = {"environment": environment(), "quick": args.quick,
               "settings": {"repeats": args.repeats, "sor_limit_seconds": args.sor_limit}}
     env = result["environment"]
@@ -354,10 +329,7 @@ def main(argv=None) -> int:
     t = time.perf_counter(); eval(TINY); first = time.perf_counter() - t
     t = time.perf_counter(); eval(TINY); second = time.perf_counter() - t
     result["jit_in_process"] = {"first": first, "second": second, "jit_seconds": first - second}
-    try:
-        env["numba_threading_layer"] = numba.threading_layer()
-    except ValueError:  # no parallel kernel has run
-        env["numba_threading_layer"] = None
+    env["numba_threading_layer"] = threading_layer()
 
     pair = pbgrid.PlatePair(LENGTH, GAP, 0.0)
     spacings = QUICK_SPACINGS if args.quick else FULL_SPACINGS
@@ -381,7 +353,9 @@ def main(argv=None) -> int:
             pred_base = t if t else prev.get("sor_predicted")
             if pred_base:
                 pred = pred_base * SOR_GROWTH ** math.log2(prev["spacing"] / h)
-        row = run_size(pair, U0, h, args, pred, newton_max)
+        with OtherLoad() as load:
+            row = run_size(pair, U0, h, args, pred, newton_max)
+        row["other_cores"] = load.cores
         if pred is not None:
             row["sor_predicted"] = pred
         rows.append(row)
@@ -422,6 +396,7 @@ def main(argv=None) -> int:
     for name, pr, u0, h in extras:
         entry = {"name": name, "length": pr.length, "gap": pr.gap, "angle": pr.angle, "u0": u0}
         print(f"  {name}: ", end="", flush=True)
+        load = OtherLoad().__enter__()
         try:
             entry["fas"], sol = run_pbgrid(pr, u0, h, "fas", args.repeats)
             entry["spacing"] = sol.spacing
@@ -440,28 +415,19 @@ def main(argv=None) -> int:
             entry.setdefault("fas", None)
             entry["error"] = _error(exc)
             print(" FAILED", flush=True)
+        load.__exit__(None, None, None)
+        entry["other_cores"] = load.cores
         result["extra"].append(entry)
 
     result["total_seconds"] = time.perf_counter() - t_start
+    whole.__exit__(None, None, None)
+    result["other_cores"] = whole.cores
+    env["load_average_end"] = load_average()
     print()
     print_report(result)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2, default=_json_default))
+    write_json(result, args.out)
     print(f"\nJSON written to {args.out}")
     return 0
-
-
-def _json_default(o):
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    return str(o)
-
-
-# ------------------------------------------------------------------ the table
-def _f(x, fmt):
-    return format(x, fmt) if isinstance(x, (int, float)) and x is not None else "-"
 
 
 def print_report(result):
@@ -482,11 +448,12 @@ def print_report(result):
     hdr = (f"{'spacing':>8} {'unknowns':>9} | {'FAS s':>7} {'us/unk':>6} {'cyc':>3} "
            f"{'setup s':>7} {'us/unk/cyc':>10} | {'FAS1 s':>7} {'x thr':>5} | "
            f"{'SOR s':>7} {'us/unk':>6} {'sweeps':>6} {'SOR/FAS':>7} | {'Newton s':>8} "
-           f"{'us/unk':>6} {'steps':>5} {'s/step':>6} {'N/FAS':>6} {'N/FAS1':>6}")
+           f"{'us/unk':>6} {'steps':>5} {'s/step':>6} {'N/FAS':>6} {'N/FAS1':>6} {'other':>5}")
     print("Refinement series: PlatePair(10, 1, angle 0), u0 = 4 "
           "(times include grid setup; best of repeats)")
     print(f"  FAS on {threads} threads, FAS1 on 1 thread (x thr = FAS1/FAS); SOR on "
-          f"{threads} threads; Newton+SuperLU single-threaded")
+          f"{threads} threads; Newton+SuperLU single-threaded; other = CPUs busy with other "
+          "processes meanwhile")
     print(hdr)
     print("-" * len(hdr))
     for r in result["sizes"]:
@@ -514,7 +481,7 @@ def print_report(result):
                      f"{_f(r.get('ratio_newton_fas_1t'), '6.1f'):>6}")
         else:
             line += f"{'skipped' if 'skipped' in nw else 'FAILED':>43}"
-        print(line)
+        print(line + f" {_f(r.get('other_cores'), '5.2f'):>5}")
     for r in result["sizes"]:
         for name in ("fas", "fas_1t", "sor", "newton"):
             d = r.get(name, {})
@@ -554,7 +521,14 @@ def print_report(result):
               f"Newton {e['newton']['seconds']:.3f}s ({e['newton']['steps']} steps) "
               f"ratio {e['ratio_newton_fas']:.1f} / {e['ratio_newton_fas_1t']:.1f} 1 thread, "
               f"max |u_N - u_FAS| {e['newton']['max_diff_vs_fas']:.1e}")
-    print(f"\ntotal benchmark time {result['total_seconds']:.0f}s")
+    env = result["environment"]
+    print(f"\ntotal benchmark time {result['total_seconds']:.0f}s; threading layer "
+          f"{env.get('numba_threading_layer')}; load average at start "
+          f"{env.get('load_average_start')}, end {env.get('load_average_end')}; other "
+          f"processes kept {_f(result.get('other_cores'), '.2f')} CPUs busy on average")
+    note = busy_note(result.get("other_cores"), env)
+    if note:
+        print(note)
 
 
 if __name__ == "__main__":

@@ -6,7 +6,8 @@ import pytest
 import pbgrid
 from pbgrid._kernels import _reference as R
 from pbgrid._kernels import stencil as K
-from pbgrid.grid import build_levels
+from pbgrid._kernels import transfer as T
+from pbgrid.grid import _dual_widths, _interpolation_weights, build_levels
 
 
 def random_level(seed, nxc=6, nyc=5):
@@ -33,7 +34,10 @@ def random_level(seed, nxc=6, nyc=5):
         a[active == 0] = 0.0
     u = rng.uniform(-2.0, 2.0, (nx, ny))
     f = rng.normal(size=(nx, ny))
-    return dict(c, cC=cC, b=b, active=active), u, f, (nxc, nyc)
+    # A stretched tensor grid: random cell sizes between 0.5 and 1.5.
+    x = np.concatenate([[0.0], np.cumsum(rng.uniform(0.5, 1.5, nx - 1))])
+    y = np.concatenate([[0.0], np.cumsum(rng.uniform(0.5, 1.5, ny - 1))])
+    return dict(c, cC=cC, b=b, active=active, x=x, y=y), u, f, (nxc, nyc)
 
 
 def real_level(angle):
@@ -42,7 +46,7 @@ def real_level(angle):
     u = np.where(lev.active != 0, rng.uniform(0, 3, lev.shape), lev.fixed)
     f = np.where(lev.active != 0, rng.normal(size=lev.shape), 0.0)
     st = dict(cE=lev.cE, cW=lev.cW, cN=lev.cN, cS=lev.cS, cC=lev.cC, b=lev.b,
-              active=lev.active)
+              active=lev.active, x=lev.x, y=lev.y)
     return st, u, f, ((lev.shape[0] + 1) // 2, (lev.shape[1] + 1) // 2)
 
 
@@ -80,49 +84,85 @@ def test_smooth(case, omega, window):
     assert not np.array_equal(got, u)
 
 
+def transfer_arrays(st):
+    x, y = st["x"], st["y"]
+    return (_interpolation_weights(x), _interpolation_weights(y), _dual_widths(x),
+            _dual_widths(y), _dual_widths(x[::2]), _dual_widths(y[::2]))
+
+
 @pytest.mark.parametrize("case", CASES)
 def test_transfers(case):
     st, u, f, (nxc, nyc) = make(case)
     cE, cW, cN, cS, _, _, active = args(st)
+    wx, wy, vx, vy, vxc, vyc = transfer_arrays(st)
     rng = np.random.default_rng(7)
     ec = rng.normal(size=(nxc, nyc))
     got = u.copy()
-    K.prolong_add(ec, cE, cW, cN, cS, active, got)
-    np.testing.assert_allclose(got, R.prolong_add(ec, cE, cW, cN, cS, active, u), atol=1e-14)
+    T.prolong_add(ec, cE, cW, cN, cS, active, wx, wy, got)
+    np.testing.assert_allclose(got, R.prolong_add(ec, cE, cW, cN, cS, active, wx, wy, u),
+                               atol=1e-14)
 
     rf = np.where(active != 0, f, 0.0)
     rc = np.empty((nxc, nyc))
-    K.restrict(rf, cE, cW, cN, cS, active, rc)
-    expected = R.restrict(rf, cE, cW, cN, cS, active, (nxc, nyc))
+    T.restrict(rf, cE, cW, cN, cS, active, wx, wy, vx, vy, vxc, vyc, rc)
+    expected = R.restrict(rf, cE, cW, cN, cS, active, wx, wy, vx, vy, vxc, vyc)
     np.testing.assert_allclose(rc, expected, atol=1e-13)
-    K.restrict_scatter(rf, cE, cW, cN, cS, active, rc)
+    T.restrict_scatter(rf, cE, cW, cN, cS, active, wx, wy, vx, vy, vxc, vyc, rc)
     np.testing.assert_allclose(rc, expected, atol=1e-13)
 
     uc = np.empty((nxc, nyc))
-    K.inject(u, uc)
+    T.inject(u, uc)
     np.testing.assert_array_equal(uc, R.inject(u))
     uf = np.empty_like(u)
-    K.interpolate(ec, uf)
-    np.testing.assert_allclose(uf, R.interpolate(ec, u.shape), atol=1e-14)
+    T.interpolate(ec, wx, wy, uf)
+    np.testing.assert_allclose(uf, R.interpolate(ec, st["x"], st["y"]), atol=1e-13)
 
     h = 0.3
     assert K.norm2(f, active, h) == pytest.approx(R.norm2(f, active, h), rel=1e-13)
 
 
-def test_restriction_is_transpose_of_prolongation():
-    """<R r, e>_c (mid-plane row half-weighted) = <r, P e>_f / 4 (row j = 0 half-weighted)."""
-    st, u, f, (nxc, nyc) = make(("plate", 30.0))
+@pytest.mark.parametrize("case", [("random", 1), ("plate", 30.0)])
+def test_restriction_is_transpose_of_prolongation(case):
+    """<R r, e> over coarse dual cells = <r, P e> over fine dual cells."""
+    st, u, f, (nxc, nyc) = make(case)
     cE, cW, cN, cS, _, _, active = args(st)
+    wx, wy, vx, vy, vxc, vyc = transfer_arrays(st)
     rng = np.random.default_rng(3)
     rf = np.where(active != 0, rng.normal(size=u.shape), 0.0)
     ec = rng.normal(size=(nxc, nyc))
     rc = np.empty((nxc, nyc))
-    K.restrict(rf, cE, cW, cN, cS, active, rc)
+    T.restrict(rf, cE, cW, cN, cS, active, wx, wy, vx, vy, vxc, vyc, rc)
     pe = np.zeros_like(u)
-    K.prolong_add(ec, cE, cW, cN, cS, active, pe)
-    wf = np.ones(u.shape); wf[:, 0] = 0.5
-    wc = np.ones((nxc, nyc)); wc[:, 0] = 0.5
-    assert np.sum(wc * rc * ec) == pytest.approx(0.25 * np.sum(wf * rf * pe), rel=1e-12)
+    T.prolong_add(ec, cE, cW, cN, cS, active, wx, wy, pe)
+    assert np.sum(np.outer(vxc, vyc) * rc * ec) == pytest.approx(
+        np.sum(np.outer(vx, vy) * rf * pe), rel=1e-12)
+
+
+def test_uniform_restriction_is_full_weighting():
+    """On a uniform grid away from plates the restriction is [1 2 1; 2 4 2; 1 2 1] / 16,
+    and on the mid-plane row the mirror row counts twice."""
+    n = 9
+    x = np.arange(n, dtype=float)
+    one = np.ones((n, n))
+    active = np.ones((n, n), dtype=np.uint8)
+    active[0, :] = active[-1, :] = 0
+    active[:, -1] = 0
+    w = _interpolation_weights(x)
+    v = _dual_widths(x)
+    vc = _dual_widths(x[::2])
+
+    def restrict_spike(i, j):
+        rf = np.zeros((n, n))
+        rf[i, j] = 16.0
+        rc = np.empty((5, 5))
+        T.restrict(rf, one, one, one, one, active, w, w, v, v, vc, vc, rc)
+        return rc
+
+    assert restrict_spike(4, 4)[2, 2] == pytest.approx(4.0)        # centre 4/16
+    assert restrict_spike(5, 4)[2, 2] == pytest.approx(2.0)        # edge 2/16
+    assert restrict_spike(5, 5)[2, 2] == pytest.approx(1.0)        # corner 1/16
+    assert restrict_spike(4, 1)[2, 0] == pytest.approx(4.0)        # mirror: twice 2/16
+    assert restrict_spike(4, 0)[2, 0] == pytest.approx(4.0)
 
 
 @pytest.mark.parametrize("case", CASES)

@@ -55,6 +55,11 @@ class Level:
     tN: np.ndarray = field(repr=False, default=None)
     tS: np.ndarray = field(repr=False, default=None)
     end_windows: np.ndarray = field(repr=False, default=None)  # (m, 4): i0, i1, j0, j1
+    # Transfer weights and dual-cell widths (see pbgrid._kernels.transfer).
+    wx: np.ndarray = field(repr=False, default=None)
+    wy: np.ndarray = field(repr=False, default=None)
+    vx: np.ndarray = field(repr=False, default=None)
+    vy: np.ndarray = field(repr=False, default=None)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -293,9 +298,28 @@ def build_level(pair: PlatePair, x: np.ndarray, y: np.ndarray, h: float, plate_v
     for cx, cy in pair.corners:
         i, j = int(np.abs(x - cx).argmin()), int(np.abs(y - cy).argmin())
         windows.append((i - END_WINDOW, i + END_WINDOW + 1, j - END_WINDOW, j + END_WINDOW + 1))
-    return Level(h=h, x=x, y=y, cE=cE, cW=cW, cN=cN, cS=cS, cC=cC, b=b, active=active,
+    wx, vx = _interpolation_weights(x), _dual_widths(x)
+    wy, vy = _interpolation_weights(y), _dual_widths(y)
+    return Level(wx=wx, wy=wy, vx=vx, vy=vy, h=h, x=x, y=y, cE=cE, cW=cW, cN=cN, cS=cS, cC=cC, b=b, active=active,
                  fixed=fixed, on_plate=on, tE=tE, tW=tW, tN=tN, tS=tS,
                  end_windows=np.array(windows, dtype=np.int64))
+
+
+def _interpolation_weights(c):
+    """w[i] for odd i: weight of node i - 1 in linear interpolation between i - 1, i + 1."""
+    w = np.full(c.size, 0.5)
+    w[1:-1:2] = (c[2::2] - c[1:-1:2]) / (c[2::2] - c[:-2:2])
+    return w
+
+
+def _dual_widths(c):
+    """Widths of the dual cells; the first and last are half cells (the first is the
+    mid-plane's, or the box edge's)."""
+    v = np.empty(c.size)
+    v[1:-1] = 0.5 * (c[2:] - c[:-2])
+    v[0] = 0.5 * (c[1] - c[0])
+    v[-1] = 0.5 * (c[-1] - c[-2])
+    return v
 
 
 def build_levels(pair: PlatePair, plate_value, spacing, margin: float = DEFAULT_MARGIN,

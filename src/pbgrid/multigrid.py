@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._kernels import stencil as K
+from ._kernels import transfer as T
 from .grid import Level
 
 # The coarsest grid is small; it is solved by smoothing until its residual has fallen by
@@ -49,12 +50,17 @@ def smooth_ends(lev: Level, u, f, sweeps: int) -> None:
         smooth(lev, u, f, sweeps, window=tuple(int(v) for v in window))
 
 
-def restrict(fine: Level, rf, rc):
-    K.restrict(rf, fine.cE, fine.cW, fine.cN, fine.cS, fine.active, rc)
+def restrict(fine: Level, coarse: Level, rf, rc):
+    T.restrict(rf, fine.cE, fine.cW, fine.cN, fine.cS, fine.active, fine.wx, fine.wy,
+               fine.vx, fine.vy, coarse.vx, coarse.vy, rc)
 
 
 def prolong_add(fine: Level, ec, uf):
-    K.prolong_add(ec, fine.cE, fine.cW, fine.cN, fine.cS, fine.active, uf)
+    T.prolong_add(ec, fine.cE, fine.cW, fine.cN, fine.cS, fine.active, fine.wx, fine.wy, uf)
+
+
+def interpolate(fine: Level, uc, uf):
+    T.interpolate(uc, fine.wx, fine.wy, uf)
 
 
 def norm(lev: Level, r) -> float:
@@ -82,9 +88,9 @@ def truncation_norm(levels: list[Level], u) -> float:
     au = np.zeros(fine.shape)
     operator(fine, u, au)
     rau = np.zeros(coarse.shape)
-    restrict(fine, au, rau)
+    restrict(fine, coarse, au, rau)
     uc = np.zeros(coarse.shape)
-    K.inject(u, uc)
+    T.inject(u, uc)
     acu = np.zeros(coarse.shape)
     operator(coarse, uc, acu)
     return norm(coarse, acu - rau)
@@ -116,12 +122,12 @@ def vcycle(levels: list[Level], ws: Workspace, k: int, presmooth: int, postsmoot
     smooth(lev, u, f, presmooth)
     smooth_ends(lev, u, f, END_SWEEPS)
     residual(lev, u, f, r)
-    K.inject(u, uc)
+    T.inject(u, uc)
     np.copyto(u_start, uc)
-    restrict(lev, r, fc)                 # fc = R r
+    restrict(lev, coarse, r, fc)         # fc = R r
     operator(coarse, uc, ws.tmp[k + 1])
     fc += ws.tmp[k + 1]                  # fc = A_c(I u) + R (f - A u)
-    restrict(lev, f, ws.tmp[k + 1])      # tau = fc - R f
+    restrict(lev, coarse, f, ws.tmp[k + 1])   # tau = fc - R f
     tau = norm(coarse, fc - ws.tmp[k + 1])
     vcycle(levels, ws, k + 1, presmooth, postsmooth)
     uc -= u_start                        # the coarse correction

@@ -264,13 +264,13 @@ def _solve_fas(levels, f, rtol, atol, maxiter, presmooth, postsmooth, callback,
     ws = MG.Workspace(levels)
     ws.f[0][:] = f
     for k in range(len(levels) - 1):
-        MG.restrict(levels[k], ws.f[k], ws.f[k + 1])
+        MG.restrict(levels[k], levels[k + 1], ws.f[k], ws.f[k + 1])
     last = len(levels) - 1
     MG.coarse_solve(levels[last], ws.u[last], ws.f[last], ws.r[last])
     results = []
     for k in range(last - 1, -1, -1):
         lev = levels[k]
-        MG.K.interpolate(ws.u[k + 1], ws.u[k])
+        MG.interpolate(lev, ws.u[k + 1], ws.u[k])
         inactive = lev.active == 0
         ws.u[k][inactive] = lev.fixed[inactive]
         if k == 0 or nested:

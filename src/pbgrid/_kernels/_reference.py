@@ -37,7 +37,7 @@ def smooth(u, f, cE, cW, cN, cS, cC, b, active, sweeps, omega, maxstep, i0, i1, 
     return u
 
 
-def prolong_weights(i, j, cE, cW, cN, cS, active):
+def prolong_weights(i, j, cE, cW, cN, cS, active, wx, wy):
     """Dictionary {(I, J): w} of the interpolation onto fine node (i, j)."""
     if not active[i, j]:
         return {}
@@ -50,43 +50,42 @@ def prolong_weights(i, j, cE, cW, cN, cS, active):
         return {(i // 2, j // 2): 1.0}
     if j % 2 == 0:
         if cW[i, j]:
-            add(((i - 1) // 2, j // 2), 0.5)
+            add(((i - 1) // 2, j // 2), wx[i])
         if cE[i, j]:
-            add(((i + 1) // 2, j // 2), 0.5)
+            add(((i + 1) // 2, j // 2), 1 - wx[i])
         return out
     if i % 2 == 0:
         if cS[i, j]:
-            add((i // 2, (j - 1) // 2), 0.5)
+            add((i // 2, (j - 1) // 2), wy[j])
         if cN[i, j]:
-            add((i // 2, (j + 1) // 2), 0.5)
+            add((i // 2, (j + 1) // 2), 1 - wy[j])
         return out
-    for jj, link in ((j - 1, cS[i, j]), (j + 1, cN[i, j])):
+    for jj, link, wj in ((j - 1, cS[i, j], wy[j]), (j + 1, cN[i, j], 1 - wy[j])):
         if not link:
             continue
         if cW[i, jj]:
-            add(((i - 1) // 2, jj // 2), 0.25)
+            add(((i - 1) // 2, jj // 2), wj * wx[i])
         if cE[i, jj]:
-            add(((i + 1) // 2, jj // 2), 0.25)
+            add(((i + 1) // 2, jj // 2), wj * (1 - wx[i]))
     return out
 
 
-def prolong_add(ec, cE, cW, cN, cS, active, uf):
+def prolong_add(ec, cE, cW, cN, cS, active, wx, wy, uf):
     uf = uf.copy()
     for i in range(uf.shape[0]):
         for j in range(uf.shape[1]):
-            for (I, J), w in prolong_weights(i, j, cE, cW, cN, cS, active).items():
+            for (I, J), w in prolong_weights(i, j, cE, cW, cN, cS, active, wx, wy).items():
                 uf[i, j] += w * ec[I, J]
     return uf
 
 
-def restrict(rf, cE, cW, cN, cS, active, coarse_shape):
-    """P^T rf / 4, with the fine row j = 1 counted twice onto the mid-plane row."""
-    rc = np.zeros(coarse_shape)
+def restrict(rf, cE, cW, cN, cS, active, wx, wy, vx, vy, vxc, vyc):
+    """Dual-cell transpose of the prolongation: sum_f P(f, c) V_f r_f / V_c."""
+    rc = np.zeros((vxc.size, vyc.size))
     for i in range(rf.shape[0]):
         for j in range(rf.shape[1]):
-            for (I, J), w in prolong_weights(i, j, cE, cW, cN, cS, active).items():
-                m = 2.0 if (J == 0 and j == 1) else 1.0
-                rc[I, J] += 0.25 * m * w * rf[i, j]
+            for (I, J), w in prolong_weights(i, j, cE, cW, cN, cS, active, wx, wy).items():
+                rc[I, J] += w * vx[i] * vy[j] * rf[i, j] / (vxc[I] * vyc[J])
     return rc
 
 
@@ -94,13 +93,12 @@ def inject(uf):
     return uf[::2, ::2].copy()
 
 
-def interpolate(uc, fine_shape):
-    uf = np.zeros(fine_shape)
-    uf[::2, ::2] = uc
-    uf[1::2, ::2] = 0.5 * (uc[:-1, :] + uc[1:, :])
-    uf[::2, 1::2] = 0.5 * (uc[:, :-1] + uc[:, 1:])
-    uf[1::2, 1::2] = 0.25 * (uc[:-1, :-1] + uc[1:, :-1] + uc[:-1, 1:] + uc[1:, 1:])
-    return uf
+def interpolate(uc, x, y):
+    """Bilinear interpolation from the coarse nodes x[::2], y[::2] onto x, y."""
+    from scipy.interpolate import RegularGridInterpolator
+    f = RegularGridInterpolator((x[::2], y[::2]), uc)
+    X, Y = np.meshgrid(x, y, indexing="ij")
+    return f(np.stack([X, Y], axis=-1))
 
 
 def norm2(r, active, h):

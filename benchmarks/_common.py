@@ -1,0 +1,138 @@
+"""Shared by the benchmark scripts: environment record, machine load, JSON output."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import platform
+import time
+import traceback
+from pathlib import Path
+
+import numba
+import numpy as np
+
+import pbgrid
+
+RESULTS = Path(__file__).resolve().parent / "results"
+# Above this share of the CPUs busy with other processes the timings, the threaded ones
+# above all, are suspect; the scripts say so in their output.
+BUSY_LOAD_PER_CPU = 0.1
+
+
+def environment() -> dict:
+    import scipy
+    return {
+        "date": _dt.datetime.now().isoformat(timespec="seconds"),
+        "python": platform.python_version(),
+        "implementation": platform.python_implementation(),
+        "platform": platform.platform(),
+        "machine": platform.machine(),
+        "processor": platform.processor(),
+        "cpu_count": os.cpu_count(),
+        "cpu_affinity": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+        else None,
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "numba": numba.__version__,
+        "pbgrid": pbgrid.__version__,
+        "numba_num_threads": numba.get_num_threads(),
+        "numba_max_threads": numba.config.NUMBA_NUM_THREADS,
+        "numba_threading_layer_env": os.environ.get("NUMBA_THREADING_LAYER"),
+        "omp_num_threads_env": os.environ.get("OMP_NUM_THREADS"),
+        "load_average_start": load_average(),
+    }
+
+
+def threading_layer() -> str | None:
+    """The layer numba picked, once a parallel kernel has run (else None)."""
+    try:
+        return numba.threading_layer()
+    except ValueError:
+        return None
+
+
+def load_average() -> list[float] | None:
+    try:
+        return [round(v, 2) for v in os.getloadavg()]
+    except OSError:
+        return None
+
+
+def _busy_cpu_seconds() -> float | None:
+    """CPU seconds all processes have spent busy since boot (Linux /proc/stat)."""
+    try:
+        with open("/proc/stat") as fh:
+            fields = fh.readline().split()
+    except OSError:
+        return None
+    # user nice system idle iowait irq softirq steal ...: all but idle and iowait.
+    ticks = [int(v) for v in fields[1:9]]
+    busy = sum(ticks) - ticks[3] - ticks[4]
+    return busy / os.sysconf("SC_CLK_TCK")
+
+
+def _own_cpu_seconds() -> float:
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
+class OtherLoad:
+    """Average number of CPUs kept busy by other processes while the block ran.
+
+    The load average cannot tell other work from this process (whose threads count in
+    it); busy CPU time of the whole machine minus this process's own (children
+    included) can. ``cores`` is None where /proc/stat is missing.
+
+    >>> with OtherLoad() as load:
+    ...     pass
+    """
+
+    def __enter__(self):
+        self._wall = time.perf_counter()
+        self._busy = _busy_cpu_seconds()
+        self._own = _own_cpu_seconds()
+        self.cores = None
+        return self
+
+    def __exit__(self, *exc):
+        busy = _busy_cpu_seconds()
+        wall = time.perf_counter() - self._wall
+        if busy is not None and self._busy is not None and wall > 0:
+            other = (busy - self._busy) - (_own_cpu_seconds() - self._own)
+            self.cores = max(0.0, other / wall)
+        return False
+
+
+def busy_note(other_cores: float | None, env: dict) -> str | None:
+    """A warning line if other processes used a noticeable share of the CPUs."""
+    cpus = env.get("cpu_affinity") or env.get("cpu_count") or 1
+    if other_cores is not None and other_cores > BUSY_LOAD_PER_CPU * cpus:
+        return (f"WARNING: other processes kept {other_cores:.2f} of {cpus} CPUs busy on "
+                "average during this run: timings are upper bounds, threaded ones most of "
+                "all (see other_cores per row in the JSON)")
+    return None
+
+
+def error(exc: BaseException) -> dict:
+    return {"error": f"{type(exc).__name__}: {exc}",
+            "traceback": traceback.format_exc(limit=3)}
+
+
+def json_default(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return str(o)
+
+
+def write_json(result: dict, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(result, indent=2, default=json_default))
+
+
+def fmt(x, spec: str) -> str:
+    """format(x, spec) for numbers, "-" for None and anything else."""
+    return format(x, spec) if isinstance(x, (int, float)) and not isinstance(x, bool) else "-"
