@@ -41,6 +41,7 @@ def environment() -> dict:
         "numba_max_threads": numba.config.NUMBA_NUM_THREADS,
         "numba_threading_layer_env": os.environ.get("NUMBA_THREADING_LAYER"),
         "omp_num_threads_env": os.environ.get("OMP_NUM_THREADS"),
+        "omp_wait_policy_env": os.environ.get("OMP_WAIT_POLICY"),
         "load_average_start": load_average(),
     }
 
@@ -103,6 +104,19 @@ class OtherLoad:
             other = (busy - self._busy) - (_own_cpu_seconds() - self._own)
             self.cores = max(0.0, other / wall)
         return False
+
+
+def wait_quiet(max_seconds: float, window: float = 1.0) -> float:
+    """Wait until other processes leave the CPUs alone for one ``window``, at most
+    ``max_seconds``; returns the seconds waited. On a shared machine this keeps a test
+    run next door out of most timings (each row still records ``other_cores``)."""
+    start = time.perf_counter()
+    while time.perf_counter() - start < max_seconds:
+        with OtherLoad() as load:
+            time.sleep(window)
+        if load.cores is None or load.cores < BUSY_LOAD_PER_CPU:
+            break
+    return time.perf_counter() - start
 
 
 def busy_note(other_cores: float | None, env: dict) -> str | None:

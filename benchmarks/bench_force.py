@@ -40,7 +40,7 @@ from pbgrid.gallery import parallel_plates_pressure
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from _common import (RESULTS, OtherLoad, busy_note, environment, error, fmt,  # noqa: E402
-                     load_average, threading_layer, write_json)
+                     load_average, threading_layer, wait_quiet, write_json)
 
 DEFAULT_OUT = RESULTS / "bench_force.json"
 U0 = 4.0
@@ -81,10 +81,11 @@ def timed_force(pair, surface, **kwargs):
     return force, seconds, shortfall, other
 
 
-def run_case(name, length, gap, angle, repeats, budget=REPEAT_BUDGET, **kwargs) -> dict:
+def run_case(name, length, gap, angle, repeats, wait=0.0, budget=REPEAT_BUDGET,
+             **kwargs) -> dict:
     pair = pbgrid.PlatePair(length, gap, angle)
     entry = {"name": name, "length": length, "gap": gap, "angle": angle, "u0": U0,
-             "options": kwargs}
+             "options": kwargs, "waited_for_quiet_seconds": wait_quiet(wait)}
     print(f"  {name:14s} ", end="", flush=True)
     try:
         runs = []
@@ -169,8 +170,13 @@ def main(argv=None) -> int:
     p.add_argument("--repeats", type=int, default=None,
                    help="runs per case, best of (default 3, or 1 with --quick); a case is "
                    f"not repeated once its runs took {REPEAT_BUDGET:g} s")
+    p.add_argument("--wait", type=float, default=None,
+                   help="before each case wait up to this long (seconds) for other processes "
+                   "to leave the CPUs idle (default 20, 2 with --quick); 0 = do not wait")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="JSON output path")
     args = p.parse_args(argv)
+    if args.wait is None:
+        args.wait = 2.0 if args.quick else 20.0
     repeats = args.repeats or (1 if args.quick else 3)
     np.seterr(all="raise", under="ignore")
 
@@ -179,6 +185,7 @@ def main(argv=None) -> int:
     env = environment()
     result = {"environment": env, "quick": args.quick,
               "settings": {"repeats": repeats, "repeat_budget_seconds": REPEAT_BUDGET,
+                           "wait_for_quiet_seconds": args.wait,
                            "u0": U0}}
     print(f"pbgrid {env['pbgrid']}  python {env['python']}  numpy {env['numpy']}  "
           f"scipy {env['scipy']}  numba {env['numba']}")
@@ -195,14 +202,14 @@ def main(argv=None) -> int:
     print(f"\nCases, u0 = {U0:g}, accuracy 1e-3 (seconds of each run)", flush=True)
     cases = {}
     for name, length, gap, angle in CASES + ([] if args.quick else FULL_ONLY):
-        cases[name] = run_case(name, length, gap, angle, repeats)
+        cases[name] = run_case(name, length, gap, angle, repeats, wait=args.wait)
     result["cases"] = list(cases.values())
 
     max_unknowns = QUICK_REFERENCE_MAX_UNKNOWNS if args.quick else REFERENCE_MAX_UNKNOWNS
     print(f"\nReference: {REFERENCE_CASE}, accuracy {REFERENCE_ACCURACY:g}, "
           f"max_unknowns {max_unknowns:.3g}", flush=True)
     _, length, gap, angle = next(c for c in CASES if c[0] == REFERENCE_CASE)
-    reference = run_case(REFERENCE_CASE + " ref", length, gap, angle, 1,
+    reference = run_case(REFERENCE_CASE + " ref", length, gap, angle, 1, wait=args.wait,
                          accuracy=REFERENCE_ACCURACY, max_unknowns=max_unknowns)
     result["reference"] = reference
     result["checks"] = accuracy_checks(cases, reference)

@@ -46,7 +46,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from _common import (RESULTS, OtherLoad, busy_note, environment,  # noqa: E402
                      error as _error,
-                     fmt as _f, load_average, threading_layer, write_json)
+                     fmt as _f, load_average, threading_layer, wait_quiet, write_json)
 
 DEFAULT_OUT = RESULTS / "bench_solver.json"
 
@@ -308,14 +308,20 @@ def main(argv=None) -> int:
     p.add_argument("--sor-limit", type=float, default=60.0,
                    help="skip SOR where its predicted time exceeds this (seconds)")
     p.add_argument("--no-jit", action="store_true", help="skip the fresh-process JIT timings")
+    p.add_argument("--wait", type=float, default=None,
+                   help="before each size wait up to this long (seconds) for other processes "
+                   "to leave the CPUs idle (default 20, 2 with --quick); 0 = do not wait")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="JSON output path")
     args = p.parse_args(argv)
+    if args.wait is None:
+        args.wait = 2.0 if args.quick else 20.0
 
     np.seterr(all="raise", under="ignore")
     t_start = time.perf_counter()
     whole = OtherLoad().__enter__()
     result = {"environment": environment(), "quick": args.quick,
-              "settings": {"repeats": args.repeats, "sor_limit_seconds": args.sor_limit}}
+              "settings": {"repeats": args.repeats, "sor_limit_seconds": args.sor_limit,
+                           "wait_for_quiet_seconds": args.wait}}
     env = result["environment"]
     print(f"pbgrid {env['pbgrid']}  python {env['python']}  numpy {env['numpy']}  "
           f"scipy {env['scipy']}  numba {env['numba']}")
@@ -324,6 +330,7 @@ def main(argv=None) -> int:
 
     if not args.no_jit:
         print("JIT: fresh processes (empty cache, then on-disk cache) ...", flush=True)
+        wait_quiet(args.wait)
         result["jit"] = jit_times()
     # In this process: the first call loads the cache (or compiles); time it apart.
     t = time.perf_counter(); eval(TINY); first = time.perf_counter() - t
@@ -353,9 +360,11 @@ def main(argv=None) -> int:
             pred_base = t if t else prev.get("sor_predicted")
             if pred_base:
                 pred = pred_base * SOR_GROWTH ** math.log2(prev["spacing"] / h)
+        waited = wait_quiet(args.wait)
         with OtherLoad() as load:
             row = run_size(pair, U0, h, args, pred, newton_max)
         row["other_cores"] = load.cores
+        row["waited_for_quiet_seconds"] = waited
         if pred is not None:
             row["sor_predicted"] = pred
         rows.append(row)
@@ -396,6 +405,7 @@ def main(argv=None) -> int:
     for name, pr, u0, h in extras:
         entry = {"name": name, "length": pr.length, "gap": pr.gap, "angle": pr.angle, "u0": u0}
         print(f"  {name}: ", end="", flush=True)
+        entry["waited_for_quiet_seconds"] = wait_quiet(args.wait)
         load = OtherLoad().__enter__()
         try:
             entry["fas"], sol = run_pbgrid(pr, u0, h, "fas", args.repeats)

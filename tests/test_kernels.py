@@ -172,3 +172,15 @@ def test_parallel_smooth_matches_serial(case):
     got = u.copy()
     K.smooth_parallel(got, f, *args(st), 3, 1.3, 0.5)
     np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_line_smoother(case):
+    from pbgrid._kernels import line as Ln
+    st, u, f, _ = make(case)
+    expected = R.smooth_lines(u, f, *args(st), 2, 0.5)
+    got = u.copy()
+    scratch = [np.empty_like(u) for _ in range(4)]
+    Ln.smooth_lines(got, f, *args(st), 2, 0.5, *scratch)
+    np.testing.assert_allclose(got, expected, rtol=1e-11, atol=1e-11)
+    assert not np.array_equal(got, u)

@@ -228,9 +228,10 @@ def richardson(spacings, values):
 
 
 def default_start_spacing(pair) -> float:
-    """Coarsest spacing of compute_force's ladder: four cells across the gap, sixteen
-    along the plate, at most 1/8 (coarser grids are not yet in the asymptotic range)."""
-    target = min(0.125, pair.gap / 4.0, pair.length / 16.0)
+    """Coarsest nominal spacing of compute_force's ladder: sixteen cells along the plate,
+    at most 1/8 (coarser grids are not yet in the asymptotic range). The gap and the
+    plate ends get cells of gap/4 on that grid (`pbgrid.grid.make_coordinates`)."""
+    target = min(0.125, pair.length / 16.0)
     return 2.0 ** math.floor(math.log2(target))
 
 
@@ -303,17 +304,19 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
 
     # The ladder's three grids must fit the budget: start coarser if they do not.
     hmax = coarsest_spacing_limit(pair) / 2.0
-    while make_coordinates(pair, h / 4.0, margin, multiple=4).nodes > max_unknowns:
+    fine = min(h, pair.gap / 4.0)
+    while make_coordinates(pair, h / 4.0, margin, 4, fine / 4.0).nodes > max_unknowns:
         if 2.0 * h > hmax:
             raise ValueError(f"max_unknowns = {max_unknowns} is too small for this plate: "
                              "even the coarsest ladder of three grids needs more nodes")
         h *= 2.0
+        fine = min(2.0 * fine, h)
     # The first three grids come from one nested multigrid solve.
     ladder = solve_ladder(pair, surface, h / 4.0, count=3, method=method, rtol=rtol,
-                          margin=margin)
+                          margin=margin, fine=fine / 4.0)
     for solution in ladder[:0:-1]:
         record(solution)
-    coords = make_coordinates(pair, h / 4.0, margin, multiple=4)
+    coords = make_coordinates(pair, h / 4.0, margin, 4, fine / 4.0)
     while True:
         if sol is None:
             sol = ladder[0]

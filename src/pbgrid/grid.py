@@ -70,6 +70,12 @@ class Level:
     def unknowns(self) -> int:
         return int(self.active.sum())
 
+    @property
+    def anisotropy(self) -> float:
+        """Largest aspect ratio of a cell (tensor grid: over all pairs of widths)."""
+        dx, dy = np.diff(self.x), np.diff(self.y)
+        return float(max(dx.max() / dy.min(), dy.max() / dx.min()))
+
 
 @dataclass(frozen=True)
 class Coordinates:
@@ -118,17 +124,49 @@ def _breaks(values, minimum):
     return out
 
 
-def _lines(breaks, h, multiple):
-    """Grid lines from breaks[0] to breaks[-1] through every break, cells of about h."""
+# Growth factor of neighbouring cells where the grid coarsens away from the plate ends
+# and the gap (refinement bisects every cell, so it tends to 1 under refinement).
+GROWTH = 1.2
+
+
+def _spacing(t, h, fine, foci):
+    """Target cell size at coordinate(s) t: ``fine`` on the focus intervals, growing
+    linearly (geometric cells) with distance from them, at most h."""
+    t = np.asarray(t, dtype=float)
+    d = np.full(t.shape, np.inf)
+    for lo, hi in foci:
+        d = np.minimum(d, np.maximum(0.0, np.maximum(lo - t, t - hi)))
+    return np.minimum(h, fine + (GROWTH - 1.0) * d)
+
+
+def _lines(breaks, h, multiple, fine, foci):
+    """Grid lines from breaks[0] to breaks[-1] through every break, cells of the target
+    size, each piece a multiple of ``multiple`` cells (equal steps in the stretched
+    coordinate xi = integral dt / spacing)."""
     lines = [np.array([breaks[0]])]
     for a, b in zip(breaks[:-1], breaks[1:]):
-        n = multiple * max(1, round((b - a) / (h * multiple)))
-        lines.append(np.linspace(a, b, n + 1)[1:])
+        t = np.linspace(a, b, 64 * max(1, int(math.ceil((b - a) / fine))) + 1)
+        inv = 1.0 / _spacing(t, h, fine, foci)
+        xi = np.concatenate([[0.0], np.cumsum(0.5 * (inv[1:] + inv[:-1]) * np.diff(t))])
+        n = multiple * max(1, round(xi[-1] / multiple))
+        nodes = np.interp(np.linspace(0.0, xi[-1], n + 1), xi, t)
+        nodes[-1] = b
+        lines.append(nodes[1:])
     return np.concatenate(lines)
 
 
+def _margin_lines(start, direction, length, h, fine, foci):
+    """Lines from ``start`` (excluded) outwards over ``length``, cells growing to h."""
+    out = []
+    t = start
+    while abs(t - start) < length:
+        t = t + direction * float(_spacing(t, h, fine, foci))
+        out.append(t)
+    return np.array(out)
+
+
 def make_coordinates(pair: PlatePair, spacing: float, margin: float = DEFAULT_MARGIN,
-                     multiple: int = 1) -> Coordinates:
+                     multiple: int = 1, fine: float | None = None) -> Coordinates:
     """Grid lines through the plate's ends, about ``spacing`` apart, ``margin`` around it.
 
     The near end (0, gap/2) becomes a node and so does the far end (where it is more
@@ -139,31 +177,42 @@ def make_coordinates(pair: PlatePair, spacing: float, margin: float = DEFAULT_MA
     pattern is self-similar and the error is a clean a h + b h^2 (see
     `pbgrid.force.extrapolate`). ``multiple`` = 2**k keeps the ends on nodes k
     coarsenings down (the grids of a refinement ladder).
+
+    ``fine`` is the cell size across the gap and at the plate ends, by default
+    spacing * min(1, 2 gap) (so that refining ``spacing`` refines everything alike);
+    from there cells grow by `GROWTH` up to ``spacing``. A small gap thus costs rows and
+    columns near it, not a fine grid everywhere.
     """
     h = float(spacing)
+    fine = h * min(1.0, 2.0 * pair.gap) if fine is None else min(h, float(fine))
     hmax = coarsest_spacing_limit(pair)
     # Aligned pieces may have cells a little larger than h, hence 1.25.
     k = max(0, int(math.floor(math.log2(1.25 * hmax / h))))
     corners = pair.corners
-    half = 0.5 * multiple * h
+    half = 0.5 * multiple * fine
     bx = _breaks(corners[:, 0], half)
     # The mid-plane and the near end's height always; higher corners if not too close.
     by = [0.0] + _breaks(corners[:, 1], half)
-    inner_x = _lines(bx, h, multiple)
-    inner_y = _lines(by, h, multiple)
+    foci_x = [(v, v) for v in corners[:, 0]]
+    foci_y = [(0.0, pair.gap / 2.0)] + [(v, v) for v in corners[:, 1]]
+    inner_x = _lines(bx, h, multiple, fine, foci_x)
+    inner_y = _lines(by, h, multiple, fine, foci_y)
     block = 2 ** k
 
-    def extend(inner, left_cells, right_cells):
-        total = left_cells + (inner.size - 1) + right_cells
-        right_cells += (-total) % block          # coarsenable k times
-        left = inner[0] - h * np.arange(left_cells, 0, -1)
-        right = inner[-1] + h * np.arange(1, right_cells + 1)
-        return np.concatenate([left, inner, right])
+    def pad(lines, cells, at_least):
+        """Add cells of h at the outer end until the count is a multiple of ``at_least``."""
+        extra = (-cells) % at_least
+        return np.concatenate([lines, lines[-1] + np.sign(lines[-1] - lines[0] or 1.0)
+                               * h * np.arange(1, extra + 1)]) if extra else lines
 
-    n_margin = int(math.ceil(margin / h))
-    n_left = multiple * int(math.ceil(n_margin / multiple))
-    x = extend(inner_x, n_left, n_margin)
-    y = extend(inner_y, 0, n_margin)
+    left = _margin_lines(inner_x[0], -1.0, margin, h, fine, foci_x)
+    left = pad(np.concatenate([[inner_x[0]], left]), left.size, multiple)[1:][::-1]
+    right = _margin_lines(inner_x[-1], 1.0, margin, h, fine, foci_x)
+    x = np.concatenate([left, inner_x, right])
+    x = pad(x, x.size - 1, block)
+    top = _margin_lines(inner_y[-1], 1.0, margin, h, fine, foci_y)
+    y = np.concatenate([inner_y, top])
+    y = pad(y, y.size - 1, block)
     return Coordinates(x=x, y=y, h=h, coarsenings=k)
 
 
@@ -323,12 +372,12 @@ def _dual_widths(c):
 
 
 def build_levels(pair: PlatePair, plate_value, spacing, margin: float = DEFAULT_MARGIN,
-                 outer_value=None, multiple: int = 1) -> list[Level]:
+                 outer_value=None, multiple: int = 1, fine: float | None = None) -> list[Level]:
     """Finest-first list of levels, each with the plate rediscretised on it.
 
     ``spacing``: a nominal spacing (see `make_coordinates`) or a `Coordinates`.
     """
     c = spacing if isinstance(spacing, Coordinates) else make_coordinates(
-        pair, spacing, margin, multiple)
+        pair, spacing, margin, multiple, fine)
     return [build_level(pair, c.x[::2 ** m], c.y[::2 ** m], c.h * 2 ** m, plate_value,
                         outer_value) for m in range(c.coarsenings + 1)]

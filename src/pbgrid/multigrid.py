@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._kernels import stencil as K
+from ._kernels import line as L
 from ._kernels import transfer as T
 from .grid import Level
 
@@ -26,10 +27,24 @@ def residual(lev: Level, u, f, r):
 
 # Grids smaller than this are swept on one thread (thread start-up would dominate).
 PARALLEL_NODES = 20_000
+# Cells more elongated than this get line relaxation instead of point Gauss-Seidel.
+LINE_ANISOTROPY = 1.5
 
 
 def smooth(lev: Level, u, f, sweeps: int, omega: float = 1.0, maxstep: float = 1.0,
            window=None) -> float:
+    """Nonlinear smoothing sweeps on a level (the method is picked from the grid).
+
+    Point red-black Gauss-Seidel/SOR on nearly isotropic grids; with omega = 1 on a
+    stretched grid, alternating zebra line relaxation (`pbgrid._kernels.line`).
+    """
+    if window is None and omega == 1.0 and lev.anisotropy > LINE_ANISOTROPY:
+        scratch = lev.__dict__.get("_line_scratch")
+        if scratch is None:                   # allocated once per level
+            scratch = lev.__dict__["_line_scratch"] = [np.empty(u.shape) for _ in range(4)]
+        L.smooth_lines(u, f, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, lev.active,
+                       sweeps, maxstep, *scratch)
+        return 0.0
     if window is None and u.size >= PARALLEL_NODES:
         return K.smooth_parallel(u, f, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b,
                                  lev.active, sweeps, omega, maxstep)

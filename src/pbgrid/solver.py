@@ -76,12 +76,10 @@ class Solution:
 
 
 def default_spacing(pair: PlatePair) -> float:
-    """A finest spacing that resolves the gap, the plate and its thickness.
-
-    A power of two (in Debye lengths) no larger than 1/16, gap/8 and length/16, so
-    refinement studies and the box stay aligned.
-    """
-    target = min(1.0 / 16.0, pair.gap / 8.0, pair.length / 16.0)
+    """A nominal spacing that resolves the plate: a power of two (in Debye lengths) no
+    larger than 1/16 and length/16. The gap and the plate ends get finer cells through
+    the grid's grading (`pbgrid.grid.make_coordinates`)."""
+    target = min(1.0 / 16.0, pair.length / 16.0)
     if pair.thickness > 0:
         target = min(target, pair.thickness / 4.0)
     return 2.0 ** math.floor(math.log2(target))
@@ -117,8 +115,11 @@ def _check_options(pair, surface, spacing, method, rtol, atol, maxiter, margin):
     if maxiter is not None:
         maxiter = V.integer("maxiter", maxiter, low=1)
     xmin, xmax, _, ymax = pair.bounds
-    hx = hy = h.h if isinstance(h, Coordinates) else min(h, pair.gap / 2.0)
-    nodes = ((xmax - xmin + 2 * margin + 2) / hx) * ((ymax + margin + 1) / hy)
+    if isinstance(h, Coordinates):
+        nodes = h.nodes
+    else:
+        nodes = ((xmax - xmin + 2 * margin + 2) / h) * ((ymax + margin + 1) / h)
+    hx = h.h if isinstance(h, Coordinates) else h
     if nodes > MAX_NODES:
         raise ValueError(f"spacing = {hx:g} needs about {nodes:.3g} grid nodes, more than "
                          f"the {MAX_NODES:.0e} allowed; use a larger spacing")
@@ -206,7 +207,8 @@ def solve_levels(levels: list[Level], f: np.ndarray | None = None, method: str =
 
 def solve_ladder(pair: PlatePair, surface: Surface, spacing: float, count: int = 3,
                  method: str = "fas", rtol: float = 1e-3, atol: float = 0.0,
-                 maxiter: int | None = None, margin: float = DEFAULT_MARGIN) -> list[Solution]:
+                 maxiter: int | None = None, margin: float = DEFAULT_MARGIN,
+                 fine: float | None = None) -> list[Solution]:
     """Converged solutions at ``spacing``, 2 ``spacing``, ... (``count`` grids, finest first).
 
     With FAS the grids are the levels of one hierarchy, each converged in turn from the
@@ -217,13 +219,13 @@ def solve_ladder(pair: PlatePair, surface: Surface, spacing: float, count: int =
                                         margin)
     count = V.integer("count", count, low=1)
     start = time.perf_counter()
-    levels = build_levels(pair, surface.u0, h, margin, multiple=2 ** (count - 1))
+    levels = build_levels(pair, surface.u0, h, margin, multiple=2 ** (count - 1), fine=fine)
     if count > len(levels) - 1:
         raise ValueError(f"count = {count} grids need spacing * 2**{count} <= "
                          f"{coarsest_spacing_limit(pair):g}; spacing = {h} allows "
                          f"{len(levels) - 1}")
     if method == "sor":
-        coords = make_coordinates(pair, h, margin, multiple=2 ** (count - 1))
+        coords = make_coordinates(pair, h, margin, multiple=2 ** (count - 1), fine=fine)
         return [solve(pair, surface, spacing=Coordinates(lev.x, lev.y, lev.h,
                                                          coords.coarsenings - k),
                       method="sor", rtol=rtol, atol=atol, maxiter=maxiter, margin=margin)

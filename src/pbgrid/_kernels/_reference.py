@@ -103,3 +103,38 @@ def interpolate(uc, x, y):
 
 def norm2(r, active, h):
     return float(np.sqrt(np.sum(np.where(active != 0, r, 0.0) ** 2)) * h)
+
+
+def smooth_lines(u, f, cE, cW, cN, cS, cC, b, active, sweeps, maxstep):
+    """Zebra line relaxation: all even columns from the same state, then odd, then rows."""
+    from scipy.linalg import solve_banded
+
+    u = u.copy()
+    nx, ny = u.shape
+
+    def newton_line(u, idx, along_x):
+        uE, uW, uN, uS = _neighbours(u)
+        r = f - (cC * u - (cE * uE + cW * uW + cN * uN + cS * uS) - b + np.sinh(u))
+        diag = cC + np.cosh(u)
+        out = u.copy()
+        for k in idx:
+            sl = (slice(None), k) if along_x else (k, slice(None))
+            act = active[sl] != 0
+            lower = np.where(act, -(cW if along_x else cS)[sl], 0.0)
+            upper = np.where(act, -(cE if along_x else cN)[sl], 0.0)
+            d = np.where(act, diag[sl], 1.0)
+            rhs = np.where(act, r[sl], 0.0)
+            ab = np.zeros((3, d.size))
+            ab[0, 1:] = upper[:-1]
+            ab[1] = d
+            ab[2, :-1] = lower[1:]
+            du = np.clip(solve_banded((1, 1), ab, rhs), -maxstep, maxstep)
+            out[sl] = np.where(act, u[sl] + du, u[sl])
+        return out
+
+    for _ in range(sweeps):
+        for parity in (0, 1):
+            u = newton_line(u, [i for i in range(parity, nx, 2) if 0 < i < nx - 1], False)
+        for parity in (0, 1):
+            u = newton_line(u, [j for j in range(parity, ny - 1, 2)], True)
+    return u
