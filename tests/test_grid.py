@@ -59,11 +59,15 @@ def test_thin_plate_is_a_slit():
 def test_midplane_row_mirrors_north_arm():
     lev = build_levels(pbgrid.PlatePair(4.0, 0.2), 2.0, 0.0625, margin=2.0)[0]
     assert np.all(lev.cS[:, 0] == 0)
-    # The plate (y = 0.1) is a grid line: the rows below it have 0.1 / 0.0625 -> 2 cells
-    # of 0.05, so the node at y = 0.05 has its north neighbour on the plate.
+    # The plate (y = 0.1) is a grid line with graded rows below it; the last row below it
+    # has its north neighbour on the plate, folded into b.
     i = np.argmin(abs(lev.x - 2.0))
-    assert lev.y[1] == pytest.approx(0.05) and lev.on_plate[i, 2]
-    assert lev.cN[i, 1] == 0.0 and lev.b[i, 1] > 0
+    j = int(np.argmin(abs(lev.y - 0.1)))
+    assert lev.y[j] == pytest.approx(0.1) and lev.on_plate[i, j] and j >= 2
+    assert lev.cN[i, j - 1] == 0.0 and lev.b[i, j - 1] > 0
+    # On the mid-plane row the mirrored south arm doubles the north weight.
+    h0 = lev.y[1]
+    assert lev.cN[i, 0] == pytest.approx(2.0 / h0**2)
 
 
 @pytest.mark.parametrize("angle", [0.0, 30.0, 90.0])

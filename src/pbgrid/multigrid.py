@@ -42,8 +42,9 @@ def smooth(lev: Level, u, f, sweeps: int, omega: float = 1.0, maxstep: float = 1
         scratch = lev.__dict__.get("_line_scratch")
         if scratch is None:                   # allocated once per level
             scratch = lev.__dict__["_line_scratch"] = [np.empty(u.shape) for _ in range(4)]
+        # One alternating line sweep smooths about as well as two point sweeps.
         L.smooth_lines(u, f, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, lev.active,
-                       sweeps, maxstep, *scratch)
+                       max(1, sweeps // 2), maxstep, *scratch)
         return 0.0
     if window is None and u.size >= PARALLEL_NODES:
         return K.smooth_parallel(u, f, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b,

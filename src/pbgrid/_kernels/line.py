@@ -20,6 +20,9 @@ from numba import prange
 
 from ._config import njit, pjit
 
+# Rows relaxed together by one thread (see `_rows`): even so several share cache lines.
+ROW_BLOCK = 16
+
 
 @njit
 def _residual_diag(u, f, cE, cW, cN, cS, cC, b, i, j):
@@ -58,28 +61,38 @@ def _column(u, f, cE, cW, cN, cS, cC, b, active, maxstep, i, lo, di, up, rhs):
 
 
 @njit
-def _row(u, f, cE, cW, cN, cS, cC, b, active, maxstep, j, lo, di, up, rhs):
+def _rows(u, f, cE, cW, cN, cS, cC, b, active, maxstep, j0, j1, parity, lo, di, up, rhs):
+    """Relax the rows j0 <= j < j1 of the given parity, all together.
+
+    Row elements are ny apart in memory, so the Thomas sweeps run along x with the rows
+    innermost: each cache line then serves several rows.
+    """
     nx = u.shape[0]
+    js = j0 + (j0 + parity) % 2
     for i in range(nx):
-        if active[i, j] == 0:
-            lo[i, j] = 0.0; di[i, j] = 1.0; up[i, j] = 0.0; rhs[i, j] = 0.0
-            continue
-        r, dg = _residual_diag(u, f, cE, cW, cN, cS, cC, b, i, j)
-        lo[i, j] = -cW[i, j]
-        di[i, j] = dg
-        up[i, j] = -cE[i, j]
-        rhs[i, j] = r
+        for j in range(js, j1, 2):
+            if active[i, j] == 0:
+                lo[i, j] = 0.0; di[i, j] = 1.0; up[i, j] = 0.0; rhs[i, j] = 0.0
+                continue
+            r, dg = _residual_diag(u, f, cE, cW, cN, cS, cC, b, i, j)
+            lo[i, j] = -cW[i, j]
+            di[i, j] = dg
+            up[i, j] = -cE[i, j]
+            rhs[i, j] = r
     for i in range(1, nx):
-        m = lo[i, j] / di[i - 1, j]
-        di[i, j] -= m * up[i - 1, j]
-        rhs[i, j] -= m * rhs[i - 1, j]
-    rhs[nx - 1, j] /= di[nx - 1, j]
+        for j in range(js, j1, 2):
+            m = lo[i, j] / di[i - 1, j]
+            di[i, j] -= m * up[i - 1, j]
+            rhs[i, j] -= m * rhs[i - 1, j]
+    for j in range(js, j1, 2):
+        rhs[nx - 1, j] /= di[nx - 1, j]
     for i in range(nx - 2, -1, -1):
-        rhs[i, j] = (rhs[i, j] - up[i, j] * rhs[i + 1, j]) / di[i, j]
+        for j in range(js, j1, 2):
+            rhs[i, j] = (rhs[i, j] - up[i, j] * rhs[i + 1, j]) / di[i, j]
     for i in range(nx):
-        if active[i, j] != 0:
-            du = min(max(rhs[i, j], -maxstep), maxstep)
-            u[i, j] += du
+        for j in range(js, j1, 2):
+            if active[i, j] != 0:
+                u[i, j] += min(max(rhs[i, j], -maxstep), maxstep)
 
 
 @pjit
@@ -92,8 +105,11 @@ def smooth_lines(u, f, cE, cW, cN, cS, cC, b, active, sweeps, maxstep, lo, di, u
                 i = 2 * k + parity
                 if 0 < i < nx - 1:
                     _column(u, f, cE, cW, cN, cS, cC, b, active, maxstep, i, lo, di, up, rhs)
+        # Rows in blocks of ROW_BLOCK (the last row, the box edge, is not solved).
+        nblocks = (ny - 1 + ROW_BLOCK - 1) // ROW_BLOCK
         for parity in range(2):
-            for k in prange((ny - parity + 1) // 2):
-                j = 2 * k + parity
-                if j < ny - 1:
-                    _row(u, f, cE, cW, cN, cS, cC, b, active, maxstep, j, lo, di, up, rhs)
+            for k in prange(nblocks):
+                j0 = k * ROW_BLOCK
+                j1 = min(j0 + ROW_BLOCK, ny - 1)
+                _rows(u, f, cE, cW, cN, cS, cC, b, active, maxstep, j0, j1, parity,
+                      lo, di, up, rhs)
