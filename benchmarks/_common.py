@@ -16,9 +16,11 @@ import numpy as np
 import pbgrid
 
 RESULTS = Path(__file__).resolve().parent / "results"
-# Above this share of the CPUs busy with other processes the timings, the threaded ones
-# above all, are suspect; the scripts say so in their output.
-BUSY_LOAD_PER_CPU = 0.1
+# A run counts as disturbed when other processes kept more than this many CPUs busy on
+# average meanwhile. The threaded kernels suffer most: with numba's OpenMP layer a
+# parallel region waits for its slowest thread, and one thread sharing a core with
+# another process stretches every region (measured 2x to over 100x on 2 cores).
+BUSY_CORES = 0.2
 
 
 def environment() -> dict:
@@ -43,7 +45,26 @@ def environment() -> dict:
         "omp_num_threads_env": os.environ.get("OMP_NUM_THREADS"),
         "omp_wait_policy_env": os.environ.get("OMP_WAIT_POLICY"),
         "load_average_start": load_average(),
+        **git_state(),
     }
+
+
+def git_state() -> dict:
+    """Commit of the source tree and the files changed since it (the timings are of the
+    working tree, edits included)."""
+    import subprocess
+    root = Path(__file__).resolve().parent.parent
+
+    def git(*args):
+        out = subprocess.run(["git", *args], cwd=root, capture_output=True, text=True,
+                             timeout=30)
+        return out.stdout.strip() if out.returncode == 0 else None
+    try:
+        status = git("status", "--porcelain", "--untracked-files=no")
+        return {"git_commit": git("rev-parse", "HEAD"),
+                "git_modified": status.splitlines() if status else []}
+    except (OSError, subprocess.SubprocessError):
+        return {"git_commit": None, "git_modified": None}
 
 
 def threading_layer() -> str | None:
@@ -114,18 +135,23 @@ def wait_quiet(max_seconds: float, window: float = 1.0) -> float:
     while time.perf_counter() - start < max_seconds:
         with OtherLoad() as load:
             time.sleep(window)
-        if load.cores is None or load.cores < BUSY_LOAD_PER_CPU:
+        if load.cores is None or load.cores < BUSY_CORES / 2:
             break
     return time.perf_counter() - start
 
 
-def busy_note(other_cores: float | None, env: dict) -> str | None:
-    """A warning line if other processes used a noticeable share of the CPUs."""
+def disturbed(other_cores: float | None) -> bool:
+    return other_cores is not None and other_cores > BUSY_CORES
+
+
+def busy_note(rows: list[dict], env: dict) -> str | None:
+    """A warning line naming the rows whose (best) timing was disturbed by other work."""
     cpus = env.get("cpu_affinity") or env.get("cpu_count") or 1
-    if other_cores is not None and other_cores > BUSY_LOAD_PER_CPU * cpus:
-        return (f"WARNING: other processes kept {other_cores:.2f} of {cpus} CPUs busy on "
-                "average during this run: timings are upper bounds, threaded ones most of "
-                "all (see other_cores per row in the JSON)")
+    bad = [r for r in rows if disturbed(r.get("other_cores"))]
+    if bad:
+        names = ", ".join(f"{r['label']} ({r['other_cores']:.2f})" for r in bad)
+        return (f"WARNING: other processes kept CPUs busy (of {cpus}) during: {names}; "
+                "those timings are upper bounds, threaded ones most of all")
     return None
 
 

@@ -39,8 +39,8 @@ from pbgrid.gallery import parallel_plates_pressure
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from _common import (RESULTS, OtherLoad, busy_note, environment, error, fmt,  # noqa: E402
-                     load_average, threading_layer, wait_quiet, write_json)
+from _common import (RESULTS, OtherLoad, busy_note, disturbed, environment,  # noqa: E402
+                     error, fmt, load_average, threading_layer, wait_quiet, write_json)
 
 DEFAULT_OUT = RESULTS / "bench_force.json"
 U0 = 4.0
@@ -81,30 +81,42 @@ def timed_force(pair, surface, **kwargs):
     return force, seconds, shortfall, other
 
 
-def run_case(name, length, gap, angle, repeats, wait=0.0, budget=REPEAT_BUDGET,
+def run_case(name, length, gap, angle, repeats, wait=0.0, retries=0, budget=REPEAT_BUDGET,
              **kwargs) -> dict:
+    """Best of ``repeats`` runs (fewer once they took ``budget`` seconds), plus up to
+    ``retries`` more, each after waiting for quiet, while every run so far was disturbed
+    by other processes."""
     pair = pbgrid.PlatePair(length, gap, angle)
-    entry = {"name": name, "length": length, "gap": gap, "angle": angle, "u0": U0,
-             "options": kwargs, "waited_for_quiet_seconds": wait_quiet(wait)}
+    entry = {"name": name, "label": name, "length": length, "gap": gap, "angle": angle,
+             "u0": U0, "options": kwargs, "waited_for_quiet_seconds": wait_quiet(wait)}
     print(f"  {name:14s} ", end="", flush=True)
-    try:
-        runs = []
+    runs = []
+
+    def once():
         with OtherLoad() as load:
-            for _ in range(repeats):
-                force, seconds, shortfall, other = timed_force(
-                    pair, pbgrid.ConstantPotential(U0), **kwargs)
-                runs.append(seconds)
-                print(f"{seconds:.2f}s ", end="", flush=True)
-                if sum(runs) > budget:
-                    break
-        entry["other_cores"] = load.cores
+            out = timed_force(pair, pbgrid.ConstantPotential(U0), **kwargs)
+        runs.append({"seconds": out[1], "other_cores": load.cores})
+        print(f"{out[1]:.2f}s" + ("* " if disturbed(load.cores) else " "), end="", flush=True)
+        return out
+
+    try:
+        for _ in range(repeats):
+            force, seconds, shortfall, other = once()
+            if sum(r["seconds"] for r in runs) > budget:
+                break
+        for _ in range(retries):
+            if not all(disturbed(r["other_cores"]) for r in runs):
+                break
+            entry["waited_for_quiet_seconds"] += wait_quiet(wait)
+            force, seconds, shortfall, other = once()
     except Exception as exc:  # noqa: BLE001 - the solver may be mid-edit; report, go on
         entry.update(error(exc))
         print("FAILED", flush=True)
         return entry
+    best = min(runs, key=lambda r: r["seconds"])
     accuracy = kwargs.get("accuracy", 1e-3)
     entry.update({
-        "seconds": min(runs), "runs_seconds": runs,
+        "seconds": best["seconds"], "other_cores": best["other_cores"], "runs": runs,
         "spacing": force.spacing, "unknowns": force.unknowns,
         "total": force.total, "osmotic": force.osmotic, "maxwell": force.maxwell,
         "x_center": force.x_center, "moment": force.moment,
@@ -170,6 +182,9 @@ def main(argv=None) -> int:
     p.add_argument("--repeats", type=int, default=None,
                    help="runs per case, best of (default 3, or 1 with --quick); a case is "
                    f"not repeated once its runs took {REPEAT_BUDGET:g} s")
+    p.add_argument("--retries", type=int, default=None,
+                   help="extra runs of a case while all its runs were disturbed by other "
+                   "processes (default 2; 0 with --quick)")
     p.add_argument("--wait", type=float, default=None,
                    help="before each case wait up to this long (seconds) for other processes "
                    "to leave the CPUs idle (default 20, 2 with --quick); 0 = do not wait")
@@ -177,6 +192,8 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     if args.wait is None:
         args.wait = 2.0 if args.quick else 20.0
+    if args.retries is None:
+        args.retries = 0 if args.quick else 2
     repeats = args.repeats or (1 if args.quick else 3)
     np.seterr(all="raise", under="ignore")
 
@@ -185,10 +202,12 @@ def main(argv=None) -> int:
     env = environment()
     result = {"environment": env, "quick": args.quick,
               "settings": {"repeats": repeats, "repeat_budget_seconds": REPEAT_BUDGET,
-                           "wait_for_quiet_seconds": args.wait,
+                           "wait_for_quiet_seconds": args.wait, "retries": args.retries,
                            "u0": U0}}
     print(f"pbgrid {env['pbgrid']}  python {env['python']}  numpy {env['numpy']}  "
           f"scipy {env['scipy']}  numba {env['numba']}")
+    print(f"git {str(env['git_commit'])[:10]}, modified: "
+          f"{', '.join(m.split()[-1] for m in env['git_modified'] or []) or 'none'}")
     print(f"cpus {env['cpu_count']} (affinity {env['cpu_affinity']})  "
           f"numba threads {env['numba_num_threads']}  {env['platform']}")
 
@@ -199,10 +218,12 @@ def main(argv=None) -> int:
                                 "first": first, "second": second, "jit_seconds": first - second}
     env["numba_threading_layer"] = threading_layer()
 
-    print(f"\nCases, u0 = {U0:g}, accuracy 1e-3 (seconds of each run)", flush=True)
+    print(f"\nCases, u0 = {U0:g}, accuracy 1e-3 (seconds of each run, * = disturbed by "
+          "other processes)", flush=True)
     cases = {}
     for name, length, gap, angle in CASES + ([] if args.quick else FULL_ONLY):
-        cases[name] = run_case(name, length, gap, angle, repeats, wait=args.wait)
+        cases[name] = run_case(name, length, gap, angle, repeats, wait=args.wait,
+                               retries=args.retries)
     result["cases"] = list(cases.values())
 
     max_unknowns = QUICK_REFERENCE_MAX_UNKNOWNS if args.quick else REFERENCE_MAX_UNKNOWNS
@@ -234,7 +255,7 @@ def print_report(result):
            f"{'F_total':>11} {'est rel':>8} {'met':>4} {'other':>5}")
     print(f"compute_force(pair, ConstantPotential({U0:g})), default accuracy 1e-3; best of runs; "
           "spacing and unknowns of the finest grid;\n"
-          "other = CPUs kept busy by other processes during the runs (0 = quiet machine)")
+          "other = CPUs kept busy by other processes during the best run (0 = quiet machine)")
     print(hdr)
     print("-" * len(hdr))
     for c in result["cases"] + [result["reference"]]:
@@ -243,7 +264,7 @@ def print_report(result):
             continue
         h = c["spacing"]
         label = f"1/{round(1 / h)}" if abs(1 / h - round(1 / h)) < 1e-9 else f"{h:.4g}"
-        print(f"{c['name']:14s} {c['seconds']:8.2f} {len(c['runs_seconds']):4d} {label:>9} "
+        print(f"{c['name']:14s} {c['seconds']:8.2f} {len(c['runs']):4d} {label:>9} "
               f"{c['unknowns']:9d} {c['total']:11.6g} {c['error_estimate_relative']:8.1e} "
               f"{'yes' if c['accuracy_met'] else 'NO':>4} {fmt(c.get('other_cores'), '5.2f'):>5}")
     for c in result["cases"] + [result["reference"]]:
@@ -285,7 +306,7 @@ def print_report(result):
           f"{env['numba_num_threads']} ({env.get('numba_threading_layer')}); load average at "
           f"start {env.get('load_average_start')}, end {env.get('load_average_end')}; other "
           f"processes kept {fmt(result.get('other_cores'), '.2f')} CPUs busy on average")
-    note = busy_note(result.get("other_cores"), env)
+    note = busy_note(result["cases"] + [result["reference"]], env)
     if note:
         print(note)
 

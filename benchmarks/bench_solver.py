@@ -44,7 +44,7 @@ from pbgrid.grid import build_level, build_levels, make_coordinates
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from _common import (RESULTS, OtherLoad, busy_note, environment,  # noqa: E402
+from _common import (RESULTS, OtherLoad, busy_note, disturbed, environment,  # noqa: E402
                      error as _error,
                      fmt as _f, load_average, threading_layer, wait_quiet, write_json)
 
@@ -140,14 +140,17 @@ def run_pbgrid(pair, u0, h, method, repeats, budget=None, threads=ALL_THREADS) -
     try:
         for _ in range(repeats):
             stamps = []
-            t0 = time.perf_counter()
-            sol = pbgrid.solve(pair, pbgrid.ConstantPotential(u0), spacing=h, method=method,
-                               callback=lambda it, r: stamps.append(time.perf_counter()))
-            dt = time.perf_counter() - t0
+            with OtherLoad() as load:
+                t0 = time.perf_counter()
+                sol = pbgrid.solve(pair, pbgrid.ConstantPotential(u0), spacing=h,
+                                   method=method,
+                                   callback=lambda it, r: stamps.append(time.perf_counter()))
+                dt = time.perf_counter() - t0
             runs += 1
             total += dt
             if best is None or dt < best["seconds"]:
-                best = {"seconds": dt, "stamps": [s - t0 for s in stamps], "sol": sol}
+                best = {"seconds": dt, "stamps": [s - t0 for s in stamps], "sol": sol,
+                        "other_cores": load.cores}
             if budget is not None and total > budget:
                 break
     finally:
@@ -156,6 +159,7 @@ def run_pbgrid(pair, u0, h, method, repeats, budget=None, threads=ALL_THREADS) -
     stamps = best.pop("stamps")
     res = {
         "seconds": best["seconds"],
+        "other_cores": best["other_cores"],
         "threads": threads,
         "runs": runs,
         "unknowns": sol.unknowns,
@@ -189,16 +193,18 @@ def run_newton(pair, u0, h, atol, repeats, budget=REPEAT_BUDGET) -> dict:
     total = 0.0
     runs = 0
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        level = newton_level(pair, u0, h)
-        t1 = time.perf_counter()
-        u, steps, history = newton_direct(level, rtol=1e-10, atol=atol)
-        t2 = time.perf_counter()
+        with OtherLoad() as load:
+            t0 = time.perf_counter()
+            level = newton_level(pair, u0, h)
+            t1 = time.perf_counter()
+            u, steps, history = newton_direct(level, rtol=1e-10, atol=atol)
+            t2 = time.perf_counter()
         runs += 1
         total += t2 - t0
         if best is None or t2 - t0 < best["seconds"]:
             best = {"seconds": t2 - t0, "setup_seconds": t1 - t0, "newton_seconds": t2 - t1,
-                    "steps": steps, "history": history, "unknowns": level.unknowns}
+                    "steps": steps, "history": history, "unknowns": level.unknowns,
+                    "other_cores": load.cores}
         if total > budget:
             break
     best["runs"] = runs
@@ -290,6 +296,16 @@ def run_size(pair, u0, h, args, sor_prediction, newton_max) -> dict:
         except Exception as exc:  # noqa: BLE001
             row["newton"] = _error(exc)
             print(", newton FAILED", flush=True)
+    return finish_row(row)
+
+
+METHODS = ("fas", "fas_1t", "sor", "newton")
+
+
+def finish_row(row) -> dict:
+    """Ratios, and the worst disturbance by other processes over the methods' best runs."""
+    loads = [row.get(m, {}).get("other_cores") for m in METHODS]
+    row["other_cores"] = max((v for v in loads if v is not None), default=None)
     fas_t = row.get("fas", {}).get("seconds")
     fas_1t = row.get("fas_1t", {}).get("seconds")
     for name in ("sor", "newton"):
@@ -308,6 +324,9 @@ def main(argv=None) -> int:
     p.add_argument("--sor-limit", type=float, default=60.0,
                    help="skip SOR where its predicted time exceeds this (seconds)")
     p.add_argument("--no-jit", action="store_true", help="skip the fresh-process JIT timings")
+    p.add_argument("--retries", type=int, default=None,
+                   help="measure a size again (up to this often) while other processes "
+                   "disturbed it (default 2; 0 with --quick)")
     p.add_argument("--wait", type=float, default=None,
                    help="before each size wait up to this long (seconds) for other processes "
                    "to leave the CPUs idle (default 20, 2 with --quick); 0 = do not wait")
@@ -315,16 +334,20 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     if args.wait is None:
         args.wait = 2.0 if args.quick else 20.0
+    if args.retries is None:
+        args.retries = 0 if args.quick else 2
 
     np.seterr(all="raise", under="ignore")
     t_start = time.perf_counter()
     whole = OtherLoad().__enter__()
     result = {"environment": environment(), "quick": args.quick,
               "settings": {"repeats": args.repeats, "sor_limit_seconds": args.sor_limit,
-                           "wait_for_quiet_seconds": args.wait}}
+                           "wait_for_quiet_seconds": args.wait, "retries": args.retries}}
     env = result["environment"]
     print(f"pbgrid {env['pbgrid']}  python {env['python']}  numpy {env['numpy']}  "
           f"scipy {env['scipy']}  numba {env['numba']}")
+    print(f"git {str(env['git_commit'])[:10]}, modified: "
+          f"{', '.join(m.split()[-1] for m in env['git_modified'] or []) or 'none'}")
     print(f"cpus {env['cpu_count']} (affinity {env['cpu_affinity']})  "
           f"numba threads {env['numba_num_threads']} (max {ALL_THREADS})  {env['platform']}")
 
@@ -361,9 +384,21 @@ def main(argv=None) -> int:
             if pred_base:
                 pred = pred_base * SOR_GROWTH ** math.log2(prev["spacing"] / h)
         waited = wait_quiet(args.wait)
-        with OtherLoad() as load:
-            row = run_size(pair, U0, h, args, pred, newton_max)
-        row["other_cores"] = load.cores
+        row = run_size(pair, U0, h, args, pred, newton_max)
+        attempts = 1
+        # A disturbed row is measured again after waiting; each method keeps its faster
+        # result (other work only ever slows a run down).
+        while disturbed(row["other_cores"]) and attempts <= args.retries:
+            waited += wait_quiet(args.wait)
+            print("    (disturbed by other processes; again)", flush=True)
+            again = run_size(pair, U0, h, args, pred, newton_max)
+            attempts += 1
+            for m in METHODS:
+                if again.get(m, {}).get("seconds", math.inf) < row.get(m, {}).get(
+                        "seconds", math.inf):
+                    row[m] = again[m]
+            row = finish_row(row)
+        row["attempts"] = attempts
         row["waited_for_quiet_seconds"] = waited
         if pred is not None:
             row["sor_predicted"] = pred
@@ -536,7 +571,9 @@ def print_report(result):
           f"{env.get('numba_threading_layer')}; load average at start "
           f"{env.get('load_average_start')}, end {env.get('load_average_end')}; other "
           f"processes kept {_f(result.get('other_cores'), '.2f')} CPUs busy on average")
-    note = busy_note(result.get("other_cores"), env)
+    rows = [dict(r, label=r["spacing_label"]) for r in result["sizes"]]
+    rows += [dict(e, label=e["name"]) for e in result["extra"]]
+    note = busy_note(rows, env)
     if note:
         print(note)
 

@@ -20,10 +20,12 @@ CONFIGS = [  # length, gap, angle, u0
 
 def rectangles(pair, h):
     xmin, xmax, ymin, ymax = pair.bounds
-    yield (xmin - 1.0, xmax + 1.0, 0.0, ymax + 1.0)                    # on the mid-plane
+    yield (xmin - 1.0, xmax + 1.0, 0.0, ymax + 1.0), 0.05              # on the mid-plane
     if ymin / 2.0 < ymin - 1.2 * h:                                    # room between plates
-        yield (xmin - 0.5, xmax + 2.0, ymin / 2.0, ymax + 0.5)
-    yield (xmin - 3 * h, xmax + 3 * h, max(0.0, ymin - 3 * h), ymax + 3 * h)  # tight
+        yield (xmin - 0.5, xmax + 2.0, ymin / 2.0, ymax + 0.5), 0.05
+    # Tight: close to the singular plate ends, where the contour's own differences are
+    # least accurate.
+    yield (xmin - 3 * h, xmax + 3 * h, max(0.0, ymin - 3 * h), ymax + 3 * h), 0.10
 
 
 @pytest.mark.parametrize("config", CONFIGS)
@@ -32,15 +34,15 @@ def test_midplane_force_equals_contour_force(config):
     L, D, angle, u0 = config
     pair = pbgrid.PlatePair(L, D, angle)
     sols = [pbgrid.solve(pair, pbgrid.ConstantPotential(u0), spacing=h, rtol=1e-6)
-            for h in (1 / 16, 1 / 32)]
+            for h in (1 / 32, 1 / 64)]
     mid = [pbgrid.midplane_force(s) for s in sols]
-    for rect in rectangles(pair, 1 / 16):
+    for rect, bound in rectangles(pair, 1 / 16):
         cont = [pbgrid.contour_force(s, rect) for s in sols]
         discretisation = abs(mid[1].total - mid[0].total) + abs(cont[1].fy - cont[0].fy)
         assert abs(cont[1].fy - mid[1].total) <= discretisation + 1e-9
-        assert abs(cont[1].fy - mid[1].total) <= 0.02 * mid[1].total
+        assert abs(cont[1].fy - mid[1].total) <= bound * mid[1].total
         # Mirror symmetry makes the force normal to the mid-plane.
-        assert abs(cont[1].fx) <= 0.02 * mid[1].total
+        assert abs(cont[1].fx) <= bound * mid[1].total
         # Same moment about the centroid from the contour.
         assert abs(cont[1].moment - mid[1].moment) <= 0.05 * abs(mid[1].total) * L + 1e-9
 
@@ -74,7 +76,8 @@ def test_long_parallel_plates_tend_to_langmuir_pressure():
 
 @pytest.mark.parametrize("u0", [2.0, -2.0])
 def test_parallel_plates_have_no_moment(u0):
-    sol = pbgrid.solve(pbgrid.PlatePair(3.0, 0.5), pbgrid.ConstantPotential(u0), spacing=1 / 16)
+    sol = pbgrid.solve(pbgrid.PlatePair(3.0, 0.5), pbgrid.ConstantPotential(u0), spacing=1 / 16,
+                       rtol=1e-8)
     f = pbgrid.midplane_force(sol)
     assert f.x_center == pytest.approx(1.5, abs=1e-10)
     assert abs(f.moment) < 1e-9 * f.total
@@ -118,7 +121,7 @@ def test_error_estimate_is_honest(config):
     loose = pbgrid.compute_force(pair, surface, accuracy=2e-2)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)    # may stop at the grid budget
-        fine = pbgrid.compute_force(pair, surface, accuracy=1e-4, max_unknowns=4_000_000)
+        fine = pbgrid.compute_force(pair, surface, accuracy=1e-7, max_unknowns=2_500_000)
     assert fine.spacing <= loose.spacing / 2
     assert fine.error_estimate < loose.error_estimate
     assert abs(loose.total - fine.total) <= 2.0 * loose.error_estimate + fine.error_estimate

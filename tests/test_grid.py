@@ -73,14 +73,18 @@ def test_midplane_row_mirrors_north_arm():
 @pytest.mark.parametrize("angle", [0.0, 30.0, 90.0])
 def test_plate_ends_are_nodes_on_every_ladder_grid(angle):
     pair = pbgrid.PlatePair(2.0, 0.5, angle)
-    coords = make_coordinates(pair, 1 / 32, multiple=4)
+    coords = make_coordinates(pair, 1 / 8).refined().refined()
     for m in range(3):                                   # the three grids of a ladder
         x, y = coords.x[::2**m], coords.y[::2**m]
         for cx, cy in pair.corners:
             assert np.abs(x - cx).min() < 1e-12 and np.abs(y - cy).min() < 1e-12
-    # Nearly uniform: cells within 10 % of the nominal spacing.
+    # Cells between the fine size (gap / 4 at most) and FAR_FACTOR times the spacing,
+    # neighbours within the growth factor (up to rounding of the pieces).
     for c in (coords.x, coords.y):
-        assert np.all(np.abs(np.diff(c) / coords.h - 1) < 0.1)
+        d = np.diff(c)
+        assert d.min() >= 0.9 * min(coords.h, pair.gap / 16)
+        assert d.max() <= 4.0 * coords.h * 1.0001
+        assert np.all(d[1:] / d[:-1] < 1.25) and np.all(d[:-1] / d[1:] < 1.25)
 
 
 def test_refinement_nests():

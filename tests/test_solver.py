@@ -5,7 +5,7 @@ import pytest
 
 import pbgrid
 from pbgrid import gallery
-from pbgrid.grid import build_levels
+from pbgrid.grid import build_levels, make_coordinates
 from pbgrid.solver import solve_levels
 
 
@@ -31,8 +31,12 @@ def test_manufactured_second_order(angle):
     pair = pbgrid.PlatePair(2.0, 0.6, angle)
     hs = [1 / 8, 1 / 16, 1 / 32, 1 / 64]
     errors = []
+    coords = make_coordinates(pair, hs[0], margin=2.0)
     for h in hs:
-        levels = build_levels(pair, u_exact, h, margin=2.0, outer_value=u_exact)
+        # A refinement study: every cell bisected (the grid is graded near the plate).
+        assert coords.h == h
+        levels = build_levels(pair, u_exact, coords, margin=2.0, outer_value=u_exact)
+        coords = coords.refined()
         X, Y = np.meshgrid(levels[0].x, levels[0].y, indexing="ij")
         f = -laplacian_exact(X, Y) + np.sinh(u_exact(X, Y))
         u, *_ = solve_levels(levels, f=f, rtol=1e-6)
@@ -58,7 +62,9 @@ def test_single_long_plate_is_gouy_chapman(u0):
 
     def solve_at(h):
         sol = pbgrid.solve(pair, pbgrid.ConstantPotential(u0), spacing=h, rtol=1e-6)
-        return sol.potential.sel(x=15.0, y=12.0 + heights).values
+        # Cubic interpolation between nodes is far more accurate than the solution.
+        column = sol.potential.sel(x=15.0)
+        return column.interp(y=12.0 + heights, method="cubic").values
 
     hs = [1 / 4, 1 / 8, 1 / 16]
     values = [solve_at(h) for h in hs]

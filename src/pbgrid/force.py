@@ -212,26 +212,11 @@ def extrapolate(spacings, values):
     return np.linalg.solve(A, np.asarray(values, dtype=float)[-3:])[0]
 
 
-def richardson(spacings, values):
-    """Classical Richardson extrapolation of the last three values with the fitted order.
-
-    A second model of the same data: where it and `extrapolate` disagree, the grids are
-    not yet in the asymptotic range, and the disagreement is the error estimate. Falls
-    back to the finest value when the differences do not shrink monotonically.
-    """
-    f1, f2, f3 = (float(v) for v in values[-3:])
-    ratio = (f1 - f2) / (f2 - f3) if f2 != f3 else float("inf")
-    if not (ratio > 1.0 and math.isfinite(ratio)):
-        return f3
-    order = math.log(ratio, spacings[-3] / spacings[-2])
-    return f3 + (f3 - f2) / ((spacings[-2] / spacings[-1]) ** order - 1.0)
-
-
 def default_start_spacing(pair) -> float:
     """Coarsest nominal spacing of compute_force's ladder: sixteen cells along the plate,
-    at most 1/8 (coarser grids are not yet in the asymptotic range). The gap and the
-    plate ends get cells of gap/4 on that grid (`pbgrid.grid.make_coordinates`)."""
-    target = min(0.125, pair.length / 16.0)
+    at most 1/4. The gap and the plate ends get cells of gap/4 on that grid
+    (`pbgrid.grid.make_coordinates`)."""
+    target = min(0.25, pair.length / 16.0)
     return 2.0 ** math.floor(math.log2(target))
 
 
@@ -240,14 +225,13 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
                   rtol: float = 1e-5, margin: float | None = None) -> Force:
     """Solve on a ladder of grids and return the extrapolated force with its error.
 
-    Solves at spacings h0, h0/2, h0/4 (one nested multigrid solve), then h0/8, ... as
-    needed; extrapolates each force component with `extrapolate` over the last three
-    grids. The error estimate of the extrapolated total is the largest of: its distance
-    to classical Richardson extrapolation with the fitted order (`richardson`), its
-    change from the previous three grids (from four grids on), and 5 % of the distance
-    between the finest grid and the extrapolation. It stops when the estimate is below
-    ``accuracy * |total|``, or warns and returns (with the honest estimate) when the
-    next grid would exceed ``max_unknowns``.
+    Solves on grids h0, h0/2, h0/4, h0/8 (one nested multigrid solve; each grid bisects
+    the cells of the one before), then h0/16, ... as needed; extrapolates each force
+    component with `extrapolate` over the last three grids. The error estimate of the
+    extrapolated total is the larger of its change from the previous three grids and
+    2 % of the distance between the finest grid and the extrapolation. It stops when
+    the estimate is below ``accuracy * |total|``, or warns and returns (with the honest
+    estimate) when the next grid would exceed ``max_unknowns``.
 
     Parameters
     ----------
@@ -305,18 +289,19 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
     # The ladder's three grids must fit the budget: start coarser if they do not.
     hmax = coarsest_spacing_limit(pair) / 2.0
     fine = min(h, pair.gap / 4.0)
-    while make_coordinates(pair, h / 4.0, margin, 4, fine / 4.0).nodes > max_unknowns:
+    while make_coordinates(pair, h, margin, fine).refined().refined().refined().nodes \
+            > max_unknowns:
         if 2.0 * h > hmax:
             raise ValueError(f"max_unknowns = {max_unknowns} is too small for this plate: "
-                             "even the coarsest ladder of three grids needs more nodes")
+                             "even the coarsest ladder of four grids needs more nodes")
         h *= 2.0
         fine = min(2.0 * fine, h)
-    # The first three grids come from one nested multigrid solve.
-    ladder = solve_ladder(pair, surface, h / 4.0, count=3, method=method, rtol=rtol,
-                          margin=margin, fine=fine / 4.0)
+    # The first four grids come from one nested multigrid solve.
+    ladder = solve_ladder(pair, surface, h, count=4, method=method, rtol=rtol,
+                          margin=margin, fine=fine)
     for solution in ladder[:0:-1]:
         record(solution)
-    coords = make_coordinates(pair, h / 4.0, margin, 4, fine / 4.0)
+    coords = make_coordinates(pair, h, margin, fine).refined().refined().refined()
     while True:
         if sol is None:
             sol = ladder[0]
@@ -326,10 +311,8 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
                         margin=margin)
         record(sol)
         best = extrapolate(spacings, totals)
-        estimate = max(abs(best - richardson(spacings, totals)),
-                       0.05 * abs(totals[-1] - best))
-        if len(spacings) >= 4:
-            estimate = max(estimate, abs(best - extrapolate(spacings[:-1], totals[:-1])))
+        estimate = max(abs(best - extrapolate(spacings[:-1], totals[:-1])),
+                       0.02 * abs(totals[-1] - best))
         if estimate <= accuracy * abs(best):
             break
         next_nodes = coords.refined().nodes

@@ -81,10 +81,10 @@ class Level:
 class Coordinates:
     """Finest-level grid lines of a tensor-product grid and its number of coarsenings.
 
-    The grid is piecewise uniform: the plate ends' coordinates are grid lines, each piece
-    between them has a multiple of ``multiple`` cells of about ``h``, and the margins
-    have cells of exactly ``h``. Level m takes every 2**m-th line, so ``h`` (the nominal
-    spacing) doubles exactly from level to level and from refinement to refinement.
+    The plate ends' coordinates are grid lines; cells are graded from the plate ends and
+    the gap outwards (see `make_coordinates`). Level m takes every 2**m-th line, so ``h``
+    (the nominal spacing) doubles exactly from level to level; `refined` bisects every
+    cell, so a refinement ladder is self-similar and keeps the ends on nodes.
     """
 
     x: np.ndarray
@@ -124,49 +124,63 @@ def _breaks(values, minimum):
     return out
 
 
-# Growth factor of neighbouring cells where the grid coarsens away from the plate ends
-# and the gap (refinement bisects every cell, so it tends to 1 under refinement).
-GROWTH = 1.2
+# Cells grow away from the plate ends and the gap, and again beyond the plate's extent,
+# by this much of the nominal spacing per Debye length: cell size = h g(position) with g
+# independent of h, so grids for h and h/2 are refinements of one mapping and
+# neighbouring cells differ by a factor 1 + GRADING h at most.
+GRADING = 1.0
+# Cells in the margins, from FAR_START Debye lengths beyond the plate's extent (where
+# its double layer has decayed to exp(-2)), may grow to FAR_FACTOR times the nominal
+# spacing: the potential there is small and smooth.
+FAR_START = 2.0
+FAR_FACTOR = 4.0
 
 
-def _spacing(t, h, fine, foci):
-    """Target cell size at coordinate(s) t: ``fine`` on the focus intervals, growing
-    linearly (geometric cells) with distance from them, at most h."""
-    t = np.asarray(t, dtype=float)
-    d = np.full(t.shape, np.inf)
-    for lo, hi in foci:
+def _distance(t, intervals):
+    d = np.full(np.shape(t), np.inf)
+    for lo, hi in intervals:
         d = np.minimum(d, np.maximum(0.0, np.maximum(lo - t, t - hi)))
-    return np.minimum(h, fine + (GROWTH - 1.0) * d)
+    return d
 
 
-def _lines(breaks, h, multiple, fine, foci):
+def _spacing(t, h, fine, foci, extent):
+    """Target cell size at coordinate(s) t: ``fine`` on the focus intervals (plate ends,
+    gap), growing with distance up to h within ``extent`` (the plate's range) and on up
+    to FAR_FACTOR h outside it."""
+    t = np.asarray(t, dtype=float)
+    g = np.minimum(1.0, fine / h + GRADING * _distance(t, foci))
+    lo, hi = extent
+    far = _distance(t, [(lo - FAR_START, hi + FAR_START)])
+    return h * np.minimum(FAR_FACTOR, g + GRADING * far)
+
+
+def _lines(breaks, h, fine, foci, extent):
     """Grid lines from breaks[0] to breaks[-1] through every break, cells of the target
-    size, each piece a multiple of ``multiple`` cells (equal steps in the stretched
-    coordinate xi = integral dt / spacing)."""
+    size (equal steps in the stretched coordinate xi = integral dt / spacing)."""
     lines = [np.array([breaks[0]])]
     for a, b in zip(breaks[:-1], breaks[1:]):
         t = np.linspace(a, b, 64 * max(1, int(math.ceil((b - a) / fine))) + 1)
-        inv = 1.0 / _spacing(t, h, fine, foci)
+        inv = 1.0 / _spacing(t, h, fine, foci, extent)
         xi = np.concatenate([[0.0], np.cumsum(0.5 * (inv[1:] + inv[:-1]) * np.diff(t))])
-        n = multiple * max(1, round(xi[-1] / multiple))
+        n = 2 * max(1, round(xi[-1] / 2))     # even, so the box can be padded symmetrically
         nodes = np.interp(np.linspace(0.0, xi[-1], n + 1), xi, t)
         nodes[-1] = b
         lines.append(nodes[1:])
     return np.concatenate(lines)
 
 
-def _margin_lines(start, direction, length, h, fine, foci):
-    """Lines from ``start`` (excluded) outwards over ``length``, cells growing to h."""
+def _margin_lines(start, direction, length, h, fine, foci, extent):
+    """Lines from ``start`` (excluded) outwards over ``length``, cells growing."""
     out = []
     t = start
     while abs(t - start) < length:
-        t = t + direction * float(_spacing(t, h, fine, foci))
+        t = t + direction * float(_spacing(t, h, fine, foci, extent))
         out.append(t)
     return np.array(out)
 
 
 def make_coordinates(pair: PlatePair, spacing: float, margin: float = DEFAULT_MARGIN,
-                     multiple: int = 1, fine: float | None = None) -> Coordinates:
+                     fine: float | None = None) -> Coordinates:
     """Grid lines through the plate's ends, about ``spacing`` apart, ``margin`` around it.
 
     The near end (0, gap/2) becomes a node and so does the far end (where it is more
@@ -175,13 +189,13 @@ def make_coordinates(pair: PlatePair, spacing: float, margin: float = DEFAULT_MA
     refinement to the next, and so does the O(h) error it spreads (the force then
     converges erratically and cannot be extrapolated); with the ends on nodes the
     pattern is self-similar and the error is a clean a h + b h^2 (see
-    `pbgrid.force.extrapolate`). ``multiple`` = 2**k keeps the ends on nodes k
-    coarsenings down (the grids of a refinement ladder).
+    `pbgrid.force.extrapolate`); refine with `Coordinates.refined` to keep it so.
 
     ``fine`` is the cell size across the gap and at the plate ends, by default
     spacing * min(1, 2 gap) (so that refining ``spacing`` refines everything alike);
-    from there cells grow by `GROWTH` up to ``spacing``. A small gap thus costs rows and
-    columns near it, not a fine grid everywhere.
+    from there cells grow (`GRADING`) up to ``spacing``, and beyond the plate's extent up
+    to `FAR_FACTOR` times it. A small gap thus costs rows and columns near it, not a fine
+    grid everywhere.
     """
     h = float(spacing)
     fine = h * min(1.0, 2.0 * pair.gap) if fine is None else min(h, float(fine))
@@ -189,30 +203,35 @@ def make_coordinates(pair: PlatePair, spacing: float, margin: float = DEFAULT_MA
     # Aligned pieces may have cells a little larger than h, hence 1.25.
     k = max(0, int(math.floor(math.log2(1.25 * hmax / h))))
     corners = pair.corners
-    half = 0.5 * multiple * fine
+    half = 0.5 * fine
     bx = _breaks(corners[:, 0], half)
     # The mid-plane and the near end's height always; higher corners if not too close.
     by = [0.0] + _breaks(corners[:, 1], half)
     foci_x = [(v, v) for v in corners[:, 0]]
     foci_y = [(0.0, pair.gap / 2.0)] + [(v, v) for v in corners[:, 1]]
-    inner_x = _lines(bx, h, multiple, fine, foci_x)
-    inner_y = _lines(by, h, multiple, fine, foci_y)
+    extent_x, extent_y = (bx[0], bx[-1]), (0.0, by[-1])
+    inner_x = _lines(bx, h, fine, foci_x, extent_x)
+    inner_y = _lines(by, h, fine, foci_y, extent_y)
     block = 2 ** k
 
-    def pad(lines, cells, at_least):
-        """Add cells of h at the outer end until the count is a multiple of ``at_least``."""
-        extra = (-cells) % at_least
-        return np.concatenate([lines, lines[-1] + np.sign(lines[-1] - lines[0] or 1.0)
-                               * h * np.arange(1, extra + 1)]) if extra else lines
+    def pad(lines, at_least, both_ends):
+        """Repeat the end cells until the cell count is a multiple of ``at_least``
+        (equally at both ends if asked, so a symmetric plate keeps a symmetric box)."""
+        n = lines.size - 1
+        if both_ends:
+            extra = ((-n) % at_least) // 2 if n % 2 == 0 else 0
+            lo, hi = lines[1] - lines[0], lines[-1] - lines[-2]
+            lines = np.concatenate([lines[0] - lo * np.arange(extra, 0, -1), lines,
+                                    lines[-1] + hi * np.arange(1, extra + 1)])
+        extra = (-(lines.size - 1)) % at_least
+        step = lines[-1] - lines[-2]
+        return np.concatenate([lines, lines[-1] + step * np.arange(1, extra + 1)])
 
-    left = _margin_lines(inner_x[0], -1.0, margin, h, fine, foci_x)
-    left = pad(np.concatenate([[inner_x[0]], left]), left.size, multiple)[1:][::-1]
-    right = _margin_lines(inner_x[-1], 1.0, margin, h, fine, foci_x)
-    x = np.concatenate([left, inner_x, right])
-    x = pad(x, x.size - 1, block)
-    top = _margin_lines(inner_y[-1], 1.0, margin, h, fine, foci_y)
-    y = np.concatenate([inner_y, top])
-    y = pad(y, y.size - 1, block)
+    left = _margin_lines(inner_x[0], -1.0, margin, h, fine, foci_x, extent_x)[::-1]
+    right = _margin_lines(inner_x[-1], 1.0, margin, h, fine, foci_x, extent_x)
+    x = pad(np.concatenate([left, inner_x, right]), block, both_ends=True)
+    top = _margin_lines(inner_y[-1], 1.0, margin, h, fine, foci_y, extent_y)
+    y = pad(np.concatenate([inner_y, top]), block, both_ends=False)
     return Coordinates(x=x, y=y, h=h, coarsenings=k)
 
 
@@ -372,12 +391,12 @@ def _dual_widths(c):
 
 
 def build_levels(pair: PlatePair, plate_value, spacing, margin: float = DEFAULT_MARGIN,
-                 outer_value=None, multiple: int = 1, fine: float | None = None) -> list[Level]:
+                 outer_value=None, fine: float | None = None) -> list[Level]:
     """Finest-first list of levels, each with the plate rediscretised on it.
 
     ``spacing``: a nominal spacing (see `make_coordinates`) or a `Coordinates`.
     """
     c = spacing if isinstance(spacing, Coordinates) else make_coordinates(
-        pair, spacing, margin, multiple, fine)
+        pair, spacing, margin, fine)
     return [build_level(pair, c.x[::2 ** m], c.y[::2 ** m], c.h * 2 ** m, plate_value,
                         outer_value) for m in range(c.coarsenings + 1)]

@@ -209,27 +209,26 @@ def solve_ladder(pair: PlatePair, surface: Surface, spacing: float, count: int =
                  method: str = "fas", rtol: float = 1e-3, atol: float = 0.0,
                  maxiter: int | None = None, margin: float = DEFAULT_MARGIN,
                  fine: float | None = None) -> list[Solution]:
-    """Converged solutions at ``spacing``, 2 ``spacing``, ... (``count`` grids, finest first).
+    """Converged solutions on a refinement ladder, finest first.
 
-    With FAS the grids are the levels of one hierarchy, each converged in turn from the
-    interpolated coarser solution (nested iteration), so the whole ladder costs little
-    more than the finest solve. With SOR each grid is solved on its own.
+    The coarsest grid has nominal ``spacing`` (and ``fine``, see
+    `pbgrid.grid.make_coordinates`); each further grid bisects every cell of the one
+    before, ``count`` grids in all. With FAS the grids are levels of one hierarchy, each
+    converged in turn from the interpolated coarser solution (nested iteration), so the
+    whole ladder costs little more than the finest solve. With SOR each grid is solved
+    on its own.
     """
     h, margin, maxiter = _check_options(pair, surface, spacing, method, rtol, atol, maxiter,
                                         margin)
     count = V.integer("count", count, low=1)
-    start = time.perf_counter()
-    levels = build_levels(pair, surface.u0, h, margin, multiple=2 ** (count - 1), fine=fine)
-    if count > len(levels) - 1:
-        raise ValueError(f"count = {count} grids need spacing * 2**{count} <= "
-                         f"{coarsest_spacing_limit(pair):g}; spacing = {h} allows "
-                         f"{len(levels) - 1}")
+    coords = [make_coordinates(pair, h, margin, fine)]
+    for _ in range(count - 1):
+        coords.append(coords[-1].refined())
     if method == "sor":
-        coords = make_coordinates(pair, h, margin, multiple=2 ** (count - 1), fine=fine)
-        return [solve(pair, surface, spacing=Coordinates(lev.x, lev.y, lev.h,
-                                                         coords.coarsenings - k),
-                      method="sor", rtol=rtol, atol=atol, maxiter=maxiter, margin=margin)
-                for k, lev in enumerate(levels[:count])]
+        return [solve(pair, surface, spacing=c, method="sor", rtol=rtol, atol=atol,
+                      maxiter=maxiter, margin=margin) for c in coords[::-1]]
+    start = time.perf_counter()
+    levels = build_levels(pair, surface.u0, coords[-1], margin)
     results = _solve_fas(levels, np.zeros(levels[0].shape), rtol, atol, maxiter or 60, 2, 2,
                          None, nested=True)
     seconds = time.perf_counter() - start
