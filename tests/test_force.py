@@ -140,3 +140,32 @@ def test_compute_force_warns_when_budget_runs_out():
         f = pbgrid.compute_force(pbgrid.PlatePair(2.0, 1.0, 30.0), pbgrid.ConstantPotential(4.0),
                                  accuracy=1e-7, max_unknowns=300_000)
     assert f.error_estimate > 1e-7 * f.total
+
+
+@pytest.mark.parametrize("config", [(10.0, 0.1, 0.0, 4.0), (4.0, 0.2, 60.0, 8.0)])
+def test_default_accuracy_met_for_small_gaps(config):
+    L, D, angle, u0 = config
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        f = pbgrid.compute_force(pbgrid.PlatePair(L, D, angle), pbgrid.ConstantPotential(u0))
+    assert f.error_estimate <= 1e-3 * f.total
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("config", [
+    (1.0, 0.1, 0.0, 0.5), (1.0, 10.0, 90.0, 10.0), (50.0, 0.1, 0.0, 4.0),
+    (50.0, 0.1, 90.0, 4.0), (50.0, 10.0, 45.0, 0.5), (20.0, 1.0, 30.0, 10.0),
+])
+def test_default_accuracy_met_across_the_range(config):
+    """Corners of the usual range (lengths 1-50, gaps 0.1-10, angles 0-90, u0 0.5-10):
+    the 0.1 % target is met and the estimate is honest against a finer computation."""
+    L, D, angle, u0 = config
+    pair, surface = pbgrid.PlatePair(L, D, angle), pbgrid.ConstantPotential(u0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        f = pbgrid.compute_force(pair, surface)
+    assert f.error_estimate <= 1e-3 * f.total
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        finer = pbgrid.compute_force(pair, surface, accuracy=1e-7, max_unknowns=12_000_000)
+    assert abs(f.total - finer.total) <= 2.0 * f.error_estimate + finer.error_estimate

@@ -212,3 +212,22 @@ def test_small_potential_is_linear_regime():
     np.testing.assert_allclose(ratio[near], 2.0, rtol=2e-3)
     forces = [pbgrid.midplane_force(s).total for s in sols]
     assert forces[1] / forces[0] == pytest.approx(4.0, rel=2e-3)
+
+
+@pytest.mark.parametrize("angle", [0.0, 60.0])
+def test_multigrid_on_graded_grid_for_small_gap(angle):
+    """A gap of 0.1 gets cells of gap/16 across it and elongated cells along it; line
+    relaxation keeps the cycle factor small and h-independent there."""
+    pair = pbgrid.PlatePair(4.0, 0.1, angle)
+    coords = make_coordinates(pair, 1 / 8, margin=4.0)
+    worst = []
+    for _ in range(3):
+        sol = pbgrid.solve(pair, pbgrid.ConstantPotential(4.0), spacing=coords, rtol=1e-10,
+                           margin=4.0)
+        assert sol.grid.anisotropy > 2.0
+        hist = np.array(sol.residual_history)
+        hist = hist[hist > 1e-11 * hist[0]]
+        worst.append((hist[1:] / hist[:-1]).max())
+        coords = coords.refined()
+    assert max(worst) <= 0.2
+    assert worst[-1] <= worst[0] + 0.03
