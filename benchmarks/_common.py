@@ -21,6 +21,8 @@ RESULTS = Path(__file__).resolve().parent / "results"
 # parallel region waits for its slowest thread, and one thread sharing a core with
 # another process stretches every region (measured 2x to over 100x on 2 cores).
 BUSY_CORES = 0.2
+# /proc/stat and os.times() count in 10 ms ticks: shorter windows are too coarse to judge.
+MIN_WINDOW = 0.3
 
 
 def environment() -> dict:
@@ -105,7 +107,8 @@ class OtherLoad:
 
     The load average cannot tell other work from this process (whose threads count in
     it); busy CPU time of the whole machine minus this process's own (children
-    included) can. ``cores`` is None where /proc/stat is missing.
+    included) can. ``cores`` is None where /proc/stat is missing or the block took less
+    than MIN_WINDOW seconds.
 
     >>> with OtherLoad() as load:
     ...     pass
@@ -121,7 +124,7 @@ class OtherLoad:
     def __exit__(self, *exc):
         busy = _busy_cpu_seconds()
         wall = time.perf_counter() - self._wall
-        if busy is not None and self._busy is not None and wall > 0:
+        if busy is not None and self._busy is not None and wall >= MIN_WINDOW:
             other = (busy - self._busy) - (_own_cpu_seconds() - self._own)
             self.cores = max(0.0, other / wall)
         return False

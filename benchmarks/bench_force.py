@@ -99,16 +99,25 @@ def run_case(name, length, gap, angle, repeats, wait=0.0, retries=0, budget=REPE
         print(f"{out[1]:.2f}s" + ("* " if disturbed(load.cores) else " "), end="", flush=True)
         return out
 
+    def all_disturbed(whole):
+        # Runs too short to judge one by one are judged together.
+        if all(r["other_cores"] is None for r in runs):
+            return disturbed(whole.cores)
+        return all(disturbed(r["other_cores"]) for r in runs if r["other_cores"] is not None)
+
     try:
-        for _ in range(repeats):
-            force, seconds, shortfall, other = once()
-            if sum(r["seconds"] for r in runs) > budget:
-                break
+        with OtherLoad() as whole:
+            for _ in range(repeats):
+                force, seconds, shortfall, other = once()
+                if sum(r["seconds"] for r in runs) > budget:
+                    break
+        entry["other_cores_all_runs"] = whole.cores
         for _ in range(retries):
-            if not all(disturbed(r["other_cores"]) for r in runs):
+            if not all_disturbed(whole):
                 break
             entry["waited_for_quiet_seconds"] += wait_quiet(wait)
-            force, seconds, shortfall, other = once()
+            with OtherLoad() as whole:
+                force, seconds, shortfall, other = once()
     except Exception as exc:  # noqa: BLE001 - the solver may be mid-edit; report, go on
         entry.update(error(exc))
         print("FAILED", flush=True)
@@ -116,7 +125,9 @@ def run_case(name, length, gap, angle, repeats, wait=0.0, retries=0, budget=REPE
     best = min(runs, key=lambda r: r["seconds"])
     accuracy = kwargs.get("accuracy", 1e-3)
     entry.update({
-        "seconds": best["seconds"], "other_cores": best["other_cores"], "runs": runs,
+        "seconds": best["seconds"], "runs": runs,
+        "other_cores": best["other_cores"] if best["other_cores"] is not None
+        else entry["other_cores_all_runs"],
         "spacing": force.spacing, "unknowns": force.unknowns,
         "total": force.total, "osmotic": force.osmotic, "maxwell": force.maxwell,
         "x_center": force.x_center, "moment": force.moment,
@@ -212,10 +223,13 @@ def main(argv=None) -> int:
           f"numba threads {env['numba_num_threads']}  {env['platform']}")
 
     # The first call loads the numba cache (or compiles); time it apart from the runs.
-    t = time.perf_counter(); pbgrid.compute_force(*WARMUP); first = time.perf_counter() - t
-    t = time.perf_counter(); pbgrid.compute_force(*WARMUP); second = time.perf_counter() - t
+    wait_quiet(args.wait)
+    with OtherLoad() as load:
+        t = time.perf_counter(); pbgrid.compute_force(*WARMUP); first = time.perf_counter() - t
+        t = time.perf_counter(); pbgrid.compute_force(*WARMUP); second = time.perf_counter() - t
     result["jit_in_process"] = {"case": "compute_force(PlatePair(2, 1), ConstantPotential(2))",
-                                "first": first, "second": second, "jit_seconds": first - second}
+                                "first": first, "second": second, "jit_seconds": first - second,
+                                "other_cores": load.cores}
     env["numba_threading_layer"] = threading_layer()
 
     print(f"\nCases, u0 = {U0:g}, accuracy 1e-3 (seconds of each run, * = disturbed by "

@@ -16,7 +16,7 @@ Newton / FAS is reported against both FAS timings: all threads (what a user gets
 thread (the like-for-like comparison with the single-threaded SuperLU baseline).
 Wall times include building the grid (all levels for FAS/SOR, the finest for Newton);
 the level build is also timed on its own ("setup"). FAS takes the best of --repeats runs,
-SOR and Newton the best of up to --repeats runs within a few seconds. Numba JIT time is
+SOR and Newton the best of up to --repeats runs within a few seconds (Newton: ~25 s). Numba JIT time is
 measured in fresh processes: with an empty cache (compile) and with the on-disk cache
 (load), each as the first small solve minus a second identical one.
 
@@ -59,8 +59,10 @@ NEWTON_MAX_UNKNOWNS = 420_000
 QUICK_NEWTON_MAX_UNKNOWNS = 60_000
 # Doubling the resolution multiplies SOR's work by about 8 (4x the nodes, 2x the sweeps).
 SOR_GROWTH = 8.0
-# Repeat SOR / Newton runs only while the runs so far took less than this (seconds).
+# Repeat SOR runs only while the runs so far took less than this (seconds).
 REPEAT_BUDGET = 3.0
+# Newton gets more: its time is the numerator of the headline ratio (best of 3 up to ~10 s).
+NEWTON_REPEAT_BUDGET = 25.0
 
 # About 34,000 nodes: above multigrid.PARALLEL_NODES, so the first call also compiles (or
 # loads) the threaded smoother, not only the serial one used on small grids.
@@ -87,15 +89,17 @@ def _jit_run(cache_dir: str | None) -> dict:
     env = dict(os.environ)
     if cache_dir is not None:
         env["NUMBA_CACHE_DIR"] = cache_dir
-    t = time.perf_counter()
-    out = subprocess.run([sys.executable, "-c", _JIT_SNIPPET], env=env, capture_output=True,
-                         text=True, timeout=600)
-    wall = time.perf_counter() - t
+    with OtherLoad() as load:           # the child's CPU time counts as our own
+        t = time.perf_counter()
+        out = subprocess.run([sys.executable, "-c", _JIT_SNIPPET], env=env,
+                             capture_output=True, text=True, timeout=600)
+        wall = time.perf_counter() - t
     if out.returncode != 0:
         return {"error": out.stderr.strip().splitlines()[-1] if out.stderr else "failed"}
     r = json.loads(out.stdout.strip().splitlines()[-1])
     r["jit_seconds"] = r["first"] - r["second"]
     r["process_wall"] = wall
+    r["other_cores"] = load.cores
     return r
 
 
@@ -137,6 +141,7 @@ def run_pbgrid(pair, u0, h, method, repeats, budget=None, threads=ALL_THREADS) -
     total = 0.0
     runs = 0
     numba.set_num_threads(threads)
+    whole = OtherLoad().__enter__()
     try:
         for _ in range(repeats):
             stamps = []
@@ -155,6 +160,9 @@ def run_pbgrid(pair, u0, h, method, repeats, budget=None, threads=ALL_THREADS) -
                 break
     finally:
         numba.set_num_threads(ALL_THREADS)
+        whole.__exit__(None, None, None)
+    if best["other_cores"] is None:     # runs too short to judge one by one
+        best["other_cores"] = whole.cores
     sol = best.pop("sol")
     stamps = best.pop("stamps")
     res = {
@@ -188,10 +196,11 @@ def newton_level(pair, u0, h):
     return build_level(pair, c.x, c.y, c.h, u0)
 
 
-def run_newton(pair, u0, h, atol, repeats, budget=REPEAT_BUDGET) -> dict:
+def run_newton(pair, u0, h, atol, repeats, budget=NEWTON_REPEAT_BUDGET) -> dict:
     best = None
     total = 0.0
     runs = 0
+    whole = OtherLoad().__enter__()
     for _ in range(repeats):
         with OtherLoad() as load:
             t0 = time.perf_counter()
@@ -207,6 +216,9 @@ def run_newton(pair, u0, h, atol, repeats, budget=REPEAT_BUDGET) -> dict:
                     "other_cores": load.cores}
         if total > budget:
             break
+    whole.__exit__(None, None, None)
+    if best["other_cores"] is None:     # runs too short to judge one by one
+        best["other_cores"] = whole.cores
     best["runs"] = runs
     best["atol"] = atol
     best["seconds_per_step"] = best["newton_seconds"] / max(best["steps"], 1)
@@ -356,9 +368,12 @@ def main(argv=None) -> int:
         wait_quiet(args.wait)
         result["jit"] = jit_times()
     # In this process: the first call loads the cache (or compiles); time it apart.
-    t = time.perf_counter(); eval(TINY); first = time.perf_counter() - t
-    t = time.perf_counter(); eval(TINY); second = time.perf_counter() - t
-    result["jit_in_process"] = {"first": first, "second": second, "jit_seconds": first - second}
+    wait_quiet(args.wait)
+    with OtherLoad() as load:
+        t = time.perf_counter(); eval(TINY); first = time.perf_counter() - t
+        t = time.perf_counter(); eval(TINY); second = time.perf_counter() - t
+    result["jit_in_process"] = {"first": first, "second": second, "jit_seconds": first - second,
+                                "other_cores": load.cores}
     env["numba_threading_layer"] = threading_layer()
 
     pair = pbgrid.PlatePair(LENGTH, GAP, 0.0)
@@ -485,10 +500,14 @@ def print_report(result):
         r = jit.get(key)
         if r and "jit_seconds" in r:
             print(f"  fresh process, {label:28s}: import {r['import']:.2f}s, first solve "
-                  f"{r['first']:.2f}s, second {r['second']:.3f}s -> JIT {r['jit_seconds']:.2f}s")
+                  f"{r['first']:.2f}s, second {r['second']:.3f}s -> JIT {r['jit_seconds']:.2f}s"
+                  + (f"  (disturbed: {r['other_cores']:.2f} other CPUs busy)"
+                     if disturbed(r.get("other_cores")) else ""))
         elif r:
             print(f"  fresh process, {label}: {r.get('error')}")
-    print(f"  this process: first {jip['first']:.3f}s, second {jip['second']:.3f}s")
+    print(f"  this process: first {jip['first']:.3f}s, second {jip['second']:.3f}s"
+          + (f"  (disturbed: {jip['other_cores']:.2f} other CPUs busy)"
+             if disturbed(jip.get("other_cores")) else ""))
     print()
     hdr = (f"{'spacing':>8} {'unknowns':>9} | {'FAS s':>7} {'us/unk':>6} {'cyc':>3} "
            f"{'setup s':>7} {'us/unk/cyc':>10} | {'FAS1 s':>7} {'x thr':>5} | "

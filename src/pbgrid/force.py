@@ -288,7 +288,10 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
 
     # The ladder's three grids must fit the budget: start coarser if they do not.
     hmax = coarsest_spacing_limit(pair) / 2.0
-    fine = min(h, pair.gap / 4.0)
+    # Cells across the gap and at the plate ends: a quarter of the gap, and at most twice
+    # the local screening length at the surface, 1/sqrt(cosh u0) (for u0 = 10 the
+    # potential halves within 0.03 Debye lengths of the plate).
+    fine = min(h, pair.gap / 4.0, 2.0 / math.sqrt(math.cosh(surface.value)))
     while make_coordinates(pair, h, margin, fine).refined().refined().refined().nodes \
             > max_unknowns:
         if 2.0 * h > hmax:
