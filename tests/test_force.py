@@ -155,9 +155,7 @@ def test_default_accuracy_met_for_small_gaps(config):
 @pytest.mark.parametrize("config", [
     (1.0, 0.1, 0.0, 0.5), (1.0, 10.0, 90.0, 10.0), (50.0, 0.1, 0.0, 4.0),
     (50.0, 0.1, 90.0, 4.0), (50.0, 10.0, 45.0, 0.5), (20.0, 1.0, 30.0, 10.0),
-    pytest.param((50.0, 1.0, 45.0, 10.0), marks=pytest.mark.xfail(
-        reason="known limit: long inclined plates at u0 = 10 stop at ~0.16 % (grid budget); "
-               "the surface boundary layer along an inclined plate is not graded")),
+    (50.0, 1.0, 45.0, 10.0),
 ])
 def test_default_accuracy_met_across_the_range(config):
     """Corners of the usual range (lengths 1-50, gaps 0.1-10, angles 0-90, u0 0.5-10):
@@ -170,5 +168,5 @@ def test_default_accuracy_met_across_the_range(config):
     assert f.error_estimate <= 1e-3 * f.total
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        finer = pbgrid.compute_force(pair, surface, accuracy=1e-7, max_unknowns=12_000_000)
+        finer = pbgrid.compute_force(pair, surface, accuracy=1e-7, max_unknowns=20_000_000)
     assert abs(f.total - finer.total) <= 2.0 * f.error_estimate + finer.error_estimate

@@ -194,8 +194,8 @@ def contour_force(solution: Solution, rectangle) -> ContourForce:
 
 
 # --- force to a requested accuracy ---------------------------------------------------
-# Largest finest grid compute_force will use by default (nodes); about 1 GB of arrays.
-DEFAULT_MAX_UNKNOWNS = 8_000_000
+# Largest finest grid compute_force will use by default (nodes); about 4 GB of arrays.
+DEFAULT_MAX_UNKNOWNS = 16_000_000
 
 
 def extrapolate(spacings, values):
