@@ -17,16 +17,20 @@ COARSE_SWEEPS = 5000
 END_SWEEPS = 16
 
 
+# Grids smaller than this run on one thread (starting threads would cost more).
+PARALLEL_NODES = 20_000
+
+
 def operator(lev: Level, u, out):
-    K.apply_operator(u, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, lev.active, out)
+    kernel = K.apply_operator if u.size >= PARALLEL_NODES else K.apply_operator_serial
+    kernel(u, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, lev.active, out)
 
 
 def residual(lev: Level, u, f, r):
-    K.residual(u, f, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, lev.active, r)
+    kernel = K.residual if u.size >= PARALLEL_NODES else K.residual_serial
+    kernel(u, f, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, lev.active, r)
 
 
-# Grids smaller than this are swept on one thread (thread start-up would dominate).
-PARALLEL_NODES = 20_000
 # Cells more elongated than this get line relaxation instead of point Gauss-Seidel.
 LINE_ANISOTROPY = 1.5
 
@@ -43,7 +47,8 @@ def smooth(lev: Level, u, f, sweeps: int, omega: float = 1.0, maxstep: float = 1
         if scratch is None:                   # allocated once per level
             scratch = lev.__dict__["_line_scratch"] = [np.empty(u.shape) for _ in range(4)]
         # One alternating line sweep smooths about as well as two point sweeps.
-        L.smooth_lines(u, f, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, lev.active,
+        kernel = L.smooth_lines if u.size >= PARALLEL_NODES else L.smooth_lines_serial
+        kernel(u, f, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, lev.active,
                        max(1, sweeps // 2), maxstep, *scratch)
         return 0.0
     if window is None and u.size >= PARALLEL_NODES:
@@ -67,12 +72,14 @@ def smooth_ends(lev: Level, u, f, sweeps: int) -> None:
 
 
 def restrict(fine: Level, coarse: Level, rf, rc):
-    T.restrict(rf, fine.cE, fine.cW, fine.cN, fine.cS, fine.active, fine.wx, fine.wy,
-               fine.vx, fine.vy, coarse.vx, coarse.vy, rc)
+    kernel = T.restrict if rf.size >= PARALLEL_NODES else T.restrict_serial
+    kernel(rf, fine.cE, fine.cW, fine.cN, fine.cS, fine.active, fine.wx, fine.wy,
+           fine.vx, fine.vy, coarse.vx, coarse.vy, rc)
 
 
 def prolong_add(fine: Level, ec, uf):
-    T.prolong_add(ec, fine.cE, fine.cW, fine.cN, fine.cS, fine.active, fine.wx, fine.wy, uf)
+    kernel = T.prolong_add if uf.size >= PARALLEL_NODES else T.prolong_add_serial
+    kernel(ec, fine.cE, fine.cW, fine.cN, fine.cS, fine.active, fine.wx, fine.wy, uf)
 
 
 def interpolate(fine: Level, uc, uf):

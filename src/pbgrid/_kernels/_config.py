@@ -1,6 +1,18 @@
 """The one place that sets numba compile flags for pbgrid's kernels."""
 
+import os
+
+import numba
 from numba import njit as _numba_njit
+
+# numba's OpenMP layer lets idle worker threads spin; on a shared or busy machine a
+# parallel region then waits for a descheduled thread (measured 2x to 100x slower than
+# serial). The workqueue layer was as fast on an idle machine and the fastest with
+# another process busy, so it is the default unless the user chose a layer. The layer
+# is picked at the first parallel call, so setting it here is in time.
+if "NUMBA_THREADING_LAYER" not in os.environ:
+    numba.config.THREADING_LAYER = "workqueue"
+
 
 # cache=True: compiled code is reused across processes (compile time dominates small
 # solves). No fastmath: overflow of exp/sinh must stay visible as inf.

@@ -113,3 +113,23 @@ def smooth_lines(u, f, cE, cW, cN, cS, cC, b, active, sweeps, maxstep, lo, di, u
                 j1 = min(j0 + ROW_BLOCK, ny - 1)
                 _rows(u, f, cE, cW, cN, cS, cC, b, active, maxstep, j0, j1, parity,
                       lo, di, up, rhs)
+
+
+@njit
+def smooth_lines_serial(u, f, cE, cW, cN, cS, cC, b, active, sweeps, maxstep, lo, di, up, rhs):
+    """`smooth_lines` on one thread (small grids)."""
+    nx, ny = u.shape
+    for _ in range(sweeps):
+        for parity in range(2):
+            for k in range((nx - parity + 1) // 2):
+                i = 2 * k + parity
+                if 0 < i < nx - 1:
+                    _column(u, f, cE, cW, cN, cS, cC, b, active, maxstep, i, lo, di, up, rhs)
+        # Rows in blocks of ROW_BLOCK (the last row, the box edge, is not solved).
+        nblocks = (ny - 1 + ROW_BLOCK - 1) // ROW_BLOCK
+        for parity in range(2):
+            for k in range(nblocks):
+                j0 = k * ROW_BLOCK
+                j1 = min(j0 + ROW_BLOCK, ny - 1)
+                _rows(u, f, cE, cW, cN, cS, cC, b, active, maxstep, j0, j1, parity,
+                      lo, di, up, rhs)

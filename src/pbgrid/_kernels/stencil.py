@@ -45,14 +45,33 @@ def apply_operator(u, cE, cW, cN, cS, cC, b, active, out):
         _apply_row(u, cE, cW, cN, cS, cC, b, active, out, i)
 
 
+@njit
+def _residual_row(u, f, cE, cW, cN, cS, cC, b, active, r, i):
+    _apply_row(u, cE, cW, cN, cS, cC, b, active, r, i)
+    for j in range(u.shape[1]):
+        if active[i, j] != 0:
+            r[i, j] = f[i, j] - r[i, j]
+
+
 @pjit
 def residual(u, f, cE, cW, cN, cS, cC, b, active, r):
-    """r = f - A(u) at active nodes, 0 elsewhere."""
+    """r = f - A(u) at active nodes, 0 elsewhere (threaded)."""
     for i in prange(u.shape[0]):
-        _apply_row(u, cE, cW, cN, cS, cC, b, active, r, i)
-        for j in range(u.shape[1]):
-            if active[i, j] != 0:
-                r[i, j] = f[i, j] - r[i, j]
+        _residual_row(u, f, cE, cW, cN, cS, cC, b, active, r, i)
+
+
+@njit
+def residual_serial(u, f, cE, cW, cN, cS, cC, b, active, r):
+    """`residual` on one thread."""
+    for i in range(u.shape[0]):
+        _residual_row(u, f, cE, cW, cN, cS, cC, b, active, r, i)
+
+
+@njit
+def apply_operator_serial(u, cE, cW, cN, cS, cC, b, active, out):
+    """`apply_operator` on one thread."""
+    for i in range(u.shape[0]):
+        _apply_row(u, cE, cW, cN, cS, cC, b, active, out, i)
 
 
 @njit

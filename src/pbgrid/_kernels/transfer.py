@@ -64,87 +64,111 @@ def _weights(i, j, cE, cW, cN, cS, active, wx, wy, I, J, w):
     return n
 
 
-@pjit
-def prolong_add(ec, cE, cW, cN, cS, active, wx, wy, uf):
-    """uf += P ec: add the coarse correction ec to the fine solution uf."""
-    nx, ny = uf.shape
-    for i in prange(1, nx - 1):
-        I = i >> 1
-        odd_i = i & 1
-        for j in range(ny - 1):
-            if active[i, j] == 0:
-                continue
-            J = j >> 1
-            if j & 1 == 0:
-                if odd_i == 0:
-                    uf[i, j] += ec[I, J]
-                else:
-                    s = 0.0
-                    if cW[i, j] != 0.0:
-                        s += wx[i] * ec[I, J]
-                    if cE[i, j] != 0.0:
-                        s += (1.0 - wx[i]) * ec[I + 1, J]
-                    uf[i, j] += s
-            elif odd_i == 0:
-                s = 0.0
-                if cS[i, j] != 0.0:
-                    s += wy[j] * ec[I, J]
-                if cN[i, j] != 0.0:
-                    s += (1.0 - wy[j]) * ec[I, J + 1]
-                uf[i, j] += s
+@njit
+def _prolong_row(ec, cE, cW, cN, cS, active, wx, wy, uf, i):
+    ny = uf.shape[1]
+    I = i >> 1
+    odd_i = i & 1
+    for j in range(ny - 1):
+        if active[i, j] == 0:
+            continue
+        J = j >> 1
+        if j & 1 == 0:
+            if odd_i == 0:
+                uf[i, j] += ec[I, J]
             else:
                 s = 0.0
-                if cS[i, j] != 0.0:
-                    t = 0.0
-                    if cW[i, j - 1] != 0.0:
-                        t += wx[i] * ec[I, J]
-                    if cE[i, j - 1] != 0.0:
-                        t += (1.0 - wx[i]) * ec[I + 1, J]
-                    s += wy[j] * t
-                if cN[i, j] != 0.0:
-                    t = 0.0
-                    if cW[i, j + 1] != 0.0:
-                        t += wx[i] * ec[I, J + 1]
-                    if cE[i, j + 1] != 0.0:
-                        t += (1.0 - wx[i]) * ec[I + 1, J + 1]
-                    s += (1.0 - wy[j]) * t
+                if cW[i, j] != 0.0:
+                    s += wx[i] * ec[I, J]
+                if cE[i, j] != 0.0:
+                    s += (1.0 - wx[i]) * ec[I + 1, J]
                 uf[i, j] += s
+        elif odd_i == 0:
+            s = 0.0
+            if cS[i, j] != 0.0:
+                s += wy[j] * ec[I, J]
+            if cN[i, j] != 0.0:
+                s += (1.0 - wy[j]) * ec[I, J + 1]
+            uf[i, j] += s
+        else:
+            s = 0.0
+            if cS[i, j] != 0.0:
+                t = 0.0
+                if cW[i, j - 1] != 0.0:
+                    t += wx[i] * ec[I, J]
+                if cE[i, j - 1] != 0.0:
+                    t += (1.0 - wx[i]) * ec[I + 1, J]
+                s += wy[j] * t
+            if cN[i, j] != 0.0:
+                t = 0.0
+                if cW[i, j + 1] != 0.0:
+                    t += wx[i] * ec[I, J + 1]
+                if cE[i, j + 1] != 0.0:
+                    t += (1.0 - wx[i]) * ec[I + 1, J + 1]
+                s += (1.0 - wy[j]) * t
+            uf[i, j] += s
+
+
+@pjit
+def prolong_add(ec, cE, cW, cN, cS, active, wx, wy, uf):
+    """uf += P ec: add the coarse correction ec to the fine solution uf (threaded)."""
+    for i in prange(1, uf.shape[0] - 1):
+        _prolong_row(ec, cE, cW, cN, cS, active, wx, wy, uf, i)
+
+
+@njit
+def prolong_add_serial(ec, cE, cW, cN, cS, active, wx, wy, uf):
+    """`prolong_add` on one thread (small grids: starting threads costs more)."""
+    for i in range(1, uf.shape[0] - 1):
+        _prolong_row(ec, cE, cW, cN, cS, active, wx, wy, uf, i)
+
+
+@njit
+def _restrict_row(rf, cE, cW, cN, cS, active, wx, wy, vx, vy, vxc, vyc, rc, I):
+    nyc = rc.shape[1]
+    nx, ny = rf.shape
+    i = 2 * I
+    for J in range(nyc):
+        j = 2 * J
+        if i == 0 or i == nx - 1 or j == ny - 1:
+            rc[I, J] = 0.0
+            continue
+        s = vx[i] * vy[j] * rf[i, j] if active[i, j] != 0 else 0.0
+        # Along x: fine nodes i -/+ 1 on this row.
+        if cE[i - 1, j] != 0.0:
+            s += (1.0 - wx[i - 1]) * vx[i - 1] * vy[j] * rf[i - 1, j]
+        if cW[i + 1, j] != 0.0:
+            s += wx[i + 1] * vx[i + 1] * vy[j] * rf[i + 1, j]
+        # Rows j -/+ 1: the node above/below and the two cell centres.
+        for dj in (-1, 1):
+            jj = j + dj
+            if jj < 0:
+                continue
+            wj = (1.0 - wy[jj]) if dj < 0 else wy[jj]
+            link_c = cN[i, jj] if dj < 0 else cS[i, jj]
+            if link_c != 0.0:
+                s += wj * vx[i] * vy[jj] * rf[i, jj]
+            link_w = cN[i - 1, jj] if dj < 0 else cS[i - 1, jj]
+            if link_w != 0.0 and cE[i - 1, j] != 0.0:
+                s += wj * (1.0 - wx[i - 1]) * vx[i - 1] * vy[jj] * rf[i - 1, jj]
+            link_e = cN[i + 1, jj] if dj < 0 else cS[i + 1, jj]
+            if link_e != 0.0 and cW[i + 1, j] != 0.0:
+                s += wj * wx[i + 1] * vx[i + 1] * vy[jj] * rf[i + 1, jj]
+        rc[I, J] = s / (vxc[I] * vyc[J])
 
 
 @pjit
 def restrict(rf, cE, cW, cN, cS, active, wx, wy, vx, vy, vxc, vyc, rc):
     """rc = R rf, the dual-cell transpose of `prolong_add`, as a gather over coarse nodes."""
-    nxc, nyc = rc.shape
-    nx, ny = rf.shape
-    for I in prange(nxc):
-        i = 2 * I
-        for J in range(nyc):
-            j = 2 * J
-            if i == 0 or i == nx - 1 or j == ny - 1:
-                rc[I, J] = 0.0
-                continue
-            s = vx[i] * vy[j] * rf[i, j] if active[i, j] != 0 else 0.0
-            # Along x: fine nodes i -/+ 1 on this row.
-            if cE[i - 1, j] != 0.0:
-                s += (1.0 - wx[i - 1]) * vx[i - 1] * vy[j] * rf[i - 1, j]
-            if cW[i + 1, j] != 0.0:
-                s += wx[i + 1] * vx[i + 1] * vy[j] * rf[i + 1, j]
-            # Rows j -/+ 1: the node above/below and the two cell centres.
-            for dj in (-1, 1):
-                jj = j + dj
-                if jj < 0:
-                    continue
-                wj = (1.0 - wy[jj]) if dj < 0 else wy[jj]
-                link_c = cN[i, jj] if dj < 0 else cS[i, jj]
-                if link_c != 0.0:
-                    s += wj * vx[i] * vy[jj] * rf[i, jj]
-                link_w = cN[i - 1, jj] if dj < 0 else cS[i - 1, jj]
-                if link_w != 0.0 and cE[i - 1, j] != 0.0:
-                    s += wj * (1.0 - wx[i - 1]) * vx[i - 1] * vy[jj] * rf[i - 1, jj]
-                link_e = cN[i + 1, jj] if dj < 0 else cS[i + 1, jj]
-                if link_e != 0.0 and cW[i + 1, j] != 0.0:
-                    s += wj * wx[i + 1] * vx[i + 1] * vy[jj] * rf[i + 1, jj]
-            rc[I, J] = s / (vxc[I] * vyc[J])
+    for I in prange(rc.shape[0]):
+        _restrict_row(rf, cE, cW, cN, cS, active, wx, wy, vx, vy, vxc, vyc, rc, I)
+
+
+@njit
+def restrict_serial(rf, cE, cW, cN, cS, active, wx, wy, vx, vy, vxc, vyc, rc):
+    """`restrict` on one thread."""
+    for I in range(rc.shape[0]):
+        _restrict_row(rf, cE, cW, cN, cS, active, wx, wy, vx, vy, vxc, vyc, rc, I)
 
 
 @njit
