@@ -214,7 +214,8 @@ def extrapolate(spacings, values):
 
 def default_start_spacing(pair) -> float:
     """Coarsest nominal spacing of compute_force's ladder: sixteen cells along the plate,
-    at most 1/4. The gap and the plate ends get cells of gap/4 on that grid
+    at most 1/4. The gap and the plate ends get cells of gap/8 (and at most twice the
+    surface screening length) on that grid
     (`pbgrid.grid.make_coordinates`)."""
     target = min(0.25, pair.length / 16.0)
     return 2.0 ** math.floor(math.log2(target))
@@ -288,10 +289,10 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
 
     # The ladder's three grids must fit the budget: start coarser if they do not.
     hmax = coarsest_spacing_limit(pair) / 2.0
-    # Cells across the gap and at the plate ends: a quarter of the gap, and at most twice
+    # Cells across the gap and at the plate ends: an eighth of the gap, and at most twice
     # the local screening length at the surface, 1/sqrt(cosh u0) (for u0 = 10 the
     # potential halves within 0.03 Debye lengths of the plate).
-    fine = min(h, pair.gap / 4.0, 2.0 / math.sqrt(math.cosh(surface.value)))
+    fine = min(h, pair.gap / 8.0, 2.0 / math.sqrt(math.cosh(surface.value)))
     while make_coordinates(pair, h, margin, fine).refined().refined().refined().nodes \
             > max_unknowns:
         if 2.0 * h > hmax:
