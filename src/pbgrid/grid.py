@@ -243,16 +243,20 @@ def _cuts(pair: PlatePair, x: np.ndarray, y: np.ndarray):
     inside the plate.
     """
     nx, ny = x.size, y.size
-    X, Y = np.meshgrid(x, y, indexing="ij")
     tE = np.ones((nx, ny)); tW = np.ones((nx, ny))
     tN = np.ones((nx, ny)); tS = np.ones((nx, ny))
     on = np.zeros((nx, ny), dtype=bool)
     for x0, y0, x1, y1 in pair.segments:
-        on |= _distance_to_segment(X, Y, x0, y0, x1, y1) < ON_PLATE
+        # Only nodes in the segment's bounding box can lie on it.
+        ia, ib = np.searchsorted(x, [min(x0, x1) - ON_PLATE, max(x0, x1) + ON_PLATE])
+        ja, jb = np.searchsorted(y, [min(y0, y1) - ON_PLATE, max(y0, y1) + ON_PLATE])
+        X, Y = np.meshgrid(x[ia:ib], y[ja:jb], indexing="ij")
+        on[ia:ib, ja:jb] |= _distance_to_segment(X, Y, x0, y0, x1, y1) < ON_PLATE
         # Rows y = y_j (arrays viewed as [j, i]) and columns x = x_i ([i, j]).
         _cut_lines(y, x, (y0, y1), (x0, x1), tE.T, tW.T)
         _cut_lines(x, y, (x0, x1), (y0, y1), tN, tS)
     if pair.thickness > 0:
+        X, Y = np.meshgrid(x, y, indexing="ij")
         on |= _inside(pair.corners, X, Y)
     return tE, tW, tN, tS, on
 
@@ -321,12 +325,13 @@ def build_level(pair: PlatePair, x: np.ndarray, y: np.ndarray, h: float, plate_v
     active[0, :] = active[-1, :] = 0
     active[:, -1] = 0
     active[on] = 0
-    X, Y = np.meshgrid(x, y, indexing="ij")
     g = plate_value if callable(plate_value) else (lambda xx, yy: np.full(np.shape(xx), float(plate_value)))
     fixed = np.zeros((nx, ny))
     if outer_value is not None:
-        fixed[active == 0] = outer_value(X[active == 0], Y[active == 0])
-    fixed[on] = g(X[on], Y[on])
+        i, j = np.nonzero(active == 0)
+        fixed[i, j] = outer_value(x[i], y[j])
+    i, j = np.nonzero(on)
+    fixed[i, j] = g(x[i], y[j])
     # The mirror image of the north arm on the mid-plane row.
     tS[:, 0] = tN[:, 0]
 
@@ -355,7 +360,8 @@ def build_level(pair: PlatePair, x: np.ndarray, y: np.ndarray, h: float, plate_v
         to_b = cut | ~nb_active
         value = nb_fixed.copy()
         arm = {(1, 0): hE, (-1, 0): hW, (0, 1): hN, (0, -1): hS}[(ddx, ddy)]
-        value[cut] = g(X[cut] + ddx * arm[cut], Y[cut] + ddy * arm[cut])
+        i, j = np.nonzero(cut)
+        value[i, j] = g(x[i] + ddx * arm[i, j], y[j] + ddy * arm[i, j])
         b += np.where(to_b, c * value, 0.0)
         c[to_b] = 0.0
     keep = active.astype(bool)
