@@ -143,7 +143,7 @@ def _distance(t, intervals):
     return d
 
 
-def _spacing(t, h, fine, foci, extent):
+def _spacing(t, h, fine, foci, extent, far_factor=FAR_FACTOR):
     """Target cell size at coordinate(s) t: ``fine`` on the focus intervals (plate ends,
     gap), growing with distance up to h within ``extent`` (the plate's range) and on up
     to FAR_FACTOR h outside it."""
@@ -151,16 +151,16 @@ def _spacing(t, h, fine, foci, extent):
     g = np.minimum(1.0, fine / h + GRADING * _distance(t, foci))
     lo, hi = extent
     far = _distance(t, [(lo - FAR_START, hi + FAR_START)])
-    return h * np.minimum(FAR_FACTOR, g + GRADING * far)
+    return h * np.minimum(far_factor, g + GRADING * far)
 
 
-def _lines(breaks, h, fine, foci, extent):
+def _lines(breaks, h, fine, foci, extent, far_factor):
     """Grid lines from breaks[0] to breaks[-1] through every break, cells of the target
     size (equal steps in the stretched coordinate xi = integral dt / spacing)."""
     lines = [np.array([breaks[0]])]
     for a, b in zip(breaks[:-1], breaks[1:]):
         t = np.linspace(a, b, 64 * max(1, int(math.ceil((b - a) / fine))) + 1)
-        inv = 1.0 / _spacing(t, h, fine, foci, extent)
+        inv = 1.0 / _spacing(t, h, fine, foci, extent, far_factor)
         xi = np.concatenate([[0.0], np.cumsum(0.5 * (inv[1:] + inv[:-1]) * np.diff(t))])
         n = 2 * max(1, round(xi[-1] / 2))     # even, so the box can be padded symmetrically
         nodes = np.interp(np.linspace(0.0, xi[-1], n + 1), xi, t)
@@ -169,18 +169,18 @@ def _lines(breaks, h, fine, foci, extent):
     return np.concatenate(lines)
 
 
-def _margin_lines(start, direction, length, h, fine, foci, extent):
+def _margin_lines(start, direction, length, h, fine, foci, extent, far_factor):
     """Lines from ``start`` (excluded) outwards over ``length``, cells growing."""
     out = []
     t = start
     while abs(t - start) < length:
-        t = t + direction * float(_spacing(t, h, fine, foci, extent))
+        t = t + direction * float(_spacing(t, h, fine, foci, extent, far_factor))
         out.append(t)
     return np.array(out)
 
 
 def make_coordinates(pair: PlatePair, spacing: float, margin: float = DEFAULT_MARGIN,
-                     fine: float | None = None) -> Coordinates:
+                     fine: float | None = None, far_factor: float = FAR_FACTOR) -> Coordinates:
     """Grid lines through the plate's ends, about ``spacing`` apart, ``margin`` around it.
 
     The near end (0, gap/2) becomes a node and so does the far end (where it is more
@@ -194,8 +194,9 @@ def make_coordinates(pair: PlatePair, spacing: float, margin: float = DEFAULT_MA
     ``fine`` is the cell size across the gap and at the plate ends, by default
     spacing * min(1, 2 gap) (so that refining ``spacing`` refines everything alike);
     from there cells grow (`GRADING`) up to ``spacing``, and beyond the plate's extent up
-    to `FAR_FACTOR` times it. A small gap thus costs rows and columns near it, not a fine
-    grid everywhere.
+    to ``far_factor`` (default `FAR_FACTOR`) times it; ``fine`` = ``spacing`` and
+    ``far_factor`` = 1 give a uniform grid. A small gap thus costs rows and columns near
+    it, not a fine grid everywhere.
     """
     h = float(spacing)
     fine = h * min(1.0, 2.0 * pair.gap) if fine is None else min(h, float(fine))
@@ -210,8 +211,8 @@ def make_coordinates(pair: PlatePair, spacing: float, margin: float = DEFAULT_MA
     foci_x = [(v, v) for v in corners[:, 0]]
     foci_y = [(0.0, pair.gap / 2.0)] + [(v, v) for v in corners[:, 1]]
     extent_x, extent_y = (bx[0], bx[-1]), (0.0, by[-1])
-    inner_x = _lines(bx, h, fine, foci_x, extent_x)
-    inner_y = _lines(by, h, fine, foci_y, extent_y)
+    inner_x = _lines(bx, h, fine, foci_x, extent_x, far_factor)
+    inner_y = _lines(by, h, fine, foci_y, extent_y, far_factor)
     block = 2 ** k
 
     def pad(lines, at_least, both_ends):
@@ -227,10 +228,10 @@ def make_coordinates(pair: PlatePair, spacing: float, margin: float = DEFAULT_MA
         step = lines[-1] - lines[-2]
         return np.concatenate([lines, lines[-1] + step * np.arange(1, extra + 1)])
 
-    left = _margin_lines(inner_x[0], -1.0, margin, h, fine, foci_x, extent_x)[::-1]
-    right = _margin_lines(inner_x[-1], 1.0, margin, h, fine, foci_x, extent_x)
+    left = _margin_lines(inner_x[0], -1.0, margin, h, fine, foci_x, extent_x, far_factor)[::-1]
+    right = _margin_lines(inner_x[-1], 1.0, margin, h, fine, foci_x, extent_x, far_factor)
     x = pad(np.concatenate([left, inner_x, right]), block, both_ends=True)
-    top = _margin_lines(inner_y[-1], 1.0, margin, h, fine, foci_y, extent_y)
+    top = _margin_lines(inner_y[-1], 1.0, margin, h, fine, foci_y, extent_y, far_factor)
     y = pad(np.concatenate([inner_y, top]), block, both_ends=False)
     return Coordinates(x=x, y=y, h=h, coarsenings=k)
 
