@@ -159,7 +159,7 @@ BAD = [
       "--valence", "1.5"], "1.5"),
     (SMALL + ["--valence", "2"], "--valence"),
     (["--length", "2", "--gap", "1", "--charge", "2"], "charge"),
-    (SMALL + ["--thickness", "0.5"], "thickness = 0.5"),
+    (SMALL + ["--thickness", "5"], "thickness = 5 must be smaller than length"),
     (SMALL + ["--thickness", "-1"], "-1"),
     (SMALL + ["--spacing", "0"], "spacing = 0"),
     (SMALL + ["--spacing", "1e-5"], "spacing = 1e-05"),

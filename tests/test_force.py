@@ -170,3 +170,20 @@ def test_default_accuracy_met_across_the_range(config):
         warnings.simplefilter("ignore", RuntimeWarning)
         finer = pbgrid.compute_force(pair, surface, accuracy=1e-7, max_unknowns=20_000_000)
     assert abs(f.total - finer.total) <= 2.0 * f.error_estimate + finer.error_estimate
+
+
+@pytest.mark.parametrize("angle", [0.0, 30.0])
+def test_thick_plates(angle):
+    """Thick constant-potential plates: the contour force agrees with the mid-plane force,
+    the force grows with thickness, and tends to the thin plate's as thickness -> 0."""
+    forces = []
+    for t in (0.0, 0.025, 0.1):
+        pair = pbgrid.PlatePair(4.0, 0.5, angle, thickness=t)
+        sol = pbgrid.solve(pair, pbgrid.ConstantPotential(4.0), spacing=1 / 32, rtol=1e-6)
+        mid = pbgrid.midplane_force(sol)
+        xmin, xmax, _, ymax = pair.bounds
+        cont = pbgrid.contour_force(sol, (xmin - 1.0, xmax + 1.0, 0.0, ymax + 1.0))
+        assert abs(cont.fy - mid.total) < 5e-3 * mid.total
+        forces.append(mid.total)
+    assert forces[0] < forces[1] < forces[2]
+    assert forces[1] - forces[0] < 0.01 * forces[0]

@@ -96,3 +96,18 @@ def test_refinement_nests():
     levels = build_levels(pair, 1.0, r)
     assert len(levels) == r.coarsenings + 1
     assert all(lev.x.size == (levels[0].x.size - 1) // 2**m + 1 for m, lev in enumerate(levels))
+
+
+@pytest.mark.parametrize("angle", [0.0, 25.0, 90.0])
+def test_shortley_weller_exact_for_quadratics_thick_plate(angle):
+    """The same exactness with a rectangular plate: nodes inside it are fixed, and every
+    edge crossing one of its four faces carries the true distance."""
+    pair = pbgrid.PlatePair(2.0, 0.4, angle, thickness=0.3)
+    lev = build_levels(pair, quadratic, 0.0625, margin=1.5, outer_value=quadratic)[0]
+    X, Y = np.meshgrid(lev.x, lev.y, indexing="ij")
+    u = quadratic(X, Y)
+    out = np.empty_like(u)
+    pbgrid.multigrid.operator(lev, u, out)
+    act = lev.active != 0
+    np.testing.assert_allclose(-(out - np.sinh(u))[act], quad_laplacian(X, Y)[act], atol=1e-9)
+    assert lev.on_plate.sum() > 20                       # the inside is not solved

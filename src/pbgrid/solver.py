@@ -94,9 +94,6 @@ def _check_options(pair, surface, spacing, method, rtol, atol, maxiter, margin):
     if not isinstance(surface, ConstantPotential):
         raise TypeError("surface must be pbgrid.ConstantPotential(u0), "
                         f"got {type(surface).__name__}")
-    if pair.thickness > 0:
-        raise ValueError(f"thickness = {pair.thickness:g}: plates of finite thickness are "
-                         "not supported yet; use thickness 0 (a thin plate)")
     if method not in METHODS:
         raise ValueError(f"method = {method!r} is not one of {METHODS}")
     if spacing is None:
