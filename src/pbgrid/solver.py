@@ -281,7 +281,6 @@ def _solve_fas(levels, f, rtol, atol, maxiter, presmooth, postsmooth, callback,
 
 def _cycle_to_tolerance(levels, ws, k, rtol, atol, maxiter, presmooth, postsmooth, callback):
     lev, u, f, r = levels[k], ws.u[k], ws.f[k], ws.r[k]
-    # A nested level's right-hand side is the restricted one, not an FAS one.
     history = []
     for it in range(1, maxiter + 1):
         tau = MG.vcycle(levels, ws, k, presmooth, postsmooth) / 3.0
