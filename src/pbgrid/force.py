@@ -237,7 +237,7 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
     Parameters
     ----------
     pair : PlatePair
-    surface : ConstantPotential
+    surface : ConstantPotential or ConstantCharge
     accuracy : float
         Target relative error of the total force (default 0.1 %).
     spacing : float, optional
@@ -291,8 +291,10 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
     hmax = coarsest_spacing_limit(pair) / 2.0
     # Cells across the gap and at the plate ends: an eighth of the gap, and at most twice
     # the local screening length at the surface, 1/sqrt(cosh u0) (for u0 = 10 the
-    # potential halves within 0.03 Debye lengths of the plate).
-    fine = min(h, pair.gap / 8.0, 2.0 / math.sqrt(math.cosh(surface.value)))
+    # potential halves within 0.03 Debye lengths of the plate); for constant charge u0
+    # is the isolated plate's potential 2 asinh(s/2).
+    fine = min(h, pair.gap / 8.0,
+               2.0 / math.sqrt(math.cosh(surface.isolated_potential)))
     while make_coordinates(pair, h, margin, fine).refined().refined().refined().nodes \
             > max_unknowns:
         if 2.0 * h > hmax:

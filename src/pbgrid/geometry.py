@@ -141,12 +141,24 @@ class ConstantPotential(Surface):
     def value(self) -> float:
         return self.u0
 
+    @property
+    def isolated_potential(self) -> float:
+        """Surface potential of an isolated plate: u0 itself."""
+        return self.u0
+
 
 @dataclass(frozen=True)
 class ConstantCharge(Surface):
     """Plate faces carrying the dimensionless charge s = z e sigma lambda_D / (eps kT).
 
     Each face obeys -du/dn = s with n pointing into the fluid; no field enters the plate.
+    Forces depend only on |s|. |s| up to 1e150 is accepted (the isolated-plate potential
+    2 asinh(s/2) then stays below 700, where cosh is finite).
+
+    Examples
+    --------
+    >>> round(ConstantCharge(2.0).isolated_potential, 6)
+    1.762747
     """
 
     s: float
@@ -162,3 +174,9 @@ class ConstantCharge(Surface):
     @property
     def value(self) -> float:
         return self.s
+
+    @property
+    def isolated_potential(self) -> float:
+        """Surface potential of an isolated plate with this charge, 2 asinh(s/2)
+        (Grahame); plates closer together reach higher potentials."""
+        return 2.0 * math.asinh(0.5 * self.s)

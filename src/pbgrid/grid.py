@@ -22,7 +22,7 @@ import numpy as np
 
 from .geometry import PlatePair
 
-__all__ = ["Level", "Coordinates", "make_coordinates", "build_levels"]
+__all__ = ["Level", "Coordinates", "make_coordinates", "build_levels", "build_charge_level"]
 
 # Distance below which a node counts as lying on the plate (Debye lengths). Absolute,
 # so the same node is classified the same way on every level.
@@ -60,6 +60,13 @@ class Level:
     wy: np.ndarray = field(repr=False, default=None)
     vx: np.ndarray = field(repr=False, default=None)
     vy: np.ndarray = field(repr=False, default=None)
+    # Constant charge only: the arms that end on the plate (see `NeumannArms`).
+    neumann: object = field(repr=False, default=None)
+    # Constant charge only: each node's control volume over its dual cell's.
+    volume_ratio: np.ndarray = field(repr=False, default=None)
+    # Constant charge only: couplings beyond the five-point stencil that make the
+    # inclined plate's boundary second order (`ExtraCouplings`).
+    correction: object = field(repr=False, default=None)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -398,12 +405,466 @@ def _dual_widths(c):
 
 
 def build_levels(pair: PlatePair, plate_value, spacing, margin: float = DEFAULT_MARGIN,
-                 outer_value=None, fine: float | None = None) -> list[Level]:
+                 outer_value=None, fine: float | None = None, charge=None) -> list[Level]:
     """Finest-first list of levels, each with the plate rediscretised on it.
 
-    ``spacing``: a nominal spacing (see `make_coordinates`) or a `Coordinates`.
+    ``spacing``: a nominal spacing (see `make_coordinates`) or a `Coordinates`. With
+    ``charge`` (a number or callable s(x, y)) the plate carries that charge
+    (`build_charge_level`) and ``plate_value`` is only the guess held on its nodes.
     """
     c = spacing if isinstance(spacing, Coordinates) else make_coordinates(
         pair, spacing, margin, fine)
+    if charge is not None:
+        return [build_charge_level(pair, c.x[::2 ** m], c.y[::2 ** m], c.h * 2 ** m, charge,
+                                   plate_value, outer_value) for m in range(c.coarsenings + 1)]
     return [build_level(pair, c.x[::2 ** m], c.y[::2 ** m], c.h * 2 ** m, plate_value,
                         outer_value) for m in range(c.coarsenings + 1)]
+
+
+# ---------------------------------------------------------------------------------------
+# Constant charge: a Neumann embedded boundary.
+#
+# Each axis of the five-point operator is the 1D finite-volume difference
+#     -u_aa ~ -(flux_+ - flux_-) / (face_+ + face_-)
+# over the node's own extent along that axis. A regular arm to a neighbour at distance
+# h has flux (u_nb - u_P) / h through a face at h/2. An arm that meets the plate at a
+# distance a (a cut edge, or a neighbour on the plate) has its face on the plate, at a,
+# and carries the boundary's derivative d = grad u . e along the arm direction e there:
+#     d = -s (n . e) + (tau . e) (grad u . tau)
+# (n: unit normal into the fluid on the node's side, tau: tangent), with the tangential
+# derivative taken at the node from its own arms: along e from the opposite arm, across
+# e from the one arm on the side where (tau . e)(tau . g) > 0, so that every coupling
+# stays non-negative (an M-matrix, as Gauss-Seidel and the transfers expect). For plates
+# aligned with the grid (parallel, perpendicular, and the faces of thick plates at those
+# angles) tau . e = 0 and the scheme is exact for quadratics; for inclined plates the
+# tangential term is first order. Nodes on the plate carry no unknown (a thin plate's two
+# faces have different potentials); the ends of a thin plate are unknowns whose dual
+# cell holds a piece of the slit and takes its charge 2 s l from both faces.
+# ---------------------------------------------------------------------------------------
+
+TIP_ONE_SIDED = True
+# Arms: (name, axis, sign of the step along it).
+_ARMS = (("E", 0, 1), ("W", 0, -1), ("N", 1, 1), ("S", 1, -1))
+_OPPOSITE = {"E": "W", "W": "E", "N": "S", "S": "N"}
+_ACROSS = {"E": ("N", "S"), "W": ("N", "S"), "N": ("E", "W"), "S": ("E", "W")}
+
+
+@dataclass
+class NeumannArms:
+    """The arms that end on a constant-charge plate, for the surface potential.
+
+    For arm k from node (i[k], j[k]) the plate point is (bx[k], by[k]) at distance a[k];
+    the derivative along the arm there is d0 + c_opp (u_P - u_opp) + c_across
+    (u_across - u_P) with the neighbours' flat indices in ``opp`` / ``across`` (-1: not
+    used); ``width`` is the node's extent along the arm's axis.
+    """
+
+    i: np.ndarray
+    j: np.ndarray
+    bx: np.ndarray
+    by: np.ndarray
+    a: np.ndarray
+    d0: np.ndarray
+    c_opp: np.ndarray
+    opp: np.ndarray
+    c_across: np.ndarray
+    across: np.ndarray
+    width: np.ndarray
+    on_node: np.ndarray        # flat index of the plate node the arm ends on, else -1
+    s: np.ndarray = field(default=None, repr=False)      # charge at the plate point
+    nx: np.ndarray = field(default=None, repr=False)     # unit normal into the fluid
+    ny: np.ndarray = field(default=None, repr=False)
+    ex: np.ndarray = field(default=None, repr=False)     # unit arm direction
+    ey: np.ndarray = field(default=None, repr=False)
+    length: np.ndarray = field(default=None, repr=False)  # the arm's full length
+
+    def surface_values(self, u: np.ndarray) -> np.ndarray:
+        """u at the plate points from a quadratic along each arm through the node."""
+        flat = u.ravel()
+        uP = u[self.i, self.j]
+        u_opp = np.where(self.opp >= 0, flat[np.maximum(self.opp, 0)], uP)
+        u_acr = np.where(self.across >= 0, flat[np.maximum(self.across, 0)], uP)
+        d = self.d0 + self.c_opp * (uP - u_opp) + self.c_across * (u_acr - uP)
+        # Second derivative along the arm from the same 1D difference: the flux into the
+        # node from the opposite side is the one-sided difference (0 where there is none).
+        dist = np.where(self.opp >= 0, self._h_opp, np.inf)
+        d_opp = np.where(self.opp >= 0, (uP - u_opp) / dist, 0.0)
+        curvature = (d - d_opp) / self.width
+        return uP + self.a * d - 0.5 * self.a ** 2 * curvature
+
+    _h_opp: np.ndarray = field(default=None, repr=False)
+
+
+def _segment_normals(pair: PlatePair) -> np.ndarray:
+    """Unit normals of plate 1's segments: outward for a thick plate, pair.normal for
+    a thin one (oriented per node later)."""
+    if pair.thickness == 0.0:
+        return np.array([pair.normal])
+    out = []
+    for x0, y0, x1, y1 in pair.segments:
+        dx, dy = x1 - x0, y1 - y0
+        ln = math.hypot(dx, dy)
+        out.append((dy / ln, -dx / ln))
+    return np.array(out)
+
+
+def _charge_cuts(pair: PlatePair, x, y):
+    """Cut fractions per arm with the index of the segment that cuts it (-1: uncut)."""
+    nx, ny = x.size, y.size
+    t = {d: np.ones((nx, ny)) for d in "EWNS"}
+    seg = {d: np.full((nx, ny), -1, dtype=np.int64) for d in "EWNS"}
+    for k, (x0, y0, x1, y1) in enumerate(pair.segments):
+        tk = {d: np.ones((nx, ny)) for d in "EWNS"}
+        _cut_lines(y, x, (y0, y1), (x0, x1), tk["E"].T, tk["W"].T)
+        _cut_lines(x, y, (x0, x1), (y0, y1), tk["N"], tk["S"])
+        for d in "EWNS":
+            better = tk[d] < t[d]
+            t[d][better] = tk[d][better]
+            seg[d][better] = k
+    return t, seg
+
+
+def _slit_length_in_box(p, direction, length, box):
+    """Length of the ray p + r direction, 0 <= r <= length, inside box (x0, x1, y0, y1)."""
+    r_max = length
+    for c, dc, lo, hi in ((p[0], direction[0], box[0], box[1]),
+                          (p[1], direction[1], box[2], box[3])):
+        if dc > 0:
+            r_max = min(r_max, (hi - c) / dc)
+        elif dc < 0:
+            r_max = min(r_max, (lo - c) / dc)
+    return max(0.0, r_max)
+
+
+def build_charge_level(pair: PlatePair, x: np.ndarray, y: np.ndarray, h: float, charge,
+                       plate_guess: float = 0.0, outer_value=None) -> Level:
+    """Rediscretise the operator with constant-charge plates (-du/dn = s on every face).
+
+    ``charge`` is s, a number or a callable s(x, y, nx, ny) of arrays giving the charge
+    at plate points with unit normal (nx, ny) into the fluid (manufactured-solution
+    tests; for the two faces of a thin plate it is called with opposite normals).
+    ``plate_guess`` fills the nodes on the plate, which are not unknowns; it is only a
+    starting value for interpolation.
+    """
+    nx, ny = x.size, y.size
+    t, seg = _charge_cuts(pair, x, y)
+    on = np.zeros((nx, ny), dtype=bool)
+    for x0, y0, x1, y1 in pair.segments:
+        ia, ib = np.searchsorted(x, [min(x0, x1) - ON_PLATE, max(x0, x1) + ON_PLATE])
+        ja, jb = np.searchsorted(y, [min(y0, y1) - ON_PLATE, max(y0, y1) + ON_PLATE])
+        X, Y = np.meshgrid(x[ia:ib], y[ja:jb], indexing="ij")
+        on[ia:ib, ja:jb] |= _distance_to_segment(X, Y, x0, y0, x1, y1) < ON_PLATE
+    if pair.thickness > 0:
+        X, Y = np.meshgrid(x, y, indexing="ij")
+        on |= _inside(pair.corners, X, Y)
+    tips = []
+    if pair.thickness == 0.0:
+        for cx, cy in pair.corners:
+            i, j = int(np.abs(x - cx).argmin()), int(np.abs(y - cy).argmin())
+            if math.hypot(x[i] - cx, y[j] - cy) < ON_PLATE:
+                on[i, j] = False
+                tips.append((i, j))
+    s_of = charge if callable(charge) else (
+        lambda xx, yy, nnx, nny: np.full(np.shape(xx), float(charge)))
+
+    active = np.ones((nx, ny), dtype=np.uint8)
+    active[0, :] = active[-1, :] = 0
+    active[:, -1] = 0
+    active[on] = 0
+    fixed = np.zeros((nx, ny))
+    if outer_value is not None:
+        i, j = np.nonzero(active == 0)
+        fixed[i, j] = outer_value(x[i], y[j])
+    i, j = np.nonzero(on)
+    fixed[i, j] = plate_guess(x[i], y[j]) if callable(plate_guess) else float(plate_guess)
+    act = active.astype(bool)
+
+    dx, dy = np.diff(x), np.diff(y)
+    length = {"E": np.broadcast_to(np.append(dx, dx[-1])[:, None], (nx, ny)),
+              "W": np.broadcast_to(np.insert(dx, 0, dx[0])[:, None], (nx, ny)),
+              "N": np.broadcast_to(np.append(dy, dy[-1])[None, :], (nx, ny)),
+              "S": np.broadcast_to(np.insert(dy, 0, dy[0])[None, :], (nx, ny))}
+    step = {"E": (1, 0), "W": (-1, 0), "N": (0, 1), "S": (0, -1)}
+    nb_on = {d: np.roll(on, (-step[d][0], -step[d][1]), axis=(0, 1)) for d in "EWNS"}
+    # Arm kinds: regular, Neumann (meets the plate), none (the mirror side of row 0).
+    neumann = {d: act & ((t[d] < 1.0) | nb_on[d]) for d in "EWNS"}
+    mirror = np.zeros((nx, ny), dtype=bool)
+    mirror[:, 0] = True
+    neumann["S"] &= ~mirror
+    regular = {d: act & ~neumann[d] for d in "EWNS"}
+    regular["S"] &= ~mirror
+    a = {d: np.where(neumann[d], t[d] * length[d], 0.0) for d in "EWNS"}
+
+    # The plate normal (into the node's side) at each Neumann arm's plate point.
+    normals = _segment_normals(pair)
+    ne = {d: np.zeros((nx, ny)) for d in "EWNS"}          # n . e
+    te = {d: np.zeros((nx, ny)) for d in "EWNS"}          # tau . e
+    tg = {d: np.zeros((nx, ny)) for d in "EWNS"}          # tau . (one across direction)
+    bpt = {}
+    for d, axis, sgn in _ARMS:
+        i, j = np.nonzero(neumann[d])
+        ex, ey = (float(sgn), 0.0) if axis == 0 else (0.0, float(sgn))
+        px, py = x[i], y[j]
+        bx, by = px + ex * a[d][i, j], py + ey * a[d][i, j]
+        k = seg[d][i, j]
+        # Arms ending on a plate node: the segment through that node whose normal is
+        # most opposed to the arm (a corner of a thick plate has two faces).
+        at_node = k < 0
+        if np.any(at_node):
+            best = np.full(at_node.sum(), -1.0)
+            kk = np.full(at_node.sum(), 0, dtype=np.int64)
+            for m, (x0, y0, x1, y1) in enumerate(pair.segments):
+                near = _distance_to_segment(bx[at_node], by[at_node], x0, y0, x1, y1) < ON_PLATE
+                # The arm runs against the normal of a face the node is outside of;
+                # a thin plate's normal is oriented later, so its sign is free.
+                ndote = float(normals[m if len(normals) > 1 else 0] @ np.array([ex, ey]))
+                ndote = -ndote if pair.thickness > 0 else abs(ndote)
+                score = np.where(near, ndote, -1.0)
+                better = score > best
+                best[better] = score[better]
+                kk[better] = m
+            k = k.copy()
+            k[at_node] = kk
+        n = normals[k if len(normals) > 1 else np.zeros_like(k)]
+        if pair.thickness == 0.0:
+            # Orient towards the node: n . (P - B) > 0, i.e. n . e < 0.
+            flip = (n[:, 0] * ex + n[:, 1] * ey) > 0.0
+            n = np.where(flip[:, None], -n, n)
+        nex = n[:, 0] * ex + n[:, 1] * ey
+        tau = np.stack([-n[:, 1], n[:, 0]], axis=1)
+        tex = tau[:, 0] * ex + tau[:, 1] * ey
+        gx, gy = (0.0, 1.0) if axis == 0 else (1.0, 0.0)
+        ne[d][i, j] = nex
+        te[d][i, j] = tex
+        bpt[d] = (bx, by, n[:, 0], n[:, 1])
+        tg[d][i, j] = tau[:, 0] * gx + tau[:, 1] * gy
+    # Arms along a thin plate into its end node's neighbour on the slit carry no flux.
+    along = {d: neumann[d] & (np.abs(ne[d]) < 1e-12) for d in "EWNS"}
+
+    face = {}
+    for d in "EWNS":
+        face[d] = np.where(regular[d] | along[d], 0.5 * length[d], a[d])
+    face["S"] = np.where(mirror, 0.0, face["S"])
+    width = {0: face["E"] + face["W"], 1: face["N"] + face["S"]}
+
+    c = {d: np.zeros((nx, ny)) for d in "EWNS"}
+    cC = np.zeros((nx, ny))
+    b = np.zeros((nx, ny))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for d, axis, sgn in _ARMS:
+            w = width[axis]
+            reg = regular[d]
+            c[d][reg] += 1.0 / (length[d][reg] * w[reg])
+            cC[reg] += 1.0 / (length[d][reg] * w[reg])
+        for d, axis, sgn in _ARMS:
+            w = width[axis]
+            nm = neumann[d] & (~along[d] | TIP_ONE_SIDED)
+            i, j = np.nonzero(nm)
+            if i.size == 0:
+                continue
+            bx, by, nnx, nny = bpt[d]
+            sel = (~along[d] | TIP_ONE_SIDED)[neumann[d]]
+            s_here = s_of(bx[sel], by[sel], nnx[sel], nny[sel])
+            b[i, j] += -s_here * ne[d][i, j] / w[i, j]
+            # Along e, from the opposite arm: (tau . e)^2 (u_P - u_opp) / h_opp.
+            o = _OPPOSITE[d]
+            use = regular[o][i, j]
+            io, jo = i[use], j[use]
+            k2 = te[d][io, jo] ** 2 / (length[o][io, jo] * w[io, jo])
+            cC[io, jo] -= k2
+            c[o][io, jo] -= k2
+            # Across e, from the side g with (tau . e)(tau . g) > 0.
+            plus, minus = _ACROSS[d]
+            k = te[d][i, j] * tg[d][i, j]
+            g_plus = k > 0.0
+            for g, pick, kg in ((plus, g_plus, k), (minus, ~g_plus, -k)):
+                use = pick & regular[g][i, j] & (kg > 0.0)
+                ig, jg = i[use], j[use]
+                kk = kg[use] / (length[g][ig, jg] * w[ig, jg])
+                cC[ig, jg] += kk
+                c[g][ig, jg] += kk
+    # The ends of a thin plate: the slit's piece inside the dual cell, both faces.
+    ex, ey = pair.direction
+    for (i, j), sign in zip(tips, (1.0, -1.0)):
+        if not act[i, j]:
+            continue
+        box = (x[i] - 0.5 * (x[i] - x[i - 1]), x[i] + 0.5 * (x[i + 1] - x[i]),
+               y[j] - (0.5 * (y[j] - y[j - 1]) if j > 0 else 0.0), y[j] + 0.5 * (y[j + 1] - y[j]))
+        ell = _slit_length_in_box((x[i], y[j]), (sign * ex, sign * ey), pair.length, box)
+        area = (box[1] - box[0]) * (box[3] - box[2])
+        px, py = np.array([x[i]]), np.array([y[j]])
+        nnx, nny = pair.normal
+        both = (s_of(px, py, np.array([nnx]), np.array([nny]))[0]
+                + s_of(px, py, np.array([-nnx]), np.array([-nny]))[0])
+        b[i, j] += float(both) * ell / area
+    # Fold couplings to fixed neighbours (the outer boundary) into b.
+    for d, axis, sgn in _ARMS:
+        sx, sy = step[d]
+        nb_fixed = np.roll(fixed, (-sx, -sy), axis=(0, 1))
+        nb_act = np.roll(active, (-sx, -sy), axis=(0, 1)).astype(bool)
+        to_b = (c[d] != 0.0) & ~nb_act
+        b[to_b] += c[d][to_b] * nb_fixed[to_b]
+        c[d][to_b] = 0.0
+    for arr in (c["E"], c["W"], c["N"], c["S"], cC, b):
+        arr[~act] = 0.0
+    cC[~act] = 1.0
+    windows = []
+    for cx, cy in pair.corners:
+        i, j = int(np.abs(x - cx).argmin()), int(np.abs(y - cy).argmin())
+        windows.append((i - END_WINDOW, i + END_WINDOW + 1, j - END_WINDOW, j + END_WINDOW + 1))
+    # Cut fractions as the transfers and plots see them: 0 where an arm meets the plate.
+    tf = {d: np.where(neumann[d], np.minimum(t[d], 1.0 - 1e-12), 1.0) for d in "EWNS"}
+    level = Level(wx=_interpolation_weights(x), wy=_interpolation_weights(y),
+                  vx=_dual_widths(x), vy=_dual_widths(y), h=h, x=x, y=y,
+                  cE=c["E"], cW=c["W"], cN=c["N"], cS=c["S"], cC=cC, b=b, active=active,
+                  fixed=fixed, on_plate=on, tE=tf["E"], tW=tf["W"], tN=tf["N"], tS=tf["S"],
+                  end_windows=np.array(windows, dtype=np.int64))
+    vx, vy = _dual_widths(x), _dual_widths(y)
+    level.volume_ratio = np.where(act, width[0] * width[1] / (vx[:, None] * vy[None, :]), 1.0)
+    level.neumann = _neumann_arms(x, y, neumann, along, a, ne, te, tg, bpt, regular, length,
+                                  width, s_of, step, on)
+    level.correction = _second_order_correction(pair, x, y, active, level.neumann)
+    return level
+
+
+def _neumann_arms(x, y, neumann, along, a, ne, te, tg, bpt, regular, length, width, s_of,
+                  step, on):
+    nx, ny = x.size, y.size
+    parts = []
+    for d, axis, sgn in _ARMS:
+        nm = neumann[d] & ~along[d]
+        i, j = np.nonzero(nm)
+        if i.size == 0:
+            continue
+        sel = ~along[d][neumann[d]]
+        bx, by, nnx, nny = (v[sel] for v in bpt[d])
+        o = _OPPOSITE[d]
+        so = step[o]
+        has_opp = regular[o][i, j]
+        opp = np.where(has_opp, (i + so[0]) * ny + (j + so[1]), -1)
+        h_opp = length[o][i, j]
+        c_opp = np.where(has_opp, te[d][i, j] ** 2 / h_opp, 0.0)
+        plus, minus = _ACROSS[d]
+        k = te[d][i, j] * tg[d][i, j]
+        across = np.full(i.size, -1, dtype=np.int64)
+        c_acr = np.zeros(i.size)
+        for g, kg in ((plus, k), (minus, -k)):
+            use = (kg > 0.0) & regular[g][i, j]
+            sg = step[g]
+            across[use] = (i[use] + sg[0]) * ny + (j[use] + sg[1])
+            c_acr[use] = kg[use] / length[g][i[use], j[use]]
+        sx, sy = step[d]
+        ends = on[np.clip(i + sx, 0, nx - 1), np.clip(j + sy, 0, ny - 1)] & (a[d][i, j] >= length[d][i, j] * (1 - 1e-9))
+        on_node = np.where(ends, (i + sx) * ny + (j + sy), -1)
+        s_here = s_of(bx, by, nnx, nny)
+        ex, ey = (float(sgn), 0.0) if axis == 0 else (0.0, float(sgn))
+        parts.append(dict(i=i, j=j, bx=bx, by=by, a=a[d][i, j],
+                          d0=-s_here * ne[d][i, j], c_opp=c_opp, opp=opp,
+                          c_across=c_acr, across=across, width=width[axis][i, j],
+                          on_node=on_node, _h_opp=h_opp, s=s_here, nx=nnx, ny=nny,
+                          ex=np.full(i.size, ex), ey=np.full(i.size, ey),
+                          length=length[d][i, j].copy()))
+    if not parts:
+        empty = np.zeros(0)
+        return NeumannArms(*(empty,) * 12, _h_opp=empty, s=empty, nx=empty, ny=empty,
+                           ex=empty, ey=empty, length=empty)
+    cat = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+    return NeumannArms(**cat)
+
+
+# Offsets of the nodes a second-order boundary derivative is fitted to.
+_FIT = [(di, dj) for di in range(-2, 3) for dj in range(-2, 3)]
+# Fewest usable nodes for a fit, and the distance (in cells) from a plate corner inside
+# which the low-order derivative is kept (the field is singular there).
+_FIT_MIN = 8
+_FIT_CORNER = 2.0
+
+
+def _second_order_correction(pair: PlatePair, x, y, active, arms: NeumannArms):
+    """The defect that makes the Neumann arms second order, as a sparse map.
+
+    The five-point arm derivative d (see the section comment) is first order where the
+    plate is inclined to the grid. Here d is instead taken from a weighted least-squares
+    quadratic through the nodes of the 5 x 5 block around the arm's node that lie on its
+    side of the plate, with grad u . n = -s imposed exactly at the plate point. The
+    operator with that derivative is A_2(u) = A(u) + C u + c0, the operator every
+    multigrid kernel wrapper applies (`pbgrid.multigrid`). Returns None when no arm needs it (plates
+    aligned with the grid, where the two derivatives agree).
+    Returns the rows' `ExtraCouplings`.
+    """
+    from scipy import sparse
+
+    nx, ny = x.size, y.size
+    te = arms.ex * (-arms.ny) + arms.ey * arms.nx           # tau . e, tau = (-n_y, n_x)
+    hloc = arms.length
+    corners = pair.corners
+    near_corner = np.zeros(arms.i.size, dtype=bool)
+    for cx, cy in corners:
+        near_corner |= np.hypot(arms.bx - cx, arms.by - cy) < _FIT_CORNER * hloc
+    use = (np.abs(te) > 1e-12) & ~near_corner
+    if not np.any(use):
+        return None
+    k = np.nonzero(use)[0]
+    m = k.size
+    off = np.array(_FIT)
+    I = arms.i[k, None] + off[None, :, 0]
+    J = arms.j[k, None] + off[None, :, 1]
+    inside = (I >= 0) & (I < nx) & (J >= 0) & (J < ny)
+    Ic, Jc = np.clip(I, 0, nx - 1), np.clip(J, 0, ny - 1)
+    dxs = x[Ic] - arms.bx[k, None]
+    dys = y[Jc] - arms.by[k, None]
+    nxk, nyk = arms.nx[k, None], arms.ny[k, None]
+    valid = inside & (active[Ic, Jc] != 0) & (nxk * dxs + nyk * dys > 1e-9 * hloc[k, None])
+    # Scaled local coordinates and the weights.
+    hx = np.abs(x[np.clip(arms.i[k] + 1, 0, nx - 1)] - x[np.clip(arms.i[k] - 1, 0, nx - 1)]) / 2
+    hy = np.abs(y[np.clip(arms.j[k] + 1, 0, ny - 1)] - y[np.clip(arms.j[k] - 1, 0, ny - 1)]) / 2
+    xi, eta = dxs / hx[:, None], dys / hy[:, None]
+    wgt = np.where(valid, np.exp(-0.25 * (xi ** 2 + eta ** 2)), 0.0)
+    tdot = (-nyk * dxs + nxk * dys) / hloc[k, None]          # tau . delta, scaled
+    M = np.stack([np.ones_like(xi), tdot, xi ** 2, xi * eta, eta ** 2], axis=2)
+    WM = wgt[:, :, None] * M
+    ok = valid.sum(axis=1) >= _FIT_MIN
+    sv = np.linalg.svd(WM, compute_uv=False)
+    ok &= sv[:, -1] > 1e-6 * sv[:, 0]
+    G = np.linalg.pinv(WM)[:, 1, :] * wgt                     # gamma' = G . (u + s n.delta)
+    G[~ok] = 0.0
+    ndot = nxk * dxs + nyk * dys
+    scale = te[k] / hloc[k]                                   # d_2 = -s n.e + scale gamma'
+    w = arms.width[k]
+    rows, cols, vals = [], [], []
+    # - (d_2 - d_1) / width, the high-order part ...
+    flat = (Ic * ny + Jc)
+    coef = -(scale / w)[:, None] * G
+    keep = (coef != 0.0) & ok[:, None]
+    P = (arms.i[k] * ny + arms.j[k])
+    rows.append(np.broadcast_to(P[:, None], coef.shape)[keep])
+    cols.append(flat[keep])
+    vals.append(coef[keep])
+    c0 = np.zeros(nx * ny)
+    np.add.at(c0, P[ok], (-(scale / w) * (G * (arms.s[k, None] * ndot)).sum(axis=1))[ok])
+    # ... minus the low-order tangential part it replaces.
+    kk = k[ok]
+    Pk = P[ok]
+    wk = arms.width[kk]
+    opp, c_opp = arms.opp[kk], arms.c_opp[kk]
+    acr, c_acr = arms.across[kk], arms.c_across[kk]
+    for col, val in ((Pk, c_opp / wk), (opp, -c_opp / wk), (Pk, -c_acr / wk), (acr, c_acr / wk)):
+        sel = (col >= 0) & (val != 0.0)
+        rows.append(Pk[sel]); cols.append(col[sel]); vals.append(val[sel])
+    C = sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                          shape=(nx * ny, nx * ny))
+    C.sum_duplicates()
+    used = np.nonzero(np.diff(C.indptr))[0]
+    compact = C[used]
+    compact.sort_indices()
+    return ExtraCouplings(rows=used.astype(np.int64), matrix=compact, c0=c0[used])
+
+
+@dataclass
+class ExtraCouplings:
+    """Couplings beyond the five-point stencil on some rows: the equation of node
+    rows[k] (flat index) gains (matrix @ u.ravel())[k] + c0[k]."""
+
+    rows: np.ndarray
+    matrix: object          # scipy.sparse.csr_matrix, len(rows) x nodes
+    c0: np.ndarray

@@ -21,14 +21,33 @@ END_SWEEPS = 16
 PARALLEL_NODES = 20_000
 
 
+# Gauss-Seidel passes over the rows with extra couplings after each smoothing step.
+EXTRA_SWEEPS = 2
+
+
+def _extra(lev: Level, u):
+    """The extra couplings' contribution C u + c0 on their rows (see
+    `pbgrid.grid.Level.correction`), or None."""
+    corr = lev.correction
+    if corr is None:
+        return None
+    return corr.rows, corr.matrix @ u.ravel() + corr.c0
+
+
 def operator(lev: Level, u, out):
     kernel = K.apply_operator if u.size >= PARALLEL_NODES else K.apply_operator_serial
     kernel(u, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, lev.active, out)
+    extra = _extra(lev, u)
+    if extra is not None:
+        out.ravel()[extra[0]] += extra[1]
 
 
 def residual(lev: Level, u, f, r):
     kernel = K.residual if u.size >= PARALLEL_NODES else K.residual_serial
     kernel(u, f, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, lev.active, r)
+    extra = _extra(lev, u)
+    if extra is not None:
+        r.ravel()[extra[0]] -= extra[1]
 
 
 # Cells more elongated than this get line relaxation instead of point Gauss-Seidel.
@@ -40,8 +59,27 @@ def smooth(lev: Level, u, f, sweeps: int, omega: float = 1.0, maxstep: float = 1
     """Nonlinear smoothing sweeps on a level (the method is picked from the grid).
 
     Point red-black Gauss-Seidel/SOR on nearly isotropic grids; with omega = 1 on a
-    stretched grid, alternating zebra line relaxation (`pbgrid._kernels.line`).
+    stretched grid, alternating zebra line relaxation (`pbgrid._kernels.line`). Rows
+    with extra couplings (constant charge on inclined plates) see them frozen during
+    the sweeps and are then relaxed on their full equations (`EXTRA_SWEEPS`).
     """
+    extra = _extra(lev, u)
+    if extra is None:
+        return _smooth(lev, u, f, sweeps, omega, maxstep, window)
+    rows, value = extra
+    flat = f.ravel()
+    flat[rows] -= value
+    try:
+        big = _smooth(lev, u, f, sweeps, omega, maxstep, window)
+    finally:
+        flat[rows] += value
+    c = lev.correction
+    K.relax_rows(u, f, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, rows, c.matrix.indptr,
+                 c.matrix.indices, c.matrix.data, c.c0, EXTRA_SWEEPS, maxstep)
+    return big
+
+
+def _smooth(lev, u, f, sweeps, omega, maxstep, window):
     if window is None and omega == 1.0 and lev.anisotropy > LINE_ANISOTROPY:
         scratch = lev.__dict__.get("_line_scratch")
         if scratch is None:                   # allocated once per level
@@ -71,15 +109,42 @@ def smooth_ends(lev: Level, u, f, sweeps: int) -> None:
         smooth(lev, u, f, sweeps, window=tuple(int(v) for v in window))
 
 
+def _renormalisation(fine: Level):
+    """1 / (sum of the interpolation weights) per fine node, for a level whose plate is
+    a Neumann boundary (constant charge): there a weight dropped at the plate is made up
+    by the others, so a constant correction stays constant up to the plate (for a
+    Dirichlet plate the correction falls to zero there instead). Cached on the level."""
+    if fine.neumann is None:
+        return None
+    scale = getattr(fine, "_prolong_scale", None)
+    if scale is None:
+        sums = np.zeros(fine.shape)
+        T.weight_sums(fine.cE, fine.cW, fine.cN, fine.cS, fine.active, fine.wx, fine.wy, sums)
+        scale = np.where(sums > 0.0, 1.0 / np.where(sums > 0.0, sums, 1.0), 0.0)
+        fine._prolong_scale = scale
+    return scale
+
+
 def restrict(fine: Level, coarse: Level, rf, rc):
     kernel = T.restrict if rf.size >= PARALLEL_NODES else T.restrict_serial
+    scale = _renormalisation(fine)
+    if scale is not None:
+        rf = rf * (scale * fine.volume_ratio)
     kernel(rf, fine.cE, fine.cW, fine.cN, fine.cS, fine.active, fine.wx, fine.wy,
            fine.vx, fine.vy, coarse.vx, coarse.vy, rc)
+    if scale is not None:
+        rc /= coarse.volume_ratio
 
 
 def prolong_add(fine: Level, ec, uf):
     kernel = T.prolong_add if uf.size >= PARALLEL_NODES else T.prolong_add_serial
-    kernel(ec, fine.cE, fine.cW, fine.cN, fine.cS, fine.active, fine.wx, fine.wy, uf)
+    scale = _renormalisation(fine)
+    if scale is None:
+        kernel(ec, fine.cE, fine.cW, fine.cN, fine.cS, fine.active, fine.wx, fine.wy, uf)
+        return
+    du = np.zeros_like(uf)
+    kernel(ec, fine.cE, fine.cW, fine.cN, fine.cS, fine.active, fine.wx, fine.wy, du)
+    uf += scale * du
 
 
 def interpolate(fine: Level, uc, uf):

@@ -74,6 +74,33 @@ class Solution:
         """The potential as a plain array indexed [i, j]."""
         return self.potential.values
 
+    @property
+    def surface_samples(self) -> xr.Dataset:
+        """The surface potential along plate 1 where grid lines meet it.
+
+        For constant potential this is u0 at the plate's nodes. For constant charge the
+        potential on the plate varies, and differs between the two faces of a thin
+        plate; each sample is where an arm from a fluid node meets the plate, its value
+        from a quadratic along that arm (second order, like the solution). Variables
+        ``u`` with coordinates ``x``, ``y`` (dimension ``point``).
+        """
+        arms = self.grid.neumann
+        if arms is None:
+            i, j = np.nonzero(self.grid.on_plate)
+            x, y, u = self.grid.x[i], self.grid.y[j], self.u[i, j]
+        else:
+            x, y, u = arms.bx, arms.by, arms.surface_values(self.u)
+        return xr.Dataset({"u": ("point", u)}, coords={"x": ("point", x), "y": ("point", y)})
+
+    @property
+    def surface_potential(self) -> tuple[float, float]:
+        """(lowest, highest) surface potential on the plate: (u0, u0) at constant
+        potential; the range the charge produces at constant charge."""
+        if self.grid.neumann is None:
+            return (self.surface.value, self.surface.value)
+        u = self.surface_samples["u"].values
+        return (float(u.min()), float(u.max()))
+
 
 def default_spacing(pair: PlatePair) -> float:
     """A nominal spacing that resolves the plate: a power of two (in Debye lengths) no
@@ -88,12 +115,9 @@ def default_spacing(pair: PlatePair) -> float:
 def _check_options(pair, surface, spacing, method, rtol, atol, maxiter, margin):
     if not isinstance(pair, PlatePair):
         raise TypeError(f"pair must be a pbgrid.PlatePair, got {type(pair).__name__}")
-    if isinstance(surface, ConstantCharge):
-        raise ValueError(f"charge s = {surface.s:g}: constant-charge plates are not supported "
-                         "yet; give a constant surface potential instead")
-    if not isinstance(surface, ConstantPotential):
-        raise TypeError("surface must be pbgrid.ConstantPotential(u0), "
-                        f"got {type(surface).__name__}")
+    if not isinstance(surface, (ConstantPotential, ConstantCharge)):
+        raise TypeError("surface must be pbgrid.ConstantPotential(u0) or "
+                        f"pbgrid.ConstantCharge(s), got {type(surface).__name__}")
     if method not in METHODS:
         raise ValueError(f"method = {method!r} is not one of {METHODS}")
     if spacing is None:
@@ -132,7 +156,10 @@ def solve(pair: PlatePair, surface: Surface, spacing: float | None = None, metho
     Parameters
     ----------
     pair : PlatePair
-    surface : ConstantPotential
+    surface : ConstantPotential or ConstantCharge
+        Constant potential fixes u on the plate; constant charge fixes -du/dn = s on
+        every face (both faces of a thin plate), the potential it produces is in
+        `Solution.surface_potential`.
     spacing : float, optional
         Nominal finest grid spacing in Debye lengths; default `default_spacing(pair)`.
         The grid is uniform except between the plate's ends, where cells are adjusted
@@ -174,11 +201,12 @@ def solve(pair: PlatePair, surface: Surface, spacing: float | None = None, metho
     h, margin, maxiter = _check_options(pair, surface, spacing, method, rtol, atol, maxiter,
                                         margin)
     start = time.perf_counter()
-    levels = build_levels(pair, surface.u0, h, margin)
+    levels = _levels(pair, surface, h, margin)
     u, history, iterations, tau = solve_levels(levels, method=method, rtol=rtol, atol=atol,
                                                maxiter=maxiter, presmooth=presmooth,
                                                postsmooth=postsmooth, callback=callback)
     fine = levels[0]
+    _fill_plate(fine, u)
     potential = xr.DataArray(
         u, coords={"x": fine.x, "y": fine.y}, dims=("x", "y"), name="potential",
         attrs={"long_name": "dimensionless electric potential z e psi / kT",
@@ -186,6 +214,35 @@ def solve(pair: PlatePair, surface: Surface, spacing: float | None = None, metho
     return Solution(potential=potential, pair=pair, surface=surface, grid=fine, method=method,
                     residual_history=history, iterations=iterations, converged=True,
                     truncation_error=tau, seconds=time.perf_counter() - start, levels=levels)
+
+
+def _fill_plate(lev: Level, u) -> None:
+    """Constant charge: give the nodes on the plate (not unknowns) the mean surface
+    potential of the arms that end on them, so plots show a plausible plate."""
+    arms = lev.neumann
+    if arms is None or arms.i.size == 0:
+        return
+    values = arms.surface_values(u)
+    ends = arms.on_node >= 0
+    total = np.bincount(arms.on_node[ends], weights=values[ends], minlength=u.size)
+    count = np.bincount(arms.on_node[ends], minlength=u.size)
+    flat = u.ravel()
+    filled = count > 0
+    flat[filled] = total[filled] / count[filled]
+    rest = lev.on_plate.ravel() & ~filled
+    flat[rest] = values.mean()
+
+
+def _levels(pair, surface, spacing, margin):
+    if isinstance(surface, ConstantCharge):
+        return build_levels(pair, grahame_potential(surface.s), spacing, margin,
+                            charge=surface.s)
+    return build_levels(pair, surface.u0, spacing, margin)
+
+
+def grahame_potential(s: float) -> float:
+    """Surface potential of an isolated plate with charge s: 2 asinh(s/2) (Grahame)."""
+    return 2.0 * math.asinh(0.5 * s)
 
 
 def solve_levels(levels: list[Level], f: np.ndarray | None = None, method: str = "fas",
@@ -225,7 +282,7 @@ def solve_ladder(pair: PlatePair, surface: Surface, spacing: float, count: int =
         return [solve(pair, surface, spacing=c, method="sor", rtol=rtol, atol=atol,
                       maxiter=maxiter, margin=margin) for c in coords[::-1]]
     start = time.perf_counter()
-    levels = build_levels(pair, surface.u0, coords[-1], margin)
+    levels = _levels(pair, surface, coords[-1], margin)
     results = _solve_fas(levels, np.zeros(levels[0].shape), rtol, atol, maxiter or 60, 2, 2,
                          None, nested=True)
     seconds = time.perf_counter() - start
@@ -233,6 +290,7 @@ def solve_ladder(pair: PlatePair, surface: Surface, spacing: float, count: int =
     for k in range(count):
         u, history, iterations, tau = results[k]
         lev = levels[k]
+        _fill_plate(lev, u)
         potential = xr.DataArray(u, coords={"x": lev.x, "y": lev.y}, dims=("x", "y"),
                                  name="potential")
         out.append(Solution(potential=potential, pair=pair, surface=surface, grid=lev,

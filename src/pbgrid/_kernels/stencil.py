@@ -150,3 +150,40 @@ def norm2(r, active, h):
             if active[i, j] != 0:
                 s += r[i, j] * r[i, j]
     return math.sqrt(s) * h
+
+
+@njit
+def relax_rows(u, f, cE, cW, cN, cS, cC, b, rows, indptr, indices, data, c0, sweeps,
+               maxstep):
+    """Gauss-Seidel over a list of nodes whose equations have extra couplings.
+
+    Node rows[k] (a flat index) has the equation of the five-point stencil plus
+    sum(data[indptr[k]:indptr[k+1]] * u.flat[indices[...]]) + c0[k] (the second-order
+    constant-charge boundary rows, `pbgrid.grid`); each is Newton-relaxed on that full
+    equation, in order, ``sweeps`` times.
+    """
+    ny = u.shape[1]
+    flat = u.ravel()
+    for _ in range(sweeps):
+        for k in range(rows.size):
+            p = rows[k]
+            i, j = p // ny, p % ny
+            s = (cE[i, j] * u[i + 1, j] + cW[i, j] * u[i - 1, j]
+                 + cN[i, j] * u[i, j + 1] + cS[i, j] * u[i, j - 1])
+            extra = c0[k]
+            diag = cC[i, j]
+            for q in range(indptr[k], indptr[k + 1]):
+                extra += data[q] * flat[indices[q]]
+                if indices[q] == p:
+                    diag += data[q]
+            uij = u[i, j]
+            sh, ch = _sinh_cosh(uij)
+            r = f[i, j] - (cC[i, j] * uij - s - b[i, j] + sh + extra)
+            if diag < 0.25 * cC[i, j]:
+                diag = 0.25 * cC[i, j]
+            du = r / (diag + ch)
+            if du > maxstep:
+                du = maxstep
+            elif du < -maxstep:
+                du = -maxstep
+            u[i, j] = uij + du

@@ -211,3 +211,20 @@ def interpolate(uc, wx, wy, uf):
             J1 = J0 + (j % 2)
             uf[i, j] = (ax * ay * uc[I0, J0] + (1.0 - ax) * ay * uc[I1, J0]
                         + ax * (1.0 - ay) * uc[I0, J1] + (1.0 - ax) * (1.0 - ay) * uc[I1, J1])
+
+
+@njit
+def weight_sums(cE, cW, cN, cS, active, wx, wy, out):
+    """out[i, j] = sum of the interpolation weights onto fine node (i, j) (1 away from
+    the plate; less where a weight is dropped at the plate)."""
+    I = np.zeros(4, dtype=np.int64)
+    J = np.zeros(4, dtype=np.int64)
+    w = np.zeros(4)
+    nx, ny = out.shape
+    for i in range(nx):
+        for j in range(ny):
+            n = _weights(i, j, cE, cW, cN, cS, active, wx, wy, I, J, w)
+            s = 0.0
+            for k in range(n):
+                s += w[k]
+            out[i, j] = s
