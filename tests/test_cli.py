@@ -158,7 +158,9 @@ BAD = [
     (["--length", "20nm", "--gap", "1nm", "--potential", "2mV", "--concentration", "1e-3",
       "--valence", "1.5"], "1.5"),
     (SMALL + ["--valence", "2"], "--valence"),
-    (["--length", "2", "--gap", "1", "--charge", "2"], "charge"),
+    (["--length", "2", "--gap", "1", "--charge", "nan"], "charge s = nan"),
+    (["--length", "2", "--gap", "1", "--charge", "1e300"], "charge s = 1e+300"),
+    (["--length", "2", "--gap", "1", "--charge", "0.1 C/m^2"], "--charge"),
     (SMALL + ["--thickness", "5"], "thickness = 5 must be smaller than length"),
     (SMALL + ["--thickness", "-1"], "-1"),
     (SMALL + ["--spacing", "0"], "spacing = 0"),
@@ -286,3 +288,29 @@ def test_console_script_json():
     record = json.loads(proc.stdout)
     assert set(record) == set(JSON_KEYS) and len(record) == len(JSON_KEYS)
     assert math.isfinite(record["F_total"]) and record["F_total"] > 0
+
+
+def test_constant_charge_thick_plate_json(capsys):
+    code, out, err = run(capsys, "--length", "2", "--gap", "1", "--charge", "3",
+                         "--thickness", "0.25", "--spacing", "0.0625", "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    sol = pbgrid.solve(pbgrid.PlatePair(2.0, 1.0, thickness=0.25), pbgrid.ConstantCharge(3.0),
+                       spacing=0.0625)
+    assert data["F_total"] == pytest.approx(pbgrid.midplane_force(sol).total, rel=1e-6)
+
+
+def test_constant_charge_in_physical_units(capsys):
+    """0.01 C/m^2 at 10 mM is s = sigma / charge_scale: the same (dimensionless JSON)
+    force as giving that s directly."""
+    el = pbgrid.Electrolyte(1e-2)
+    s = el.to_charge(0.01)
+    code, out, err = run(capsys, "--concentration", "1e-2", "--length", f"{2 * el.debye_length}m",
+                         "--gap", f"{el.debye_length}m", "--charge", "0.01 C/m^2",
+                         "--spacing", "0.125", "--json")
+    assert code == 0, err
+    physical = json.loads(out)
+    code, out, err = run(capsys, "--length", "2", "--gap", "1", "--charge", repr(s),
+                         "--spacing", "0.125", "--json")
+    dimensionless = json.loads(out)
+    assert physical["F_total"] == pytest.approx(dimensionless["F_total"], rel=1e-6)

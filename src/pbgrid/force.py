@@ -230,7 +230,8 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
     the cells of the one before), then h0/16, ... as needed; extrapolates each force
     component with `extrapolate` over the last three grids. The error estimate of the
     extrapolated total is the larger of its change from the previous three grids and
-    2 % of the distance between the finest grid and the extrapolation. It stops when
+    2 % of the distance between the finest grid and the extrapolation; for constant
+    charge also at least the change between the two finest grids. It stops when
     the estimate is below ``accuracy * |total|``, or warns and returns (with the honest
     estimate) when the next grid would exceed ``max_unknowns``.
 
@@ -276,6 +277,7 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
                                                                       positive=True)
     margin = DEFAULT_MARGIN if margin is None else margin
     start = time.perf_counter()
+    charged = getattr(surface, "kind", "") == "constant_charge"
     spacings, totals, osmotics, firsts = [], [], [], []
     sol = None
     estimate = float("inf")
@@ -319,6 +321,11 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
         best = extrapolate(spacings, totals)
         estimate = max(abs(best - extrapolate(spacings[:-1], totals[:-1])),
                        0.02 * abs(totals[-1] - best))
+        if charged:
+            # Constant charge converges at order 1.5 to 2 but not always monotonically
+            # (the cut pattern of an inclined face changes from grid to grid), so the
+            # extrapolation is not trusted beyond the last grid's own change.
+            estimate = max(estimate, abs(totals[-1] - totals[-2]))
         if estimate <= accuracy * abs(best):
             break
         next_nodes = coords.refined().nodes

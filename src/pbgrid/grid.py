@@ -824,9 +824,11 @@ def _second_order_correction(pair: PlatePair, x, y, active, arms: NeumannArms):
     M = np.stack([np.ones_like(xi), tdot, xi ** 2, xi * eta, eta ** 2], axis=2)
     WM = wgt[:, :, None] * M
     ok = valid.sum(axis=1) >= _FIT_MIN
-    sv = np.linalg.svd(WM, compute_uv=False)
+    U, sv, Vt = np.linalg.svd(WM, full_matrices=False)
     ok &= sv[:, -1] > 1e-6 * sv[:, 0]
-    G = np.linalg.pinv(WM)[:, 1, :] * wgt                     # gamma' = G . (u + s n.delta)
+    # Row 1 of the pseudo-inverse V S^-1 U^T: gamma' = G . (u + s n.delta).
+    inv = np.where(sv > 1e-12 * sv[:, :1], 1.0 / np.where(sv > 0.0, sv, 1.0), 0.0)
+    G = np.einsum("mk,mpk->mp", Vt[:, :, 1] * inv, U) * wgt
     G[~ok] = 0.0
     ndot = nxk * dxs + nyk * dys
     scale = te[k] / hloc[k]                                   # d_2 = -s n.e + scale gamma'

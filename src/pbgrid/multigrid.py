@@ -109,42 +109,72 @@ def smooth_ends(lev: Level, u, f, sweeps: int) -> None:
         smooth(lev, u, f, sweeps, window=tuple(int(v) for v in window))
 
 
-def _renormalisation(fine: Level):
-    """1 / (sum of the interpolation weights) per fine node, for a level whose plate is
-    a Neumann boundary (constant charge): there a weight dropped at the plate is made up
-    by the others, so a constant correction stays constant up to the plate (for a
-    Dirichlet plate the correction falls to zero there instead). Cached on the level."""
-    if fine.neumann is None:
+def _neumann_transfer(lev: Level):
+    """Transfer corrections for a level whose plate is a Neumann boundary (constant
+    charge), or None. Cached on the level.
+
+    Prolongation: a weight dropped at the plate is made up by the others (1 / the sum
+    of the weights kept), so a constant correction stays constant up to the plate; for a
+    Dirichlet plate, and at the outer boundary, it falls to zero there instead.
+    Restriction: its transpose in the inner product of the nodes' own control volumes,
+    which next to the plate differ from the dual cells (`Level.volume_ratio`). Both
+    differ from the plain transfers only near the plate, so they are applied as
+    corrections at those nodes: (flat indices, 1/sum, 1/sum * volume ratio, volume
+    ratio).
+    """
+    if lev.neumann is None:
         return None
-    scale = getattr(fine, "_prolong_scale", None)
-    if scale is None:
-        sums = np.zeros(fine.shape)
-        T.weight_sums(fine.cE, fine.cW, fine.cN, fine.cS, fine.active, fine.wx, fine.wy, sums)
+    cached = lev.__dict__.get("_neumann_transfer")
+    if cached is None:
+        arm = (lev.tE < 1.0) | (lev.tW < 1.0) | (lev.tN < 1.0) | (lev.tS < 1.0)
+        near = arm.copy()
+        near[1:, :] |= arm[:-1, :]
+        near[:-1, :] |= arm[1:, :]
+        near[:, 1:] |= near[:, :-1].copy()
+        near[:, :-1] |= near[:, 1:].copy()
+        ii, jj = np.nonzero(near)
+        sums = np.zeros(ii.size)
+        T.weight_sums_at(lev.cE, lev.cW, lev.cN, lev.cS, lev.active, lev.wx, lev.wy, ii, jj,
+                         sums)
         scale = np.where(sums > 0.0, 1.0 / np.where(sums > 0.0, sums, 1.0), 0.0)
-        fine._prolong_scale = scale
-    return scale
+        # Inactive nodes keep their (zero) correction.
+        scale = np.where(lev.active[ii, jj] != 0, scale, 1.0)
+        flat = ii * lev.shape[1] + jj
+        ratio = lev.volume_ratio[ii, jj]
+        cached = lev.__dict__["_neumann_transfer"] = (flat, scale, scale * ratio, ratio)
+    return cached
 
 
 def restrict(fine: Level, coarse: Level, rf, rc):
     kernel = T.restrict if rf.size >= PARALLEL_NODES else T.restrict_serial
-    scale = _renormalisation(fine)
-    if scale is not None:
-        rf = rf * (scale * fine.volume_ratio)
-    kernel(rf, fine.cE, fine.cW, fine.cN, fine.cS, fine.active, fine.wx, fine.wy,
-           fine.vx, fine.vy, coarse.vx, coarse.vy, rc)
-    if scale is not None:
-        rc /= coarse.volume_ratio
+    nt = _neumann_transfer(fine)
+    if nt is not None:
+        flat, _, factor, _ = nt
+        view = rf.ravel()
+        kept = view[flat]
+        view[flat] = kept * factor
+    try:
+        kernel(rf, fine.cE, fine.cW, fine.cN, fine.cS, fine.active, fine.wx, fine.wy,
+               fine.vx, fine.vy, coarse.vx, coarse.vy, rc)
+    finally:
+        if nt is not None:
+            view[flat] = kept
+    ntc = _neumann_transfer(coarse)
+    if ntc is not None:
+        rc.ravel()[ntc[0]] /= ntc[3]
 
 
 def prolong_add(fine: Level, ec, uf):
     kernel = T.prolong_add if uf.size >= PARALLEL_NODES else T.prolong_add_serial
-    scale = _renormalisation(fine)
-    if scale is None:
+    nt = _neumann_transfer(fine)
+    if nt is None:
         kernel(ec, fine.cE, fine.cW, fine.cN, fine.cS, fine.active, fine.wx, fine.wy, uf)
         return
-    du = np.zeros_like(uf)
-    kernel(ec, fine.cE, fine.cW, fine.cN, fine.cS, fine.active, fine.wx, fine.wy, du)
-    uf += scale * du
+    flat, scale, _, _ = nt
+    view = uf.ravel()
+    before = view[flat]
+    kernel(ec, fine.cE, fine.cW, fine.cN, fine.cS, fine.active, fine.wx, fine.wy, uf)
+    view[flat] = before + scale * (view[flat] - before)
 
 
 def interpolate(fine: Level, uc, uf):

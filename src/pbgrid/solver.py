@@ -82,15 +82,20 @@ class Solution:
         potential on the plate varies, and differs between the two faces of a thin
         plate; each sample is where an arm from a fluid node meets the plate, its value
         from a quadratic along that arm (second order, like the solution). Variables
-        ``u`` with coordinates ``x``, ``y`` (dimension ``point``).
+        ``u`` and the face's unit normal into the fluid ``nx``, ``ny`` (which face of a
+        thin plate: ``ny < 0`` for the one facing the gap when parallel; NaN at
+        constant potential), with coordinates ``x``, ``y`` (dimension ``point``).
         """
         arms = self.grid.neumann
         if arms is None:
             i, j = np.nonzero(self.grid.on_plate)
             x, y, u = self.grid.x[i], self.grid.y[j], self.u[i, j]
+            nx = ny = np.full(x.size, np.nan)
         else:
             x, y, u = arms.bx, arms.by, arms.surface_values(self.u)
-        return xr.Dataset({"u": ("point", u)}, coords={"x": ("point", x), "y": ("point", y)})
+            nx, ny = arms.nx, arms.ny
+        return xr.Dataset({"u": ("point", u), "nx": ("point", nx), "ny": ("point", ny)},
+                          coords={"x": ("point", x), "y": ("point", y)})
 
     @property
     def surface_potential(self) -> tuple[float, float]:

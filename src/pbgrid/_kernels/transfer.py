@@ -214,17 +214,15 @@ def interpolate(uc, wx, wy, uf):
 
 
 @njit
-def weight_sums(cE, cW, cN, cS, active, wx, wy, out):
-    """out[i, j] = sum of the interpolation weights onto fine node (i, j) (1 away from
-    the plate; less where a weight is dropped at the plate)."""
+def weight_sums_at(cE, cW, cN, cS, active, wx, wy, ii, jj, out):
+    """out[k] = sum of the interpolation weights onto fine node (ii[k], jj[k]) (1 away
+    from the plate; less where a weight is dropped at the plate)."""
     I = np.zeros(4, dtype=np.int64)
     J = np.zeros(4, dtype=np.int64)
     w = np.zeros(4)
-    nx, ny = out.shape
-    for i in range(nx):
-        for j in range(ny):
-            n = _weights(i, j, cE, cW, cN, cS, active, wx, wy, I, J, w)
-            s = 0.0
-            for k in range(n):
-                s += w[k]
-            out[i, j] = s
+    for k in range(ii.size):
+        n = _weights(ii[k], jj[k], cE, cW, cN, cS, active, wx, wy, I, J, w)
+        s = 0.0
+        for m in range(n):
+            s += w[m]
+        out[k] = s

@@ -1,0 +1,88 @@
+"""Constant-charge solves against constant-potential solves on the same grid.
+
+    python benchmarks/bench_charge.py [--repeats N] [--out PATH]
+
+For each case, pbgrid.solve on one grid (the same Coordinates for both) with
+ConstantCharge(s) and with ConstantPotential(u0 = 2 asinh(s/2), the Grahame potential of
+the same isolated plate), default tolerance, alternating the two so that load drifts
+affect both alike. Reports the best and median wall time of each, V-cycles, unknowns
+and the ratio charge / potential (the issue's budget is 1.5x). Level building (the
+Neumann stencil and the second-order boundary fit of inclined plates) is part of each
+solve, as it is for a user. JIT compilation is excluded by a warm-up solve per case.
+Writes a table to stdout and JSON to benchmarks/results/bench_charge.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import pbgrid
+from pbgrid.grid import make_coordinates
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+import _common as C  # noqa: E402
+
+# (label, PlatePair, s, nominal spacing)
+CASES = [
+    ("L10 D1 parallel, s 4", pbgrid.PlatePair(10.0, 1.0), 4.0, 1 / 32),
+    ("L10 D1 30 deg, s 4", pbgrid.PlatePair(10.0, 1.0, 30.0), 4.0, 1 / 32),
+    ("L10 D1 90 deg, s 4", pbgrid.PlatePair(10.0, 1.0, 90.0), 4.0, 1 / 32),
+    ("L4 D0.5 parallel thick 0.2, s 4", pbgrid.PlatePair(4.0, 0.5, thickness=0.2), 4.0,
+     1 / 32),
+    ("L10 D1 30 deg, s 60", pbgrid.PlatePair(10.0, 1.0, 30.0), 60.0, 1 / 32),
+]
+
+
+def timed(pair, surface, coords):
+    start = time.perf_counter()
+    sol = pbgrid.solve(pair, surface, spacing=coords)
+    return time.perf_counter() - start, sol
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--out", type=Path, default=C.RESULTS / "bench_charge.json")
+    args = p.parse_args(argv)
+    env = C.environment()
+    rows = []
+    print(f"{'case':34s} {'unknowns':>9s} {'CP best':>8s} {'CC best':>8s} {'CP med':>8s} "
+          f"{'CC med':>8s} {'cycles':>7s} {'ratio best':>10s} {'ratio med':>9s}")
+    for label, pair, s, h in CASES:
+        coords = make_coordinates(pair, h)
+        charge = pbgrid.ConstantCharge(s)
+        potential = pbgrid.ConstantPotential(charge.isolated_potential)
+        timed(pair, charge, coords)
+        timed(pair, potential, coords)
+        cc, cp = [], []
+        for _ in range(args.repeats):
+            t, sol_cp = timed(pair, potential, coords)
+            cp.append(t)
+            t, sol_cc = timed(pair, charge, coords)
+            cc.append(t)
+        row = {"case": label, "unknowns": sol_cc.unknowns, "cp_best": min(cp),
+               "cc_best": min(cc), "cp_median": statistics.median(cp),
+               "cc_median": statistics.median(cc), "cp_cycles": sol_cp.iterations,
+               "cc_cycles": sol_cc.iterations,
+               "ratio_best": min(cc) / min(cp),
+               "ratio_median": statistics.median(cc) / statistics.median(cp)}
+        rows.append(row)
+        print(f"{label:34s} {row['unknowns']:9d} {row['cp_best']:8.3f} {row['cc_best']:8.3f} "
+              f"{row['cp_median']:8.3f} {row['cc_median']:8.3f} "
+              f"{sol_cp.iterations:3d}/{sol_cc.iterations:<3d} {row['ratio_best']:10.2f} "
+              f"{row['ratio_median']:9.2f}")
+    worst = max(r["ratio_median"] for r in rows)
+    print(f"largest median ratio constant charge / constant potential: {worst:.2f} "
+          f"({'within' if worst <= 1.5 else 'over'} the 1.5x budget)")
+    C.write_json({"environment": env, "rows": rows, "worst_median_ratio": worst}, args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

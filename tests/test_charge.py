@@ -1,0 +1,254 @@
+"""Constant-charge plates: the Neumann embedded boundary, its exact limits and its force."""
+
+import math
+
+import numpy as np
+import pytest
+
+import pbgrid
+from pbgrid import gallery
+from pbgrid.force import midplane_force
+from pbgrid.grid import build_levels, make_coordinates
+from pbgrid.solver import solve_ladder, solve_levels
+
+
+def fitted_order(hs, errors):
+    return np.polyfit(np.log(hs), np.log(errors), 1)[0]
+
+
+# --- manufactured solution: the charge on each face is -grad(u_exact) . n ---------------
+def u_exact(x, y):
+    return 1.0 + np.exp(-0.1 * ((x - 1) ** 2 + y**2)) * np.cos(0.7 * x)
+
+
+def grad_exact(x, y):
+    E = np.exp(-0.1 * ((x - 1) ** 2 + y**2))
+    c, s = np.cos(0.7 * x), np.sin(0.7 * x)
+    return -0.2 * (x - 1) * E * c - 0.7 * E * s, -0.2 * y * E * c
+
+
+def laplacian_exact(x, y):
+    E = np.exp(-0.1 * ((x - 1) ** 2 + y**2))
+    c, s = np.cos(0.7 * x), np.sin(0.7 * x)
+    Ex, Exx, Eyy = -0.2 * (x - 1) * E, (-0.2 + 0.04 * (x - 1) ** 2) * E, (-0.2 + 0.04 * y**2) * E
+    return Exx * c - 1.4 * Ex * s - 0.49 * E * c + Eyy * c
+
+
+def charge_exact(x, y, nx, ny):
+    gx, gy = grad_exact(x, y)
+    return -(gx * nx + gy * ny)
+
+
+def manufactured_errors(pair, hs):
+    """Max errors of u and of the reported surface potential on a refinement ladder."""
+    coords = make_coordinates(pair, hs[0], margin=2.0)
+    errors, surface = [], []
+    for h in hs:
+        assert coords.h == h
+        levels = build_levels(pair, u_exact, coords, margin=2.0, outer_value=u_exact,
+                              charge=charge_exact)
+        coords = coords.refined()
+        X, Y = np.meshgrid(levels[0].x, levels[0].y, indexing="ij")
+        f = -laplacian_exact(X, Y) + np.sinh(u_exact(X, Y))
+        u, *_ = solve_levels(levels, f=f, rtol=1e-6)
+        errors.append(np.abs(u - u_exact(X, Y))[levels[0].active != 0].max())
+        arms = levels[0].neumann
+        surface.append(np.abs(arms.surface_values(u) - u_exact(arms.bx, arms.by)).max())
+    return errors, surface
+
+
+@pytest.mark.parametrize("angle, thickness", [(0.0, 0.0), (17.0, 0.0), (90.0, 0.0),
+                                              (0.0, 0.3), (30.0, 0.3)])
+def test_manufactured_second_order(angle, thickness):
+    """-lap(u) + sinh(u) = f, with the charge on every face (both faces of a thin plate)
+    taken from u_exact: the potential and the surface potential converge at second order
+    for parallel, inclined (off-grid) and thick plates."""
+    hs = [1 / 8, 1 / 16, 1 / 32, 1 / 64]
+    errors, surface = manufactured_errors(pbgrid.PlatePair(2.0, 0.6, angle, thickness), hs)
+    assert fitted_order(hs, errors) >= 1.6
+    assert fitted_order(hs, surface) >= 1.6
+    assert errors[-1] < 5e-4
+
+
+# --- exact 1D limits ---------------------------------------------------------------------
+def face_potential(sol, x, facing_gap):
+    """Mean surface potential of the samples near x on one face of a parallel plate."""
+    ds = sol.surface_samples
+    near = np.abs(ds.x.values - x) < 0.5
+    face = ds.ny.values < 0 if facing_gap else ds.ny.values > 0
+    return float(ds.u.values[near & face].mean())
+
+
+@pytest.mark.parametrize("s", [1.0, 10.0])
+def test_isolated_long_plate_obeys_grahame(s):
+    """Far from its mirror image and its ends, a plate with charge s sits at
+    u0 = 2 asinh(s/2), i.e. s = 2 sinh(u0/2), converging at second order."""
+    u0 = gallery.grahame_potential(s)
+    pair = pbgrid.PlatePair(16.0, 16.0)
+    sols = solve_ladder(pair, pbgrid.ConstantCharge(s), 1 / 8, count=3)[::-1]
+    hs = [sol.spacing for sol in sols]
+    errors = [abs(face_potential(sol, 8.0, facing_gap=False) - u0) for sol in sols]
+    assert fitted_order(hs, errors) >= 1.6
+    assert errors[-1] < 0.01 * u0
+    # Both faces see the same isolated double layer.
+    assert face_potential(sols[-1], 8.0, True) == pytest.approx(
+        face_potential(sols[-1], 8.0, False), abs=1e-4 * u0)
+    assert gallery.grahame_charge(face_potential(sols[-1], 8.0, False)) == pytest.approx(
+        s, rel=0.03)
+
+
+@pytest.mark.parametrize("s, gap", [(2.0, 1.0), (10.0, 0.5)])
+def test_long_parallel_plates_match_exact_charge_solution(s, gap):
+    """Between long plates the mid-plane and gap-side surface potentials approach the
+    exact constant-charge solution (first integral with s^2 = 2 (cosh u0 - cosh um))."""
+    um, us = gallery.parallel_plates_charge(gap, s)
+    pair = pbgrid.PlatePair(30.0, gap)
+    sols = solve_ladder(pair, pbgrid.ConstantCharge(s), 1 / 8, count=3)[::-1]
+    hs = [sol.spacing for sol in sols]
+    mid = [abs(sol.u[np.argmin(np.abs(sol.grid.x - 15.0)), 0] - um) for sol in sols]
+    surf = [abs(face_potential(sol, 15.0, facing_gap=True) - us) for sol in sols]
+    assert fitted_order(hs, mid) >= 1.6
+    assert fitted_order(hs, surf) >= 1.5
+    assert mid[-1] < 0.005 * um
+    assert surf[-1] < 0.01 * us
+
+
+def test_far_apart_charge_and_potential_plates_agree():
+    """With u0 from Grahame, the force per length of plate (the ends' share removed by
+    differencing two lengths) of constant-charge and constant-potential plates agree
+    ever better as the plates move apart, and each matches its exact 1D pressure."""
+    s = 2.0
+    u0 = gallery.grahame_potential(s)
+    gaps = (4.0, 8.0)
+    diffs = []
+    for gap in gaps:
+        per_length = {}
+        for surface in (pbgrid.ConstantCharge(s), pbgrid.ConstantPotential(u0)):
+            f1 = pbgrid.compute_force(pbgrid.PlatePair(10.0, gap), surface).total
+            f2 = pbgrid.compute_force(pbgrid.PlatePair(20.0, gap), surface).total
+            per_length[surface.kind] = (f2 - f1) / 10.0
+        cc, cp = per_length["constant_charge"], per_length["constant_potential"]
+        assert cc == pytest.approx(gallery.parallel_plates_pressure_charge(gap, s), rel=2e-3)
+        assert cp == pytest.approx(gallery.parallel_plates_pressure(gap, u0), rel=2e-3)
+        diffs.append(abs(cc - cp) / cp)
+    assert diffs[1] < 0.1 * diffs[0]
+    assert diffs[1] < 2e-3
+
+
+# --- the force -----------------------------------------------------------------------
+@pytest.mark.parametrize("angle", [0.0, 90.0])
+def test_force_converges_at_order_one_and_a_half(angle):
+    """The mid-plane force under grid refinement (every cell bisected): the successive
+    differences fall with a fitted order of at least 1.5."""
+    pair = pbgrid.PlatePair(4.0, 1.0, angle)
+    sols = solve_ladder(pair, pbgrid.ConstantCharge(2.0), 1 / 8, count=5)[::-1]
+    hs = np.array([sol.spacing for sol in sols])
+    totals = np.array([midplane_force(sol).total for sol in sols])
+    differences = np.abs(np.diff(totals))
+    assert fitted_order(hs[1:], differences) >= 1.5
+
+
+CONFIGS = [(4.0, 1.0, 0.0, 0.0), (4.0, 1.0, 30.0, 0.0), (3.0, 0.5, 60.0, 0.0),
+           (4.0, 1.0, 20.0, 0.3)]
+
+
+@pytest.mark.parametrize("config", CONFIGS)
+def test_midplane_force_equals_contour_force(config):
+    L, D, angle, t = config
+    pair = pbgrid.PlatePair(L, D, angle, thickness=t)
+    sols = [pbgrid.solve(pair, pbgrid.ConstantCharge(3.0), spacing=h, rtol=1e-6)
+            for h in (1 / 32, 1 / 64)]
+    mid = [midplane_force(s) for s in sols]
+    xmin, xmax, ymin, ymax = pair.bounds
+    rect = (xmin - 1.0, xmax + 1.0, ymin / 2.0, ymax + 1.0)
+    cont = [pbgrid.contour_force(s, rect) for s in sols]
+    discretisation = abs(mid[1].total - mid[0].total) + abs(cont[1].fy - cont[0].fy)
+    assert abs(cont[1].fy - mid[1].total) <= discretisation + 1e-9
+    assert abs(cont[1].fy - mid[1].total) <= 0.01 * mid[1].total
+    assert abs(cont[1].fx) <= 0.01 * mid[1].total
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("config", [(2.0, 1.0, 30.0, 0.0), (4.0, 1.0, 0.0, 0.25)])
+def test_compute_force_meets_accuracy_honestly(config):
+    """compute_force's estimate covers the true error (against a finer answer)."""
+    L, D, angle, t = config
+    pair = pbgrid.PlatePair(L, D, angle, thickness=t)
+    surface = pbgrid.ConstantCharge(3.0)
+    f = pbgrid.compute_force(pair, surface, accuracy=1e-3)
+    ref = pbgrid.compute_force(pair, surface, accuracy=2e-4)
+    assert f.error_estimate <= 1e-3 * f.total
+    assert abs(f.total - ref.total) <= 2.0 * f.error_estimate + ref.error_estimate
+
+
+# --- the solver ----------------------------------------------------------------------
+def test_fas_and_sor_agree():
+    pair = pbgrid.PlatePair(2.0, 0.5, 30.0)
+    surface = pbgrid.ConstantCharge(3.0)
+    fas = pbgrid.solve(pair, surface, spacing=1 / 16, margin=4.0, rtol=1e-7)
+    sor = pbgrid.solve(pair, surface, spacing=1 / 16, margin=4.0, rtol=1e-7, method="sor")
+    assert sor.iterations > 50
+    assert np.abs(fas.u - sor.u).max() < 1e-5
+
+
+@pytest.mark.parametrize("s", [0.1, 100.0, 300.0])
+@pytest.mark.parametrize("angle", [0.0, 45.0])
+def test_charge_range_converges_with_both_methods(s, angle):
+    pair = pbgrid.PlatePair(2.0, 0.5, angle)
+    for method in ("fas", "sor"):
+        sol = pbgrid.solve(pair, pbgrid.ConstantCharge(s), spacing=1 / 16, margin=4.0,
+                           method=method, rtol=1e-4)
+        assert sol.converged and np.isfinite(sol.u).all()
+        low, high = sol.surface_potential
+        # Closer plates only raise the potential above the isolated plate's.
+        assert 0.0 < low < high
+        assert high > 0.9 * gallery.grahame_potential(s)
+
+
+def cycle_factors(pair, s, h):
+    sol = pbgrid.solve(pair, pbgrid.ConstantCharge(s), spacing=h, rtol=1e-9, maxiter=40)
+    hist = np.array(sol.residual_history)
+    hist = hist[hist > 1e-11 * hist[0]]
+    return hist[1:] / hist[:-1]
+
+
+@pytest.mark.parametrize("angle", [0.0, 30.0, 90.0])
+def test_multigrid_factor_bounded_for_charge(angle):
+    pair = pbgrid.PlatePair(4.0, 1.0, angle)
+    worst = [cycle_factors(pair, 5.0, h).max() for h in (1 / 8, 1 / 16, 1 / 32)]
+    assert max(worst) <= 0.2
+    assert worst[-1] <= worst[0] + 0.05
+
+
+def test_surface_potential_report():
+    pair = pbgrid.PlatePair(4.0, 1.0, 30.0)
+    cp = pbgrid.solve(pair, pbgrid.ConstantPotential(2.5), spacing=1 / 16)
+    assert cp.surface_potential == (2.5, 2.5)
+    cc = pbgrid.solve(pair, pbgrid.ConstantCharge(3.0), spacing=1 / 16)
+    low, high = cc.surface_potential
+    samples = cc.surface_samples
+    assert samples.u.min() == low and samples.u.max() == high
+    # The near ends face each other across the narrowest gap: highest potential there;
+    # the far tips are the lowest.
+    near = samples.x.values < 0.5
+    assert samples.u.values[near].max() == pytest.approx(high, abs=0.2)
+    assert np.all(np.abs(np.hypot(samples.nx, samples.ny) - 1.0) < 1e-12)
+    # The plate nodes in the potential carry surface values, not the starting guess.
+    on = cc.grid.on_plate
+    assert low - 0.1 <= cc.u[on].min() and cc.u[on].max() <= high + 0.1
+
+
+def test_sign_of_charge_does_not_change_force():
+    pair = pbgrid.PlatePair(3.0, 1.0, 40.0)
+    plus = pbgrid.solve(pair, pbgrid.ConstantCharge(4.0), spacing=1 / 16)
+    minus = pbgrid.solve(pair, pbgrid.ConstantCharge(-4.0), spacing=1 / 16)
+    np.testing.assert_allclose(minus.u, -plus.u, atol=1e-6)
+    assert midplane_force(plus).total == pytest.approx(midplane_force(minus).total, rel=1e-6)
+
+
+@pytest.mark.parametrize("value, match", [(float("nan"), "not finite"),
+                                          (1e200, "charge s = 1e\\+200"),
+                                          ("2", "must be a real number")])
+def test_bad_charge(value, match):
+    with pytest.raises((ValueError, TypeError), match=match):
+        pbgrid.ConstantCharge(value)
