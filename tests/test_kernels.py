@@ -184,3 +184,39 @@ def test_line_smoother(case):
     Ln.smooth_lines(got, f, *args(st), 2, 0.5, *scratch)
     np.testing.assert_allclose(got, expected, rtol=1e-11, atol=1e-11)
     assert not np.array_equal(got, u)
+
+
+@pytest.fixture(scope="module")
+def charge_level():
+    """The finest level of an inclined constant-charge plate (with extra couplings)."""
+    pair = pbgrid.PlatePair(2.0, 0.5, 40.0)
+    lev = build_levels(pair, 1.5, 1 / 8, margin=2.0, charge=3.0)[0]
+    assert lev.correction is not None and lev.correction.rows.size > 10
+    return lev
+
+
+def test_relax_rows_matches_reference(charge_level):
+    lev = charge_level
+    rng = np.random.default_rng(3)
+    u = np.where(lev.active != 0, rng.uniform(0.0, 2.0, lev.shape), lev.fixed)
+    f = np.where(lev.active != 0, rng.normal(size=lev.shape), 0.0)
+    c = lev.correction
+    expected = R.relax_rows(u, f, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, c.rows,
+                            c.matrix, c.c0, 2, 1.0)
+    got = u.copy()
+    K.relax_rows(got, f, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, c.rows,
+                 c.matrix.indptr, c.matrix.indices, c.matrix.data, c.c0, 2, 1.0)
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
+    assert not np.allclose(got, u)
+
+
+def test_weight_sums_match_reference(charge_level):
+    lev = charge_level
+    ii, jj = np.nonzero(lev.active != 0)
+    got = np.zeros(ii.size)
+    T.weight_sums_at(lev.cE, lev.cW, lev.cN, lev.cS, lev.active, lev.wx, lev.wy, ii, jj, got)
+    expected = R.weight_sums_at(lev.cE, lev.cW, lev.cN, lev.cS, lev.active, lev.wx, lev.wy,
+                                ii, jj)
+    np.testing.assert_allclose(got, expected, rtol=1e-14)
+    # Weights are dropped only next to the plate (or the outer boundary).
+    assert (got < 1.0 - 1e-12).sum() < 0.2 * got.size

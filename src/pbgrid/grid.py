@@ -442,7 +442,6 @@ def build_levels(pair: PlatePair, plate_value, spacing, margin: float = DEFAULT_
 # cell holds a piece of the slit and takes its charge 2 s l from both faces.
 # ---------------------------------------------------------------------------------------
 
-TIP_ONE_SIDED = True
 # Arms: (name, axis, sign of the step along it).
 _ARMS = (("E", 0, 1), ("W", 0, -1), ("N", 1, 1), ("S", 1, -1))
 _OPPOSITE = {"E": "W", "W": "E", "N": "S", "S": "N"}
@@ -638,7 +637,11 @@ def build_charge_level(pair: PlatePair, x: np.ndarray, y: np.ndarray, h: float, 
         te[d][i, j] = tex
         bpt[d] = (bx, by, n[:, 0], n[:, 1])
         tg[d][i, j] = tau[:, 0] * gx + tau[:, 1] * gy
-    # Arms along a thin plate into its end node's neighbour on the slit carry no flux.
+    # Arms from a thin plate's end node along the slit (to its neighbour on the plate):
+    # the cell keeps its half-way face, and with n . e = 0 the arm's derivative is the
+    # opposite arm's one-sided difference (no curvature along the slit at the tip). A
+    # zero flux instead, the singular solution's leading behaviour, made the force
+    # converge erratically (measured).
     along = {d: neumann[d] & (np.abs(ne[d]) < 1e-12) for d in "EWNS"}
 
     face = {}
@@ -658,14 +661,12 @@ def build_charge_level(pair: PlatePair, x: np.ndarray, y: np.ndarray, h: float, 
             cC[reg] += 1.0 / (length[d][reg] * w[reg])
         for d, axis, sgn in _ARMS:
             w = width[axis]
-            nm = neumann[d] & (~along[d] | TIP_ONE_SIDED)
+            nm = neumann[d]
             i, j = np.nonzero(nm)
             if i.size == 0:
                 continue
             bx, by, nnx, nny = bpt[d]
-            sel = (~along[d] | TIP_ONE_SIDED)[neumann[d]]
-            s_here = s_of(bx[sel], by[sel], nnx[sel], nny[sel])
-            b[i, j] += -s_here * ne[d][i, j] / w[i, j]
+            b[i, j] += -s_of(bx, by, nnx, nny) * ne[d][i, j] / w[i, j]
             # Along e, from the opposite arm: (tau . e)^2 (u_P - u_opp) / h_opp.
             o = _OPPOSITE[d]
             use = regular[o][i, j]

@@ -138,3 +138,27 @@ def smooth_lines(u, f, cE, cW, cN, cS, cC, b, active, sweeps, maxstep):
         for parity in (0, 1):
             u = newton_line(u, [j for j in range(parity, ny - 1, 2)], True)
     return u
+
+
+def weight_sums_at(cE, cW, cN, cS, active, wx, wy, ii, jj):
+    """Sum of the interpolation weights onto each listed fine node."""
+    return np.array([sum(prolong_weights(i, j, cE, cW, cN, cS, active, wx, wy).values())
+                     for i, j in zip(ii, jj)])
+
+
+def relax_rows(u, f, cE, cW, cN, cS, cC, b, rows, matrix, c0, sweeps, maxstep):
+    """Gauss-Seidel in order over the listed nodes on the five-point equation plus the
+    extra couplings matrix @ u.ravel() + c0 (a scipy CSR matrix, one row per node)."""
+    u = u.copy()
+    ny = u.shape[1]
+    dense = matrix.toarray()
+    for _ in range(sweeps):
+        for k, p in enumerate(rows):
+            i, j = divmod(int(p), ny)
+            s = (cE[i, j] * u[i + 1, j] + cW[i, j] * u[i - 1, j]
+                 + cN[i, j] * u[i, j + 1] + cS[i, j] * u[i, j - 1])
+            extra = dense[k] @ u.ravel() + c0[k]
+            r = f[i, j] - (cC[i, j] * u[i, j] - s - b[i, j] + np.sinh(u[i, j]) + extra)
+            diag = max(cC[i, j] + dense[k, p], 0.25 * cC[i, j])
+            u[i, j] += np.clip(r / (diag + np.cosh(u[i, j])), -maxstep, maxstep)
+    return u
