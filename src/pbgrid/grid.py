@@ -253,20 +253,26 @@ def _cuts(pair: PlatePair, x: np.ndarray, y: np.ndarray):
     nx, ny = x.size, y.size
     tE = np.ones((nx, ny)); tW = np.ones((nx, ny))
     tN = np.ones((nx, ny)); tS = np.ones((nx, ny))
-    on = np.zeros((nx, ny), dtype=bool)
+    for x0, y0, x1, y1 in pair.segments:
+        # Rows y = y_j (arrays viewed as [j, i]) and columns x = x_i ([i, j]).
+        _cut_lines(y, x, (y0, y1), (x0, x1), tE.T, tW.T)
+        _cut_lines(x, y, (x0, x1), (y0, y1), tN, tS)
+    return tE, tW, tN, tS, _on_plate(pair, x, y)
+
+
+def _on_plate(pair: PlatePair, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Boolean mask of the nodes on the plate's outline or inside it."""
+    on = np.zeros((x.size, y.size), dtype=bool)
     for x0, y0, x1, y1 in pair.segments:
         # Only nodes in the segment's bounding box can lie on it.
         ia, ib = np.searchsorted(x, [min(x0, x1) - ON_PLATE, max(x0, x1) + ON_PLATE])
         ja, jb = np.searchsorted(y, [min(y0, y1) - ON_PLATE, max(y0, y1) + ON_PLATE])
         X, Y = np.meshgrid(x[ia:ib], y[ja:jb], indexing="ij")
         on[ia:ib, ja:jb] |= _distance_to_segment(X, Y, x0, y0, x1, y1) < ON_PLATE
-        # Rows y = y_j (arrays viewed as [j, i]) and columns x = x_i ([i, j]).
-        _cut_lines(y, x, (y0, y1), (x0, x1), tE.T, tW.T)
-        _cut_lines(x, y, (x0, x1), (y0, y1), tN, tS)
     if pair.thickness > 0:
         X, Y = np.meshgrid(x, y, indexing="ij")
         on |= _inside(pair.corners, X, Y)
-    return tE, tW, tN, tS, on
+    return on
 
 
 def _cut_lines(lines, along, across_ends, along_ends, t_plus, t_minus):
@@ -547,15 +553,7 @@ def build_charge_level(pair: PlatePair, x: np.ndarray, y: np.ndarray, h: float, 
     """
     nx, ny = x.size, y.size
     t, seg = _charge_cuts(pair, x, y)
-    on = np.zeros((nx, ny), dtype=bool)
-    for x0, y0, x1, y1 in pair.segments:
-        ia, ib = np.searchsorted(x, [min(x0, x1) - ON_PLATE, max(x0, x1) + ON_PLATE])
-        ja, jb = np.searchsorted(y, [min(y0, y1) - ON_PLATE, max(y0, y1) + ON_PLATE])
-        X, Y = np.meshgrid(x[ia:ib], y[ja:jb], indexing="ij")
-        on[ia:ib, ja:jb] |= _distance_to_segment(X, Y, x0, y0, x1, y1) < ON_PLATE
-    if pair.thickness > 0:
-        X, Y = np.meshgrid(x, y, indexing="ij")
-        on |= _inside(pair.corners, X, Y)
+    on = _on_plate(pair, x, y)
     tips = []
     if pair.thickness == 0.0:
         for cx, cy in pair.corners:
