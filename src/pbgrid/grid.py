@@ -653,10 +653,8 @@ def build_charge_level(pair: PlatePair, x: np.ndarray, y: np.ndarray, h: float, 
     b = np.zeros((nx, ny))
     with np.errstate(divide="ignore", invalid="ignore"):
         for d, axis, sgn in _ARMS:
-            w = width[axis]
-            reg = regular[d]
-            c[d][reg] += 1.0 / (length[d][reg] * w[reg])
-            cC[reg] += 1.0 / (length[d][reg] * w[reg])
+            c[d] = np.where(regular[d], 1.0 / (length[d] * width[axis]), 0.0)
+            cC += c[d]
         for d, axis, sgn in _ARMS:
             w = width[axis]
             nm = neumann[d]
@@ -823,11 +821,16 @@ def _second_order_correction(pair: PlatePair, x, y, active, arms: NeumannArms):
     M = np.stack([np.ones_like(xi), tdot, xi ** 2, xi * eta, eta ** 2], axis=2)
     WM = wgt[:, :, None] * M
     ok = valid.sum(axis=1) >= _FIT_MIN
-    U, sv, Vt = np.linalg.svd(WM, full_matrices=False)
-    ok &= sv[:, -1] > 1e-6 * sv[:, 0]
-    # Row 1 of the pseudo-inverse V S^-1 U^T: gamma' = G . (u + s n.delta).
-    inv = np.where(sv > 1e-12 * sv[:, :1], 1.0 / np.where(sv > 0.0, sv, 1.0), 0.0)
-    G = np.einsum("mk,mpk->mp", Vt[:, :, 1] * inv, U) * wgt
+    # Normal equations (5 x 5 per arm; the scaled basis keeps them well conditioned):
+    # gamma' = row 1 of N^-1 (WM)^T applied to W (u + s n.delta).
+    N = np.einsum("mpa,mpb->mab", WM, WM)
+    ev = np.linalg.eigvalsh(N)
+    ok &= ev[:, 0] > 1e-12 * ev[:, -1]
+    N[~ok] = np.eye(5)
+    e1 = np.zeros((m, 5, 1))
+    e1[:, 1, 0] = 1.0
+    row = np.linalg.solve(N, e1)[:, :, 0]                     # N symmetric: e1^T N^-1
+    G = np.einsum("ma,mpa->mp", row, WM) * wgt
     G[~ok] = 0.0
     ndot = nxk * dxs + nyk * dys
     scale = te[k] / hloc[k]                                   # d_2 = -s n.e + scale gamma'
