@@ -254,3 +254,26 @@ def test_sign_of_charge_does_not_change_force():
 def test_bad_charge(value, match):
     with pytest.raises((ValueError, TypeError), match=match):
         pbgrid.ConstantCharge(value)
+
+
+@pytest.mark.parametrize("pair", [pbgrid.PlatePair(10.0, 1.0), pbgrid.PlatePair(10.0, 1.0, 30.0),
+                                  pbgrid.PlatePair(3.0, 0.5, 60.0, thickness=0.2),
+                                  pbgrid.PlatePair(1.0, 0.1, 175.0)])
+def test_patch_build_equals_whole_grid_build(pair):
+    # build_charge_level builds the Neumann stencil on a patch around the plate; doing
+    # it on the whole grid must give the same level on every grid of the hierarchy.
+    from pbgrid import grid as G
+    c = make_coordinates(pair, 1 / 16)
+    for m in range(c.coarsenings + 1):
+        x, y, h = c.x[::2 ** m], c.y[::2 ** m], c.h * 2 ** m
+        patch = G.build_charge_level(pair, x, y, h, 3.0, 1.0)
+        whole = G._charge_patch(pair, x, y, h, 3.0, 1.0)
+        for name in ("cE", "cW", "cN", "cS", "cC", "b", "fixed", "tE", "tW", "tN", "tS",
+                     "volume_ratio"):
+            np.testing.assert_allclose(getattr(patch, name), getattr(whole, name),
+                                       rtol=1e-14, atol=1e-14, err_msg=name)
+        np.testing.assert_array_equal(patch.active, whole.active)
+        np.testing.assert_array_equal(patch.on_plate, whole.on_plate)
+        for name in ("i", "j", "opp", "across", "on_node", "a", "d0", "bx", "by"):
+            np.testing.assert_array_equal(getattr(patch.neumann, name),
+                                          getattr(whole.neumann, name), err_msg=name)

@@ -541,6 +541,12 @@ def _slit_length_in_box(p, direction, length, box):
     return max(0.0, r_max)
 
 
+# Nodes beyond the plate's bounding box in the patch `build_charge_level` works on, and
+# the frame of the patch (nodes next to its artificial edges) whose stencil is not kept.
+_PATCH_PAD = 5
+_PATCH_FRAME = 2
+
+
 def build_charge_level(pair: PlatePair, x: np.ndarray, y: np.ndarray, h: float, charge,
                        plate_guess: float = 0.0, outer_value=None) -> Level:
     """Rediscretise the operator with constant-charge plates (-du/dn = s on every face).
@@ -550,7 +556,116 @@ def build_charge_level(pair: PlatePair, x: np.ndarray, y: np.ndarray, h: float, 
     tests; for the two faces of a thin plate it is called with opposite normals).
     ``plate_guess`` fills the nodes on the plate, which are not unknowns; it is only a
     starting value for interpolation.
+
+    Only nodes next to the plate differ from the plain five-point stencil, so the
+    Neumann stencil is built on a patch around the plate (`_charge_patch`) and pasted
+    into the plain stencil of the whole grid (`_plain_level`); the result is the same as
+    building it on the whole grid (tested).
     """
+    nx, ny = x.size, y.size
+    xmin, xmax, ymin, ymax = pair.bounds
+    lo_i = max(0, int(np.searchsorted(x, xmin)) - _PATCH_PAD)
+    hi_i = min(nx, int(np.searchsorted(x, xmax)) + _PATCH_PAD + 1)
+    lo_j = max(0, int(np.searchsorted(y, ymin)) - _PATCH_PAD)
+    hi_j = min(ny, int(np.searchsorted(y, ymax)) + _PATCH_PAD + 1)
+    if lo_j <= _PATCH_FRAME:
+        lo_j = 0
+    if (lo_i, hi_i, lo_j, hi_j) == (0, nx, 0, ny):
+        level = _charge_patch(pair, x, y, h, charge, plate_guess, outer_value)
+    else:
+        level = _plain_level(x, y, h, outer_value)
+        patch = _charge_patch(pair, x[lo_i:hi_i], y[lo_j:hi_j], h, charge, plate_guess,
+                              outer_value)
+        _paste(level, patch, lo_i, hi_i, lo_j, hi_j)
+    windows = []
+    for cx, cy in pair.corners:
+        i, j = int(np.abs(x - cx).argmin()), int(np.abs(y - cy).argmin())
+        windows.append((i - END_WINDOW, i + END_WINDOW + 1, j - END_WINDOW, j + END_WINDOW + 1))
+    level.end_windows = np.array(windows, dtype=np.int64)
+    level.correction = _second_order_correction(pair, x, y, level.active, level.neumann)
+    return level
+
+
+def _plain_level(x, y, h, outer_value) -> Level:
+    """The five-point stencil without a plate, in the form `_charge_patch` gives
+    regular nodes (so that pasted and plain nodes agree exactly)."""
+    nx, ny = x.size, y.size
+    active = np.ones((nx, ny), dtype=np.uint8)
+    active[0, :] = active[-1, :] = 0
+    active[:, -1] = 0
+    act = active.astype(bool)
+    fixed = np.zeros((nx, ny))
+    if outer_value is not None:
+        i, j = np.nonzero(~act)
+        fixed[i, j] = outer_value(x[i], y[j])
+    dx, dy = np.diff(x), np.diff(y)
+    lE, lW = np.append(dx, dx[-1])[:, None], np.insert(dx, 0, dx[0])[:, None]
+    lN, lS = np.append(dy, dy[-1])[None, :], np.insert(dy, 0, dy[0])[None, :]
+    fS = np.broadcast_to(0.5 * lS, (nx, ny)).copy()
+    fS[:, 0] = 0.0                                   # the mirror row
+    wx = 0.5 * lE + 0.5 * lW
+    wy = 0.5 * lN + fS
+    c = {"E": np.broadcast_to(1.0 / (lE * wx), (nx, ny)).copy(),
+         "W": np.broadcast_to(1.0 / (lW * wx), (nx, ny)).copy(),
+         "N": 1.0 / (lN * wy), "S": 1.0 / (lS * wy)}
+    c["S"][:, 0] = 0.0
+    cC = ((c["E"] + c["W"]) + c["N"]) + c["S"]
+    b = np.zeros((nx, ny))
+    _fold_fixed(c, b, active, fixed)
+    for arr in (c["E"], c["W"], c["N"], c["S"], cC, b):
+        arr[~act] = 0.0
+    cC[~act] = 1.0
+    ones = np.ones((nx, ny))
+    level = Level(wx=_interpolation_weights(x), wy=_interpolation_weights(y),
+                  vx=_dual_widths(x), vy=_dual_widths(y), h=h, x=x, y=y,
+                  cE=c["E"], cW=c["W"], cN=c["N"], cS=c["S"], cC=cC, b=b, active=active,
+                  fixed=fixed, on_plate=np.zeros((nx, ny), dtype=bool), tE=ones,
+                  tW=ones.copy(), tN=ones.copy(), tS=ones.copy())
+    level.volume_ratio = ones.copy()
+    return level
+
+
+def _fold_fixed(c, b, active, fixed):
+    """Move couplings to fixed neighbours (the outer boundary) into b."""
+    step = {"E": (1, 0), "W": (-1, 0), "N": (0, 1), "S": (0, -1)}
+    for d in "EWNS":
+        sx, sy = step[d]
+        nb_fixed = np.roll(fixed, (-sx, -sy), axis=(0, 1))
+        nb_act = np.roll(active, (-sx, -sy), axis=(0, 1)).astype(bool)
+        to_b = (c[d] != 0.0) & ~nb_act
+        b[to_b] += c[d][to_b] * nb_fixed[to_b]
+        c[d][to_b] = 0.0
+
+
+def _paste(level: Level, patch: Level, i0, i1, j0, j1) -> None:
+    """Copy the patch's stencil into the whole grid's, but for the frame next to the
+    patch's artificial edges; shift the patch's arm indices to the whole grid."""
+    nx, ny = level.shape
+    f = _PATCH_FRAME
+    a0, a1 = (0 if i0 == 0 else f), (i1 - i0 if i1 == nx else i1 - i0 - f)
+    b0, b1 = (0 if j0 == 0 else f), (j1 - j0 if j1 == ny else j1 - j0 - f)
+    dst = (slice(i0 + a0, i0 + a1), slice(j0 + b0, j0 + b1))
+    src = (slice(a0, a1), slice(b0, b1))
+    for name in ("cE", "cW", "cN", "cS", "cC", "b", "active", "fixed", "on_plate", "tE",
+                 "tW", "tN", "tS", "volume_ratio"):
+        getattr(level, name)[dst] = getattr(patch, name)[src]
+    arms = patch.neumann
+    pny = patch.shape[1]
+
+    def shift(flat):
+        return np.where(flat >= 0, (flat // pny + i0) * ny + flat % pny + j0, -1)
+
+    arms.i = arms.i + i0
+    arms.j = arms.j + j0
+    arms.opp, arms.across, arms.on_node = (shift(arms.opp), shift(arms.across),
+                                           shift(arms.on_node))
+    level.neumann = arms
+
+
+def _charge_patch(pair: PlatePair, x: np.ndarray, y: np.ndarray, h: float, charge,
+                  plate_guess: float = 0.0, outer_value=None) -> Level:
+    """`build_charge_level`'s stencil on the grid x, y (a patch or the whole grid),
+    without the end windows and the second-order correction."""
     nx, ny = x.size, y.size
     t, seg = _charge_cuts(pair, x, y)
     on = _on_plate(pair, x, y)
@@ -695,32 +810,20 @@ def build_charge_level(pair: PlatePair, x: np.ndarray, y: np.ndarray, h: float, 
                 + s_of(px, py, np.array([-nnx]), np.array([-nny]))[0])
         b[i, j] += float(both) * ell / area
     # Fold couplings to fixed neighbours (the outer boundary) into b.
-    for d, axis, sgn in _ARMS:
-        sx, sy = step[d]
-        nb_fixed = np.roll(fixed, (-sx, -sy), axis=(0, 1))
-        nb_act = np.roll(active, (-sx, -sy), axis=(0, 1)).astype(bool)
-        to_b = (c[d] != 0.0) & ~nb_act
-        b[to_b] += c[d][to_b] * nb_fixed[to_b]
-        c[d][to_b] = 0.0
+    _fold_fixed(c, b, active, fixed)
     for arr in (c["E"], c["W"], c["N"], c["S"], cC, b):
         arr[~act] = 0.0
     cC[~act] = 1.0
-    windows = []
-    for cx, cy in pair.corners:
-        i, j = int(np.abs(x - cx).argmin()), int(np.abs(y - cy).argmin())
-        windows.append((i - END_WINDOW, i + END_WINDOW + 1, j - END_WINDOW, j + END_WINDOW + 1))
     # Cut fractions as the transfers and plots see them: 0 where an arm meets the plate.
     tf = {d: np.where(neumann[d], np.minimum(t[d], 1.0 - 1e-12), 1.0) for d in "EWNS"}
     level = Level(wx=_interpolation_weights(x), wy=_interpolation_weights(y),
                   vx=_dual_widths(x), vy=_dual_widths(y), h=h, x=x, y=y,
                   cE=c["E"], cW=c["W"], cN=c["N"], cS=c["S"], cC=cC, b=b, active=active,
-                  fixed=fixed, on_plate=on, tE=tf["E"], tW=tf["W"], tN=tf["N"], tS=tf["S"],
-                  end_windows=np.array(windows, dtype=np.int64))
+                  fixed=fixed, on_plate=on, tE=tf["E"], tW=tf["W"], tN=tf["N"], tS=tf["S"])
     vx, vy = _dual_widths(x), _dual_widths(y)
     level.volume_ratio = np.where(act, width[0] * width[1] / (vx[:, None] * vy[None, :]), 1.0)
     level.neumann = _neumann_arms(x, y, neumann, along, a, ne, te, tg, bpt, regular, length,
                                   width, s_of, step, on)
-    level.correction = _second_order_correction(pair, x, y, active, level.neumann)
     return level
 
 
