@@ -9,6 +9,10 @@ affect both alike. Reports the best and median wall time of each, V-cycles, unkn
 and the ratio charge / potential (the issue's budget is 1.5x). Level building (the
 Neumann stencil and the second-order boundary fit of inclined plates) is part of each
 solve, as it is for a user. JIT compilation is excluded by a warm-up solve per case.
+A second table (``--cycles``, default on) gives the V-cycles each needs and the
+asymptotic V-cycle factor of constant charge (the ratio of the last two residuals of a
+solve run to rtol 1e-9) at spacings 1/16, 1/32 and 1/64, because the cycle count, not
+the cost per cycle, decides the ratio.
 Writes a table to stdout and JSON to benchmarks/results/bench_charge.json.
 """
 
@@ -49,6 +53,8 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--out", type=Path, default=C.RESULTS / "bench_charge.json")
+    p.add_argument("--no-cycles", dest="cycles", action="store_false",
+                   help="skip the table of V-cycles against spacing")
     args = p.parse_args(argv)
     env = C.environment()
     rows = []
@@ -80,8 +86,34 @@ def main(argv=None) -> int:
     worst = max(r["ratio_median"] for r in rows)
     print(f"largest median ratio constant charge / constant potential: {worst:.2f} "
           f"({'within' if worst <= 1.5 else 'over'} the 1.5x budget)")
-    C.write_json({"environment": env, "rows": rows, "worst_median_ratio": worst}, args.out)
+    cycles = cycle_table() if args.cycles else []
+    C.write_json({"environment": env, "rows": rows, "worst_median_ratio": worst,
+                  "cycles": cycles}, args.out)
     return 0
+
+
+def cycle_table():
+    spacings = (1 / 16, 1 / 32, 1 / 64)
+    print("\nV-cycles constant potential / constant charge at the default tolerance, and "
+          "the constant-charge asymptotic V-cycle factor")
+    print(f"{'case':34s} " + " ".join(f"{'h 1/' + str(round(1 / h)):>18s}" for h in spacings))
+    out = []
+    for label, pair, s, _ in CASES:
+        charge = pbgrid.ConstantCharge(s)
+        potential = pbgrid.ConstantPotential(charge.isolated_potential)
+        cells = []
+        for h in spacings:
+            coords = make_coordinates(pair, h)
+            cp = pbgrid.solve(pair, potential, spacing=coords)
+            cc = pbgrid.solve(pair, charge, spacing=coords)
+            deep = pbgrid.solve(pair, charge, spacing=coords, rtol=1e-9, maxiter=40)
+            hist = deep.residual_history
+            factor = hist[-1] / hist[-2]
+            out.append({"case": label, "spacing": h, "cp_cycles": cp.iterations,
+                        "cc_cycles": cc.iterations, "cc_factor": factor})
+            cells.append(f"{cp.iterations}/{cc.iterations} ({factor:.3f})")
+        print(f"{label:34s} " + " ".join(f"{c:>18s}" for c in cells), flush=True)
+    return out
 
 
 if __name__ == "__main__":
