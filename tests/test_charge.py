@@ -222,6 +222,15 @@ def test_multigrid_factor_bounded_for_charge(angle):
     assert worst[-1] <= worst[0] + 0.05
 
 
+@pytest.mark.xfail(strict=True, reason="known defect (issue 4): at 90 deg the constant-charge "
+                   "V-cycle factor grows under refinement, 0.067 at h 1/16 to 0.153 at 1/64")
+def test_multigrid_factor_does_not_grow_to_h_one_sixty_fourth():
+    # The budget test above stops at h 1/32; the slow component shows beyond it.
+    pair = pbgrid.PlatePair(10.0, 1.0, 90.0)
+    coarse, fine = (cycle_factors(pair, 5.0, h).max() for h in (1 / 16, 1 / 64))
+    assert fine <= coarse + 0.03
+
+
 def test_surface_potential_report():
     pair = pbgrid.PlatePair(4.0, 1.0, 30.0)
     cp = pbgrid.solve(pair, pbgrid.ConstantPotential(2.5), spacing=1 / 16)
