@@ -382,15 +382,20 @@ def build_level(pair: PlatePair, x: np.ndarray, y: np.ndarray, h: float, plate_v
     for c in (cE, cW, cN, cS, cC, b):
         c[~keep] = 0.0
     cC[~keep] = 1.0
-    windows = []
-    for cx, cy in pair.corners:
-        i, j = int(np.abs(x - cx).argmin()), int(np.abs(y - cy).argmin())
-        windows.append((i - END_WINDOW, i + END_WINDOW + 1, j - END_WINDOW, j + END_WINDOW + 1))
     wx, vx = _interpolation_weights(x), _dual_widths(x)
     wy, vy = _interpolation_weights(y), _dual_widths(y)
     return Level(wx=wx, wy=wy, vx=vx, vy=vy, h=h, x=x, y=y, cE=cE, cW=cW, cN=cN, cS=cS, cC=cC, b=b, active=active,
                  fixed=fixed, on_plate=on, tE=tE, tW=tW, tN=tN, tS=tS,
-                 end_windows=np.array(windows, dtype=np.int64))
+                 end_windows=_end_windows(pair, x, y))
+
+
+def _end_windows(pair: PlatePair, x, y) -> np.ndarray:
+    """(i0, i1, j0, j1) of the local-relaxation window around each plate corner."""
+    windows = []
+    for cx, cy in pair.corners:
+        i, j = int(np.abs(x - cx).argmin()), int(np.abs(y - cy).argmin())
+        windows.append((i - END_WINDOW, i + END_WINDOW + 1, j - END_WINDOW, j + END_WINDOW + 1))
+    return np.array(windows, dtype=np.int64)
 
 
 def _interpolation_weights(c):
@@ -577,11 +582,7 @@ def build_charge_level(pair: PlatePair, x: np.ndarray, y: np.ndarray, h: float, 
         patch = _charge_patch(pair, x[lo_i:hi_i], y[lo_j:hi_j], h, charge, plate_guess,
                               outer_value)
         _paste(level, patch, lo_i, hi_i, lo_j, hi_j)
-    windows = []
-    for cx, cy in pair.corners:
-        i, j = int(np.abs(x - cx).argmin()), int(np.abs(y - cy).argmin())
-        windows.append((i - END_WINDOW, i + END_WINDOW + 1, j - END_WINDOW, j + END_WINDOW + 1))
-    level.end_windows = np.array(windows, dtype=np.int64)
+    level.end_windows = _end_windows(pair, x, y)
     level.correction = _second_order_correction(pair, x, y, level.active, level.neumann)
     return level
 
