@@ -222,13 +222,39 @@ def test_multigrid_factor_bounded_for_charge(angle):
     assert worst[-1] <= worst[0] + 0.05
 
 
-@pytest.mark.xfail(strict=True, reason="known defect (issue 4): at 90 deg the constant-charge "
-                   "V-cycle factor grows under refinement, 0.067 at h 1/16 to 0.153 at 1/64")
 def test_multigrid_factor_does_not_grow_to_h_one_sixty_fourth():
-    # The budget test above stops at h 1/32; the slow component shows beyond it.
+    # The budget test above stops at h 1/32; the slow component shows beyond it. Without
+    # the band relaxation along the plate (multigrid.relax_band) the factor grew from
+    # 0.067 at h 1/16 to 0.153 at 1/64; with it, 0.069 and 0.088.
     pair = pbgrid.PlatePair(10.0, 1.0, 90.0)
     coarse, fine = (cycle_factors(pair, 5.0, h).max() for h in (1 / 16, 1 / 64))
     assert fine <= coarse + 0.03
+
+
+def test_band_relaxation_solves_the_band_on_its_full_equations():
+    # An inclined plate, so that the band holds rows with extra couplings.
+    from pbgrid import multigrid as MG
+    pair = pbgrid.PlatePair(3.0, 0.8, 35.0)
+    lev = build_levels(pair, 1.5, 1 / 16, margin=3.0, charge=3.0)[0]
+    rows, indptr, indices, data, c0 = MG._band(lev)
+    corr = lev.correction
+    assert corr is not None and np.isin(corr.rows, rows).all()
+    cut = (lev.tE < 1) | (lev.tW < 1) | (lev.tN < 1) | (lev.tS < 1)
+    assert np.isin(np.flatnonzero(cut & (lev.active != 0)), rows).all()
+    assert (lev.active.ravel()[rows] != 0).all()
+    rng = np.random.default_rng(5)
+    u = np.where(lev.active != 0, rng.uniform(0.5, 2.0, lev.shape), lev.fixed)
+    f = np.zeros(lev.shape)
+    r = np.zeros(lev.shape)
+    MG.residual(lev, u, f, r)
+    before = np.abs(r.ravel()[rows]).max()
+    outside = np.setdiff1d(np.flatnonzero(lev.active != 0), rows)
+    kept = u.ravel()[outside].copy()
+    MG.relax_band(lev, u, f, sweeps=400)
+    MG.residual(lev, u, f, r)
+    # The band's equations (extra couplings included) are solved, nothing else moved.
+    assert np.abs(r.ravel()[rows]).max() < 1e-8 * before
+    np.testing.assert_array_equal(u.ravel()[outside], kept)
 
 
 def test_surface_potential_report():

@@ -195,6 +195,16 @@ def charge_level():
     return lev
 
 
+def test_row_values_match_reference(charge_level):
+    lev = charge_level
+    u = np.random.default_rng(4).uniform(0.0, 2.0, lev.shape)
+    c = lev.correction
+    got = np.empty(c.rows.size)
+    K.row_values(u, c.matrix.indptr, c.matrix.indices, c.matrix.data, c.c0, got)
+    np.testing.assert_allclose(got, R.row_values(u, c.matrix, c.c0), rtol=1e-13, atol=1e-13)
+    assert np.abs(got).max() > 0.0
+
+
 def test_relax_rows_matches_reference(charge_level):
     lev = charge_level
     rng = np.random.default_rng(3)

@@ -146,6 +146,11 @@ def weight_sums_at(cE, cW, cN, cS, active, wx, wy, ii, jj):
                      for i, j in zip(ii, jj)])
 
 
+def row_values(u, matrix, c0):
+    """matrix @ u.ravel() + c0 for a scipy CSR matrix."""
+    return matrix @ u.ravel() + c0
+
+
 def relax_rows(u, f, cE, cW, cN, cS, cC, b, rows, matrix, c0, sweeps, maxstep):
     """Gauss-Seidel in order over the listed nodes on the five-point equation plus the
     extra couplings matrix @ u.ravel() + c0 (a scipy CSR matrix, one row per node)."""

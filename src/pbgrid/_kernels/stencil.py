@@ -153,6 +153,18 @@ def norm2(r, active, h):
 
 
 @njit
+def row_values(u, indptr, indices, data, c0, out):
+    """out[k] = sum(data[q] * u.flat[indices[q]]) + c0[k], q over row k of the CSR arrays:
+    the extra couplings of some rows (see `relax_rows`)."""
+    src = u.ravel()
+    for k in range(out.size):
+        v = c0[k]
+        for q in range(indptr[k], indptr[k + 1]):
+            v += data[q] * src[indices[q]]
+        out[k] = v
+
+
+@njit
 def relax_rows(u, f, cE, cW, cN, cS, cC, b, rows, indptr, indices, data, c0, sweeps,
                maxstep):
     """Gauss-Seidel over a list of nodes whose equations have extra couplings.
