@@ -30,8 +30,11 @@ ON_PLATE = 1e-7
 # Default distance from the plate to the outer boundary (Debye lengths). The error
 # from the u = 0 far condition decays like exp(-2 margin) near the plates.
 DEFAULT_MARGIN = 7.0
-# Half-width, in cells, of the window of extra relaxation around each plate corner.
+# Half-width, in cells, of the window of extra relaxation around each plate corner,
+# and the same for constant-charge plates, whose tips leave a slowly converging error
+# over a wider zone (most of the residual after a V-cycle lies 8-32 cells from them).
 END_WINDOW = 8
+CHARGE_END_WINDOW = 16
 
 
 @dataclass
@@ -389,12 +392,24 @@ def build_level(pair: PlatePair, x: np.ndarray, y: np.ndarray, h: float, plate_v
                  end_windows=_end_windows(pair, x, y))
 
 
-def _end_windows(pair: PlatePair, x, y) -> np.ndarray:
-    """(i0, i1, j0, j1) of the local-relaxation window around each plate corner."""
+def _end_windows(pair: PlatePair, x, y, half: int | None = None) -> np.ndarray:
+    """(i0, i1, j0, j1) of the local-relaxation window around each plate corner,
+    ``half`` (default `END_WINDOW`) cells to each side."""
+    half = END_WINDOW if half is None else half
     windows = []
     for cx, cy in pair.corners:
         i, j = int(np.abs(x - cx).argmin()), int(np.abs(y - cy).argmin())
-        windows.append((i - END_WINDOW, i + END_WINDOW + 1, j - END_WINDOW, j + END_WINDOW + 1))
+        box = [i - half, i + half + 1, j - half, j + half + 1]
+        # Overlapping windows (the corners at one end of a thick plate) become their
+        # bounding box, so that no node is relaxed twice as often as the others.
+        for other in windows:
+            if (box[0] < other[1] and other[0] < box[1] and box[2] < other[3]
+                    and other[2] < box[3]):
+                other[:] = [min(box[0], other[0]), max(box[1], other[1]),
+                            min(box[2], other[2]), max(box[3], other[3])]
+                break
+        else:
+            windows.append(box)
     return np.array(windows, dtype=np.int64)
 
 
@@ -582,7 +597,7 @@ def build_charge_level(pair: PlatePair, x: np.ndarray, y: np.ndarray, h: float, 
         patch = _charge_patch(pair, x[lo_i:hi_i], y[lo_j:hi_j], h, charge, plate_guess,
                               outer_value)
         _paste(level, patch, lo_i, hi_i, lo_j, hi_j)
-    level.end_windows = _end_windows(pair, x, y)
+    level.end_windows = _end_windows(pair, x, y, CHARGE_END_WINDOW)
     level.correction = _second_order_correction(pair, x, y, level.active, level.neumann)
     return level
 

@@ -28,6 +28,10 @@ EXTRA_SWEEPS = 2
 # band's half-width in nodes from the nodes whose arms end on the plate.
 BAND_SWEEPS = 10
 BAND_WIDTH = 2
+# The same after the full-multigrid interpolation, once per level: its error along a
+# long plate needs more passes (at 90 deg and h 1/64 the first V-cycle then reduces the
+# residual to 0.03 of the truncation error, not 0.75).
+FMG_BAND_SWEEPS = 50
 
 
 def _extra(lev: Level, u):
@@ -166,7 +170,7 @@ def _band(lev: Level):
     return cached
 
 
-def relax_band(lev: Level, u, f, sweeps: int = BAND_SWEEPS) -> None:
+def relax_band(lev: Level, u, f, sweeps: int | None = None) -> None:
     """Constant charge: ``sweeps`` Gauss-Seidel passes over the nodes along the plate.
 
     Interpolation next to a charged wall is poor: the potential is steep there, its
@@ -179,6 +183,7 @@ def relax_band(lev: Level, u, f, sweeps: int = BAND_SWEEPS) -> None:
     band = _band(lev)
     if band is None:
         return
+    sweeps = BAND_SWEEPS if sweeps is None else sweeps
     rows, indptr, indices, data, c0 = band
     K.relax_rows(u, f, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, rows, indptr, indices,
                  data, c0, sweeps, 1.0)
