@@ -195,6 +195,28 @@ def charge_level():
     return lev
 
 
+@pytest.mark.parametrize("pair", [pbgrid.PlatePair(2.0, 0.5, 40.0),
+                                  pbgrid.PlatePair(2.0, 0.5, 60.0, thickness=0.2)],
+                         ids=["thin 40 deg", "thick 60 deg"])
+def test_tangential_weights_match_reference(pair):
+    from pbgrid._kernels import fit as F
+    lev = build_levels(pair, 1.5, 1 / 8, margin=2.0, charge=3.0)[0]
+    a = lev.neumann
+    args = (lev.x, lev.y, lev.active, a.i, a.j, a.bx, a.by, a.nx, a.ny, a.length)
+    # Every other column inactive: fits with too few nodes are rejected too.
+    sparse_active = lev.active.copy()
+    sparse_active[::2, :] = 0
+    for active in (lev.active, sparse_active):
+        args = (lev.x, lev.y, active) + args[3:]
+        weights, ok = np.empty((a.i.size, 25)), np.empty(a.i.size, dtype=bool)
+        F.tangential_weights(*args, weights, ok)
+        expected, expected_ok = R.tangential_weights(*args)
+        np.testing.assert_array_equal(ok, expected_ok)
+        assert ok.sum() > 10
+        np.testing.assert_allclose(weights, expected, rtol=1e-9, atol=1e-9)
+    assert (~ok).sum() > 0 and not weights[~ok].any()
+
+
 def test_row_values_match_reference(charge_level):
     lev = charge_level
     u = np.random.default_rng(4).uniform(0.0, 2.0, lev.shape)

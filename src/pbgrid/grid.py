@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._kernels import fit as F
 from .geometry import PlatePair
 
 __all__ = ["Level", "Coordinates", "make_coordinates", "build_levels", "build_charge_level"]
@@ -30,10 +31,14 @@ ON_PLATE = 1e-7
 # Default distance from the plate to the outer boundary (Debye lengths). The error
 # from the u = 0 far condition decays like exp(-2 margin) near the plates.
 DEFAULT_MARGIN = 7.0
-# Half-width, in cells, of the window of extra relaxation around each plate corner,
-# and the same for constant-charge plates, whose tips leave a slowly converging error
-# over a wider zone (most of the residual after a V-cycle lies 8-32 cells from them).
+# Half-width, in cells, of the window of extra relaxation around each plate corner.
 END_WINDOW = 8
+# Constant-charge plates leave a slowly converging error over a wider zone around their
+# tips (most of the residual after a V-cycle lies 8-32 cells from them at h 1/32): their
+# windows reach CHARGE_WINDOW Debye lengths, from END_WINDOW up to CHARGE_END_WINDOW
+# cells (measured: 16 cells on the two finest levels saves the cycle at 30 deg; on the
+# coarser ones it only costs time).
+CHARGE_WINDOW = 1.0
 CHARGE_END_WINDOW = 16
 
 
@@ -597,7 +602,8 @@ def build_charge_level(pair: PlatePair, x: np.ndarray, y: np.ndarray, h: float, 
         patch = _charge_patch(pair, x[lo_i:hi_i], y[lo_j:hi_j], h, charge, plate_guess,
                               outer_value)
         _paste(level, patch, lo_i, hi_i, lo_j, hi_j)
-    level.end_windows = _end_windows(pair, x, y, CHARGE_END_WINDOW)
+    half = min(CHARGE_END_WINDOW, max(END_WINDOW, int(round(CHARGE_WINDOW / h))))
+    level.end_windows = _end_windows(pair, x, y, half)
     level.correction = _second_order_correction(pair, x, y, level.active, level.neumann)
     return level
 
@@ -888,11 +894,11 @@ def _neumann_arms(x, y, neumann, along, a, ne, te, tg, bpt, regular, length, wid
     return NeumannArms(**cat)
 
 
-# Offsets of the nodes a second-order boundary derivative is fitted to.
+# Offsets of the nodes a second-order boundary derivative is fitted to, in the order
+# of `pbgrid._kernels.fit` (p = (di + 2) * 5 + (dj + 2)).
 _FIT = [(di, dj) for di in range(-2, 3) for dj in range(-2, 3)]
-# Fewest usable nodes for a fit, and the distance (in cells) from a plate corner inside
-# which the low-order derivative is kept (the field is singular there).
-_FIT_MIN = 8
+# The distance (in cells) from a plate corner inside which the low-order derivative is
+# kept (the field is singular there).
 _FIT_CORNER = 2.0
 
 
@@ -922,36 +928,17 @@ def _second_order_correction(pair: PlatePair, x, y, active, arms: NeumannArms):
         return None
     k = np.nonzero(use)[0]
     m = k.size
+    # gamma' = sum_p G[p] (u_p + s n . delta_p) / hloc: the fit's tangential derivative
+    # (a weighted least-squares quadratic, `pbgrid._kernels.fit`).
+    G = np.empty((m, 25))
+    ok = np.empty(m, dtype=np.bool_)
+    F.tangential_weights(x, y, active, arms.i[k], arms.j[k], arms.bx[k], arms.by[k],
+                         arms.nx[k], arms.ny[k], hloc[k], G, ok)
     off = np.array(_FIT)
-    I = arms.i[k, None] + off[None, :, 0]
-    J = arms.j[k, None] + off[None, :, 1]
-    inside = (I >= 0) & (I < nx) & (J >= 0) & (J < ny)
-    Ic, Jc = np.clip(I, 0, nx - 1), np.clip(J, 0, ny - 1)
-    dxs = x[Ic] - arms.bx[k, None]
-    dys = y[Jc] - arms.by[k, None]
-    nxk, nyk = arms.nx[k, None], arms.ny[k, None]
-    valid = inside & (active[Ic, Jc] != 0) & (nxk * dxs + nyk * dys > 1e-9 * hloc[k, None])
-    # Scaled local coordinates and the weights.
-    hx = np.abs(x[np.clip(arms.i[k] + 1, 0, nx - 1)] - x[np.clip(arms.i[k] - 1, 0, nx - 1)]) / 2
-    hy = np.abs(y[np.clip(arms.j[k] + 1, 0, ny - 1)] - y[np.clip(arms.j[k] - 1, 0, ny - 1)]) / 2
-    xi, eta = dxs / hx[:, None], dys / hy[:, None]
-    wgt = np.where(valid, np.exp(-0.25 * (xi ** 2 + eta ** 2)), 0.0)
-    tdot = (-nyk * dxs + nxk * dys) / hloc[k, None]          # tau . delta, scaled
-    M = np.stack([np.ones_like(xi), tdot, xi ** 2, xi * eta, eta ** 2], axis=2)
-    WM = wgt[:, :, None] * M
-    ok = valid.sum(axis=1) >= _FIT_MIN
-    # Normal equations (5 x 5 per arm; the scaled basis keeps them well conditioned):
-    # gamma' = row 1 of N^-1 (WM)^T applied to W (u + s n.delta).
-    N = np.einsum("mpa,mpb->mab", WM, WM)
-    ev = np.linalg.eigvalsh(N)
-    ok &= ev[:, 0] > 1e-12 * ev[:, -1]
-    N[~ok] = np.eye(5)
-    e1 = np.zeros((m, 5, 1))
-    e1[:, 1, 0] = 1.0
-    row = np.linalg.solve(N, e1)[:, :, 0]                     # N symmetric: e1^T N^-1
-    G = np.einsum("ma,mpa->mp", row, WM) * wgt
-    G[~ok] = 0.0
-    ndot = nxk * dxs + nyk * dys
+    Ic = np.clip(arms.i[k, None] + off[None, :, 0], 0, nx - 1)
+    Jc = np.clip(arms.j[k, None] + off[None, :, 1], 0, ny - 1)
+    ndot = (arms.nx[k, None] * (x[Ic] - arms.bx[k, None])
+            + arms.ny[k, None] * (y[Jc] - arms.by[k, None]))
     scale = te[k] / hloc[k]                                   # d_2 = -s n.e + scale gamma'
     w = arms.width[k]
     rows, cols, vals = [], [], []
@@ -974,11 +961,13 @@ def _second_order_correction(pair: PlatePair, x, y, active, arms: NeumannArms):
     for col, val in ((Pk, c_opp / wk), (opp, -c_opp / wk), (Pk, -c_acr / wk), (acr, c_acr / wk)):
         sel = (col >= 0) & (val != 0.0)
         rows.append(Pk[sel]); cols.append(col[sel]); vals.append(val[sel])
-    C = sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                          shape=(nx * ny, nx * ny))
-    C.sum_duplicates()
-    used = np.nonzero(np.diff(C.indptr))[0]
-    compact = C[used]
+    rows = np.concatenate(rows)
+    if rows.size == 0:
+        return None
+    used, at = np.unique(rows, return_inverse=True)
+    compact = sparse.csr_matrix((np.concatenate(vals), (at, np.concatenate(cols))),
+                                shape=(used.size, nx * ny))
+    compact.sum_duplicates()
     compact.sort_indices()
     return ExtraCouplings(rows=used.astype(np.int64), matrix=compact, c0=c0[used])
 

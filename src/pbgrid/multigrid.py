@@ -28,9 +28,10 @@ EXTRA_SWEEPS = 2
 # band's half-width in nodes from the nodes whose arms end on the plate.
 BAND_SWEEPS = 10
 BAND_WIDTH = 2
-# The same after the full-multigrid interpolation, once per level: its error along a
-# long plate needs more passes (at 90 deg and h 1/64 the first V-cycle then reduces the
-# residual to 0.03 of the truncation error, not 0.75).
+# The same after the full-multigrid interpolation onto the finest level: its error
+# along a long plate needs more passes (at 90 deg and h 1/64 the first V-cycle then
+# reduces the residual to 0.03 of the truncation error, not 0.75); coarser levels of
+# the full-multigrid pass take BAND_SWEEPS.
 FMG_BAND_SWEEPS = 50
 
 

@@ -334,7 +334,8 @@ def _solve_fas(levels, f, rtol, atol, maxiter, presmooth, postsmooth, callback,
         MG.interpolate(lev, ws.u[k + 1], ws.u[k])
         inactive = lev.active == 0
         ws.u[k][inactive] = lev.fixed[inactive]
-        MG.relax_band(lev, ws.u[k], ws.f[k], MG.FMG_BAND_SWEEPS)
+        MG.relax_band(lev, ws.u[k], ws.f[k],
+                      MG.FMG_BAND_SWEEPS if k == 0 or nested else MG.BAND_SWEEPS)
         if k == 0 or nested:
             results.append(_cycle_to_tolerance(levels, ws, k, rtol, atol, maxiter, presmooth,
                                                postsmooth, callback if k == 0 else None))

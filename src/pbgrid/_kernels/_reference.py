@@ -167,3 +167,42 @@ def relax_rows(u, f, cE, cW, cN, cS, cC, b, rows, matrix, c0, sweeps, maxstep):
             diag = max(cC[i, j] + dense[k, p], 0.25 * cC[i, j])
             u[i, j] += np.clip(r / (diag + np.cosh(u[i, j])), -maxstep, maxstep)
     return u
+
+
+def tangential_weights(x, y, active, ai, aj, bx, by, nx_, ny_, hloc, fit_min=8,
+                       pivot_min=1e-12):
+    """The boundary fit of `pbgrid._kernels.fit` with numpy's least squares per arm:
+    returns (weights (m, 25), ok (m,))."""
+    m = ai.size
+    weights = np.zeros((m, 25))
+    ok = np.zeros(m, dtype=bool)
+    for k in range(m):
+        i, j = ai[k], aj[k]
+        hx = abs(x[min(i + 1, x.size - 1)] - x[max(i - 1, 0)]) / 2
+        hy = abs(y[min(j + 1, y.size - 1)] - y[max(j - 1, 0)]) / 2
+        rows, w, used = [], [], []
+        for p in range(25):
+            ii, jj = i + p // 5 - 2, j + p % 5 - 2
+            if not (0 <= ii < x.size and 0 <= jj < y.size) or active[ii, jj] == 0:
+                continue
+            dx, dy = x[ii] - bx[k], y[jj] - by[k]
+            if nx_[k] * dx + ny_[k] * dy <= 1e-9 * hloc[k]:
+                continue
+            xi, eta = dx / hx, dy / hy
+            rows.append([1.0, (-ny_[k] * dx + nx_[k] * dy) / hloc[k], xi ** 2, xi * eta,
+                         eta ** 2])
+            w.append(np.exp(-0.25 * (xi ** 2 + eta ** 2)))
+            used.append(p)
+        if len(used) < fit_min:
+            continue
+        WM = np.array(w)[:, None] * np.array(rows)
+        N = WM.T @ WM
+        ev = np.linalg.eigvalsh(N)
+        if ev[0] <= pivot_min * ev[-1]:
+            continue
+        # The tangential coefficient of the weighted least-squares fit to values v is
+        # e_1 . N^-1 (WM)^T W v.
+        coef = np.linalg.solve(N, np.eye(5)[1]) @ WM.T * np.array(w)
+        weights[k, used] = coef
+        ok[k] = True
+    return weights, ok
