@@ -148,6 +148,26 @@ def test_force_converges_at_order_one_and_a_half(angle):
     assert fitted_order(hs[1:], differences) >= 1.5
 
 
+@pytest.mark.parametrize("config", [(3.0, 0.5, 60.0, 0.2, "charge"),
+                                    (4.0, 1.0, 20.0, 0.3, "charge"),
+                                    (3.0, 0.5, 60.0, 0.2, "potential")],
+                         ids=["charge 60 deg", "charge 20 deg", "potential 60 deg"])
+def test_thick_inclined_force_converges_at_order_one_and_a_half(config):
+    """Thick plates' convex corners make the field singular (r^(2/3)); the grid grades
+    their cells like h^2 (`pbgrid.grid.CORNER_LENGTH`), which restores the order (on
+    grids with corner cells ~h it was 1.2-1.4; now about 2.2)."""
+    L, D, angle, t, kind = config
+    pair = pbgrid.PlatePair(L, D, angle, thickness=t)
+    surface = (pbgrid.ConstantCharge(3.0) if kind == "charge"
+               else pbgrid.ConstantPotential(gallery.grahame_potential(3.0)))
+    sols = solve_ladder(pair, surface, 1 / 8, count=5)[::-1]
+    hs = np.array([sol.spacing for sol in sols])
+    totals = np.array([midplane_force(sol).total for sol in sols])
+    differences = np.abs(np.diff(totals))
+    assert np.all(differences[1:] < differences[:-1])          # monotone convergence
+    assert fitted_order(hs[1:], differences) >= 1.5
+
+
 CONFIGS = [(4.0, 1.0, 0.0, 0.0), (4.0, 1.0, 30.0, 0.0), (3.0, 0.5, 60.0, 0.0),
            (4.0, 1.0, 20.0, 0.3)]
 

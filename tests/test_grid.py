@@ -98,6 +98,36 @@ def test_refinement_nests():
     assert all(lev.x.size == (levels[0].x.size - 1) // 2**m + 1 for m, lev in enumerate(levels))
 
 
+@pytest.mark.parametrize("angle", [0.0, 30.0, 60.0])
+def test_thick_plate_corners_are_graded_like_h_squared(angle):
+    from pbgrid.grid import CORNER_LENGTH
+    pair = pbgrid.PlatePair(3.0, 0.5, angle, thickness=0.2)
+    grids = [make_coordinates(pair, CORNER_LENGTH / 4)]
+    for _ in range(2):
+        grids.append(grids[-1].refined())
+    assert not any(c.nested for c in grids)
+
+    def corner_cell(c):
+        """The smallest cell touching a corner, over both axes and all corners."""
+        out = np.inf
+        for cx, cy in pair.corners:
+            for lines, v in ((c.x, cx), (c.y, cy)):
+                k = int(np.abs(lines - v).argmin())
+                assert abs(lines[k] - v) < 1e-12          # every corner on grid lines
+                out = min(out, np.diff(lines[max(k - 1, 0):k + 2]).min())
+        return out
+
+    sizes = [corner_cell(c) for c in grids]
+    for coarse, fine, a, b in zip(sizes, sizes[1:], grids, grids[1:]):
+        assert b.h == a.h / 2 and b.coarsenings == a.coarsenings + 1
+        assert coarse / fine == pytest.approx(4.0, rel=0.2)
+    # Away from the corners the cells still halve: the nominal spacing is unchanged.
+    assert np.diff(grids[-1].x).max() == pytest.approx(np.diff(grids[0].x).max() / 4, rel=0.2)
+    # Thin plates keep the bisected, nested ladder.
+    thin = make_coordinates(pbgrid.PlatePair(3.0, 0.5, angle), 1 / 8)
+    assert thin.nested and np.array_equal(thin.refined().x[::2], thin.x)
+
+
 @pytest.mark.parametrize("angle", [0.0, 25.0, 90.0])
 def test_shortley_weller_exact_for_quadratics_thick_plate(angle):
     """The same exactness with a rectangular plate: nodes inside it are fixed, and every

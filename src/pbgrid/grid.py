@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 
@@ -99,16 +100,31 @@ class Coordinates:
     The plate ends' coordinates are grid lines; cells are graded from the plate ends and
     the gap outwards (see `make_coordinates`). Level m takes every 2**m-th line, so ``h``
     (the nominal spacing) doubles exactly from level to level; `refined` bisects every
-    cell, so a refinement ladder is self-similar and keeps the ends on nodes.
+    cell, so a refinement ladder is self-similar and keeps the ends on nodes. Thick
+    plates are the exception: their corner cells shrink like h^2, so `refined` rebuilds
+    the grid for h/2 (``nested`` is False and a ladder is solved grid by grid).
     """
 
     x: np.ndarray
     y: np.ndarray
     h: float
     coarsenings: int
+    # Corner-graded grids (thick plates): remake(h, fine) builds the grid for spacing h;
+    # `refined` then rebuilds instead of bisecting (the grid is not self-similar).
+    remake: object = field(default=None, repr=False, compare=False)
+    fine_ratio: float = field(default=1.0, repr=False, compare=False)
+
+    @property
+    def nested(self) -> bool:
+        """True when `refined` bisects every cell (the coarser grid is a level of it)."""
+        return self.remake is None
 
     def refined(self) -> "Coordinates":
-        """The same grid with every cell halved (one more level below it)."""
+        """The grid for half the spacing: every cell halved (one more level below it),
+        or, for a corner-graded grid, rebuilt with the corner cells quartered."""
+        if self.remake is not None:
+            h = self.h / 2.0
+            return self.remake(h, fine=self.fine_ratio * h)
         def halve(c):
             out = np.empty(2 * c.size - 1)
             out[::2] = c
@@ -149,6 +165,15 @@ GRADING = 1.0
 # spacing: the potential there is small and smooth.
 FAR_START = 2.0
 FAR_FACTOR = 4.0
+# Thick plates: cells at the corners are fine * min(1, h / CORNER_LENGTH) (~h^2 once h is
+# below CORNER_LENGTH Debye lengths) and grow by CORNER_GRADING h per Debye length. A
+# convex corner makes the field singular like r^(2/3), which with corner cells ~h spreads
+# an O(h^(4/3)) error into the force (measured: order 1.2-1.4, constant charge and
+# potential alike); with cells ~h^2 the order is 2 (L 3, D 0.5, 60 deg, thickness 0.2,
+# s 3, h 1/8..1/128: fitted 2.25 against 1.23), for about twice the nodes. Thin plates
+# are not graded: there it made constant charge converge erratically (measured).
+CORNER_LENGTH = 0.25
+CORNER_GRADING = 4.0
 
 
 def _distance(t, intervals):
@@ -158,12 +183,15 @@ def _distance(t, intervals):
     return d
 
 
-def _spacing(t, h, fine, foci, extent, far_factor=FAR_FACTOR):
-    """Target cell size at coordinate(s) t: ``fine`` on the focus intervals (plate ends,
-    gap), growing with distance up to h within ``extent`` (the plate's range) and on up
-    to FAR_FACTOR h outside it."""
+def _spacing(t, h, foci, extent, far_factor=FAR_FACTOR):
+    """Target cell size at coordinate(s) t: each focus interval (lo, hi, fine, rate)
+    (plate ends, gap) asks for ``fine`` on it, growing by rate h per Debye length away
+    from it; at most h within ``extent`` (the plate's range), and on up to FAR_FACTOR h
+    outside it."""
     t = np.asarray(t, dtype=float)
-    g = np.minimum(1.0, fine / h + GRADING * _distance(t, foci))
+    g = np.ones(np.shape(t))
+    for lo, hi, fine, rate in foci:
+        g = np.minimum(g, fine / h + rate * _distance(t, [(lo, hi)]))
     lo, hi = extent
     far = _distance(t, [(lo - FAR_START, hi + FAR_START)])
     return h * np.minimum(far_factor, g + GRADING * far)
@@ -175,7 +203,7 @@ def _lines(breaks, h, fine, foci, extent, far_factor):
     lines = [np.array([breaks[0]])]
     for a, b in zip(breaks[:-1], breaks[1:]):
         t = np.linspace(a, b, 64 * max(1, int(math.ceil((b - a) / fine))) + 1)
-        inv = 1.0 / _spacing(t, h, fine, foci, extent, far_factor)
+        inv = 1.0 / _spacing(t, h, foci, extent, far_factor)
         xi = np.concatenate([[0.0], np.cumsum(0.5 * (inv[1:] + inv[:-1]) * np.diff(t))])
         n = 2 * max(1, round(xi[-1] / 2))     # even, so the box can be padded symmetrically
         nodes = np.interp(np.linspace(0.0, xi[-1], n + 1), xi, t)
@@ -184,18 +212,19 @@ def _lines(breaks, h, fine, foci, extent, far_factor):
     return np.concatenate(lines)
 
 
-def _margin_lines(start, direction, length, h, fine, foci, extent, far_factor):
+def _margin_lines(start, direction, length, h, foci, extent, far_factor):
     """Lines from ``start`` (excluded) outwards over ``length``, cells growing."""
     out = []
     t = start
     while abs(t - start) < length:
-        t = t + direction * float(_spacing(t, h, fine, foci, extent, far_factor))
+        t = t + direction * float(_spacing(t, h, foci, extent, far_factor))
         out.append(t)
     return np.array(out)
 
 
 def make_coordinates(pair: PlatePair, spacing: float, margin: float = DEFAULT_MARGIN,
-                     fine: float | None = None, far_factor: float = FAR_FACTOR) -> Coordinates:
+                     fine: float | None = None, far_factor: float = FAR_FACTOR,
+                     corner_fine: float | None = None) -> Coordinates:
     """Grid lines through the plate's ends, about ``spacing`` apart, ``margin`` around it.
 
     The near end (0, gap/2) becomes a node and so does the far end (where it is more
@@ -211,23 +240,36 @@ def make_coordinates(pair: PlatePair, spacing: float, margin: float = DEFAULT_MA
     from there cells grow (`GRADING`) up to ``spacing``, and beyond the plate's extent up
     to ``far_factor`` (default `FAR_FACTOR`) times it; ``fine`` = ``spacing`` and
     ``far_factor`` = 1 give a uniform grid. A small gap thus costs rows and columns near
-    it, not a fine grid everywhere.
+    it, not a fine grid everywhere. The corners of a thick plate get cells of
+    ``corner_fine``, by default fine * min(1, spacing / `CORNER_LENGTH`), growing by
+    `CORNER_GRADING` spacing per Debye length; all corners are then grid lines.
     """
     h = float(spacing)
     fine = h * min(1.0, 2.0 * pair.gap) if fine is None else min(h, float(fine))
+    # Thick plates: the convex corners make the field singular (r^(2/3)); with corner
+    # cells of size ~h the error they spread is O(h^(4/3)). Corner cells ~h^2 bring it
+    # down to O(h^2) (measured: fitted order 1.2-1.3 -> 2.0 for the force).
+    graded = pair.thickness > 0.0 and corner_fine is None
+    if corner_fine is None:
+        corner_fine = fine * min(1.0, h / CORNER_LENGTH) if pair.thickness > 0.0 else fine
+    corner_fine = min(fine, float(corner_fine))
     hmax = coarsest_spacing_limit(pair)
     # Aligned pieces may have cells a little larger than h, hence 1.25.
     k = max(0, int(math.floor(math.log2(1.25 * hmax / h))))
     corners = pair.corners
-    half = 0.5 * fine
+    half = 0.5 * corner_fine
     bx = _breaks(corners[:, 0], half)
     # The mid-plane and the near end's height always; higher corners if not too close.
     by = [0.0] + _breaks(corners[:, 1], half)
-    foci_x = [(v, v) for v in corners[:, 0]]
-    foci_y = [(0.0, pair.gap / 2.0)] + [(v, v) for v in corners[:, 1]]
+    rate = CORNER_GRADING if corner_fine < fine else GRADING
+    ends_x = [(v, v, fine, GRADING) for v in corners[:, 0]]
+    ends_y = [(v, v, fine, GRADING) for v in corners[:, 1]]
+    foci_x = ends_x + [(v, v, corner_fine, rate) for v in corners[:, 0]]
+    foci_y = ([(0.0, pair.gap / 2.0, fine, GRADING)] + ends_y
+              + [(v, v, corner_fine, rate) for v in corners[:, 1]])
     extent_x, extent_y = (bx[0], bx[-1]), (0.0, by[-1])
-    inner_x = _lines(bx, h, fine, foci_x, extent_x, far_factor)
-    inner_y = _lines(by, h, fine, foci_y, extent_y, far_factor)
+    inner_x = _lines(bx, h, corner_fine, foci_x, extent_x, far_factor)
+    inner_y = _lines(by, h, corner_fine, foci_y, extent_y, far_factor)
     block = 2 ** k
 
     def pad(lines, at_least, both_ends):
@@ -243,12 +285,14 @@ def make_coordinates(pair: PlatePair, spacing: float, margin: float = DEFAULT_MA
         step = lines[-1] - lines[-2]
         return np.concatenate([lines, lines[-1] + step * np.arange(1, extra + 1)])
 
-    left = _margin_lines(inner_x[0], -1.0, margin, h, fine, foci_x, extent_x, far_factor)[::-1]
-    right = _margin_lines(inner_x[-1], 1.0, margin, h, fine, foci_x, extent_x, far_factor)
+    left = _margin_lines(inner_x[0], -1.0, margin, h, foci_x, extent_x, far_factor)[::-1]
+    right = _margin_lines(inner_x[-1], 1.0, margin, h, foci_x, extent_x, far_factor)
     x = pad(np.concatenate([left, inner_x, right]), block, both_ends=True)
-    top = _margin_lines(inner_y[-1], 1.0, margin, h, fine, foci_y, extent_y, far_factor)
+    top = _margin_lines(inner_y[-1], 1.0, margin, h, foci_y, extent_y, far_factor)
     y = pad(np.concatenate([inner_y, top]), block, both_ends=False)
-    return Coordinates(x=x, y=y, h=h, coarsenings=k)
+    remake = (partial(make_coordinates, pair, margin=margin, far_factor=far_factor)
+              if graded else None)
+    return Coordinates(x=x, y=y, h=h, coarsenings=k, remake=remake, fine_ratio=fine / h)
 
 
 def _cuts(pair: PlatePair, x: np.ndarray, y: np.ndarray):

@@ -283,8 +283,9 @@ def solve_ladder(pair: PlatePair, surface: Surface, spacing: float, count: int =
     coords = [make_coordinates(pair, h, margin, fine)]
     for _ in range(count - 1):
         coords.append(coords[-1].refined())
-    if method == "sor":
-        return [solve(pair, surface, spacing=c, method="sor", rtol=rtol, atol=atol,
+    if method == "sor" or not coords[0].nested:
+        # Corner-graded grids (thick plates) are not bisections of each other: solve each.
+        return [solve(pair, surface, spacing=c, method=method, rtol=rtol, atol=atol,
                       maxiter=maxiter, margin=margin) for c in coords[::-1]]
     start = time.perf_counter()
     levels = _levels(pair, surface, coords[-1], margin)
