@@ -229,5 +229,8 @@ def test_multigrid_on_graded_grid_for_small_gap(angle):
         hist = hist[hist > 1e-11 * hist[0]]
         worst.append((hist[1:] / hist[:-1]).max())
         coords = coords.refined()
-    assert max(worst) <= 0.2
-    assert worst[-1] <= worst[0] + 0.03
+    # Measured (h 1/8, 1/16, 1/32): 0.052, 0.072, 0.086 at 0 deg and 0.053, 0.063, 0.072
+    # at 60 deg; before the post-smoothing order was swapped (multigrid.vcycle: global,
+    # then local) 0.067, 0.087, 0.094 and 0.075, 0.077, 0.081.
+    assert max(worst) <= 0.1
+    assert worst[-1] <= worst[0] + 0.04

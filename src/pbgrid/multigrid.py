@@ -22,7 +22,7 @@ PARALLEL_NODES = 20_000
 
 
 # Gauss-Seidel passes over the rows with extra couplings after each smoothing step.
-EXTRA_SWEEPS = 2
+EXTRA_SWEEPS = 1
 # Constant charge: Gauss-Seidel passes over a band of nodes along the plate after each
 # prolongation and after the full-multigrid interpolation (see `relax_band`), and the
 # band's half-width in nodes from the nodes whose arms end on the plate.
@@ -332,6 +332,9 @@ def vcycle(levels: list[Level], ws: Workspace, k: int, presmooth: int, postsmoot
     uc -= u_start                        # the coarse correction
     prolong_add(lev, uc, u)
     relax_band(lev, u, f)
-    smooth_ends(lev, u, f, END_SWEEPS)
+    # Global, then local (as before the restriction): the local sweeps around the plate
+    # ends come last, so the residual the cycle leaves there is their own. Measured at
+    # constant charge: V-cycle factor 0.078 -> 0.060 (parallel), 0.062 -> 0.038 (s 60).
     smooth(lev, u, f, postsmooth)
+    smooth_ends(lev, u, f, END_SWEEPS)
     return tau
