@@ -40,6 +40,9 @@ CASES = [
     ("L4 D0.5 parallel thick 0.2, s 4", pbgrid.PlatePair(4.0, 0.5, thickness=0.2), 4.0,
      1 / 32),
     ("L10 D1 30 deg, s 60", pbgrid.PlatePair(10.0, 1.0, 30.0), 60.0, 1 / 32),
+    ("L10 D1 30 deg, s 0.1", pbgrid.PlatePair(10.0, 1.0, 30.0), 0.1, 1 / 32),
+    ("L3 D0.5 60 deg thick 0.2, s 3", pbgrid.PlatePair(3.0, 0.5, 60.0, thickness=0.2), 3.0,
+     1 / 32),
 ]
 
 

@@ -136,6 +136,23 @@ def smooth_ends(lev: Level, u, f, sweeps: int) -> None:
     _with_extras(lev, u, f, 1.0, sweep)
 
 
+def _cut_arms(lev: Level):
+    """Nodes with an arm that ends on the plate."""
+    return (lev.tE < 1.0) | (lev.tW < 1.0) | (lev.tN < 1.0) | (lev.tS < 1.0)
+
+
+def _grown(mask, steps: int):
+    """``mask`` grown by ``steps`` nodes in every direction, diagonals included."""
+    for _ in range(steps):
+        grown = mask.copy()
+        grown[1:, :] |= mask[:-1, :]
+        grown[:-1, :] |= mask[1:, :]
+        grown[:, 1:] |= grown[:, :-1].copy()
+        grown[:, :-1] |= grown[:, 1:].copy()
+        mask = grown
+    return mask
+
+
 def _band(lev: Level):
     """The nodes within `BAND_WIDTH` nodes of an arm that ends on a Neumann plate, with
     their extra couplings as CSR arrays (rows, indptr, indices, data, c0), or None.
@@ -144,14 +161,7 @@ def _band(lev: Level):
         return None
     cached = lev.__dict__.get("_band")
     if cached is None:
-        band = (lev.tE < 1.0) | (lev.tW < 1.0) | (lev.tN < 1.0) | (lev.tS < 1.0)
-        for _ in range(BAND_WIDTH):          # grow by one node, diagonals included
-            grown = band.copy()
-            grown[1:, :] |= band[:-1, :]
-            grown[:-1, :] |= band[1:, :]
-            grown[:, 1:] |= grown[:, :-1].copy()
-            grown[:, :-1] |= grown[:, 1:].copy()
-            band = grown
+        band = _grown(_cut_arms(lev), BAND_WIDTH)
         corr = lev.correction
         if corr is not None:
             band.ravel()[corr.rows] = True
@@ -179,7 +189,8 @@ def relax_band(lev: Level, u, f, sweeps: int | None = None) -> None:
     value. What the interpolated correction (or the full-multigrid start) gets wrong is
     a layer a few nodes thick along the plate, which the global smoother reduces only
     slowly; relaxing just that band first halves the V-cycle factor of parallel plates
-    (0.12 to 0.06 at h 1/32) for about 1 % of a cycle's work. No-op on other levels.
+    (0.12 to 0.06 at h 1/32) for a few per cent of a cycle's work. No-op on other
+    levels.
     """
     band = _band(lev)
     if band is None:
@@ -207,13 +218,7 @@ def _neumann_transfer(lev: Level):
         return None
     cached = lev.__dict__.get("_neumann_transfer")
     if cached is None:
-        arm = (lev.tE < 1.0) | (lev.tW < 1.0) | (lev.tN < 1.0) | (lev.tS < 1.0)
-        near = arm.copy()
-        near[1:, :] |= arm[:-1, :]
-        near[:-1, :] |= arm[1:, :]
-        near[:, 1:] |= near[:, :-1].copy()
-        near[:, :-1] |= near[:, 1:].copy()
-        ii, jj = np.nonzero(near)
+        ii, jj = np.nonzero(_grown(_cut_arms(lev), 1))
         sums = np.zeros(ii.size)
         T.weight_sums_at(lev.cE, lev.cW, lev.cN, lev.cS, lev.active, lev.wx, lev.wy, ii, jj,
                          sums)
