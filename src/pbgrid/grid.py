@@ -248,7 +248,7 @@ def make_coordinates(pair: PlatePair, spacing: float, margin: float = DEFAULT_MA
     fine = h * min(1.0, 2.0 * pair.gap) if fine is None else min(h, float(fine))
     # Thick plates: the convex corners make the field singular (r^(2/3)); with corner
     # cells of size ~h the error they spread is O(h^(4/3)). Corner cells ~h^2 bring it
-    # down to O(h^2) (measured: fitted order 1.2-1.3 -> 2.0 for the force).
+    # down to O(h^2) (measured: fitted order 1.2-1.4 -> 2.2 for the force).
     graded = pair.thickness > 0.0 and corner_fine is None
     if corner_fine is None:
         corner_fine = fine * min(1.0, h / CORNER_LENGTH) if pair.thickness > 0.0 else fine
