@@ -13,8 +13,11 @@ from .grid import Level
 # this factor (or COARSE_SWEEPS run out), so the cycle's quality never hinges on it.
 COARSE_REDUCTION = 1e-6
 COARSE_SWEEPS = 5000
-# Local sweeps around each plate corner, per smoothing step (see `smooth_ends`).
+# Local sweeps around each plate corner, per smoothing step (see `smooth_ends`), and the
+# same on the level a constant-charge V-cycle starts from: its tips' error needs more
+# (V-cycle factor at 30 deg, s 0.1, h 1/32: 0.035 -> 0.027; 90 deg: 0.137 -> 0.113).
 END_SWEEPS = 16
+CHARGE_TOP_END_SWEEPS = 32
 
 
 # Grids smaller than this run on one thread (starting threads would cost more).
@@ -310,7 +313,8 @@ def coarse_solve(lev: Level, u, f, r) -> None:
             return
 
 
-def vcycle(levels: list[Level], ws: Workspace, k: int, presmooth: int, postsmooth: int) -> float:
+def vcycle(levels: list[Level], ws: Workspace, k: int, presmooth: int, postsmooth: int,
+           top: int | None = None) -> float:
     """One FAS V-cycle on level k; the level's equation is A(u) = f with u, f in ``ws``.
 
     Returns the norm of the tau correction A_c(I u) - R A(u) that FAS puts on the coarse
@@ -321,10 +325,12 @@ def vcycle(levels: list[Level], ws: Workspace, k: int, presmooth: int, postsmoot
     if k == len(levels) - 1:
         coarse_solve(lev, u, f, r)
         return 0.0
+    top = k if top is None else top
+    ends = CHARGE_TOP_END_SWEEPS if k == top and lev.neumann is not None else END_SWEEPS
     coarse = levels[k + 1]
     uc, fc, u_start = ws.u[k + 1], ws.f[k + 1], ws.u_start[k + 1]
     smooth(lev, u, f, presmooth)
-    smooth_ends(lev, u, f, END_SWEEPS)
+    smooth_ends(lev, u, f, ends)
     residual(lev, u, f, r)
     T.inject(u, uc)
     np.copyto(u_start, uc)
@@ -333,7 +339,7 @@ def vcycle(levels: list[Level], ws: Workspace, k: int, presmooth: int, postsmoot
     fc += ws.tmp[k + 1]                  # fc = A_c(I u) + R (f - A u)
     restrict(lev, coarse, f, ws.tmp[k + 1])   # tau = fc - R f
     tau = norm(coarse, fc - ws.tmp[k + 1])
-    vcycle(levels, ws, k + 1, presmooth, postsmooth)
+    vcycle(levels, ws, k + 1, presmooth, postsmooth, top)
     uc -= u_start                        # the coarse correction
     prolong_add(lev, uc, u)
     relax_band(lev, u, f)
@@ -341,5 +347,5 @@ def vcycle(levels: list[Level], ws: Workspace, k: int, presmooth: int, postsmoot
     # ends come last, so the residual the cycle leaves there is their own. Measured at
     # constant charge: V-cycle factor 0.078 -> 0.060 (parallel), 0.062 -> 0.038 (s 60).
     smooth(lev, u, f, postsmooth)
-    smooth_ends(lev, u, f, END_SWEEPS)
+    smooth_ends(lev, u, f, ends)
     return tau
