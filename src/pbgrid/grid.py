@@ -692,15 +692,16 @@ def _plain_level(x, y, h, outer_value) -> Level:
 
 
 def _fold_fixed(c, b, active, fixed):
-    """Move couplings to fixed neighbours (the outer boundary) into b."""
-    step = {"E": (1, 0), "W": (-1, 0), "N": (0, 1), "S": (0, -1)}
-    for d in "EWNS":
-        sx, sy = step[d]
-        nb_fixed = np.roll(fixed, (-sx, -sy), axis=(0, 1))
-        nb_act = np.roll(active, (-sx, -sy), axis=(0, 1)).astype(bool)
-        to_b = (c[d] != 0.0) & ~nb_act
-        b[to_b] += c[d][to_b] * nb_fixed[to_b]
-        c[d][to_b] = 0.0
+    """Move couplings to fixed neighbours into b. Regular arms reach fixed nodes only on
+    the outer frame (arms that meet the plate are Neumann arms), so only the columns
+    next to i = 0 and i = nx - 1 and the row next to j = ny - 1 are looked at."""
+    for d, near, far in (("W", np.s_[1:2, :], np.s_[0:1, :]),
+                         ("E", np.s_[-2:-1, :], np.s_[-1:, :]),
+                         ("N", np.s_[:, -2:-1], np.s_[:, -1:])):
+        cd, bd = c[d][near], b[near]
+        to_b = (cd != 0.0) & (active[far] == 0)
+        bd[to_b] += cd[to_b] * np.broadcast_to(fixed[far], cd.shape)[to_b]
+        cd[to_b] = 0.0
 
 
 def _paste(level: Level, patch: Level, i0, i1, j0, j1) -> None:
