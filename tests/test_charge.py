@@ -11,29 +11,10 @@ from pbgrid.force import midplane_force
 from pbgrid.grid import build_levels, make_coordinates
 from pbgrid.solver import solve_ladder, solve_levels
 
-
-def fitted_order(hs, errors):
-    return np.polyfit(np.log(hs), np.log(errors), 1)[0]
+from manufactured import fitted_order, u_exact, grad_exact, laplacian_exact
 
 
 # --- manufactured solution: the charge on each face is -grad(u_exact) . n ---------------
-def u_exact(x, y):
-    return 1.0 + np.exp(-0.1 * ((x - 1) ** 2 + y**2)) * np.cos(0.7 * x)
-
-
-def grad_exact(x, y):
-    E = np.exp(-0.1 * ((x - 1) ** 2 + y**2))
-    c, s = np.cos(0.7 * x), np.sin(0.7 * x)
-    return -0.2 * (x - 1) * E * c - 0.7 * E * s, -0.2 * y * E * c
-
-
-def laplacian_exact(x, y):
-    E = np.exp(-0.1 * ((x - 1) ** 2 + y**2))
-    c, s = np.cos(0.7 * x), np.sin(0.7 * x)
-    Ex, Exx, Eyy = -0.2 * (x - 1) * E, (-0.2 + 0.04 * (x - 1) ** 2) * E, (-0.2 + 0.04 * y**2) * E
-    return Exx * c - 1.4 * Ex * s - 0.49 * E * c + Eyy * c
-
-
 def charge_exact(x, y, nx, ny):
     gx, gy = grad_exact(x, y)
     return -(gx * nx + gy * ny)

@@ -8,23 +8,10 @@ from pbgrid import gallery
 from pbgrid.grid import build_levels, make_coordinates
 from pbgrid.solver import solve_levels
 
-
-def fitted_order(hs, errors):
-    return np.polyfit(np.log(hs), np.log(errors), 1)[0]
+from manufactured import fitted_order, u_exact, laplacian_exact
 
 
 # --- manufactured solution around an inclined plate -------------------------------
-def u_exact(x, y):
-    return 1.0 + np.exp(-0.1 * ((x - 1) ** 2 + y**2)) * np.cos(0.7 * x)
-
-
-def laplacian_exact(x, y):
-    E = np.exp(-0.1 * ((x - 1) ** 2 + y**2))
-    c, s = np.cos(0.7 * x), np.sin(0.7 * x)
-    Ex, Exx, Eyy = -0.2 * (x - 1) * E, (-0.2 + 0.04 * (x - 1) ** 2) * E, (-0.2 + 0.04 * y**2) * E
-    return Exx * c - 1.4 * Ex * s - 0.49 * E * c + Eyy * c
-
-
 @pytest.mark.parametrize("angle", [60.0, 17.0])
 def test_manufactured_second_order(angle):
     """-lap(u) + sinh(u) = f with u_exact on the (inclined, off-grid) plate and the box."""
