@@ -887,8 +887,8 @@ def _charge_patch(pair: PlatePair, x: np.ndarray, y: np.ndarray, h: float, charg
                   vx=_dual_widths(x), vy=_dual_widths(y), h=h, x=x, y=y,
                   cE=c["E"], cW=c["W"], cN=c["N"], cS=c["S"], cC=cC, b=b, active=active,
                   fixed=fixed, on_plate=on, tE=tf["E"], tW=tf["W"], tN=tf["N"], tS=tf["S"])
-    vx, vy = _dual_widths(x), _dual_widths(y)
-    level.volume_ratio = np.where(act, width[0] * width[1] / (vx[:, None] * vy[None, :]), 1.0)
+    level.volume_ratio = np.where(act, width[0] * width[1]
+                                  / (level.vx[:, None] * level.vy[None, :]), 1.0)
     level.neumann = _neumann_arms(x, y, neumann, along, a, ne, te, tg, bpt, regular, length,
                                   width, s_of, step, on)
     return level
