@@ -11,6 +11,7 @@ from pbgrid.force import midplane_force
 from pbgrid.grid import build_levels, make_coordinates
 from pbgrid.solver import solve_ladder, solve_levels
 
+from cycles import cycle_factors
 from manufactured import fitted_order, u_exact, grad_exact, laplacian_exact
 
 
@@ -221,17 +222,11 @@ def test_charge_range_converges_with_both_methods(s, angle):
         assert high > 0.9 * gallery.grahame_potential(s)
 
 
-def cycle_factors(pair, s, h):
-    sol = pbgrid.solve(pair, pbgrid.ConstantCharge(s), spacing=h, rtol=1e-9, maxiter=40)
-    hist = np.array(sol.residual_history)
-    hist = hist[hist > 1e-11 * hist[0]]
-    return hist[1:] / hist[:-1]
-
-
 @pytest.mark.parametrize("angle", [0.0, 30.0, 90.0])
 def test_multigrid_factor_bounded_for_charge(angle):
     pair = pbgrid.PlatePair(4.0, 1.0, angle)
-    worst = [cycle_factors(pair, 5.0, h).max() for h in (1 / 8, 1 / 16, 1 / 32)]
+    surface = pbgrid.ConstantCharge(5.0)
+    worst = [cycle_factors(pair, surface, h).max() for h in (1 / 8, 1 / 16, 1 / 32)]
     assert max(worst) <= 0.2
     assert worst[-1] <= worst[0] + 0.05
 
@@ -242,8 +237,36 @@ def test_multigrid_factor_stays_below_a_tenth_to_h_one_sixty_fourth():
     # 0.067 at h 1/16 to 0.153 at 1/64. Now it is 0.050, 0.070, 0.089 at h 1/16, 1/32,
     # 1/64: it still grows a little (constant potential's does too), but stays below 0.1.
     pair = pbgrid.PlatePair(10.0, 1.0, 90.0)
-    coarse, fine = (cycle_factors(pair, 5.0, h).max() for h in (1 / 16, 1 / 64))
+    coarse, fine = (cycle_factors(pair, pbgrid.ConstantCharge(5.0), h).max() for h in (1 / 16, 1 / 64))
     assert fine <= 0.1 and fine <= 2.0 * coarse
+
+
+THICK_60 = pbgrid.PlatePair(3.0, 0.5, 60.0, thickness=0.2)
+
+
+def _thick_surfaces():
+    return [pbgrid.ConstantPotential(gallery.grahame_potential(3.0)), pbgrid.ConstantCharge(3.0)]
+
+
+@pytest.mark.parametrize("surface", _thick_surfaces(), ids=["potential", "charge"])
+def test_multigrid_factor_on_corner_graded_grid(surface):
+    """Thick plates' corners are graded to cells ~h^2; where two corners' lines of tiny
+    cells cross away from the plate, local relaxation windows keep the factor bounded
+    (`pbgrid.grid.GHOST_WIDTH`). Measured at h 1/16, 1/32, 1/64: constant potential
+    0.056, 0.049, 0.036 (without those windows 0.056, 0.054, 0.083); constant charge 0.054,
+    0.050, 0.081 (without 0.054, 0.072, 0.095)."""
+    worst = [cycle_factors(THICK_60, surface, h).max() for h in (1 / 16, 1 / 32, 1 / 64)]
+    bound = 0.065 if isinstance(surface, pbgrid.ConstantPotential) else 0.09
+    assert max(worst) <= bound, worst
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("surface", _thick_surfaces(), ids=["potential", "charge"])
+def test_multigrid_factor_on_corner_graded_grid_at_h_one_128th(surface):
+    """The same at h 1/128 (2.7 million nodes). Measured: constant potential 0.052,
+    constant charge 0.108 (without the crossing windows 0.18 and 0.13)."""
+    worst = cycle_factors(THICK_60, surface, 1 / 128, cycles=12).max()
+    assert worst <= (0.065 if isinstance(surface, pbgrid.ConstantPotential) else 0.12)
 
 
 def test_band_relaxation_solves_the_band_on_its_full_equations():

@@ -8,6 +8,7 @@ from pbgrid import gallery
 from pbgrid.grid import build_levels, make_coordinates
 from pbgrid.solver import solve_levels
 
+from cycles import cycle_factors
 from manufactured import fitted_order, u_exact, laplacian_exact
 
 
@@ -82,18 +83,12 @@ def test_long_parallel_plates_profile_across_gap():
 
 
 # --- multigrid ----------------------------------------------------------------------
-def cycle_factors(pair, u0, h):
-    sol = pbgrid.solve(pair, pbgrid.ConstantPotential(u0), spacing=h, rtol=1e-10, margin=4.0)
-    hist = np.array(sol.residual_history)
-    hist = hist[hist > 1e-11 * hist[0]]          # stay above the round-off floor
-    return hist[1:] / hist[:-1]
-
-
 @pytest.mark.parametrize("u0", [1.0, 4.0, 10.0])
 @pytest.mark.parametrize("angle", [0.0, 30.0, 90.0])
 def test_multigrid_factor_bounded_and_h_independent(u0, angle):
     pair = pbgrid.PlatePair(4.0, 1.0, angle)
-    worst = [cycle_factors(pair, u0, h).max() for h in (1 / 8, 1 / 16, 1 / 32)]
+    surface = pbgrid.ConstantPotential(u0)
+    worst = [cycle_factors(pair, surface, h, margin=4.0).max() for h in (1 / 8, 1 / 16, 1 / 32)]
     assert max(worst) <= 0.2
     # "Does not grow": the finest grid is no worse than the coarsest, up to noise.
     assert worst[-1] <= worst[0] + 0.03
@@ -209,12 +204,9 @@ def test_multigrid_on_graded_grid_for_small_gap(angle):
     coords = make_coordinates(pair, 1 / 8, margin=4.0)
     worst = []
     for _ in range(3):
-        sol = pbgrid.solve(pair, pbgrid.ConstantPotential(4.0), spacing=coords, rtol=1e-10,
-                           margin=4.0)
-        assert sol.grid.anisotropy > 2.0
-        hist = np.array(sol.residual_history)
-        hist = hist[hist > 1e-11 * hist[0]]
-        worst.append((hist[1:] / hist[:-1]).max())
+        assert build_levels(pair, 4.0, coords)[0].anisotropy > 2.0
+        worst.append(cycle_factors(pair, pbgrid.ConstantPotential(4.0), coords,
+                                   margin=4.0).max())
         coords = coords.refined()
     # Measured (h 1/8, 1/16, 1/32): 0.052, 0.072, 0.086 at 0 deg and 0.053, 0.063, 0.072
     # at 60 deg; before the post-smoothing order was swapped (multigrid.vcycle: global,

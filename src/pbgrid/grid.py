@@ -438,16 +438,39 @@ def build_level(pair: PlatePair, x: np.ndarray, y: np.ndarray, h: float, plate_v
     wy, vy = _interpolation_weights(y), _dual_widths(y)
     return Level(wx=wx, wy=wy, vx=vx, vy=vy, h=h, x=x, y=y, cE=cE, cW=cW, cN=cN, cS=cS, cC=cC, b=b, active=active,
                  fixed=fixed, on_plate=on, tE=tE, tW=tW, tN=tN, tS=tS,
-                 end_windows=_end_windows(pair, x, y))
+                 end_windows=_end_windows(pair, x, y, h))
 
 
-def _end_windows(pair: PlatePair, x, y, half: int | None = None) -> np.ndarray:
-    """(i0, i1, j0, j1) of the local-relaxation window around each plate corner,
-    ``half`` (default `END_WINDOW`) cells to each side."""
+# Corner-graded grids: where a line of tiny cells through one corner crosses one through
+# another, away from the plate, there is a patch of cells ~h^2 in both directions that
+# the global smoother (one alternating line sweep) barely reaches; the error left there
+# made the V-cycle factor grow under refinement (thin plate with graded tips, L 4, D 1,
+# 30 deg, s 5: 0.067, 0.144 at h 1/16, 1/64; thick CP 0.05 -> 0.09). Such crossings get a
+# local-relaxation window too: both its cells narrower than GHOST_WIDTH h.
+GHOST_WIDTH = 0.25
+
+
+def _end_windows(pair: PlatePair, x, y, h: float, half: int | None = None) -> np.ndarray:
+    """(i0, i1, j0, j1) of the local-relaxation windows, ``half`` (default `END_WINDOW`)
+    cells to each side: one around each plate corner, and one around each crossing of
+    two corners' grid lines where the cells are tiny in both directions (graded grids,
+    see `GHOST_WIDTH`)."""
     half = END_WINDOW if half is None else half
+    dx, dy = np.diff(x), np.diff(y)
+
+    def index(t, c):
+        return int(np.abs(t - c).argmin())
+
+    def tiny(widths, k):
+        return max(widths[max(k - 1, 0)], widths[min(k, widths.size - 1)]) < GHOST_WIDTH * h
+
+    points = [(index(x, cx), index(y, cy)) for cx, cy in pair.corners]
+    for i in sorted({index(x, cx) for cx in pair.corners[:, 0]}):
+        for j in sorted({index(y, cy) for cy in pair.corners[:, 1]}):
+            if (i, j) not in points and tiny(dx, i) and tiny(dy, j):
+                points.append((i, j))
     windows = []
-    for cx, cy in pair.corners:
-        i, j = int(np.abs(x - cx).argmin()), int(np.abs(y - cy).argmin())
+    for i, j in points:
         box = [i - half, i + half + 1, j - half, j + half + 1]
         # Overlapping windows (the corners at one end of a thick plate) become their
         # bounding box, so that no node is relaxed twice as often as the others.
@@ -647,7 +670,7 @@ def build_charge_level(pair: PlatePair, x: np.ndarray, y: np.ndarray, h: float, 
                               outer_value)
         _paste(level, patch, lo_i, hi_i, lo_j, hi_j)
     half = min(CHARGE_END_WINDOW, max(END_WINDOW, int(round(CHARGE_WINDOW / h))))
-    level.end_windows = _end_windows(pair, x, y, half)
+    level.end_windows = _end_windows(pair, x, y, h, half)
     level.correction = _second_order_correction(pair, x, y, level.active, level.neumann)
     return level
 
