@@ -297,8 +297,11 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
     # is the isolated plate's potential 2 asinh(s/2).
     fine = min(h, pair.gap / 8.0,
                2.0 / math.sqrt(math.cosh(surface.isolated_potential)))
-    while make_coordinates(pair, h, margin, fine).refined().refined().refined().nodes \
-            > max_unknowns:
+    def finest_of_four(h, fine):
+        grid = make_coordinates(pair, h, margin, fine, grade_tips=charged)
+        return grid.refined().refined().refined()
+
+    while finest_of_four(h, fine).nodes > max_unknowns:
         if 2.0 * h > hmax:
             raise ValueError(f"max_unknowns = {max_unknowns} is too small for this plate: "
                              "even the coarsest ladder of four grids needs more nodes")
@@ -309,7 +312,7 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
                           margin=margin, fine=fine)
     for solution in ladder[:0:-1]:
         record(solution)
-    coords = make_coordinates(pair, h, margin, fine).refined().refined().refined()
+    coords = finest_of_four(h, fine)
     while True:
         if sol is None:
             sol = ladder[0]

@@ -100,8 +100,9 @@ class Coordinates:
     The plate ends' coordinates are grid lines; cells are graded from the plate ends and
     the gap outwards (see `make_coordinates`). Level m takes every 2**m-th line, so ``h``
     (the nominal spacing) doubles exactly from level to level; `refined` bisects every
-    cell, so a refinement ladder is self-similar and keeps the ends on nodes. Thick
-    plates are the exception: their corner cells shrink like h^2, so `refined` rebuilds
+    cell, so a refinement ladder is self-similar and keeps the ends on nodes. By default
+    the grid is corner-graded instead (thick plates' corners, thin plates' tips): those
+    cells shrink like h^2, so `refined` rebuilds
     the grid for h/2 (``nested`` is False and a ladder is solved grid by grid).
     """
 
@@ -170,8 +171,10 @@ FAR_FACTOR = 4.0
 # convex corner makes the field singular like r^(2/3), which with corner cells ~h spreads
 # an O(h^(4/3)) error into the force (measured: order 1.2-1.4, constant charge and
 # potential alike); with cells ~h^2 the order is 2 (L 3, D 0.5, 60 deg, thickness 0.2,
-# s 3, h 1/8..1/128: fitted 2.25 against 1.23), for about twice the nodes. Thin plates
-# are not graded: there it made constant charge converge erratically (measured).
+# s 3, h 1/8..1/128: fitted 2.25 against 1.23), for about twice the nodes. Thin plates'
+# tips (cracks, r^(1/2)) are graded the same way: constant potential goes from order
+# 1.05 to 2.1; constant charge needs `_tip_singular_correction` as well (without it the
+# tips' O(delta^(1/2)) charge error made it converge erratically, measured).
 CORNER_LENGTH = 0.25
 CORNER_GRADING = 4.0
 
@@ -224,7 +227,7 @@ def _margin_lines(start, direction, length, h, foci, extent, far_factor):
 
 def make_coordinates(pair: PlatePair, spacing: float, margin: float = DEFAULT_MARGIN,
                      fine: float | None = None, far_factor: float = FAR_FACTOR,
-                     corner_fine: float | None = None) -> Coordinates:
+                     corner_fine: float | None = None, grade_tips: bool = False) -> Coordinates:
     """Grid lines through the plate's ends, about ``spacing`` apart, ``margin`` around it.
 
     The near end (0, gap/2) becomes a node and so does the far end (where it is more
@@ -240,18 +243,21 @@ def make_coordinates(pair: PlatePair, spacing: float, margin: float = DEFAULT_MA
     from there cells grow (`GRADING`) up to ``spacing``, and beyond the plate's extent up
     to ``far_factor`` (default `FAR_FACTOR`) times it; ``fine`` = ``spacing`` and
     ``far_factor`` = 1 give a uniform grid. A small gap thus costs rows and columns near
-    it, not a fine grid everywhere. The corners of a thick plate get cells of
-    ``corner_fine``, by default fine * min(1, spacing / `CORNER_LENGTH`), growing by
+    it, not a fine grid everywhere. The corners of a thick plate (the tips of a thin
+    one) get cells of ``corner_fine``, by default fine * min(1, spacing / `CORNER_LENGTH`), growing by
     `CORNER_GRADING` spacing per Debye length; all corners are then grid lines.
     """
     h = float(spacing)
     fine = h * min(1.0, 2.0 * pair.gap) if fine is None else min(h, float(fine))
     # Thick plates: the convex corners make the field singular (r^(2/3)); with corner
     # cells of size ~h the error they spread is O(h^(4/3)). Corner cells ~h^2 bring it
-    # down to O(h^2) (measured: fitted order 1.2-1.4 -> 2.2 for the force).
-    graded = pair.thickness > 0.0 and corner_fine is None
-    if corner_fine is None:
-        corner_fine = fine * min(1.0, h / CORNER_LENGTH) if pair.thickness > 0.0 else fine
+    # down to O(h^2) (measured: fitted order 1.2-1.4 -> 2.2 for the force). Thin plates'
+    # tips likewise (r^(1/2): order 1 -> 2).
+    graded = corner_fine is None and (pair.thickness > 0.0 or grade_tips)
+    if graded:
+        corner_fine = fine * min(1.0, h / CORNER_LENGTH)
+    elif corner_fine is None:
+        corner_fine = fine
     corner_fine = min(fine, float(corner_fine))
     hmax = coarsest_spacing_limit(pair)
     # Aligned pieces may have cells a little larger than h, hence 1.25.
@@ -290,8 +296,8 @@ def make_coordinates(pair: PlatePair, spacing: float, margin: float = DEFAULT_MA
     x = pad(np.concatenate([left, inner_x, right]), block, both_ends=True)
     top = _margin_lines(inner_y[-1], 1.0, margin, h, foci_y, extent_y, far_factor)
     y = pad(np.concatenate([inner_y, top]), block, both_ends=False)
-    remake = (partial(make_coordinates, pair, margin=margin, far_factor=far_factor)
-              if graded else None)
+    remake = (partial(make_coordinates, pair, margin=margin, far_factor=far_factor,
+                      grade_tips=grade_tips) if graded else None)
     return Coordinates(x=x, y=y, h=h, coarsenings=k, remake=remake, fine_ratio=fine / h)
 
 
@@ -511,7 +517,7 @@ def build_levels(pair: PlatePair, plate_value, spacing, margin: float = DEFAULT_
     (`build_charge_level`) and ``plate_value`` is only the guess held on its nodes.
     """
     c = spacing if isinstance(spacing, Coordinates) else make_coordinates(
-        pair, spacing, margin, fine)
+        pair, spacing, margin, fine, grade_tips=charge is not None)
     if charge is not None:
         return [build_charge_level(pair, c.x[::2 ** m], c.y[::2 ** m], c.h * 2 ** m, charge,
                                    plate_value, outer_value) for m in range(c.coarsenings + 1)]
@@ -672,7 +678,142 @@ def build_charge_level(pair: PlatePair, x: np.ndarray, y: np.ndarray, h: float, 
     half = min(CHARGE_END_WINDOW, max(END_WINDOW, int(round(CHARGE_WINDOW / h))))
     level.end_windows = _end_windows(pair, x, y, h, half)
     level.correction = _second_order_correction(pair, x, y, level.active, level.neumann)
+    if pair.thickness == 0.0:
+        level.correction = _merge_couplings(
+            level.correction, _tip_singular_correction(pair, level, charge), x.size * y.size)
     return level
+
+
+# Thin plates' tip correction (`_tip_singular_correction`): the discrete charge of the
+# crack-tip singular function is summed over a smooth radial window of radius
+# TIP_RADIUS h around the tip, and its coefficient is fitted on the nodes at distances
+# TIP_ANNULUS * TIP_RADIUS h to TIP_RADIUS h (on the block of TIP_FIT cells to each side
+# when that annulus holds fewer than TIP_FIT_MIN nodes, on coarse grids).
+TIP_RADIUS = 1.0
+TIP_ANNULUS = 0.25
+TIP_FIT = 3
+TIP_FIT_MIN = 20
+
+
+def _tip_psi(pair, k, X, Y):
+    """sqrt(r) sin(theta/2) around tip k, theta from the slit's extension beyond the
+    tip (the slit at theta = +-pi): harmonic, zero normal derivative on both faces."""
+    ex, ey = pair.direction
+    cx, cy = pair.corners[k]
+    if k == 0:
+        ex, ey = -ex, -ey          # extension beyond the near end
+    xi = (X - cx) * ex + (Y - cy) * ey
+    eta = -(X - cx) * ey + (Y - cy) * ex
+    r = np.hypot(xi, eta)
+    th = np.arctan2(eta, xi)
+    return np.sqrt(r) * np.sin(0.5 * th), xi, eta, r, th
+
+
+def _tip_singular_correction(pair: PlatePair, level: Level, charge=0.0):
+    """Couplings on a thin plate's tip nodes that make the discrete charge near each
+    tip exact for the crack singularity K sqrt(r) sin(theta/2) (`_tip_psi`).
+
+    Near a tip the gradient grows like r^-1/2, so the O(1) relative flux errors of the
+    cells there (size delta) leave a net spurious charge O(K delta^1/2); the Neumann
+    problem's adjoint (the force's sensitivity to a charge) is O(1) at the tip, so the
+    force error is O(delta^1/2): first order even with tip cells ~h^2, with a constant
+    that depends on the local grid pattern (measured: erratic differences). That charge
+    per unit K is Q = sum over a smooth radial window chi of volume * chi * A(psi)
+    (psi has no charge and is harmonic, and the continuum integral of grad chi . grad psi
+    vanishes); the tip node's equation loses K(u) Q / volume, with K(u) a least-squares
+    fit of u - w ~ c0 + c1 xi + c2 eta + K psi + r^(3/2) sin(3 theta/2), r^2 cos(2 theta),
+    r^2 on the nodes of an annulus around the tip (w: the charged slit's own local
+    solution). Returns (rows, cols, vals, [(row, c0)]) or None.
+    """
+    x, y = level.x, level.y
+    nx, ny = x.size, y.size
+    act = level.active.astype(bool)
+    vol = level.volume_ratio * level.vx[:, None] * level.vy[None, :]
+    R = TIP_RADIUS * level.h
+    rows, cols, vals, c0s = [], [], [], []
+    for k, (cx, cy) in enumerate(pair.corners):
+        ti, tj = int(np.abs(x - cx).argmin()), int(np.abs(y - cy).argmin())
+        if math.hypot(x[ti] - cx, y[tj] - cy) >= ON_PLATE or not act[ti, tj]:
+            continue
+        i0 = max(1, min(ti - TIP_FIT, int(np.searchsorted(x, cx - 1.1 * R)) - 2))
+        i1 = min(nx - 1, max(ti + TIP_FIT + 1, int(np.searchsorted(x, cx + 1.1 * R)) + 2))
+        j0 = max(0, min(tj - TIP_FIT, int(np.searchsorted(y, cy - 1.1 * R)) - 2))
+        j1 = min(ny - 1, max(tj + TIP_FIT + 1, int(np.searchsorted(y, cy + 1.1 * R)) + 2))
+        X, Y = np.meshgrid(x[i0:i1], y[j0:j1], indexing="ij")
+        psi_loc, xi, eta, r, th = _tip_psi(pair, k, X, Y)
+        box = act[i0:i1, j0:j1]
+        psi = np.zeros((nx, ny))
+        psi[i0:i1, j0:j1] = np.where(box, psi_loc, 0.0)
+        # The linear operator on psi (no charge: psi has zero normal derivative).
+        A = level.cC * psi
+        A[:-1, :] -= level.cE[:-1, :] * psi[1:, :]
+        A[1:, :] -= level.cW[1:, :] * psi[:-1, :]
+        A[:, :-1] -= level.cN[:, :-1] * psi[:, 1:]
+        A[:, 1:] -= level.cS[:, 1:] * psi[:, :-1]
+        if level.correction is not None:
+            A.ravel()[level.correction.rows] += level.correction.matrix @ psi.ravel()
+        rr = r / R
+        chi = np.where(rr < 0.5, 1.0, np.where(rr < 1.0, np.cos(np.pi * (rr - 0.5)) ** 2, 0.0))
+        if j0 == 0 and cy - R <= 0.0:
+            chi[:, 0] = 0.0              # the mirror row sees psi's (absent) image
+        chi[~box] = 0.0
+        Q = float(np.sum((vol * A)[i0:i1, j0:j1] * chi))
+        # K from the annulus (or, on coarse grids, the block of TIP_FIT cells).
+        m = box & (r >= TIP_ANNULUS * R) & (r <= R)
+        if m.sum() < TIP_FIT_MIN:
+            m = box.copy()
+            m[:max(0, ti - TIP_FIT - i0), :] = False
+            m[ti + TIP_FIT + 1 - i0:, :] = False
+            m[:, :max(0, tj - TIP_FIT - j0)] = False
+            m[:, tj + TIP_FIT + 1 - j0:] = False
+        scale = max(float(np.max(r[m])), 1e-300)
+        rs, tm = r[m] / scale, th[m]
+        B = np.stack([np.ones(rs.size), xi[m] / scale, eta[m] / scale,
+                      psi_loc[m] / math.sqrt(scale), rs ** 1.5 * np.sin(1.5 * tm),
+                      rs ** 2 * np.cos(2.0 * tm), rs ** 2], axis=1)
+        alpha = np.linalg.pinv(B)[3] / math.sqrt(scale)       # K = alpha . (u - w)
+        # w = (s / pi) Re(z log z): -dw/dn = s on both faces (s: the faces' mean charge).
+        if callable(charge):
+            nnx, nny = pair.normal
+            p1, p2 = np.array([cx]), np.array([cy])
+            sv = 0.5 * float(charge(p1, p2, np.array([nnx]), np.array([nny]))[0]
+                             + charge(p1, p2, np.array([-nnx]), np.array([-nny]))[0])
+        else:
+            sv = float(charge)
+        rm = r[m]
+        logr = np.log(np.where(rm > 0.0, rm, 1.0))
+        w = sv / math.pi * (rm * logr * np.cos(tm) - rm * tm * np.sin(tm))
+        Ib, Jb = np.nonzero(m)
+        P = ti * ny + tj
+        rows.append(np.full(Ib.size, P))
+        cols.append((Ib + i0) * ny + (Jb + j0))
+        vals.append(-(Q / vol[ti, tj]) * alpha)
+        c0s.append((P, (Q / vol[ti, tj]) * float(alpha @ w)))
+    if not rows:
+        return None
+    return np.concatenate(rows), np.concatenate(cols), np.concatenate(vals), c0s
+
+
+def _merge_couplings(corr, extra, nodes):
+    """`ExtraCouplings` with the (rows, cols, vals) triplets of ``extra`` added."""
+    from scipy import sparse
+    if extra is None:
+        return corr
+    r, c, v, extra_c0 = extra
+    c0 = np.zeros(nodes)
+    if corr is not None:
+        coo = corr.matrix.tocoo()
+        r = np.concatenate([corr.rows[coo.row], r])
+        c = np.concatenate([coo.col, c])
+        v = np.concatenate([coo.data, v])
+        c0[corr.rows] = corr.c0
+    for P, val in extra_c0:
+        c0[P] += val
+    used, at = np.unique(r, return_inverse=True)
+    m = sparse.csr_matrix((v, (at, c)), shape=(used.size, nodes))
+    m.sum_duplicates()
+    m.sort_indices()
+    return ExtraCouplings(rows=used.astype(np.int64), matrix=m, c0=c0[used])
 
 
 def _plain_level(x, y, h, outer_value) -> Level:
@@ -965,8 +1106,12 @@ def _neumann_arms(x, y, neumann, along, a, ne, te, tg, bpt, regular, length, wid
 # Offsets of the nodes a second-order boundary derivative is fitted to, in the order
 # of `pbgrid._kernels.fit` (p = (di + 2) * 5 + (dj + 2)).
 _FIT = [(di, dj) for di in range(-2, 3) for dj in range(-2, 3)]
-# The distance (in cells) from a plate corner inside which the low-order derivative is
-# kept (the field is singular there).
+# The distance (in cells) from a thick plate's corner inside which the low-order
+# derivative is kept (the field is singular there). A thin plate's tips instead get the
+# fit up to the tip: their net charge error is removed by `_tip_singular_correction`,
+# and the fit's smaller local errors converge earlier (measured: the low-order zone at
+# the tips made 90 deg give 7.42, 7.43, 7.354, 7.352 at h 1/8..1/64, the fit 7.262,
+# 7.322, 7.345, 7.349, limit ~7.351).
 _FIT_CORNER = 2.0
 
 
@@ -989,8 +1134,9 @@ def _second_order_correction(pair: PlatePair, x, y, active, arms: NeumannArms):
     hloc = arms.length
     corners = pair.corners
     near_corner = np.zeros(arms.i.size, dtype=bool)
+    fit_corner = _FIT_CORNER if pair.thickness > 0.0 else 0.0
     for cx, cy in corners:
-        near_corner |= np.hypot(arms.bx - cx, arms.by - cy) < _FIT_CORNER * hloc
+        near_corner |= np.hypot(arms.bx - cx, arms.by - cy) < fit_corner * hloc
     use = (np.abs(te) > 1e-12) & ~near_corner
     if not np.any(use):
         return None

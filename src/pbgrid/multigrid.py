@@ -285,6 +285,62 @@ class Workspace:
         self.tmp = [np.zeros(lev.shape) for lev in levels]
 
 
+# Krylov acceleration of the V-cycles (`Acceleration`): how many earlier iterates the
+# new one is combined with. Measured (constant charge, thin plate L 10, D 1, 90 deg, s 5,
+# tips graded): V-cycle factor 0.11 / 0.15 at h 1/64 / 1/128 without, 0.03-0.05 /
+# 0.05-0.09 with 2 (1 gives 0.06-0.09 at h 1/64, 3 no more than 2).
+ACCELERATION_DEPTH = 2
+
+
+class Acceleration:
+    """Nonlinear Krylov acceleration of the V-cycles on one level (Washio & Oosterlee,
+    "Krylov subspace acceleration for nonlinear multigrid schemes", ETNA 6, 1997).
+
+    A few error components can converge slowly while all others fall fast: near a graded
+    plate tip the error that jumps across the slit (the crack's singular function) is
+    one. After each V-cycle the new iterate u is combined with the `ACCELERATION_DEPTH`
+    earlier ones, u + sum beta_i (u_i - u), with the beta that minimise the linearised
+    residual |r + sum beta_i (r_i - r)|; the combination replaces u only if its true
+    (nonlinear) residual is smaller, so a step can never make things worse. Cost per
+    cycle: one residual and a few vector operations.
+    """
+
+    def __init__(self, lev: Level, depth: int = ACCELERATION_DEPTH):
+        self.lev, self.depth = lev, depth
+        self.iterates: list[tuple[np.ndarray, np.ndarray]] = []    # (u_i, r_i), newest first
+        self.trial = np.empty(lev.shape) if depth else None
+        self.trial_r = np.empty(lev.shape) if depth else None
+
+    def step(self, u, f, r, res: float) -> float:
+        """Accelerate the iterate u (residual r, norm res) in place; returns the norm of
+        the residual u then has."""
+        if self.depth == 0:
+            return res
+        if self.iterates:
+            d = [ri - r for _, ri in self.iterates]
+            gram = np.array([[np.vdot(a, b) for b in d] for a in d])
+            rhs = -np.array([np.vdot(a, r) for a in d])
+            beta = np.linalg.lstsq(gram, rhs, rcond=1e-10)[0]
+            trial = self.trial
+            np.copyto(trial, u)
+            for b, (ui, _) in zip(beta, self.iterates):
+                trial += b * (ui - u)        # zero at inactive nodes: u_i = u there
+            residual(self.lev, trial, f, self.trial_r)
+            res_trial = norm(self.lev, self.trial_r)
+            if res_trial < res:
+                u[...] = trial
+                r[...] = self.trial_r
+                res = res_trial
+        if len(self.iterates) == self.depth:
+            ui, ri = self.iterates.pop()     # reuse the oldest arrays
+            np.copyto(ui, u)
+            np.copyto(ri, r)
+        else:
+            ui, ri = u.copy(), r.copy()
+        self.iterates.insert(0, (ui, ri))
+        return res
+
+
 def truncation_norm(levels: list[Level], u) -> float:
     """Norm of A_c(I u) - R A(u) on the level below ``levels[0]``.
 

@@ -22,7 +22,7 @@ __all__ = ["Solution", "solve", "default_spacing"]
 
 METHODS = ("fas", "sor")
 # Grids above this many nodes would need more memory than a workstation should give
-# one solve (about 30 float64 arrays per node over all levels).
+# one solve (about 36 float64 arrays per node over all levels).
 MAX_NODES = 60_000_000
 
 
@@ -280,7 +280,8 @@ def solve_ladder(pair: PlatePair, surface: Surface, spacing: float, count: int =
     h, margin, maxiter = _check_options(pair, surface, spacing, method, rtol, atol, maxiter,
                                         margin)
     count = V.integer("count", count, low=1)
-    coords = [make_coordinates(pair, h, margin, fine)]
+    coords = [make_coordinates(pair, h, margin, fine,
+                               grade_tips=isinstance(surface, ConstantCharge))]
     for _ in range(count - 1):
         coords.append(coords[-1].refined())
     if method == "sor" or not coords[0].nested:
@@ -348,10 +349,11 @@ def _solve_fas(levels, f, rtol, atol, maxiter, presmooth, postsmooth, callback,
 def _cycle_to_tolerance(levels, ws, k, rtol, atol, maxiter, presmooth, postsmooth, callback):
     lev, u, f, r = levels[k], ws.u[k], ws.f[k], ws.r[k]
     history = []
+    acceleration = MG.Acceleration(lev)
     for it in range(1, maxiter + 1):
         tau = MG.vcycle(levels, ws, k, presmooth, postsmooth) / 3.0
         MG.residual(lev, u, f, r)
-        res = MG.norm(lev, r)
+        res = acceleration.step(u, f, r, MG.norm(lev, r))
         history.append(res)
         if callback is not None:
             callback(it, res)
