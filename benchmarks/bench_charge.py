@@ -5,14 +5,18 @@
 For each case, pbgrid.solve on one grid (the same Coordinates for both) with
 ConstantCharge(s) and with ConstantPotential(u0 = 2 asinh(s/2), the Grahame potential of
 the same isolated plate), default tolerance, alternating the two so that load drifts
-affect both alike. Reports the best and median wall time of each, V-cycles, unknowns
-and the ratio charge / potential (the issue's budget is 1.5x). Level building (the
+affect both alike. The grid is the one constant charge gets by default: tips graded to
+cells ~h^2 (`make_coordinates(..., grade_tips=True)`; thick plates' corners are graded
+for both conditions). Reports the best and median wall time of each, V-cycles, unknowns
+and the ratio charge / potential (the issue's budget is 1.5x), and, for what a user
+sees, the ratio of constant charge on its default grid to constant potential on its
+own (ungraded for thin plates, so fewer nodes: "CC/CP default"). Level building (the
 Neumann stencil and the second-order boundary fit of inclined plates) is part of each
 solve, as it is for a user. JIT compilation is excluded by a warm-up solve per case.
-A second table (``--cycles``, default on) gives the V-cycles each needs and the
-asymptotic V-cycle factor of constant charge (the ratio of the last two residuals of a
-solve run to rtol 1e-9) at spacings 1/16, 1/32 and 1/64, because the cycle count, not
-the cost per cycle, decides the ratio.
+A second table (``--cycles``, default on) gives the V-cycles each needs and the largest
+V-cycle factor of constant charge (residual ratios while the residual is 10 times above
+its round-off floor, as in tests/cycles.py) at spacings 1/16, 1/32 and 1/64, because the
+cycle count, not the cost per cycle, decides the ratio.
 Writes a table to stdout and JSON to benchmarks/results/bench_charge.json.
 """
 
@@ -62,30 +66,39 @@ def main(argv=None) -> int:
     env = C.environment()
     rows = []
     print(f"{'case':34s} {'unknowns':>9s} {'CP best':>8s} {'CC best':>8s} {'CP med':>8s} "
-          f"{'CC med':>8s} {'cycles':>7s} {'ratio best':>10s} {'ratio med':>9s}")
+          f"{'CC med':>8s} {'cycles':>7s} {'ratio best':>10s} {'ratio med':>9s} "
+          f"{'CP own grid':>11s} {'CC/CP default':>13s}")
     for label, pair, s, h in CASES:
-        coords = make_coordinates(pair, h)
+        coords = make_coordinates(pair, h, grade_tips=True)
+        own = make_coordinates(pair, h)           # constant potential's default grid
         charge = pbgrid.ConstantCharge(s)
         potential = pbgrid.ConstantPotential(charge.isolated_potential)
         timed(pair, charge, coords)
         timed(pair, potential, coords)
-        cc, cp = [], []
+        timed(pair, potential, own)
+        cc, cp, cp_own = [], [], []
         for _ in range(args.repeats):
             t, sol_cp = timed(pair, potential, coords)
             cp.append(t)
             t, sol_cc = timed(pair, charge, coords)
             cc.append(t)
+            t, sol_own = timed(pair, potential, own)
+            cp_own.append(t)
         row = {"case": label, "unknowns": sol_cc.unknowns, "cp_best": min(cp),
                "cc_best": min(cc), "cp_median": statistics.median(cp),
                "cc_median": statistics.median(cc), "cp_cycles": sol_cp.iterations,
                "cc_cycles": sol_cc.iterations,
                "ratio_best": min(cc) / min(cp),
-               "ratio_median": statistics.median(cc) / statistics.median(cp)}
+               "ratio_median": statistics.median(cc) / statistics.median(cp),
+               "cp_own_unknowns": sol_own.unknowns,
+               "cp_own_median": statistics.median(cp_own),
+               "ratio_default_median": statistics.median(cc) / statistics.median(cp_own)}
         rows.append(row)
         print(f"{label:34s} {row['unknowns']:9d} {row['cp_best']:8.3f} {row['cc_best']:8.3f} "
               f"{row['cp_median']:8.3f} {row['cc_median']:8.3f} "
               f"{sol_cp.iterations:3d}/{sol_cc.iterations:<3d} {row['ratio_best']:10.2f} "
-              f"{row['ratio_median']:9.2f}")
+              f"{row['ratio_median']:9.2f} {row['cp_own_unknowns']:11d} "
+              f"{row['ratio_default_median']:13.2f}")
     worst = max(r["ratio_median"] for r in rows)
     print(f"largest median ratio constant charge / constant potential: {worst:.2f} "
           f"({'within' if worst <= 1.5 else 'over'} the 1.5x budget)")
@@ -93,6 +106,19 @@ def main(argv=None) -> int:
     C.write_json({"environment": env, "rows": rows, "worst_median_ratio": worst,
                   "cycles": cycles}, args.out)
     return 0
+
+
+def max_factor(pair, surface, coords, cycles=16):
+    """Largest residual ratio of successive V-cycles while the residual stays 10 times
+    above its round-off floor (the smallest residual of a solve run past convergence)."""
+    history = []
+    try:
+        pbgrid.solve(pair, surface, spacing=coords, rtol=1e-16, maxiter=cycles,
+                     callback=lambda it, r: history.append(r))
+    except pbgrid.ConvergenceError:
+        pass
+    floor = min(history)
+    return max(b / a for a, b in zip(history, history[1:]) if b > 10.0 * floor)
 
 
 def cycle_table():
@@ -106,12 +132,10 @@ def cycle_table():
         potential = pbgrid.ConstantPotential(charge.isolated_potential)
         cells = []
         for h in spacings:
-            coords = make_coordinates(pair, h)
+            coords = make_coordinates(pair, h, grade_tips=True)
             cp = pbgrid.solve(pair, potential, spacing=coords)
             cc = pbgrid.solve(pair, charge, spacing=coords)
-            deep = pbgrid.solve(pair, charge, spacing=coords, rtol=1e-9, maxiter=40)
-            hist = deep.residual_history
-            factor = hist[-1] / hist[-2]
+            factor = max_factor(pair, charge, coords)
             out.append({"case": label, "spacing": h, "cp_cycles": cp.iterations,
                         "cc_cycles": cc.iterations, "cc_factor": factor})
             cells.append(f"{cp.iterations}/{cc.iterations} ({factor:.3f})")

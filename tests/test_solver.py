@@ -213,3 +213,54 @@ def test_multigrid_on_graded_grid_for_small_gap(angle):
     # then local) 0.067, 0.087, 0.094 and 0.075, 0.077, 0.081.
     assert max(worst) <= 0.1
     assert worst[-1] <= worst[0] + 0.04
+
+
+def _acceleration_setup():
+    from pbgrid import multigrid as MG
+    pair = pbgrid.PlatePair(3.0, 0.8, 35.0)
+    levels = build_levels(pair, 1.5, 1 / 8, margin=3.0, charge=3.0)
+    u, _, _, _ = solve_levels(levels, rtol=1e-12)
+    lev = levels[0]
+    X, Y = np.meshgrid(lev.x, lev.y, indexing="ij")
+    e = np.where(lev.active != 0, 1e-4 * np.cos(X) * np.exp(-0.2 * Y), 0.0)
+    return MG, lev, u, e
+
+
+def test_acceleration_finds_the_combination_that_removes_an_error_component():
+    # Two iterates whose errors are e and e/2: the combination u + beta (u_prev - u)
+    # with beta = -1 is the solution, up to the O(e^2) nonlinearity.
+    MG, lev, u_star, e = _acceleration_setup()
+    f = np.zeros(lev.shape)
+    acc = MG.Acceleration(lev, depth=2)
+    r = np.zeros(lev.shape)
+    for scale in (1.0, 0.5):
+        u = u_star + scale * e
+        MG.residual(lev, u, f, r)
+        before = MG.norm(lev, r)
+        after = acc.step(u, f, r, before)
+    assert after < 1e-3 * before
+    assert np.abs(u - u_star).max() < 1e-3 * np.abs(e).max()
+    np.testing.assert_array_equal(u[lev.active == 0], u_star[lev.active == 0])
+    check = np.zeros(lev.shape)
+    MG.residual(lev, u, f, check)
+    assert MG.norm(lev, check) == pytest.approx(after, rel=1e-12)   # r is u's residual
+
+
+def test_acceleration_never_raises_the_residual():
+    # An earlier iterate that is worse in a different direction: no combination of it
+    # helps much, and whatever is taken is no worse than the new iterate.
+    MG, lev, u_star, e = _acceleration_setup()
+    f = np.zeros(lev.shape)
+    rng = np.random.default_rng(3)
+    noise = np.where(lev.active != 0, 1e-3 * rng.standard_normal(lev.shape), 0.0)
+    acc = MG.Acceleration(lev, depth=2)
+    r = np.zeros(lev.shape)
+    for u in (u_star + noise, u_star + e):
+        MG.residual(lev, u, f, r)
+        before = MG.norm(lev, r)
+        after = acc.step(u, f, r, before)
+        assert after <= before
+    off = MG.Acceleration(lev, depth=0)
+    kept = u.copy()
+    assert off.step(u, f, r, 1.0) == 1.0
+    np.testing.assert_array_equal(u, kept)
