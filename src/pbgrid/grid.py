@@ -470,14 +470,16 @@ def _end_windows(pair: PlatePair, x, y, h: float, half: int | None = None) -> np
     def tiny(widths, k):
         return max(widths[max(k - 1, 0)], widths[min(k, widths.size - 1)]) < GHOST_WIDTH * h
 
-    points = [(index(x, cx), index(y, cy)) for cx, cy in pair.corners]
+    points = [(index(x, cx), index(y, cy), half) for cx, cy in pair.corners]
+    corners = {(i, j) for i, j, _ in points}
+    ghost = min(half, END_WINDOW)              # no plate there: the plain window size
     for i in sorted({index(x, cx) for cx in pair.corners[:, 0]}):
         for j in sorted({index(y, cy) for cy in pair.corners[:, 1]}):
-            if (i, j) not in points and tiny(dx, i) and tiny(dy, j):
-                points.append((i, j))
+            if (i, j) not in corners and tiny(dx, i) and tiny(dy, j):
+                points.append((i, j, ghost))
     windows = []
-    for i, j in points:
-        box = [i - half, i + half + 1, j - half, j + half + 1]
+    for i, j, size in points:
+        box = [i - size, i + size + 1, j - size, j + size + 1]
         # Overlapping windows (the corners at one end of a thick plate) become their
         # bounding box, so that no node is relaxed twice as often as the others.
         for other in windows:
