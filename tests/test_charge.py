@@ -214,6 +214,21 @@ def test_compute_force_meets_accuracy_honestly(config):
     assert abs(f.total - ref.total) <= 2.0 * f.error_estimate + ref.error_estimate
 
 
+def test_compute_force_estimate_covers_a_tightly_solved_finer_grid():
+    """Graded grids are not bisections of each other and their force is not
+    F* + a h + b h^2: fitting that model to compute_force's ladder (29.903, 29.686,
+    29.676 at h 1/8, 1/16, 1/32) gave 29.732 +- 0.019 against 29.676 on finer grids.
+    The second-order Richardson step (`pbgrid.force.extrapolate_second_order`) is what
+    compute_force uses on them."""
+    pair = pbgrid.PlatePair(4.0, 1.0)
+    surface = pbgrid.ConstantCharge(3.0)
+    f = pbgrid.compute_force(pair, surface)
+    sols = solve_ladder(pair, surface, 1 / 32, count=3, rtol=1e-7)
+    fine, coarser = (midplane_force(sol).total for sol in sols[:2])
+    assert f.error_estimate <= 1e-3 * f.total
+    assert abs(f.total - fine) <= f.error_estimate + abs(fine - coarser)
+
+
 # --- the solver ----------------------------------------------------------------------
 def test_fas_and_sor_agree():
     pair = pbgrid.PlatePair(2.0, 0.5, 30.0)

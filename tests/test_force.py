@@ -187,3 +187,13 @@ def test_thick_plates(angle):
         forces.append(mid.total)
     assert forces[0] < forces[1] < forces[2]
     assert forces[1] - forces[0] < 0.01 * forces[0]
+
+
+def test_second_order_extrapolation_is_exact_for_a_quadratic_error():
+    from pbgrid.force import extrapolate_second_order
+    hs = [0.25, 0.1, 0.04]
+    values = [3.0 - 7.0 * h**2 for h in hs]
+    assert extrapolate_second_order(hs, values) == pytest.approx(3.0, rel=1e-12)
+    # Only the last two grids count.
+    values[0] = 100.0
+    assert extrapolate_second_order(hs, values) == pytest.approx(3.0, rel=1e-12)

@@ -212,6 +212,19 @@ def extrapolate(spacings, values):
     return np.linalg.solve(A, np.asarray(values, dtype=float)[-3:])[0]
 
 
+def extrapolate_second_order(spacings, values):
+    """Limit h -> 0 of the last two values under the model F(h) = F* + b h^2
+    (Richardson). For graded grids (`pbgrid.grid.Coordinates.nested` False: thick plates'
+    corners and constant-charge tips with cells ~h^2), whose grids are rebuilt rather
+    than bisected: there the force converges at second order or faster, but not as
+    a h + b h^2 (measured on L 4, D 1, parallel, s 3: forces 29.903, 29.686, 29.676 at
+    h 1/8, 1/16, 1/32 against 29.676 on finer grids; the three-term fit gives 29.732)."""
+    h = np.asarray(spacings[-2:], dtype=float)
+    v = np.asarray(values, dtype=float)[-2:]
+    w = (h[0] / h[1]) ** 2
+    return float((w * v[1] - v[0]) / (w - 1.0))
+
+
 def default_start_spacing(pair) -> float:
     """Coarsest nominal spacing of compute_force's ladder: sixteen cells along the plate,
     at most 1/4. The gap and the plate ends get cells of gap/8 (and at most twice the
@@ -228,8 +241,10 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
 
     Solves on grids h0, h0/2, h0/4, h0/8 (one nested multigrid solve; each grid bisects
     the cells of the one before), then h0/16, ... as needed; extrapolates each force
-    component with `extrapolate` over the last three grids. The error estimate of the
-    extrapolated total is the larger of its change from the previous three grids and
+    component with `extrapolate` over the last three grids (on graded grids, which are
+    rebuilt rather than bisected, with `extrapolate_second_order` over the last two).
+    The error estimate of the
+    extrapolated total is the larger of its change from the previous grids and
     2 % of the distance between the finest grid and the extrapolation; for constant
     charge also at least the change between the two finest grids. It stops when
     the estimate is below ``accuracy * |total|``, or warns and returns (with the honest
@@ -313,6 +328,7 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
     for solution in ladder[:0:-1]:
         record(solution)
     coords = finest_of_four(h, fine)
+    limit = extrapolate if coords.nested else extrapolate_second_order
     while True:
         if sol is None:
             sol = ladder[0]
@@ -321,8 +337,8 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
             sol = solve(pair, surface, spacing=coords, method=method, rtol=rtol,
                         margin=margin)
         record(sol)
-        best = extrapolate(spacings, totals)
-        estimate = max(abs(best - extrapolate(spacings[:-1], totals[:-1])),
+        best = limit(spacings, totals)
+        estimate = max(abs(best - limit(spacings[:-1], totals[:-1])),
                        0.02 * abs(totals[-1] - best))
         if charged:
             # Constant charge converges at order 1.5 to 2 but not always monotonically
@@ -339,8 +355,8 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
                           RuntimeWarning, stacklevel=2)
             break
     total = best
-    osmotic = extrapolate(spacings, osmotics)
-    x_center = extrapolate(spacings, firsts) / total if total else float("nan")
+    osmotic = limit(spacings, osmotics)
+    x_center = limit(spacings, firsts) / total if total else float("nan")
     xg = pair.centroid[0]
     return Force(total=total, osmotic=osmotic, maxwell=total - osmotic, x_center=x_center,
                  moment=(x_center - xg) * total, error_estimate=estimate,
