@@ -14,10 +14,12 @@ from .grid import Level
 COARSE_REDUCTION = 1e-6
 COARSE_SWEEPS = 5000
 # Local sweeps around each plate corner, per smoothing step (see `smooth_ends`), and the
-# same on the level a constant-charge V-cycle starts from: its tips' error needs more
-# (V-cycle factor at 30 deg, s 0.1, h 1/32: 0.035 -> 0.027; 90 deg: 0.137 -> 0.113).
+# same on the level a constant-charge V-cycle starts from. That level had 32 (its tips'
+# error needed more before the V-cycles were accelerated: factor at 30 deg, s 0.1, h 1/32
+# 0.035 -> 0.027); with `Acceleration` 16 give the same V-cycle counts on the seven
+# cases of benchmarks/bench_charge.py at h 1/16, 1/32 and 1/64, for less work.
 END_SWEEPS = 16
-CHARGE_TOP_END_SWEEPS = 32
+CHARGE_TOP_END_SWEEPS = 16
 
 
 # Grids smaller than this run on one thread (starting threads would cost more).
