@@ -100,10 +100,10 @@ class Coordinates:
     The plate ends' coordinates are grid lines; cells are graded from the plate ends and
     the gap outwards (see `make_coordinates`). Level m takes every 2**m-th line, so ``h``
     (the nominal spacing) doubles exactly from level to level; `refined` bisects every
-    cell, so a refinement ladder is self-similar and keeps the ends on nodes. By default
-    the grid is corner-graded instead (thick plates' corners, thin plates' tips): those
-    cells shrink like h^2, so `refined` rebuilds
-    the grid for h/2 (``nested`` is False and a ladder is solved grid by grid).
+    cell, so a refinement ladder is self-similar and keeps the ends on nodes. Corner-graded
+    grids are the exception (thick plates' corners; thin plates' tips with ``grade_tips``,
+    as constant charge uses): those cells shrink like h^2, so `refined` rebuilds the grid
+    for h/2 (``nested`` is False and a ladder is solved grid by grid).
     """
 
     x: np.ndarray
@@ -243,9 +243,10 @@ def make_coordinates(pair: PlatePair, spacing: float, margin: float = DEFAULT_MA
     from there cells grow (`GRADING`) up to ``spacing``, and beyond the plate's extent up
     to ``far_factor`` (default `FAR_FACTOR`) times it; ``fine`` = ``spacing`` and
     ``far_factor`` = 1 give a uniform grid. A small gap thus costs rows and columns near
-    it, not a fine grid everywhere. The corners of a thick plate (the tips of a thin
-    one) get cells of ``corner_fine``, by default fine * min(1, spacing / `CORNER_LENGTH`), growing by
-    `CORNER_GRADING` spacing per Debye length; all corners are then grid lines.
+    it, not a fine grid everywhere. The corners of a thick plate, and with ``grade_tips``
+    the tips of a thin one (constant charge), get cells of ``corner_fine``, by default
+    fine * min(1, spacing / `CORNER_LENGTH`), growing by `CORNER_GRADING` spacing per
+    Debye length; all corners are then grid lines.
     """
     h = float(spacing)
     fine = h * min(1.0, 2.0 * pair.gap) if fine is None else min(h, float(fine))
