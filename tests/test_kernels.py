@@ -252,3 +252,27 @@ def test_weight_sums_match_reference(charge_level):
     np.testing.assert_allclose(got, expected, rtol=1e-14)
     # Weights are dropped only next to the plate (or the outer boundary).
     assert (got < 1.0 - 1e-12).sum() < 0.2 * got.size
+
+
+def test_acceleration_kernels_match_reference():
+    from pbgrid._kernels import accel as A
+    rng = np.random.default_rng(11)
+    nx, ny, depth = 37, 23, 3
+    r = rng.standard_normal((nx, ny))
+    past_r = rng.standard_normal((depth, nx, ny))
+    past_u = rng.standard_normal((depth, nx, ny))
+    u = rng.standard_normal((nx, ny))
+    for slots in ([2, 0], [1], [0, 2, 1]):
+        slots = np.array(slots, dtype=np.int64)
+        k = slots.size
+        partial = np.empty((nx, depth * depth + depth))
+        A.gram_rows(r, past_r, slots, partial)
+        sums = partial[:, :k * k + k].sum(axis=0)
+        g, rhs = R.gram(r, past_r, slots)
+        np.testing.assert_allclose(sums[:k * k].reshape(k, k), g, rtol=1e-12)
+        np.testing.assert_allclose(sums[k * k:], rhs, rtol=1e-12)
+        beta = rng.standard_normal(k)
+        out = np.empty((nx, ny))
+        A.combine(u, past_u, slots, beta, out)
+        np.testing.assert_allclose(out, R.combine(u, past_u, slots, beta), rtol=1e-12,
+                                   atol=1e-14)

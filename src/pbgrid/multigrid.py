@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._kernels import accel as A
 from ._kernels import stencil as K
 from ._kernels import line as L
 from ._kernels import transfer as T
@@ -309,15 +310,38 @@ class Acceleration:
 
     def __init__(self, lev: Level, depth: int = ACCELERATION_DEPTH):
         self.lev, self.depth = lev, depth
-        self.iterates: list[tuple[np.ndarray, np.ndarray]] = []    # (u_i, r_i), newest first
-        self.trial = np.empty(lev.shape) if depth else None
-        self.trial_r = np.empty(lev.shape) if depth else None
+        self.slots: list[int] = []              # slots in use, newest first
+        if depth:
+            self.past_u = np.empty((depth,) + lev.shape)
+            self.past_r = np.empty((depth,) + lev.shape)
+            self.partial = np.empty((lev.shape[0], depth * depth + depth))
+            self.trial = np.empty(lev.shape)
+            self.trial_r = np.empty(lev.shape)
 
     def step(self, u, f, r, res: float) -> float:
         """Accelerate the iterate u (residual r, norm res) in place; returns the norm of
         the residual u then has."""
         if self.depth == 0:
             return res
+        k = len(self.slots)
+        if k:
+            slots = np.array(self.slots, dtype=np.int64)
+            A.gram_rows(r, self.past_r, slots, self.partial)
+            sums = self.partial[:, :k * k + k].sum(axis=0)
+            beta = np.linalg.lstsq(sums[:k * k].reshape(k, k), sums[k * k:], rcond=1e-10)[0]
+            # Zero change at inactive nodes: there every iterate holds the fixed value.
+            A.combine(u, self.past_u, slots, beta, self.trial)
+            residual(self.lev, self.trial, f, self.trial_r)
+            res_trial = norm(self.lev, self.trial_r)
+            if res_trial < res:
+                np.copyto(u, self.trial)
+                np.copyto(r, self.trial_r)
+                res = res_trial
+        slot = self.slots.pop() if k == self.depth else k   # reuse the oldest slot
+        np.copyto(self.past_u[slot], u)
+        np.copyto(self.past_r[slot], r)
+        self.slots.insert(0, slot)
+        return res
         if self.iterates:
             d = [ri - r for _, ri in self.iterates]
             gram = np.array([[np.vdot(a, b) for b in d] for a in d])

@@ -206,3 +206,15 @@ def tangential_weights(x, y, active, ai, aj, bx, by, nx_, ny_, hloc, fit_min=8,
         weights[k, used] = coef
         ok[k] = True
     return weights, ok
+
+
+def gram(r, past_r, slots):
+    """The least-squares step's Gram matrix and right-hand side (`accel.gram_rows`,
+    summed over rows)."""
+    d = [past_r[s] - r for s in slots]
+    g = np.array([[np.sum(a * b) for b in d] for a in d])
+    return g, -np.array([np.sum(a * r) for a in d])
+
+
+def combine(u, past_u, slots, beta):
+    return u + sum(b * (past_u[s] - u) for b, s in zip(beta, slots))
