@@ -141,3 +141,25 @@ def test_shortley_weller_exact_for_quadratics_thick_plate(angle):
     act = lev.active != 0
     np.testing.assert_allclose(-(out - np.sinh(u))[act], quad_laplacian(X, Y)[act], atol=1e-9)
     assert lev.on_plate.sum() > 20                       # the inside is not solved
+
+
+def test_stretched_coordinate_sampling_is_geometric_near_fine_foci():
+    """`_lines` integrates 1/spacing on points that step geometrically away from a focus
+    with tiny cells; uniform sampling at a 64th of the finest cell (what it did before)
+    gives the same lines, but needed millions of points for screening-limited cells."""
+    import math
+    from pbgrid import grid as G
+    h = 1 / 128
+    tiny = 1e-3 * h
+    foci = [(0.0, 0.0, tiny, G.CORNER_GRADING), (4.0, 4.0, tiny, G.CORNER_GRADING),
+            (0.0, 0.5, 0.5 * h, G.GRADING)]
+    breaks, extent = [0.0, 4.0], (0.0, 4.0)
+    samples = G._samples(0.0, 4.0, h, foci)
+    assert samples.size < 100_000                  # uniform: 64 * 4 / tiny = 33 million
+    lines = G._lines(breaks, h, foci, extent, G.FAR_FACTOR)
+    t = np.linspace(0.0, 4.0, math.ceil(8 * 4.0 / tiny) + 1)   # uniform, 8 per finest cell
+    inv = 1.0 / G._spacing(t, h, foci, extent)
+    xi = np.concatenate([[0.0], np.cumsum(0.5 * (inv[1:] + inv[:-1]) * np.diff(t))])
+    ref = np.interp(np.linspace(0.0, xi[-1], lines.size), xi, t)
+    cells = np.minimum(np.diff(lines)[1:], np.diff(lines)[:-1])
+    assert np.all(np.abs(lines - ref)[1:-1] <= 1e-3 * cells)

@@ -200,12 +200,33 @@ def _spacing(t, h, foci, extent, far_factor=FAR_FACTOR):
     return h * np.minimum(far_factor, g + GRADING * far)
 
 
-def _lines(breaks, h, fine, foci, extent, far_factor):
+def _samples(a, b, h, foci):
+    """Points on [a, b] at which `_lines` integrates 1 / spacing: about 64 per target
+    cell. Away from the foci cells are about h; next to a focus (lo, hi, fine, rate)
+    they are ``fine`` and grow by rate h per Debye length, so the points there step
+    geometrically, d_(k+1) = d_k + (fine + rate h d_k) / 64, until the cells reach h.
+    A focus with cells ~h^2 then costs about 64 ln(h / fine) / (rate h) points, not the
+    64 (b - a) / fine of uniform sampling (which took minutes for screening-limited
+    cells at h 1/128)."""
+    pts = [np.linspace(a, b, 64 * max(1, int(math.ceil((b - a) / h))) + 1)]
+    for lo, hi, fine, rate in foci:
+        if hi > lo:
+            pts.append(np.linspace(lo, hi, 64 * max(1, int(math.ceil((hi - lo) / fine))) + 1))
+        if fine < h:
+            q = rate * h / 64.0
+            k = np.arange(int(math.ceil(math.log(h / fine) / math.log1p(q))) + 2)
+            d = fine / (rate * h) * np.expm1(k * math.log1p(q))
+            pts.extend([lo - d, hi + d])
+    t = np.concatenate(pts)
+    return np.unique(np.concatenate([[a, b], t[(t > a) & (t < b)]]))
+
+
+def _lines(breaks, h, foci, extent, far_factor):
     """Grid lines from breaks[0] to breaks[-1] through every break, cells of the target
     size (equal steps in the stretched coordinate xi = integral dt / spacing)."""
     lines = [np.array([breaks[0]])]
     for a, b in zip(breaks[:-1], breaks[1:]):
-        t = np.linspace(a, b, 64 * max(1, int(math.ceil((b - a) / fine))) + 1)
+        t = _samples(a, b, h, foci)
         inv = 1.0 / _spacing(t, h, foci, extent, far_factor)
         xi = np.concatenate([[0.0], np.cumsum(0.5 * (inv[1:] + inv[:-1]) * np.diff(t))])
         n = 2 * max(1, round(xi[-1] / 2))     # even, so the box can be padded symmetrically
@@ -275,8 +296,8 @@ def make_coordinates(pair: PlatePair, spacing: float, margin: float = DEFAULT_MA
     foci_y = ([(0.0, pair.gap / 2.0, fine, GRADING)] + ends_y
               + [(v, v, corner_fine, rate) for v in corners[:, 1]])
     extent_x, extent_y = (bx[0], bx[-1]), (0.0, by[-1])
-    inner_x = _lines(bx, h, corner_fine, foci_x, extent_x, far_factor)
-    inner_y = _lines(by, h, corner_fine, foci_y, extent_y, far_factor)
+    inner_x = _lines(bx, h, foci_x, extent_x, far_factor)
+    inner_y = _lines(by, h, foci_y, extent_y, far_factor)
     block = 2 ** k
 
     def pad(lines, at_least, both_ends):
