@@ -294,20 +294,22 @@ def test_multigrid_factor_on_corner_graded_grid(surface):
     """Thick plates' corners are graded to cells ~h^2; where two corners' lines of tiny
     cells cross away from the plate, local relaxation windows keep the factor bounded
     (`pbgrid.grid.GHOST_WIDTH`). Measured at h 1/16, 1/32, 1/64: constant potential
-    0.056, 0.049, 0.036 (without those windows 0.056, 0.054, 0.083); constant charge 0.054,
-    0.050, 0.081 (without 0.054, 0.072, 0.095)."""
+    0.026, 0.031, 0.032 (without those windows 0.026, 0.041, 0.056; before the V-cycles'
+    acceleration 0.056, 0.054, 0.083); constant charge 0.040, 0.033, 0.053 (without the
+    windows 0.040, 0.047, 0.060; before the acceleration 0.054, 0.072, 0.095)."""
     worst = [cycle_factors(THICK_60, surface, h).max() for h in (1 / 16, 1 / 32, 1 / 64)]
-    bound = 0.065 if isinstance(surface, pbgrid.ConstantPotential) else 0.09
+    bound = 0.045 if isinstance(surface, pbgrid.ConstantPotential) else 0.09
     assert max(worst) <= bound, worst
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("surface", _thick_surfaces(), ids=["potential", "charge"])
 def test_multigrid_factor_on_corner_graded_grid_at_h_one_128th(surface):
-    """The same at h 1/128 (2.7 million nodes). Measured: constant potential 0.052,
-    constant charge 0.108 (without the crossing windows 0.18 and 0.13)."""
+    """The same at h 1/128 (2.7 million nodes). Measured: constant potential 0.032,
+    constant charge 0.105 (without the crossing windows 0.077 and 0.114; before the
+    acceleration as well, 0.18 and 0.13)."""
     worst = cycle_factors(THICK_60, surface, 1 / 128, cycles=12).max()
-    assert worst <= (0.065 if isinstance(surface, pbgrid.ConstantPotential) else 0.12)
+    assert worst <= (0.05 if isinstance(surface, pbgrid.ConstantPotential) else 0.12)
 
 
 def test_band_relaxation_solves_the_band_on_its_full_equations():
