@@ -14,13 +14,12 @@ from .grid import Level
 # this factor (or COARSE_SWEEPS run out), so the cycle's quality never hinges on it.
 COARSE_REDUCTION = 1e-6
 COARSE_SWEEPS = 5000
-# Local sweeps around each plate corner, per smoothing step (see `smooth_ends`), and the
-# same on the level a constant-charge V-cycle starts from. That level had 32 (its tips'
-# error needed more before the V-cycles were accelerated: factor at 30 deg, s 0.1, h 1/32
-# 0.035 -> 0.027); with `Acceleration` 16 give the same V-cycle counts on the seven
-# cases of benchmarks/bench_charge.py at h 1/16, 1/32 and 1/64, for less work.
+# Local sweeps around each plate corner, per smoothing step (see `smooth_ends`). The
+# level a constant-charge V-cycle starts from had 32 (its tips' error needed more before
+# the V-cycles were accelerated: factor at 30 deg, s 0.1, h 1/32 0.035 -> 0.027); with
+# `Acceleration` 16 give the same V-cycle counts on the seven cases of
+# benchmarks/bench_charge.py at h 1/16, 1/32 and 1/64, for less work.
 END_SWEEPS = 16
-CHARGE_TOP_END_SWEEPS = 16
 
 
 # Grids smaller than this run on one thread (starting threads would cost more).
@@ -342,29 +341,6 @@ class Acceleration:
         np.copyto(self.past_r[slot], r)
         self.slots.insert(0, slot)
         return res
-        if self.iterates:
-            d = [ri - r for _, ri in self.iterates]
-            gram = np.array([[np.vdot(a, b) for b in d] for a in d])
-            rhs = -np.array([np.vdot(a, r) for a in d])
-            beta = np.linalg.lstsq(gram, rhs, rcond=1e-10)[0]
-            trial = self.trial
-            np.copyto(trial, u)
-            for b, (ui, _) in zip(beta, self.iterates):
-                trial += b * (ui - u)        # zero at inactive nodes: u_i = u there
-            residual(self.lev, trial, f, self.trial_r)
-            res_trial = norm(self.lev, self.trial_r)
-            if res_trial < res:
-                u[...] = trial
-                r[...] = self.trial_r
-                res = res_trial
-        if len(self.iterates) == self.depth:
-            ui, ri = self.iterates.pop()     # reuse the oldest arrays
-            np.copyto(ui, u)
-            np.copyto(ri, r)
-        else:
-            ui, ri = u.copy(), r.copy()
-        self.iterates.insert(0, (ui, ri))
-        return res
 
 
 def truncation_norm(levels: list[Level], u) -> float:
@@ -395,8 +371,7 @@ def coarse_solve(lev: Level, u, f, r) -> None:
             return
 
 
-def vcycle(levels: list[Level], ws: Workspace, k: int, presmooth: int, postsmooth: int,
-           top: int | None = None) -> float:
+def vcycle(levels: list[Level], ws: Workspace, k: int, presmooth: int, postsmooth: int) -> float:
     """One FAS V-cycle on level k; the level's equation is A(u) = f with u, f in ``ws``.
 
     Returns the norm of the tau correction A_c(I u) - R A(u) that FAS puts on the coarse
@@ -407,12 +382,10 @@ def vcycle(levels: list[Level], ws: Workspace, k: int, presmooth: int, postsmoot
     if k == len(levels) - 1:
         coarse_solve(lev, u, f, r)
         return 0.0
-    top = k if top is None else top
-    ends = CHARGE_TOP_END_SWEEPS if k == top and lev.neumann is not None else END_SWEEPS
     coarse = levels[k + 1]
     uc, fc, u_start = ws.u[k + 1], ws.f[k + 1], ws.u_start[k + 1]
     smooth(lev, u, f, presmooth)
-    smooth_ends(lev, u, f, ends)
+    smooth_ends(lev, u, f, END_SWEEPS)
     residual(lev, u, f, r)
     T.inject(u, uc)
     np.copyto(u_start, uc)
@@ -421,7 +394,7 @@ def vcycle(levels: list[Level], ws: Workspace, k: int, presmooth: int, postsmoot
     fc += ws.tmp[k + 1]                  # fc = A_c(I u) + R (f - A u)
     restrict(lev, coarse, f, ws.tmp[k + 1])   # tau = fc - R f
     tau = norm(coarse, fc - ws.tmp[k + 1])
-    vcycle(levels, ws, k + 1, presmooth, postsmooth, top)
+    vcycle(levels, ws, k + 1, presmooth, postsmooth)
     uc -= u_start                        # the coarse correction
     prolong_add(lev, uc, u)
     relax_band(lev, u, f)
@@ -429,5 +402,5 @@ def vcycle(levels: list[Level], ws: Workspace, k: int, presmooth: int, postsmoot
     # ends come last, so the residual the cycle leaves there is their own. Measured at
     # constant charge: V-cycle factor 0.078 -> 0.060 (parallel), 0.062 -> 0.038 (s 60).
     smooth(lev, u, f, postsmooth)
-    smooth_ends(lev, u, f, ends)
+    smooth_ends(lev, u, f, END_SWEEPS)
     return tau
