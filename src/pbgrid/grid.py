@@ -752,7 +752,6 @@ def _tip_singular_correction(pair: PlatePair, level: Level, charge=0.0):
     x, y = level.x, level.y
     nx, ny = x.size, y.size
     act = level.active.astype(bool)
-    vol = level.volume_ratio * level.vx[:, None] * level.vy[None, :]
     R = TIP_RADIUS * level.h
     rows, cols, vals, c0s = [], [], [], []
     for k, (cx, cy) in enumerate(pair.corners):
@@ -766,22 +765,25 @@ def _tip_singular_correction(pair: PlatePair, level: Level, charge=0.0):
         X, Y = np.meshgrid(x[i0:i1], y[j0:j1], indexing="ij")
         psi_loc, xi, eta, r, th = _tip_psi(pair, k, X, Y)
         box = act[i0:i1, j0:j1]
-        psi = np.zeros((nx, ny))
-        psi[i0:i1, j0:j1] = np.where(box, psi_loc, 0.0)
-        # The linear operator on psi (no charge: psi has zero normal derivative).
-        A = level.cC * psi
-        A[:-1, :] -= level.cE[:-1, :] * psi[1:, :]
-        A[1:, :] -= level.cW[1:, :] * psi[:-1, :]
-        A[:, :-1] -= level.cN[:, :-1] * psi[:, 1:]
-        A[:, 1:] -= level.cS[:, 1:] * psi[:, :-1]
+        # The linear operator on psi (no charge: psi has zero normal derivative), on the
+        # box only: psi is zero outside it (the ring pad holds those zeros).
+        pad = np.zeros((i1 - i0 + 2, j1 - j0 + 2))
+        pad[1:-1, 1:-1] = np.where(box, psi_loc, 0.0)
+        on = (slice(i0, i1), slice(j0, j1))
+        A = level.cC[on] * pad[1:-1, 1:-1]
+        A -= level.cE[on] * pad[2:, 1:-1]
+        A -= level.cW[on] * pad[:-2, 1:-1]
+        A -= level.cN[on] * pad[1:-1, 2:]
+        A -= level.cS[on] * pad[1:-1, :-2]
         if level.correction is not None:
-            A.ravel()[level.correction.rows] += level.correction.matrix @ psi.ravel()
+            _add_couplings_on_box(level.correction, pad, i0, j0, ny, A)
         rr = r / R
         chi = np.where(rr < 0.5, 1.0, np.where(rr < 1.0, np.cos(np.pi * (rr - 0.5)) ** 2, 0.0))
         if j0 == 0 and cy - R <= 0.0:
             chi[:, 0] = 0.0              # the mirror row sees psi's (absent) image
         chi[~box] = 0.0
-        Q = float(np.sum((vol * A)[i0:i1, j0:j1] * chi))
+        vol = level.volume_ratio[on] * level.vx[i0:i1, None] * level.vy[None, j0:j1]
+        Q = float(np.sum(vol * A * chi))
         # K from the annulus (or, on coarse grids, the block of TIP_FIT cells).
         m = box & (r >= TIP_ANNULUS * R) & (r <= R)
         if m.sum() < TIP_FIT_MIN:
@@ -811,11 +813,29 @@ def _tip_singular_correction(pair: PlatePair, level: Level, charge=0.0):
         P = ti * ny + tj
         rows.append(np.full(Ib.size, P))
         cols.append((Ib + i0) * ny + (Jb + j0))
-        vals.append(-(Q / vol[ti, tj]) * alpha)
-        c0s.append((P, (Q / vol[ti, tj]) * float(alpha @ w)))
+        vals.append(-(Q / vol[ti - i0, tj - j0]) * alpha)
+        c0s.append((P, (Q / vol[ti - i0, tj - j0]) * float(alpha @ w)))
     if not rows:
         return None
     return np.concatenate(rows), np.concatenate(cols), np.concatenate(vals), c0s
+
+
+def _add_couplings_on_box(corr, pad, i0, j0, ny, out):
+    """out += (C psi) on the box's rows, for the extra couplings C of ``corr`` and psi
+    held (with a zero ring) in ``pad`` from node (i0 - 1, j0 - 1); zero elsewhere."""
+    bi, bj = out.shape
+    ri, rj = corr.rows // ny - i0, corr.rows % ny - j0
+    keep = (ri >= 0) & (ri < bi) & (rj >= 0) & (rj < bj)
+    if not keep.any():
+        return
+    m = corr.matrix[np.flatnonzero(keep)]
+    ci, cj = m.indices // ny - i0 + 1, m.indices % ny - j0 + 1
+    inside = (ci >= 0) & (ci < pad.shape[0]) & (cj >= 0) & (cj < pad.shape[1])
+    values = np.where(inside, pad[np.clip(ci, 0, pad.shape[0] - 1),
+                                  np.clip(cj, 0, pad.shape[1] - 1)], 0.0)
+    row = np.repeat(np.arange(m.shape[0]), np.diff(m.indptr))
+    sums = np.bincount(row, weights=m.data * values, minlength=m.shape[0])
+    out[ri[keep], rj[keep]] += sums
 
 
 def _merge_couplings(corr, extra, nodes):
