@@ -135,6 +135,22 @@ def test_compute_force_bad_input():
         pbgrid.compute_force(pair, surface, max_unknowns=1000)
 
 
+def test_absolute_floor_stops_the_ladder_early():
+    """A weak force (gap 6) meets a loose absolute floor on fewer grids than the relative
+    target alone, and the estimate it reports is within that floor."""
+    pair, surface = pbgrid.PlatePair(2.0, 6.0), pbgrid.ConstantPotential(2.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)    # stops at the grid budget
+        relative = pbgrid.compute_force(pair, surface, accuracy=1e-6, max_unknowns=1_000_000)
+    floor = 50.0 * relative.error_estimate
+    floored = pbgrid.compute_force(pair, surface, accuracy=1e-6, atol=floor)
+    assert floored.error_estimate <= floor
+    assert floored.spacing > relative.spacing
+    assert abs(floored.total - relative.total) <= 2.0 * floored.error_estimate
+    with pytest.raises(ValueError, match="atol = -1 must be >= 0"):
+        pbgrid.compute_force(pair, surface, atol=-1.0)
+
+
 def test_compute_force_warns_when_budget_runs_out():
     with pytest.warns(RuntimeWarning, match="exceeds accuracy"):
         f = pbgrid.compute_force(pbgrid.PlatePair(2.0, 1.0, 30.0), pbgrid.ConstantPotential(4.0),

@@ -236,7 +236,8 @@ def default_start_spacing(pair) -> float:
 
 def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None = None,
                   method: str = "fas", max_unknowns: int = DEFAULT_MAX_UNKNOWNS,
-                  rtol: float = 1e-5, margin: float | None = None) -> Force:
+                  rtol: float = 1e-5, margin: float | None = None,
+                  atol: float = 0.0) -> Force:
     """Solve on a ladder of grids and return the extrapolated force with its error.
 
     Solves on grids h0, h0/2, h0/4, h0/8 (one nested multigrid solve; each grid bisects
@@ -256,6 +257,9 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
     surface : ConstantPotential or ConstantCharge
     accuracy : float
         Target relative error of the total force (default 0.1 %).
+    atol : float
+        Absolute floor of the target, in n0 kT lambda_D: the ladder stops once the
+        estimate is below ``max(accuracy * |total|, atol)`` (default 0: relative only).
     spacing : float, optional
         Coarsest spacing of the ladder; default `default_start_spacing`.
     method : {"fas", "sor"}
@@ -288,6 +292,8 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
     accuracy = V.real("accuracy", accuracy, positive=True, high=1.0,
                       hint="a relative error, e.g. 1e-3 for 0.1 %")
     max_unknowns = V.integer("max_unknowns", max_unknowns, low=1000)
+    atol = V.real("atol", atol, nonnegative=True,
+                  hint="an absolute force in n0 kT lambda_D per unit depth")
     h = default_start_spacing(pair) if spacing is None else V.real("spacing", spacing,
                                                                       positive=True)
     margin = DEFAULT_MARGIN if margin is None else margin
@@ -345,12 +351,12 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
             # (the cut pattern of an inclined face changes from grid to grid), so the
             # extrapolation is not trusted beyond the last grid's own change.
             estimate = max(estimate, abs(totals[-1] - totals[-2]))
-        if estimate <= accuracy * abs(best):
+        if estimate <= max(accuracy * abs(best), atol):
             break
         next_nodes = coords.refined().nodes
         if next_nodes > max_unknowns:
             warnings.warn(f"compute_force: estimated relative error {estimate / abs(best):.2g} "
-                          f"exceeds accuracy = {accuracy:g}; the next grid would need "
+                          f"exceeds accuracy = {accuracy:g} (atol {atol:g}); the next grid would need "
                           f"{next_nodes:.3g} nodes (> max_unknowns = {max_unknowns})",
                           RuntimeWarning, stacklevel=2)
             break
