@@ -136,16 +136,18 @@ def test_compute_force_bad_input():
 
 
 def test_absolute_floor_stops_the_ladder_early():
-    """A weak force (gap 6) meets a loose absolute floor on fewer grids than the relative
-    target alone, and the estimate it reports is within that floor."""
+    """A weak force (gap 6) whose first estimate is within the absolute floor stops on
+    the first ladder, where the relative target alone goes on refining."""
     pair, surface = pbgrid.PlatePair(2.0, 6.0), pbgrid.ConstantPotential(2.0)
+    first = pbgrid.compute_force(pair, surface, spacing=0.5, accuracy=1.0)
+    floored = pbgrid.compute_force(pair, surface, spacing=0.5, accuracy=1e-6,
+                                   atol=1.01 * first.error_estimate)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)    # stops at the grid budget
-        relative = pbgrid.compute_force(pair, surface, accuracy=1e-6, max_unknowns=1_000_000)
-    floor = 50.0 * relative.error_estimate
-    floored = pbgrid.compute_force(pair, surface, accuracy=1e-6, atol=floor)
-    assert floored.error_estimate <= floor
-    assert floored.spacing > relative.spacing
+        relative = pbgrid.compute_force(pair, surface, spacing=0.5, accuracy=1e-6,
+                                        max_unknowns=300_000)
+    assert floored.spacing == first.spacing > relative.spacing
+    assert floored.error_estimate <= 1.01 * first.error_estimate
     assert abs(floored.total - relative.total) <= 2.0 * floored.error_estimate
     with pytest.raises(ValueError, match="atol = -1 must be >= 0"):
         pbgrid.compute_force(pair, surface, atol=-1.0)
