@@ -6,16 +6,16 @@ For each case, pbgrid.solve on one grid (the same Coordinates for both) with
 ConstantCharge(s) and with ConstantPotential(u0 = 2 asinh(s/2), the Grahame potential of
 the same isolated plate), default tolerance, alternating the two so that load drifts
 affect both alike. The grid is the one constant charge gets by default: tips graded to
-cells ~h^2 (`make_coordinates(..., grade_tips=True)`; thick plates' corners are graded
+cells ~h^2 (`make_coordinates(..., neumann=True)`; thick plates' corners are graded
 for both conditions). Reports the best and median wall time of each, V-cycles, unknowns
-and the ratio charge / potential (the issue's budget is 1.5x), and, for what a user
+and the ratio charge / potential (the budget is 1.5x), and, for what a user
 sees, the ratio of constant charge on its default grid to constant potential on its
 own (ungraded for thin plates, so fewer nodes: "CC/CP default"). Level building (the
 Neumann stencil and the second-order boundary fit of inclined plates) is part of each
 solve, as it is for a user. JIT compilation is excluded by a warm-up solve per case.
 A second table (``--cycles``, default on) gives the V-cycles each needs and the largest
 V-cycle factor of constant charge (residual ratios while the residual is 10 times above
-its round-off floor, as in tests/cycles.py) at spacings 1/16, 1/32 and 1/64, because the
+its round-off floor, as in tests/measure.py) at spacings 1/16, 1/32 and 1/64, because the
 cycle count, not the cost per cycle, decides the ratio.
 Writes a table to stdout and JSON to benchmarks/results/bench_charge.json.
 """
@@ -69,7 +69,7 @@ def main(argv=None) -> int:
           f"{'CC med':>8s} {'cycles':>7s} {'ratio best':>10s} {'ratio med':>9s} "
           f"{'CP own grid':>11s} {'CC/CP default':>13s}")
     for label, pair, s, h in CASES:
-        coords = make_coordinates(pair, h, grade_tips=True)
+        coords = make_coordinates(pair, h, neumann=True)
         own = make_coordinates(pair, h)           # constant potential's default grid
         charge = pbgrid.ConstantCharge(s)
         potential = pbgrid.ConstantPotential(charge.isolated_potential)
@@ -132,7 +132,7 @@ def cycle_table():
         potential = pbgrid.ConstantPotential(charge.isolated_potential)
         cells = []
         for h in spacings:
-            coords = make_coordinates(pair, h, grade_tips=True)
+            coords = make_coordinates(pair, h, neumann=True)
             cp = pbgrid.solve(pair, potential, spacing=coords)
             cc = pbgrid.solve(pair, charge, spacing=coords)
             factor = max_factor(pair, charge, coords)

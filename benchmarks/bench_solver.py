@@ -41,6 +41,7 @@ import numpy as np
 import pbgrid
 from pbgrid.baseline import newton_direct
 from pbgrid.grid import build_level, build_levels, make_coordinates
+from pbgrid.operator import max_residual
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
@@ -111,18 +112,7 @@ def jit_times() -> dict:
     return {"cold_cache": cold, "warm_cache": warm, "tiny_case": TINY}
 
 
-# ------------------------------------------------------------------ timing helpers
-def _residual_max(level, u) -> float:
-    """Max-norm of A(u) over the active nodes (the stencil formula of pbgrid.grid)."""
-    uE = np.zeros_like(u); uE[:-1] = u[1:]
-    uW = np.zeros_like(u); uW[1:] = u[:-1]
-    uN = np.zeros_like(u); uN[:, :-1] = u[:, 1:]
-    uS = np.zeros_like(u); uS[:, 1:] = u[:, :-1]
-    a = (level.cC * u - (level.cE * uE + level.cW * uW + level.cN * uN + level.cS * uS)
-         - level.b + np.sinh(u))
-    return float(np.max(np.abs(a[level.active != 0])))
-
-
+# ------------------------------------------------------------------ timing
 def time_setup(pair, u0, h, repeats) -> float:
     """Best time to build all levels. Best of several: the first build at a new size
     also pays for fresh memory pages (up to ~3x the later builds at 3e6 nodes)."""
@@ -176,7 +166,7 @@ def run_pbgrid(pair, u0, h, method, repeats, budget=None, threads=ALL_THREADS) -
         "shape": list(sol.grid.shape),
         "residual_l2": sol.residual_history[-1] if sol.residual_history else None,
         "truncation_error": sol.truncation_error,
-        "residual_max": _residual_max(sol.grid, sol.u),
+        "residual_max": max_residual(sol.grid, sol.u),
         "us_per_unknown": best["seconds"] / sol.unknowns * 1e6,
     }
     # Seconds from the call to the end of each cycle/check: the first includes grid

@@ -30,7 +30,6 @@ from pathlib import Path
 import numpy as np
 
 import pbgrid
-from pbgrid import multigrid as MG
 from pbgrid.cli import main as cli_main
 
 REFERENCE = Path(__file__).resolve().parent / "refactor_reference.json"
@@ -83,20 +82,24 @@ def level_digests(levels) -> dict:
                                              lev.on_plate, lev.tE, lev.tW, lev.tN, lev.tS])
         out[f"level {m} transfer"] = _digest([lev.wx, lev.wy, lev.vx, lev.vy])
         out[f"level {m} windows"] = _digest([lev.end_windows])
-        if lev.neumann is None:
+        charge = lev.charge
+        if charge is None:
             continue
-        arms = lev.neumann
+        arms = charge.arms
         out[f"level {m} arms"] = _digest([getattr(arms, name) for name in (
             "i", "j", "bx", "by", "a", "d0", "c_opp", "opp", "c_across", "across", "width",
-            "on_node", "s", "nx", "ny", "ex", "ey", "length", "_h_opp")])
-        out[f"level {m} volume"] = _digest([lev.volume_ratio])
-        corr = lev.correction
+            "on_node", "s", "nx", "ny", "ex", "ey", "length", "h_opp")])
+        out[f"level {m} volume"] = _digest([charge.volume_ratio])
+        corr = charge.couplings
         if corr is not None:
             out[f"level {m} couplings"] = _digest([corr.rows, corr.matrix.indptr,
                                                    corr.matrix.indices, corr.matrix.data,
                                                    corr.c0])
-        out[f"level {m} band"] = _digest(MG._band(lev))
-        out[f"level {m} neumann transfer"] = _digest(MG._neumann_transfer(lev))
+        band, nt = charge.band, charge.transfer
+        out[f"level {m} band"] = _digest([band.rows, band.indptr, band.indices, band.data,
+                                          band.c0])
+        out[f"level {m} neumann transfer"] = _digest([nt.flat, nt.scale, nt.restrict_factor,
+                                                      nt.volume_ratio])
     return out
 
 

@@ -1,5 +1,10 @@
+import dataclasses
+import sys
+
 import numpy as np
 import pytest
+
+from pbgrid.settings import NUMERICS, Numerics
 
 
 @pytest.fixture(autouse=True)
@@ -8,3 +13,19 @@ def _raise_on_overflow():
     old = np.seterr(all="raise", under="ignore")
     yield
     np.seterr(**old)
+
+
+@pytest.fixture
+def numerics(monkeypatch):
+    """Set numerics constants for one test, e.g. ``numerics(ghost_width=0.0)`` to compare a
+    feature's effect with and without it: every pbgrid module reads its constants from
+    its `NUMERICS` at call time, so each gets the changed record."""
+
+    def change(**values):
+        changed = dataclasses.replace(NUMERICS, **values)
+        for name, module in list(sys.modules.items()):
+            if name.startswith("pbgrid") and isinstance(getattr(module, "NUMERICS", None), Numerics):
+                monkeypatch.setattr(module, "NUMERICS", changed)
+        return changed
+
+    return change

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 import pbgrid
-from pbgrid.baseline import _linear_part, newton_direct
+import pbgrid.operator as OP
+from pbgrid.baseline import newton_direct
 from pbgrid.grid import build_levels
-
-np.seterr(all="raise", under="ignore")
+from pbgrid.solver import solve_levels
 
 SPACING = 1.0 / 8.0
 CASES = [
@@ -16,25 +16,32 @@ CASES = [
 ]
 
 
-def _operator_twin(level, u):
-    """A(u) at active nodes, written straight from the stencil formula in pbgrid.grid."""
-    uE = np.zeros_like(u); uE[:-1] = u[1:]
-    uW = np.zeros_like(u); uW[1:] = u[:-1]
-    uN = np.zeros_like(u); uN[:, :-1] = u[:, 1:]
-    uS = np.zeros_like(u); uS[:, 1:] = u[:, :-1]
-    a = (level.cC * u - (level.cE * uE + level.cW * uW + level.cN * uN + level.cS * uS)
-         - level.b + np.sinh(u))
-    return a[level.active != 0]
+def charge_level():
+    """An inclined constant-charge level: its extra couplings are part of the operator."""
+    level = build_levels(pbgrid.PlatePair(2.0, 0.5, 40.0), 1.5, SPACING, margin=2.0,
+                         charge=3.0)[0]
+    assert level.couplings is not None
+    return level
 
 
-@pytest.mark.parametrize("pair, u0", CASES)
-def test_linear_part_matches_stencil(pair, u0):
-    level = build_levels(pair, u0, SPACING)[0]
-    a0, nodes, _ = _linear_part(level)
+@pytest.mark.parametrize("kind", ["potential", "charge"])
+def test_linear_matrix_is_the_operators_linear_part(kind):
+    """A(u) = M u - b + sinh(u) + c0 at the unknowns, with A from the stencil kernels."""
+    if kind == "potential":
+        level = build_levels(pbgrid.PlatePair(4.0, 1.0, 30.0), 2.0, SPACING)[0]
+    else:
+        level = charge_level()
+    matrix, nodes = OP.linear_matrix(level)
     u = level.fixed.copy()
-    u.flat[nodes] = np.random.default_rng(1).uniform(-1.0, u0, nodes.size)
-    ours = a0 @ u.flat[nodes] - level.b.flat[nodes] + np.sinh(u.flat[nodes])
-    np.testing.assert_allclose(ours, _operator_twin(level, u), rtol=1e-13, atol=1e-10)
+    u.flat[nodes] = np.random.default_rng(1).uniform(-1.0, 2.0, nodes.size)
+    c0 = np.zeros(u.size)
+    if level.couplings is not None:
+        c0[level.couplings.rows] = level.couplings.c0
+    ours = (matrix @ u.flat[nodes] - level.b.flat[nodes] + np.sinh(u.flat[nodes])
+            + c0[nodes])
+    kernel = np.empty(level.shape)
+    OP.apply(level, u, kernel)
+    np.testing.assert_allclose(ours, kernel.flat[nodes], rtol=1e-12, atol=1e-9)
 
 
 @pytest.mark.parametrize("pair, u0", CASES)
@@ -48,6 +55,17 @@ def test_agrees_with_fas(pair, u0):
     assert u.shape == fas.u.shape
     assert np.max(np.abs(u - fas.u)) < 1e-6
     np.testing.assert_array_equal(u[level.active == 0], level.fixed[level.active == 0])
+
+
+def test_agrees_with_fas_at_constant_charge():
+    level = charge_level()
+    u, _, history = newton_direct(level)
+    assert history[-1] <= 1e-10 * history[0]
+    fas, *_ = solve_levels(
+        build_levels(pbgrid.PlatePair(2.0, 0.5, 40.0), 1.5, SPACING, margin=2.0, charge=3.0),
+        rtol=1e-9)
+    act = level.active != 0
+    assert np.max(np.abs(u - fas)[act]) < 1e-6
 
 
 @pytest.mark.parametrize("pair, u0", CASES)

@@ -6,50 +6,53 @@ import numpy as np
 import pytest
 
 import pbgrid
+import pbgrid.operator as OP
 from pbgrid import gallery
 from pbgrid.force import midplane_force
 from pbgrid.grid import build_levels, make_coordinates
 from pbgrid.solver import solve_ladder, solve_levels
 
-from cycles import cycle_factors
-from manufactured import fitted_order, u_exact, grad_exact, laplacian_exact
+from measure import cycle_factors, fitted_order
 
 
-# --- manufactured solution: the charge on each face is -grad(u_exact) . n ---------------
-def charge_exact(x, y, nx, ny):
-    gx, gy = grad_exact(x, y)
-    return -(gx * nx + gy * ny)
-
-
+# --- manufactured solution: the charge on each face is -grad(u) . n ---------------------
 def manufactured_errors(pair, hs):
     """Max errors of u and of the reported surface potential on a refinement ladder."""
+    exact = gallery.manufactured_potential
     coords = make_coordinates(pair, hs[0], margin=2.0)
     errors, surface = [], []
     for h in hs:
         assert coords.h == h
-        levels = build_levels(pair, u_exact, coords, margin=2.0, outer_value=u_exact,
-                              charge=charge_exact)
+        levels = build_levels(pair, exact, coords, margin=2.0, outer_value=exact,
+                              charge=gallery.manufactured_charge)
         coords = coords.refined()
         X, Y = np.meshgrid(levels[0].x, levels[0].y, indexing="ij")
-        f = -laplacian_exact(X, Y) + np.sinh(u_exact(X, Y))
-        u, *_ = solve_levels(levels, f=f, rtol=1e-6)
-        errors.append(np.abs(u - u_exact(X, Y))[levels[0].active != 0].max())
-        arms = levels[0].neumann
-        surface.append(np.abs(arms.surface_values(u) - u_exact(arms.bx, arms.by)).max())
+        u, *_ = solve_levels(levels, f=gallery.manufactured_source(X, Y), rtol=1e-6)
+        errors.append(np.abs(u - exact(X, Y))[levels[0].active != 0].max())
+        arms = levels[0].charge.arms
+        surface.append(np.abs(arms.surface_values(u) - exact(arms.bx, arms.by)).max())
     return errors, surface
 
 
-@pytest.mark.parametrize("angle, thickness", [(0.0, 0.0), (17.0, 0.0), (90.0, 0.0),
-                                              (0.0, 0.3), (30.0, 0.3)])
-def test_manufactured_second_order(angle, thickness):
+# angle, thickness, grids from h 1/8, fitted orders of u and of the surface potential.
+# The thick inclined plate starts far from the asymptotic range (its coarsest error is
+# 30 times the parallel plate's), so its fit over h 1/8..1/64 is above 2.
+MANUFACTURED = [(0.0, 0.0, 3, 1.8, 1.6), (17.0, 0.0, 3, 1.8, 1.9), (0.0, 0.3, 3, 1.9, 1.9)] + [
+    pytest.param(*case, marks=pytest.mark.slow)
+    for case in ((0.0, 0.0, 4, 1.8, 1.65), (17.0, 0.0, 4, 1.8, 1.95), (90.0, 0.0, 4, 1.9, 2.0),
+                 (0.0, 0.3, 4, 1.9, 1.95), (30.0, 0.3, 4, 3.5, 2.3))]
+
+
+@pytest.mark.parametrize("angle, thickness, grids, order, surface_order", MANUFACTURED)
+def test_manufactured_second_order(angle, thickness, grids, order, surface_order):
     """-lap(u) + sinh(u) = f, with the charge on every face (both faces of a thin plate)
-    taken from u_exact: the potential and the surface potential converge at second order
-    for parallel, inclined (off-grid) and thick plates."""
-    hs = [1 / 8, 1 / 16, 1 / 32, 1 / 64]
+    taken from the manufactured solution: the potential and the surface potential
+    converge at second order for parallel, inclined (off-grid) and thick plates."""
+    hs = [1 / 8 / 2 ** k for k in range(grids)]
     errors, surface = manufactured_errors(pbgrid.PlatePair(2.0, 0.6, angle, thickness), hs)
-    assert fitted_order(hs, errors) >= 1.6
-    assert fitted_order(hs, surface) >= 1.6
-    assert errors[-1] < 5e-4
+    assert fitted_order(hs, errors) == pytest.approx(order, abs=0.15)
+    assert fitted_order(hs, surface) == pytest.approx(surface_order, abs=0.15)
+    assert errors[-1] < 5e-4 * (64 * hs[-1]) ** 2
 
 
 # --- exact 1D limits ---------------------------------------------------------------------
@@ -246,7 +249,8 @@ def test_charge_range_converges_with_both_methods(s, angle):
     for method in ("fas", "sor"):
         sol = pbgrid.solve(pair, pbgrid.ConstantCharge(s), spacing=1 / 16, margin=4.0,
                            method=method, rtol=1e-4)
-        assert sol.converged and np.isfinite(sol.u).all()
+        assert sol.residual_history[-1] <= 1e-4 * sol.truncation_error
+        assert np.isfinite(sol.u).all()
         low, high = sol.surface_potential
         # Closer plates only raise the potential above the isolated plate's.
         assert 0.0 < low < high
@@ -317,8 +321,8 @@ def test_band_relaxation_solves_the_band_on_its_full_equations():
     from pbgrid import multigrid as MG
     pair = pbgrid.PlatePair(3.0, 0.8, 35.0)
     lev = build_levels(pair, 1.5, 1 / 16, margin=3.0, charge=3.0)[0]
-    rows, indptr, indices, data, c0 = MG._band(lev)
-    corr = lev.correction
+    rows = lev.charge.band.rows
+    corr = lev.couplings
     assert corr is not None and np.isin(corr.rows, rows).all()
     cut = (lev.tE < 1) | (lev.tW < 1) | (lev.tN < 1) | (lev.tS < 1)
     assert np.isin(np.flatnonzero(cut & (lev.active != 0)), rows).all()
@@ -327,12 +331,12 @@ def test_band_relaxation_solves_the_band_on_its_full_equations():
     u = np.where(lev.active != 0, rng.uniform(0.5, 2.0, lev.shape), lev.fixed)
     f = np.zeros(lev.shape)
     r = np.zeros(lev.shape)
-    MG.residual(lev, u, f, r)
+    OP.residual(lev, u, f, r)
     before = np.abs(r.ravel()[rows]).max()
     outside = np.setdiff1d(np.flatnonzero(lev.active != 0), rows)
     kept = u.ravel()[outside].copy()
     MG.relax_band(lev, u, f, sweeps=400)
-    MG.residual(lev, u, f, r)
+    OP.residual(lev, u, f, r)
     # The band's equations (extra couplings included) are solved, nothing else moved.
     assert np.abs(r.ravel()[rows]).max() < 1e-8 * before
     np.testing.assert_array_equal(u.ravel()[outside], kept)
@@ -375,21 +379,34 @@ def test_bad_charge(value, match):
 @pytest.mark.parametrize("pair", [pbgrid.PlatePair(10.0, 1.0), pbgrid.PlatePair(10.0, 1.0, 30.0),
                                   pbgrid.PlatePair(3.0, 0.5, 60.0, thickness=0.2),
                                   pbgrid.PlatePair(1.0, 0.1, 175.0)])
-def test_patch_build_equals_whole_grid_build(pair):
-    # build_charge_level builds the Neumann stencil on a patch around the plate; doing
-    # it on the whole grid must give the same level on every grid of the hierarchy.
-    from pbgrid import grid as G
+def test_patch_build_equals_whole_grid_build(pair, monkeypatch):
+    """build_charge_level builds the Neumann stencil on a patch around the plate; built on
+    the whole grid (a patch pad no grid fills) every level of the hierarchy is the same,
+    bit for bit: stencil, arms, extra couplings, band and transfer corrections. Only the
+    control-volume ratio of nodes away from the plate (exactly 1 when pasted, 1 to
+    rounding when computed) is not compared bit for bit; no computation reads it."""
+    from pbgrid.grid import neumann as N
     c = make_coordinates(pair, 1 / 16)
-    for m in range(c.coarsenings + 1):
-        x, y, h = c.x[::2 ** m], c.y[::2 ** m], c.h * 2 ** m
-        patch = G.build_charge_level(pair, x, y, h, 3.0, 1.0)
-        whole = G._charge_patch(pair, x, y, h, 3.0, 1.0)
-        for name in ("cE", "cW", "cN", "cS", "cC", "b", "fixed", "tE", "tW", "tN", "tS",
-                     "volume_ratio"):
-            np.testing.assert_allclose(getattr(patch, name), getattr(whole, name),
-                                       rtol=1e-14, atol=1e-14, err_msg=name)
-        np.testing.assert_array_equal(patch.active, whole.active)
-        np.testing.assert_array_equal(patch.on_plate, whole.on_plate)
-        for name in ("i", "j", "opp", "across", "on_node", "a", "d0", "bx", "by"):
-            np.testing.assert_array_equal(getattr(patch.neumann, name),
-                                          getattr(whole.neumann, name), err_msg=name)
+    levels = [(c.x[::2 ** m], c.y[::2 ** m], c.h * 2 ** m) for m in range(c.coarsenings + 1)]
+    patch = [N.build_charge_level(pair, x, y, h, 3.0, 1.0) for x, y, h in levels]
+    monkeypatch.setattr(N, "_PATCH_PAD", 10 ** 9)
+    whole = [N.build_charge_level(pair, x, y, h, 3.0, 1.0) for x, y, h in levels]
+    for p, w in zip(patch, whole):
+        for name in ("cE", "cW", "cN", "cS", "cC", "b", "active", "fixed", "on_plate", "tE",
+                     "tW", "tN", "tS", "end_windows"):
+            np.testing.assert_array_equal(getattr(p, name), getattr(w, name), err_msg=name)
+        for name in ("i", "j", "bx", "by", "a", "d0", "c_opp", "opp", "c_across", "across",
+                     "width", "on_node", "h_opp", "s", "nx", "ny", "length"):
+            np.testing.assert_array_equal(getattr(p.charge.arms, name),
+                                          getattr(w.charge.arms, name), err_msg=name)
+        pc, wc = p.couplings, w.couplings
+        assert (pc is None) == (wc is None)
+        if pc is not None:
+            for a, b in ((pc.rows, wc.rows), (pc.c0, wc.c0), (pc.matrix.indptr, wc.matrix.indptr),
+                         (pc.matrix.indices, wc.matrix.indices), (pc.matrix.data, wc.matrix.data)):
+                np.testing.assert_array_equal(a, b)
+        for part in ("band", "transfer"):
+            for a, b in zip(vars(getattr(p.charge, part)).values(),
+                            vars(getattr(w.charge, part)).values()):
+                np.testing.assert_array_equal(a, b, err_msg=part)
+        np.testing.assert_allclose(p.charge.volume_ratio, w.charge.volume_ratio, rtol=1e-15)

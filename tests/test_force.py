@@ -7,7 +7,7 @@ import pytest
 
 import pbgrid
 from pbgrid import gallery
-from pbgrid.force import extrapolate
+from pbgrid.refine import extrapolate
 
 
 CONFIGS = [  # length, gap, angle, u0
@@ -112,16 +112,17 @@ def test_extrapolation_model_is_exact_for_its_model():
     assert extrapolate(hs, values) == pytest.approx(3.0, rel=1e-12)
 
 
-@pytest.mark.parametrize("config", CONFIGS)
-def test_error_estimate_is_honest(config):
-    """A loose request's true error (against a much finer computation) is within 2x its
-    estimate."""
+@pytest.mark.parametrize("config, budget", [(CONFIGS[0], 600_000)] + [
+    pytest.param(config, 2_500_000, marks=pytest.mark.slow) for config in CONFIGS])
+def test_error_estimate_is_honest(config, budget):
+    """A loose request's true error (against a much finer computation, ``budget`` nodes)
+    is within 2x its estimate."""
     L, D, angle, u0 = config
     pair, surface = pbgrid.PlatePair(L, D, angle), pbgrid.ConstantPotential(u0)
     loose = pbgrid.compute_force(pair, surface, accuracy=2e-2)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)    # may stop at the grid budget
-        fine = pbgrid.compute_force(pair, surface, accuracy=1e-7, max_unknowns=2_500_000)
+        fine = pbgrid.compute_force(pair, surface, accuracy=1e-7, max_unknowns=budget)
     assert fine.spacing <= loose.spacing / 2
     assert fine.error_estimate < loose.error_estimate
     assert abs(loose.total - fine.total) <= 2.0 * loose.error_estimate + fine.error_estimate
@@ -133,6 +134,8 @@ def test_compute_force_bad_input():
         pbgrid.compute_force(pair, surface, accuracy=0.0)
     with pytest.raises(ValueError, match="max_unknowns = 1000 is too small"):
         pbgrid.compute_force(pair, surface, max_unknowns=1000)
+    with pytest.raises(TypeError, match="surface must be pbgrid.ConstantPotential"):
+        pbgrid.compute_force(pair, 1.0)
 
 
 def test_absolute_floor_stops_the_ladder_early():
@@ -208,7 +211,7 @@ def test_thick_plates(angle):
 
 
 def test_second_order_extrapolation_is_exact_for_a_quadratic_error():
-    from pbgrid.force import extrapolate_second_order
+    from pbgrid.refine import extrapolate_second_order
     hs = [0.25, 0.1, 0.04]
     values = [3.0 - 7.0 * h**2 for h in hs]
     assert extrapolate_second_order(hs, values) == pytest.approx(3.0, rel=1e-12)

@@ -16,13 +16,6 @@ from scipy.integrate import quad, solve_ivp
 from pbgrid import gallery as G
 
 
-@pytest.fixture(autouse=True)
-def _raise_on_overflow():
-    old = np.seterr(all="raise", under="ignore")
-    yield
-    np.seterr(**old)
-
-
 def half_gap_quad(um: float, u: float) -> float:
     """Distance from the mid-plane (potential um) to potential u, PHYSICS.md's way.
 

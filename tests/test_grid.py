@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import pbgrid
+import pbgrid.operator
 from pbgrid.grid import build_levels, make_coordinates
 
 
@@ -30,7 +31,7 @@ def test_shortley_weller_exact_for_quadratics(angle, gap):
     X, Y = np.meshgrid(lev.x, lev.y, indexing="ij")
     u = quadratic(X, Y)
     out = np.empty_like(u)
-    pbgrid.multigrid.operator(lev, u, out)
+    pbgrid.operator.apply(lev, u, out)
     act = lev.active != 0
     lap = -(out - np.sinh(u))
     np.testing.assert_allclose(lap[act], quad_laplacian(X, Y)[act], atol=1e-9)
@@ -100,7 +101,8 @@ def test_refinement_nests():
 
 @pytest.mark.parametrize("angle", [0.0, 30.0, 60.0])
 def test_thick_plate_corners_are_graded_like_h_squared(angle):
-    from pbgrid.grid import CORNER_LENGTH
+    from pbgrid.settings import NUMERICS
+    CORNER_LENGTH = NUMERICS.corner_length
     pair = pbgrid.PlatePair(3.0, 0.5, angle, thickness=0.2)
     grids = [make_coordinates(pair, CORNER_LENGTH / 4)]
     for _ in range(2):
@@ -137,7 +139,7 @@ def test_shortley_weller_exact_for_quadratics_thick_plate(angle):
     X, Y = np.meshgrid(lev.x, lev.y, indexing="ij")
     u = quadratic(X, Y)
     out = np.empty_like(u)
-    pbgrid.multigrid.operator(lev, u, out)
+    pbgrid.operator.apply(lev, u, out)
     act = lev.active != 0
     np.testing.assert_allclose(-(out - np.sinh(u))[act], quad_laplacian(X, Y)[act], atol=1e-9)
     assert lev.on_plate.sum() > 20                       # the inside is not solved
@@ -148,18 +150,38 @@ def test_stretched_coordinate_sampling_is_geometric_near_fine_foci():
     with tiny cells; uniform sampling at a 64th of the finest cell (what it did before)
     gives the same lines, but needed millions of points for screening-limited cells."""
     import math
-    from pbgrid import grid as G
+    from pbgrid.grid import coordinates as G
+    from pbgrid.settings import NUMERICS
     h = 1 / 128
     tiny = 1e-3 * h
-    foci = [(0.0, 0.0, tiny, G.CORNER_GRADING), (4.0, 4.0, tiny, G.CORNER_GRADING),
-            (0.0, 0.5, 0.5 * h, G.GRADING)]
+    foci = [(0.0, 0.0, tiny, NUMERICS.corner_grading), (4.0, 4.0, tiny, NUMERICS.corner_grading),
+            (0.0, 0.5, 0.5 * h, NUMERICS.grading)]
     breaks, extent = [0.0, 4.0], (0.0, 4.0)
     samples = G._samples(0.0, 4.0, h, foci)
     assert samples.size < 100_000                  # uniform: 64 * 4 / tiny = 33 million
-    lines = G._lines(breaks, h, foci, extent, G.FAR_FACTOR)
+    lines = G._lines(breaks, h, foci, extent, NUMERICS.far_factor)
     t = np.linspace(0.0, 4.0, math.ceil(8 * 4.0 / tiny) + 1)   # uniform, 8 per finest cell
     inv = 1.0 / G._spacing(t, h, foci, extent)
     xi = np.concatenate([[0.0], np.cumsum(0.5 * (inv[1:] + inv[:-1]) * np.diff(t))])
     ref = np.interp(np.linspace(0.0, xi[-1], lines.size), xi, t)
     cells = np.minimum(np.diff(lines)[1:], np.diff(lines)[:-1])
     assert np.all(np.abs(lines - ref)[1:-1] <= 1e-3 * cells)
+
+
+@pytest.mark.parametrize("thickness", [0.0, 0.2])
+def test_one_decision_grades_corners(thickness):
+    """`corner_graded` decides for every caller: a thick plate's corners are always graded
+    (grids rebuilt, not bisected), a thin plate's tips only as a Neumann (constant-charge)
+    boundary; the solver's grids and compute_force's ladders follow it."""
+    from pbgrid.grid import corner_graded
+    from pbgrid.solver import coordinates, ladder_coordinates
+    pair = pbgrid.PlatePair(3.0, 0.5, 30.0, thickness=thickness)
+    for surface, neumann in ((pbgrid.ConstantPotential(2.0), False),
+                             (pbgrid.ConstantCharge(2.0), True)):
+        graded = corner_graded(pair, neumann)
+        assert graded == (thickness > 0 or neumann)
+        assert make_coordinates(pair, 1 / 8, neumann=neumann).nested is not graded
+        assert coordinates(pair, surface, 1 / 8).nested is not graded
+        ladder = ladder_coordinates(pair, surface, 1 / 8, 3)
+        assert [c.h for c in ladder] == [1 / 8, 1 / 16, 1 / 32]
+        assert all(c.nested is not graded for c in ladder)

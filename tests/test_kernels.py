@@ -7,7 +7,10 @@ import pbgrid
 from pbgrid._kernels import _reference as R
 from pbgrid._kernels import stencil as K
 from pbgrid._kernels import transfer as T
-from pbgrid.grid import _dual_widths, _interpolation_weights, build_levels
+from pbgrid.grid import build_levels
+from pbgrid.grid.level import dual_widths as _dual_widths
+from pbgrid.grid.level import interpolation_weights as _interpolation_weights
+from pbgrid.settings import NUMERICS
 
 
 def random_level(seed, nxc=6, nyc=5):
@@ -175,13 +178,58 @@ def test_parallel_smooth_matches_serial(case):
 
 
 @pytest.mark.parametrize("case", CASES)
+def test_linear_part(case):
+    st, u, f, _ = make(case)
+    out = np.empty_like(u)
+    K.apply_linear(u, st["cE"], st["cW"], st["cN"], st["cS"], st["cC"], st["active"], out)
+    expected = R.apply_linear(u, st["cE"], st["cW"], st["cN"], st["cS"], st["cC"], st["active"])
+    np.testing.assert_allclose(out, expected, rtol=1e-13, atol=1e-12)
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_serial_and_parallel_drivers_agree(case):
+    """Each threaded driver and its serial twin give the same bits (rows of one pass are
+    independent, and each row is computed the same way)."""
+    st, u, f, (nxc, nyc) = make(case)
+    stencil = args(st)
+
+    for parallel, serial in ((K.apply_operator, K.apply_operator_serial),
+                             (K.residual, K.residual_serial)):
+        a, b = np.zeros_like(u), np.ones_like(u)
+        extra = () if parallel is K.apply_operator else (f,)
+        parallel(u, *extra, *stencil, a)
+        serial(u, *extra, *stencil, b)
+        np.testing.assert_array_equal(a, b)
+    a, b = u.copy(), u.copy()
+    K.smooth_parallel(a, f, *stencil, 3, 1.3, 0.5)
+    K.smooth(b, f, *stencil, 3, 1.3, 0.5, 0, 10**9, 0, 10**9)
+    np.testing.assert_array_equal(a, b)
+    a, b = u.copy(), u.copy()
+    K.smooth_lines(a, f, *stencil, 2, 0.5, *[np.empty_like(u) for _ in range(4)])
+    K.smooth_lines_serial(b, f, *stencil, 2, 0.5, *[np.empty_like(u) for _ in range(4)])
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, u)
+    cE, cW, cN, cS, _, _, active = stencil
+    wx, wy, vx, vy, vxc, vyc = transfer_arrays(st)
+    ec = np.random.default_rng(2).normal(size=(nxc, nyc))
+    a, b = u.copy(), u.copy()
+    T.prolong_add(ec, cE, cW, cN, cS, active, wx, wy, a)
+    T.prolong_add_serial(ec, cE, cW, cN, cS, active, wx, wy, b)
+    np.testing.assert_array_equal(a, b)
+    rf = np.where(active != 0, f, 0.0)
+    a, b = np.empty((nxc, nyc)), np.empty((nxc, nyc))
+    T.restrict(rf, cE, cW, cN, cS, active, wx, wy, vx, vy, vxc, vyc, a)
+    T.restrict_serial(rf, cE, cW, cN, cS, active, wx, wy, vx, vy, vxc, vyc, b)
+    np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("case", CASES)
 def test_line_smoother(case):
-    from pbgrid._kernels import line as Ln
     st, u, f, _ = make(case)
     expected = R.smooth_lines(u, f, *args(st), 2, 0.5)
     got = u.copy()
     scratch = [np.empty_like(u) for _ in range(4)]
-    Ln.smooth_lines(got, f, *args(st), 2, 0.5, *scratch)
+    K.smooth_lines(got, f, *args(st), 2, 0.5, *scratch)
     np.testing.assert_allclose(got, expected, rtol=1e-11, atol=1e-11)
     assert not np.array_equal(got, u)
 
@@ -191,7 +239,7 @@ def charge_level():
     """The finest level of an inclined constant-charge plate (with extra couplings)."""
     pair = pbgrid.PlatePair(2.0, 0.5, 40.0)
     lev = build_levels(pair, 1.5, 1 / 8, margin=2.0, charge=3.0)[0]
-    assert lev.correction is not None and lev.correction.rows.size > 10
+    assert lev.couplings is not None and lev.couplings.rows.size > 10
     return lev
 
 
@@ -201,8 +249,9 @@ def charge_level():
 def test_tangential_weights_match_reference(pair):
     from pbgrid._kernels import fit as F
     lev = build_levels(pair, 1.5, 1 / 8, margin=2.0, charge=3.0)[0]
-    a = lev.neumann
-    args = (lev.x, lev.y, lev.active, a.i, a.j, a.bx, a.by, a.nx, a.ny, a.length)
+    a = lev.charge.arms
+    args = (lev.x, lev.y, lev.active, a.i, a.j, a.bx, a.by, a.nx, a.ny, a.length,
+            NUMERICS.fit_min, NUMERICS.fit_pivot)
     # Every other column inactive: fits with too few nodes are rejected too.
     sparse_active = lev.active.copy()
     sparse_active[::2, :] = 0
@@ -220,7 +269,7 @@ def test_tangential_weights_match_reference(pair):
 def test_row_values_match_reference(charge_level):
     lev = charge_level
     u = np.random.default_rng(4).uniform(0.0, 2.0, lev.shape)
-    c = lev.correction
+    c = lev.couplings
     got = np.empty(c.rows.size)
     K.row_values(u, c.matrix.indptr, c.matrix.indices, c.matrix.data, c.c0, got)
     np.testing.assert_allclose(got, R.row_values(u, c.matrix, c.c0), rtol=1e-13, atol=1e-13)
@@ -232,8 +281,8 @@ def test_relax_rows_matches_reference(charge_level):
     rng = np.random.default_rng(3)
     u = np.where(lev.active != 0, rng.uniform(0.0, 2.0, lev.shape), lev.fixed)
     f = np.where(lev.active != 0, rng.normal(size=lev.shape), 0.0)
-    c = lev.correction
-    expected = R.relax_rows(u, f, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, c.rows,
+    c = lev.couplings
+    expected = R.relax_rows(u, f, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, lev.active, c.rows,
                             c.matrix, c.c0, 2, 1.0)
     got = u.copy()
     K.relax_rows(got, f, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, c.rows,

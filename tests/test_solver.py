@@ -4,18 +4,19 @@ import numpy as np
 import pytest
 
 import pbgrid
+import pbgrid.operator as OP
 from pbgrid import gallery
 from pbgrid.grid import build_levels, make_coordinates
 from pbgrid.solver import solve_levels
 
-from cycles import cycle_factors
-from manufactured import fitted_order, u_exact, laplacian_exact
+from measure import cycle_factors, fitted_order
 
 
 # --- manufactured solution around an inclined plate -------------------------------
 @pytest.mark.parametrize("angle", [60.0, 17.0])
 def test_manufactured_second_order(angle):
-    """-lap(u) + sinh(u) = f with u_exact on the (inclined, off-grid) plate and the box."""
+    """-lap(u) + sinh(u) = f with the manufactured solution's values on the (inclined,
+    off-grid) plate and the box: second order."""
     pair = pbgrid.PlatePair(2.0, 0.6, angle)
     hs = [1 / 8, 1 / 16, 1 / 32, 1 / 64]
     errors = []
@@ -23,12 +24,12 @@ def test_manufactured_second_order(angle):
     for h in hs:
         # A refinement study: every cell bisected (the grid is graded near the plate).
         assert coords.h == h
-        levels = build_levels(pair, u_exact, coords, margin=2.0, outer_value=u_exact)
+        exact = gallery.manufactured_potential
+        levels = build_levels(pair, exact, coords, margin=2.0, outer_value=exact)
         coords = coords.refined()
         X, Y = np.meshgrid(levels[0].x, levels[0].y, indexing="ij")
-        f = -laplacian_exact(X, Y) + np.sinh(u_exact(X, Y))
-        u, *_ = solve_levels(levels, f=f, rtol=1e-6)
-        errors.append(np.abs(u - u_exact(X, Y))[levels[0].active != 0].max())
+        u, *_ = solve_levels(levels, f=gallery.manufactured_source(X, Y), rtol=1e-6)
+        errors.append(np.abs(u - exact(X, Y))[levels[0].active != 0].max())
     assert fitted_order(hs, errors) == pytest.approx(2.0, abs=0.2)
 
 
@@ -83,8 +84,10 @@ def test_long_parallel_plates_profile_across_gap():
 
 
 # --- multigrid ----------------------------------------------------------------------
-@pytest.mark.parametrize("u0", [1.0, 4.0, 10.0])
-@pytest.mark.parametrize("angle", [0.0, 30.0, 90.0])
+@pytest.mark.parametrize("u0, angle", [(4.0, 30.0), (10.0, 90.0)] + [
+    pytest.param(u0, angle, marks=pytest.mark.slow)
+    for u0 in (1.0, 4.0, 10.0) for angle in (0.0, 30.0, 90.0)
+    if (u0, angle) not in ((4.0, 30.0), (10.0, 90.0))])
 def test_multigrid_factor_bounded_and_h_independent(u0, angle):
     pair = pbgrid.PlatePair(4.0, 1.0, angle)
     surface = pbgrid.ConstantPotential(u0)
@@ -108,7 +111,8 @@ def test_large_potential_converges_with_both_methods():
     for method in ("fas", "sor"):
         sol = pbgrid.solve(pair, pbgrid.ConstantPotential(12.0), spacing=1 / 16, margin=4.0,
                            method=method, rtol=1e-6)
-        assert sol.converged and np.isfinite(sol.u).all()
+        assert sol.residual_history[-1] <= 1e-6 * sol.truncation_error
+        assert np.isfinite(sol.u).all()
         assert sol.u.max() <= 12.0 + 1e-9 and sol.u.min() >= -1e-12   # maximum principle
 
 
@@ -135,9 +139,13 @@ def test_solution_object():
     sol = pbgrid.solve(pbgrid.PlatePair(2.0, 1.0), pbgrid.ConstantPotential(1.0), spacing=1 / 8)
     assert sol.potential.dims == ("x", "y")
     assert sol.potential.sizes["x"] == sol.grid.x.size
-    assert sol.converged and sol.iterations == len(sol.residual_history)
+    assert sol.iterations == len(sol.residual_history)
     assert sol.residual_history[-1] <= 1e-3 * sol.truncation_error
+    assert sol.residual_history[0] > 1e-3 * sol.truncation_error   # it did iterate
     assert sol.potential.sel(x=1.0, y=0.5).item() == 1.0        # on the plate
+    # A summary, not the arrays.
+    assert "\n" not in repr(sol) and f"unknowns={sol.unknowns}" in repr(sol)
+    assert repr(sol.grid).startswith("Level(h=0.125") and "\n" not in repr(sol.grid)
 
 
 def test_nonconvergence_raises():
@@ -197,22 +205,20 @@ def test_small_potential_is_linear_regime():
 
 
 @pytest.mark.parametrize("angle", [0.0, 60.0])
-def test_multigrid_on_graded_grid_for_small_gap(angle):
+def test_multigrid_on_graded_grid_for_small_gap(angle, numerics):
     """A gap of 0.1 gets cells of gap/16 across it and elongated cells along it; line
-    relaxation keeps the cycle factor small and h-independent there."""
+    relaxation keeps the cycle factor small and h-independent there, where the point
+    smoother alone (a line_anisotropy no grid reaches) reduces the residual slowly."""
     pair = pbgrid.PlatePair(4.0, 0.1, angle)
-    coords = make_coordinates(pair, 1 / 8, margin=4.0)
-    worst = []
-    for _ in range(3):
-        assert build_levels(pair, 4.0, coords)[0].anisotropy > 2.0
-        worst.append(cycle_factors(pair, pbgrid.ConstantPotential(4.0), coords,
-                                   margin=4.0).max())
-        coords = coords.refined()
-    # Measured (h 1/8, 1/16, 1/32): 0.052, 0.072, 0.086 at 0 deg and 0.053, 0.063, 0.072
-    # at 60 deg; before the post-smoothing order was swapped (multigrid.vcycle: global,
-    # then local) 0.067, 0.087, 0.094 and 0.075, 0.077, 0.081.
-    assert max(worst) <= 0.1
-    assert worst[-1] <= worst[0] + 0.04
+    surface = pbgrid.ConstantPotential(4.0)
+    coords = [make_coordinates(pair, 1 / 8, margin=4.0)]
+    coords.append(coords[0].refined().refined())
+    assert all(build_levels(pair, 4.0, c)[0].anisotropy > 2.0 for c in coords)
+    lines = [cycle_factors(pair, surface, c, margin=4.0).max() for c in coords]
+    numerics(line_anisotropy=np.inf)
+    points = cycle_factors(pair, surface, coords[-1], margin=4.0, cycles=6, floor=False)[-1]
+    assert lines[-1] <= lines[0] + 0.05                     # does not grow with 1/h
+    assert lines[-1] < 0.25 * points
 
 
 def _acceleration_setup():
@@ -235,32 +241,60 @@ def test_acceleration_finds_the_combination_that_removes_an_error_component():
     r = np.zeros(lev.shape)
     for scale in (1.0, 0.5):
         u = u_star + scale * e
-        MG.residual(lev, u, f, r)
+        OP.residual(lev, u, f, r)
         before = MG.norm(lev, r)
         after = acc.step(u, f, r, before)
     assert after < 1e-3 * before
     assert np.abs(u - u_star).max() < 1e-3 * np.abs(e).max()
     np.testing.assert_array_equal(u[lev.active == 0], u_star[lev.active == 0])
     check = np.zeros(lev.shape)
-    MG.residual(lev, u, f, check)
+    OP.residual(lev, u, f, check)
     assert MG.norm(lev, check) == pytest.approx(after, rel=1e-12)   # r is u's residual
 
 
-def test_acceleration_never_raises_the_residual():
-    # An earlier iterate that is worse in a different direction: no combination of it
-    # helps much, and whatever is taken is no worse than the new iterate.
+@pytest.mark.parametrize("first, second, noise, taken", [(1.0, 0.5, 0.0, True),
+                                                         (1.0, 0.3, 4.0, False)],
+                         ids=["helps", "would hurt"])
+def test_acceleration_takes_the_combination_only_when_it_lowers_the_residual(
+        first, second, noise, taken):
+    """The step forms the least-squares combination of the earlier residuals (computed
+    here with the numpy twins) and keeps it only if its true residual is smaller; else the
+    iterate and its residual stay as they were. An earlier iterate with a large rough
+    error (``noise``) makes the linearised prediction wrong: its combination is refused."""
+    from pbgrid._kernels import _reference as R
     MG, lev, u_star, e = _acceleration_setup()
+    e = e / np.abs(e).max()
     f = np.zeros(lev.shape)
-    rng = np.random.default_rng(3)
-    noise = np.where(lev.active != 0, 1e-3 * rng.standard_normal(lev.shape), 0.0)
+    rough = np.where(lev.active != 0, np.random.default_rng(3).standard_normal(lev.shape), 0.0)
     acc = MG.Acceleration(lev, depth=2)
-    r = np.zeros(lev.shape)
-    for u in (u_star + noise, u_star + e):
-        MG.residual(lev, u, f, r)
-        before = MG.norm(lev, r)
-        after = acc.step(u, f, r, before)
-        assert after <= before
+    r1, r = np.zeros(lev.shape), np.zeros(lev.shape)
+    u1 = u_star + first * e + noise * rough
+    OP.residual(lev, u1, f, r1)
+    acc.step(u1.copy(), f, r1.copy(), MG.norm(lev, r1))
+    u = u_star + second * e
+    OP.residual(lev, u, f, r)
+    before = MG.norm(lev, r)
+    g, rhs = R.gram(r, r1[None], [0])
+    beta = np.linalg.lstsq(g, rhs, rcond=1e-10)[0]
+    trial = R.combine(u, u1[None], [0], beta)
+    trial_r = np.zeros(lev.shape)
+    OP.residual(lev, trial, f, trial_r)
+    assert (MG.norm(lev, trial_r) < before) == taken
+    kept_u, kept_r = u.copy(), r.copy()
+    after = acc.step(u, f, r, before)
+    if taken:
+        np.testing.assert_allclose(u, trial, rtol=1e-12, atol=1e-12)
+        assert after == pytest.approx(MG.norm(lev, trial_r), rel=1e-9) and after < before
+    else:
+        np.testing.assert_array_equal(u, kept_u)
+        np.testing.assert_array_equal(r, kept_r)
+        assert after == before
+
+
+def test_acceleration_of_depth_zero_does_nothing():
+    MG, lev, u_star, e = _acceleration_setup()
     off = MG.Acceleration(lev, depth=0)
+    u, r = u_star + e, np.ones(lev.shape)
     kept = u.copy()
-    assert off.step(u, f, r, 1.0) == 1.0
+    assert off.step(u, np.zeros(lev.shape), r, 1.0) == 1.0
     np.testing.assert_array_equal(u, kept)

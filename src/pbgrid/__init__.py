@@ -3,8 +3,9 @@
 from importlib.metadata import PackageNotFoundError, version as _version
 
 from .errors import ConvergenceError
-from .force import ContourForce, Force, compute_force, contour_force, midplane_force
+from .force import ContourForce, Force, contour_force, midplane_force
 from .geometry import ConstantCharge, ConstantPotential, PlatePair
+from .refine import compute_force
 from .solver import Solution, solve
 from .units import Electrolyte
 

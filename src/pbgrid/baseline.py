@@ -1,14 +1,12 @@
 """Newton's method with a sparse direct solver: the baseline that FAS is timed against.
 
-It solves exactly the discrete equations of a `Level` (see `pbgrid.grid`),
-
-    F(u)_P = cC u_P - (cE u_E + cW u_W + cN u_N + cS u_S) - b + sinh(u_P) = 0,
-
-over the active nodes only, so its solution is the one multigrid converges to. Each
-Newton step assembles the Jacobian J = A0 + diag(cosh u), where A0 is the linear
-five-point part, and factorises it with SuperLU (`scipy.sparse.linalg.spsolve`).
-The cost per step grows faster than the number of unknowns (fill-in of the factors),
-which is what the benchmarks compare multigrid's linear cost against.
+It solves exactly the discrete equations of a `Level`, A(u) = 0 over the active nodes
+(`pbgrid.operator`), so its solution is the one multigrid converges to. Each Newton step
+assembles the Jacobian J = M + diag(cosh u), where M is the linear part of A
+(`pbgrid.operator.linear_matrix`), and factorises it with SuperLU
+(`scipy.sparse.linalg.spsolve`). The cost per step grows faster than the number of
+unknowns (fill-in of the factors), which is what the benchmarks compare multigrid's
+linear cost against.
 """
 
 from __future__ import annotations
@@ -17,6 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from . import operator as OP
 from .errors import ConvergenceError
 from .grid import Level
 
@@ -26,39 +25,8 @@ __all__ = ["newton_direct"]
 MAX_HALVINGS = 30
 # Fill-reducing column ordering for SuperLU. The five-point pattern is (structurally)
 # symmetric, so minimum degree on A^T + A suits it; it factorised these grids ~20 %
-# faster than scipy's default COLAMD (measured at 2e5 unknowns), keeping the baseline fair.
+# faster than scipy's default COLAMD at 2e5 unknowns, keeping the baseline fair.
 ORDERING = "MMD_AT_PLUS_A"
-
-
-def _linear_part(level: Level) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray]:
-    """A0 over the active nodes, the flat indices of the unknowns and the node -> row map.
-
-    Neighbour coefficients are zero towards fixed nodes and cut arms (their values are in
-    ``b``), so every non-zero coefficient at an active node points to another unknown.
-    """
-    nx, ny = level.shape
-    act = level.active.ravel() != 0
-    nodes = np.flatnonzero(act)
-    row_of = np.full(nx * ny, -1, dtype=np.int64)
-    row_of[nodes] = np.arange(nodes.size)
-    rows = [np.arange(nodes.size)]
-    cols = [np.arange(nodes.size)]
-    vals = [level.cC.ravel()[nodes]]
-    # Flat offsets of the E, W, N, S neighbours for arrays indexed [i, j].
-    for c, offset in ((level.cE, ny), (level.cW, -ny), (level.cN, 1), (level.cS, -1)):
-        cv = c.ravel()[nodes]
-        nz = cv != 0.0
-        nb = row_of[nodes[nz] + offset]
-        if np.any(nb < 0):
-            raise ValueError("level has a non-zero stencil coefficient towards a fixed node; "
-                             "build it with pbgrid.grid.build_levels")
-        rows.append(np.flatnonzero(nz))
-        cols.append(nb)
-        vals.append(-cv[nz])
-    n = nodes.size
-    a0 = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                       shape=(n, n))
-    return a0, nodes, row_of
 
 
 def newton_direct(level: Level, rtol: float = 1e-10, atol: float = 0.0,
@@ -74,7 +42,8 @@ def newton_direct(level: Level, rtol: float = 1e-10, atol: float = 0.0,
     Parameters
     ----------
     level : Level
-        The grid and its discretisation, e.g. ``pbgrid.grid.build_levels(pair, u0, h)[0]``.
+        The grid and its discretisation, e.g. ``pbgrid.grid.build_levels(pair, u0, h)[0]``
+        (constant charge included: the extra couplings are part of A).
     rtol : float
         Stop when the max-norm residual is at most ``rtol`` times the initial max-norm
         residual (that of u = fixed values). This is not the FAS criterion (residual
@@ -116,20 +85,26 @@ def newton_direct(level: Level, rtol: float = 1e-10, atol: float = 0.0,
     maxiter = int(maxiter)
     if maxiter < 1:
         raise ValueError(f"maxiter = {maxiter!r} must be a positive integer")
-    a0, nodes, _ = _linear_part(level)
-    b = level.b.ravel()[nodes]
+    a0, nodes = OP.linear_matrix(level)
     u_full = level.fixed.astype(float).copy()
+    out = np.empty(level.shape)
     v = u_full.ravel()[nodes]
 
     def residual(w):
+        """A(u) at the unknowns for u = w there (a sinh that overflows gives inf)."""
+        u_full.ravel()[nodes] = w
+        OP.apply(level, u_full, out)
+        return out.ravel()[nodes]
+
+    def l2(r):
         with np.errstate(over="ignore", invalid="ignore"):
-            return a0 @ w - b + np.sinh(w)
+            return float(np.linalg.norm(r))
 
     r = residual(v)
     res = float(np.max(np.abs(r)))
     history = [res]
     target = max(atol, rtol * res)
-    l2 = float(np.linalg.norm(r))
+    norm = l2(r)
     iterations = 0
     while res > target:
         if iterations == maxiter:
@@ -142,8 +117,8 @@ def newton_direct(level: Level, rtol: float = 1e-10, atol: float = 0.0,
         for _ in range(MAX_HALVINGS):
             trial = v + t * dv
             r_trial = residual(trial)
-            l2_trial = float(np.linalg.norm(r_trial))
-            if np.isfinite(l2_trial) and l2_trial < l2:
+            norm_trial = l2(r_trial)
+            if np.isfinite(norm_trial) and norm_trial < norm:
                 break
             t *= 0.5
         else:
@@ -151,7 +126,7 @@ def newton_direct(level: Level, rtol: float = 1e-10, atol: float = 0.0,
                 f"Newton line search found no decrease: residual {res:.3e} after "
                 f"{iterations} steps, target {target:.3e}", residual=res, target=target,
                 iterations=iterations)
-        v, r, l2 = trial, r_trial, l2_trial
+        v, r, norm = trial, r_trial, norm_trial
         res = float(np.max(np.abs(r)))
         history.append(res)
         iterations += 1

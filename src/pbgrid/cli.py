@@ -1,6 +1,6 @@
 """The ``pbgrid`` command line: ``pbgrid force`` and ``pbgrid bench``.
 
-Contract (../shared/DESIGN.md, "Command line"): bad input gives one line
+Contract: bad input gives one line
 ``pbgrid: error: ...`` on stderr and exit status 2, a failed computation (no
 convergence) one line and status 1, never a traceback. ``main`` returns the exit
 status so tests can call it in-process.
@@ -168,34 +168,33 @@ def _glue_negative_values(argv: list[str], flags: set[str]) -> list[str]:
 
 
 # ------------------------------------------------------------------ values
-def _plain(flag: str, text: str, what: str, example: str = "1") -> float:
-    """A number without units (the library checks finiteness and ranges)."""
+def _number(flag: str, text: str, with_unit: str, otherwise: str) -> float:
+    """``text`` as a float, else a UsageError: ``with_unit`` continues the message for a
+    quantity with a unit, ``otherwise`` the one for anything else."""
     try:
         return float(text)
     except ValueError:
         pass
     match = _QUANTITY.fullmatch(text)
     if match:
-        raise UsageError(f"{flag} {text!r} has a unit ({match.group(1)!r}) but {flag} takes "
-                         f"a plain number in {what}")
-    raise UsageError(f"{flag} {text!r} is not a number; give e.g. {flag} {example}")
+        raise UsageError(f"{flag} {text!r} has a unit ({match.group(1)!r}){with_unit}")
+    raise UsageError(f"{flag} {text!r} is not a number; {otherwise}")
+
+
+def _plain(flag: str, text: str, what: str, example: str = "1") -> float:
+    """A number without units (the library checks finiteness and ranges)."""
+    return _number(flag, text, f" but {flag} takes a plain number in {what}",
+                   f"give e.g. {flag} {example}")
 
 
 def _dimensionless(flag: str, text: str, kind: str) -> float:
     """A bare number in the solver's units; a value with units needs --concentration."""
     what, example = _KINDS[kind]
-    try:
-        return float(text)
-    except ValueError:
-        pass
-    match = _QUANTITY.fullmatch(text)
-    if match:
-        raise UsageError(f"{flag} {text!r} has a unit ({match.group(1)!r}); physical units "
-                         "need --concentration (mol/L) to set the Debye length, e.g. "
-                         f"--concentration 1e-3; without it give {flag} as a plain number "
-                         f"in {what}")
-    raise UsageError(f"{flag} {text!r} is not a number; give a number in {what}, or a "
-                     f"quantity such as {example!r} together with --concentration")
+    return _number(flag, text, "; physical units need --concentration (mol/L) to set the "
+                   f"Debye length, e.g. --concentration 1e-3; without it give {flag} as a "
+                   f"plain number in {what}",
+                   f"give a number in {what}, or a quantity such as {example!r} together "
+                   "with --concentration")
 
 
 def _physical(flag: str, text: str, kind: str) -> float:

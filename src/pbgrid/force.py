@@ -1,26 +1,25 @@
 """Force on plate 1 from the total stress: mid-plane traction and contour integral.
 
-Dimensionless, per unit depth (units n0 kT lambda_D; moments n0 kT lambda_D^2), see
-../shared/PHYSICS.md. On the mid-plane du/dy = 0, so the traction is
+Dimensionless, per unit depth (units n0 kT lambda_D; moments n0 kT lambda_D^2). On the
+mid-plane du/dy = 0, so the traction is
 
     p(x) = 2 (cosh u - 1) + (du/dx)^2          (osmotic + Maxwell)
 
 and F_total is its integral. The same force is the flux of the stress tensor
 T = -2 (cosh u - 1) I + 2 grad u grad u^T - |grad u|^2 I through any closed curve
 around plate 1, which `contour_force` evaluates on a rectangle as an independent check.
+The force to a requested accuracy, from a ladder of grids, is `pbgrid.refine.compute_force`.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from .solver import Solution
 
-__all__ = ["Force", "ContourForce", "midplane_force", "midplane_traction", "contour_force",
-           "compute_force"]
+__all__ = ["Force", "ContourForce", "midplane_force", "midplane_traction", "contour_force"]
 
 
 @dataclass(frozen=True)
@@ -191,180 +190,3 @@ def contour_force(solution: Solution, rectangle) -> ContourForce:
         mz += trapezoid(rx * ty - ry * tx, step)
     return ContourForce(fx=float(fx), fy=float(fy), moment=float(mz),
                         rectangle=(float(x[i0]), float(x[i1]), float(y[j0]), float(y[j1])))
-
-
-# --- force to a requested accuracy ---------------------------------------------------
-# Largest finest grid compute_force will use by default (nodes); about 4 GB of arrays.
-DEFAULT_MAX_UNKNOWNS = 16_000_000
-
-
-def extrapolate(spacings, values):
-    """Limit h -> 0 of the last three values under the model F(h) = F* + a h + b h^2.
-
-    The ends of a thin Dirichlet plate make the potential behave like sqrt(distance), and
-    the error that this spreads over the grid is first order (the pollution of a crack
-    singularity is O(h^(2 * 1/2))), while the smooth part of the error is second order.
-    Fitting both terms removes them together; the model was checked against grids down to
-    spacing 1/256 (README, "Accuracy").
-    """
-    h = np.asarray(spacings[-3:], dtype=float)
-    A = np.vstack([np.ones(3), h, h**2]).T
-    return np.linalg.solve(A, np.asarray(values, dtype=float)[-3:])[0]
-
-
-def extrapolate_second_order(spacings, values):
-    """Limit h -> 0 of the last two values under the model F(h) = F* + b h^2
-    (Richardson). For graded grids (`pbgrid.grid.Coordinates.nested` False: thick plates'
-    corners and constant-charge tips with cells ~h^2), whose grids are rebuilt rather
-    than bisected: there the force converges at second order or faster, but not as
-    a h + b h^2 (measured on L 4, D 1, parallel, s 3: forces 29.903, 29.686, 29.676 at
-    h 1/8, 1/16, 1/32 against 29.676 on finer grids; the three-term fit gives 29.732)."""
-    h = np.asarray(spacings[-2:], dtype=float)
-    v = np.asarray(values, dtype=float)[-2:]
-    w = (h[0] / h[1]) ** 2
-    return float((w * v[1] - v[0]) / (w - 1.0))
-
-
-def default_start_spacing(pair) -> float:
-    """Coarsest nominal spacing of compute_force's ladder: sixteen cells along the plate,
-    at most 1/4. The gap and the plate ends get cells of gap/8 (and at most twice the
-    surface screening length) on that grid
-    (`pbgrid.grid.make_coordinates`)."""
-    target = min(0.25, pair.length / 16.0)
-    return 2.0 ** math.floor(math.log2(target))
-
-
-def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None = None,
-                  method: str = "fas", max_unknowns: int = DEFAULT_MAX_UNKNOWNS,
-                  rtol: float = 1e-5, margin: float | None = None,
-                  atol: float = 0.0) -> Force:
-    """Solve on a ladder of grids and return the extrapolated force with its error.
-
-    Solves on grids h0, h0/2, h0/4, h0/8 (one nested multigrid solve; each grid bisects
-    the cells of the one before), then h0/16, ... as needed; extrapolates each force
-    component with `extrapolate` over the last three grids (on graded grids, which are
-    rebuilt rather than bisected, with `extrapolate_second_order` over the last two).
-    The error estimate of the
-    extrapolated total is the larger of its change from the previous grids and
-    2 % of the distance between the finest grid and the extrapolation; for constant
-    charge also at least the change between the two finest grids. It stops when
-    the estimate is below ``accuracy * |total|``, or warns and returns (with the honest
-    estimate) when the next grid would exceed ``max_unknowns``.
-
-    Parameters
-    ----------
-    pair : PlatePair
-    surface : ConstantPotential or ConstantCharge
-    accuracy : float
-        Target relative error of the total force (default 0.1 %).
-    atol : float
-        Absolute floor of the target, in n0 kT lambda_D: the ladder stops once the
-        estimate is below ``max(accuracy * |total|, atol)`` (default 0: relative only).
-    spacing : float, optional
-        Coarsest spacing of the ladder; default `default_start_spacing`.
-    method : {"fas", "sor"}
-    max_unknowns : int
-        Largest finest grid (nodes) to use.
-    rtol : float
-        Solver tolerance relative to the truncation error; tight, because the
-        extrapolation weights amplify algebraic error.
-
-    Returns
-    -------
-    Force
-        With ``error_estimate`` set, plus ``spacing`` (finest), ``unknowns`` (finest) and
-        ``seconds`` (all solves).
-
-    Examples
-    --------
-    >>> import pbgrid
-    >>> f = pbgrid.compute_force(pbgrid.PlatePair(2.0, 1.0), pbgrid.ConstantPotential(2.0))
-    >>> f.error_estimate < 1e-3 * f.total
-    True
-    """
-    import time
-    import warnings
-
-    from . import _validate as V
-    from .grid import DEFAULT_MARGIN, coarsest_spacing_limit, make_coordinates
-    from .solver import solve, solve_ladder
-
-    accuracy = V.real("accuracy", accuracy, positive=True, high=1.0,
-                      hint="a relative error, e.g. 1e-3 for 0.1 %")
-    max_unknowns = V.integer("max_unknowns", max_unknowns, low=1000)
-    atol = V.real("atol", atol, nonnegative=True,
-                  hint="an absolute force in n0 kT lambda_D per unit depth")
-    h = default_start_spacing(pair) if spacing is None else V.real("spacing", spacing,
-                                                                      positive=True)
-    margin = DEFAULT_MARGIN if margin is None else margin
-    start = time.perf_counter()
-    charged = getattr(surface, "kind", "") == "constant_charge"
-    spacings, totals, osmotics, firsts = [], [], [], []
-    sol = None
-    estimate = float("inf")
-
-    def record(solution):
-        f = midplane_force(solution)
-        spacings.append(solution.spacing)
-        totals.append(f.total)
-        osmotics.append(f.osmotic)
-        firsts.append(f.x_center * f.total)
-
-    # The ladder's three grids must fit the budget: start coarser if they do not.
-    hmax = coarsest_spacing_limit(pair) / 2.0
-    # Cells across the gap and at the plate ends: an eighth of the gap, and at most twice
-    # the local screening length at the surface, 1/sqrt(cosh u0) (for u0 = 10 the
-    # potential halves within 0.03 Debye lengths of the plate); for constant charge u0
-    # is the isolated plate's potential 2 asinh(s/2).
-    fine = min(h, pair.gap / 8.0,
-               2.0 / math.sqrt(math.cosh(surface.isolated_potential)))
-    def finest_of_four(h, fine):
-        grid = make_coordinates(pair, h, margin, fine, grade_tips=charged)
-        return grid.refined().refined().refined()
-
-    while finest_of_four(h, fine).nodes > max_unknowns:
-        if 2.0 * h > hmax:
-            raise ValueError(f"max_unknowns = {max_unknowns} is too small for this plate: "
-                             "even the coarsest ladder of four grids needs more nodes")
-        h *= 2.0
-        fine = min(2.0 * fine, h)
-    # The first four grids come from one nested multigrid solve.
-    ladder = solve_ladder(pair, surface, h, count=4, method=method, rtol=rtol,
-                          margin=margin, fine=fine)
-    for solution in ladder[:0:-1]:
-        record(solution)
-    coords = finest_of_four(h, fine)
-    limit = extrapolate if coords.nested else extrapolate_second_order
-    while True:
-        if sol is None:
-            sol = ladder[0]
-        else:
-            coords = coords.refined()
-            sol = solve(pair, surface, spacing=coords, method=method, rtol=rtol,
-                        margin=margin)
-        record(sol)
-        best = limit(spacings, totals)
-        estimate = max(abs(best - limit(spacings[:-1], totals[:-1])),
-                       0.02 * abs(totals[-1] - best))
-        if charged:
-            # Constant charge converges at order 1.5 to 2 but not always monotonically
-            # (the cut pattern of an inclined face changes from grid to grid), so the
-            # extrapolation is not trusted beyond the last grid's own change.
-            estimate = max(estimate, abs(totals[-1] - totals[-2]))
-        if estimate <= max(accuracy * abs(best), atol):
-            break
-        next_nodes = coords.refined().nodes
-        if next_nodes > max_unknowns:
-            warnings.warn(f"compute_force: estimated relative error {estimate / abs(best):.2g} "
-                          f"exceeds accuracy = {accuracy:g} (atol {atol:g}); the next grid would need "
-                          f"{next_nodes:.3g} nodes (> max_unknowns = {max_unknowns})",
-                          RuntimeWarning, stacklevel=2)
-            break
-    total = best
-    osmotic = limit(spacings, osmotics)
-    x_center = limit(spacings, firsts) / total if total else float("nan")
-    xg = pair.centroid[0]
-    return Force(total=total, osmotic=osmotic, maxwell=total - osmotic, x_center=x_center,
-                 moment=(x_center - xg) * total, error_estimate=estimate,
-                 spacing=spacings[-1], unknowns=sol.unknowns,
-                 seconds=time.perf_counter() - start)

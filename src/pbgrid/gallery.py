@@ -1,6 +1,7 @@
-"""Exact 1D reference solutions ("oracles") of laplacian(u) = sinh(u).
+"""Problems with known answers: exact 1D solutions of laplacian(u) = sinh(u), and a
+manufactured 2D solution.
 
-Everything is in the solver's dimensionless units (../shared/PHYSICS.md): potentials in
+Everything is in the solver's dimensionless units (docs/physics.md): potentials in
 kT/(z e), lengths in Debye lengths, pressures in n0 kT, surface charges as
 s = z e sigma lambda_D / (eps kT).
 
@@ -9,7 +10,7 @@ first integral (du/dy)^2 = 2 (cosh u - cosh u_m), so
 
     d = integral from u_m to u0 of du / sqrt(2 (cosh u - cosh u_m)).
 
-The integral is evaluated without cancellation. PHYSICS.md's substitution
+The integral is evaluated without cancellation. The substitution
 u = u_m + q^2 removes the inverse-square-root singularity at u_m; composing it with
 q = sqrt(2 u_m) sinh(tau/2), i.e. u = u_m cosh(tau), also removes the logarithmic
 stiffness that the q-integrand has at q ~ sqrt(u_m) when u_m is tiny (large gaps). With
@@ -21,6 +22,11 @@ cosh u - cosh u_m = 2 sinh(w) sinh(x) the integrand becomes
 which is smooth, positive and at most 1 on [0, T], T = acosh(u0/u_m). It is integrated
 by composite Gauss-Legendre quadrature on panels narrow enough to reach rounding error
 (the nearest complex singularity of the integrand is ~2 pi / u0 away in tau).
+
+The manufactured solution (`manufactured_potential`) is smooth and even in y, so the
+mid-plane condition du/dy = 0 holds; with the source `manufactured_source` it solves
+-laplacian(u) + sinh(u) = f exactly, with its own values on a Dirichlet plate and the box
+edges, or its own charge `manufactured_charge` on each face of a Neumann plate.
 """
 
 from __future__ import annotations
@@ -42,6 +48,11 @@ __all__ = [
     "parallel_plates_profile",
     "parallel_plates_charge",
     "parallel_plates_pressure_charge",
+    "manufactured_potential",
+    "manufactured_gradient",
+    "manufactured_laplacian",
+    "manufactured_source",
+    "manufactured_charge",
 ]
 
 # 16-point Gauss-Legendre on panels of width <= min(1, 4/u0): the integrand's nearest
@@ -56,7 +67,7 @@ _POTENTIAL_HINT = ("cosh(u0) overflows beyond ~710; potentials above a few tens 
                    "are not physical")
 
 
-# --------------------------------------------------------------------------- helpers
+# ------------------------------------------------------------------ input and quadrature
 def _scalar_or_array(result: np.ndarray, *inputs) -> float | np.ndarray:
     """Return a float when every input was a scalar, else the array."""
     if all(np.ndim(a) == 0 for a in inputs):
@@ -341,10 +352,8 @@ def parallel_plates_potential(gap: ArrayLike, u0: ArrayLike) -> float | np.ndarr
 
     Examples
     --------
-    >>> round(parallel_plates_potential(1.0, 4.0), 6)
-    2.772817
-    >>> round(parallel_plates_potential(1.0, -2.0), 6)
-    -1.662575
+    >>> round(parallel_plates_potential(1.0, 4.0), 6), round(parallel_plates_potential(1.0, -2.0), 6)
+    (2.772817, -1.662575)
     """
     return _elementwise(_potential_scalar, gap, u0)
 
@@ -502,3 +511,59 @@ def parallel_plates_pressure_charge(gap: ArrayLike, s: ArrayLike) -> float | np.
     """
     um, _ = parallel_plates_charge(gap, s)
     return _scalar_or_array(4.0 * np.sinh(0.5 * np.asarray(um)) ** 2, gap, s)
+
+
+# ------------------------------------------------------------------ manufactured solution
+def _envelope(x, y):
+    return np.exp(-0.1 * ((x - 1) ** 2 + y ** 2))
+
+
+def manufactured_potential(x: ArrayLike, y: ArrayLike) -> np.ndarray:
+    """u = 1 + exp(-0.1 ((x - 1)^2 + y^2)) cos(0.7 x): smooth, even in y.
+
+    Examples
+    --------
+    >>> round(float(manufactured_potential(1.0, 0.0)), 6)     # 1 + cos(0.7)
+    1.764842
+    """
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    return 1.0 + _envelope(x, y) * np.cos(0.7 * x)
+
+
+def manufactured_gradient(x: ArrayLike, y: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """(du/dx, du/dy) of `manufactured_potential`."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    E = _envelope(x, y)
+    c, s = np.cos(0.7 * x), np.sin(0.7 * x)
+    return -0.2 * (x - 1) * E * c - 0.7 * E * s, -0.2 * y * E * c
+
+
+def manufactured_laplacian(x: ArrayLike, y: ArrayLike) -> np.ndarray:
+    """laplacian(u) of `manufactured_potential`.
+
+    Examples
+    --------
+    >>> h, x, y = 1e-3, 0.3, 0.4
+    >>> fd = (manufactured_potential(x + h, y) + manufactured_potential(x - h, y)
+    ...       + manufactured_potential(x, y + h) + manufactured_potential(x, y - h)
+    ...       - 4 * manufactured_potential(x, y)) / h**2
+    >>> bool(abs(fd - manufactured_laplacian(x, y)) < 1e-6)
+    True
+    """
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    E = _envelope(x, y)
+    c, s = np.cos(0.7 * x), np.sin(0.7 * x)
+    Ex, Exx, Eyy = -0.2 * (x - 1) * E, (-0.2 + 0.04 * (x - 1) ** 2) * E, (-0.2 + 0.04 * y**2) * E
+    return Exx * c - 1.4 * Ex * s - 0.49 * E * c + Eyy * c
+
+
+def manufactured_source(x: ArrayLike, y: ArrayLike) -> np.ndarray:
+    """f = -laplacian(u) + sinh(u) for u = `manufactured_potential`."""
+    return -manufactured_laplacian(x, y) + np.sinh(manufactured_potential(x, y))
+
+
+def manufactured_charge(x: ArrayLike, y: ArrayLike, nx: ArrayLike, ny: ArrayLike) -> np.ndarray:
+    """The charge s = -grad(u) . n of `manufactured_potential` on a face with unit
+    normal (nx, ny) into the fluid."""
+    gx, gy = manufactured_gradient(x, y)
+    return -(gx * np.asarray(nx, dtype=float) + gy * np.asarray(ny, dtype=float))

@@ -1,6 +1,6 @@
 """Plate pair and surface conditions, in the solver's dimensionless units.
 
-Conventions (../shared/PHYSICS.md): the mid-plane is y = 0, plate 1 lies in y > 0 and
+Conventions (docs/physics.md): the mid-plane is y = 0, plate 1 lies in y > 0 and
 plate 2 is its mirror image. Plate 1's near (lowest) corner is at (0, gap/2); the plate
 is tilted by angle/2 from the mid-plane and extends towards +x. Lengths are in Debye
 lengths, the angle in degrees.
@@ -139,6 +139,7 @@ class ConstantPotential(Surface):
 
     @property
     def value(self) -> float:
+        """The number that defines the condition: u0."""
         return self.u0
 
     @property
@@ -172,11 +173,12 @@ class ConstantCharge(Surface):
         object.__setattr__(self, "s", s)
 
     @property
-    def value(self) -> float:
-        return self.s
-
-    @property
     def isolated_potential(self) -> float:
         """Surface potential of an isolated plate with this charge, 2 asinh(s/2)
         (Grahame); plates closer together reach higher potentials."""
         return 2.0 * math.asinh(0.5 * self.s)
+
+    @property
+    def value(self) -> float:
+        """The number that defines the condition: s."""
+        return self.s

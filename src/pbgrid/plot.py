@@ -2,7 +2,7 @@
 
 matplotlib is an optional extra (``pip install 'pbgrid[plot]'``) and is imported only
 inside the functions. Figures are drawn on a `matplotlib.figure.Figure` with an Agg
-canvas, so plotting never switches the pyplot backend of an interactive session.
+canvas, so plotting never switches the pyplot backend of an interactive program.
 """
 
 from __future__ import annotations

@@ -2,7 +2,9 @@
 
 A table file stores this record (`Numerics.as_dict`) and its `version`, so that each of its
 entries can be reproduced, and a resumed build can refuse a journal written under other
-settings. Change a value here and the version must change with it.
+settings. Change a value here and the version must change with it. The modules read
+their constants from `NUMERICS` (and from nowhere else); the ones that do not change a
+result (thread thresholds, patch sizes whose output is bit-identical) live with their code.
 """
 
 from __future__ import annotations
@@ -19,38 +21,116 @@ class Numerics:
     """Constants of the grids, the solver and the force ladder (dimensionless units)."""
 
     version: str = "1"
-    # Grid: outer boundary distance, grading of lines towards the plate and beyond it.
+
+    # --- grid lines (`pbgrid.grid.coordinates`) ---------------------------------------
     margin: float = 7.0
+    """Distance from the plate to the outer boundary, where u = 0: the error of that far
+    condition decays like exp(-2 margin) near the plates."""
     on_plate: float = 1e-7
+    """Distance below which a node counts as on the plate. Absolute, so the same node is
+    classified the same way on every level."""
     grading: float = 1.0
+    """Growth of the cells away from the plate ends and the gap, in nominal spacings per
+    Debye length: neighbouring cells then differ by a factor 1 + grading h at most."""
     far_start: float = 2.0
     far_factor: float = 4.0
+    """Beyond ``far_start`` Debye lengths outside the plate's extent (its double layer has
+    decayed to exp(-2) there) cells may grow to ``far_factor`` nominal spacings."""
     corner_length: float = 0.25
     corner_grading: float = 4.0
-    ghost_width: float = 0.25
+    """Corner-graded corners (`pbgrid.grid.corner_graded`) get cells of the fine size
+    times min(1, h / ``corner_length``), i.e. ~h^2 once h is below it, growing by
+    ``corner_grading`` h per Debye length; about twice the nodes for a second-order
+    force."""
+    samples_per_cell: int = 64
+    """Points per target cell at which the stretched coordinate is integrated."""
+
+    # --- relaxation windows and the constant-charge boundary (`pbgrid.grid`) -----------
     end_window: int = 8
+    """Half-width, in cells, of the window of extra relaxation around each plate corner."""
     charge_window: float = 1.0
     charge_end_window: int = 16
+    """Constant-charge plates leave a slowly converging error over a wider zone around
+    their tips, so their windows reach ``charge_window`` Debye lengths, from
+    ``end_window`` up to ``charge_end_window`` cells."""
+    ghost_width: float = 0.25
+    """Where lines of tiny cells through two corners cross away from the plate (cells
+    narrower than ghost_width h both ways), a relaxation window of its own: the global
+    smoother barely reaches such a patch."""
     tip_radius: float = 1.0
     tip_annulus: float = 0.25
     tip_fit: int = 3
     tip_fit_min: int = 20
+    """Thin tips' charge correction: the singular function's charge is summed over a
+    smooth window of radius tip_radius h, its coefficient fitted on the nodes from
+    tip_annulus tip_radius h to tip_radius h out, or on the block of tip_fit cells
+    to each side when that annulus holds fewer than tip_fit_min nodes."""
     fit_min: int = 8
+    fit_pivot: float = 1e-12
     fit_corner: float = 2.0
-    # Multigrid.
+    """The boundary fit of inclined faces needs fit_min usable nodes and a Cholesky pivot
+    above fit_pivot times the largest; within fit_corner cells of a thick plate's corner
+    the low-order derivative is kept (the field is singular there)."""
+
+    # --- multigrid (`pbgrid.multigrid`) ------------------------------------------------
+    presmooth: int = 2
+    postsmooth: int = 2
+    max_cycles: int = 60
     coarse_reduction: float = 1e-6
     coarse_sweeps: int = 5000
+    coarse_check: int = 50
+    """The coarsest grid is smoothed, checked every coarse_check sweeps, until its
+    residual has fallen by coarse_reduction (or coarse_sweeps run out), so the cycle's
+    quality never hinges on it."""
     end_sweeps: int = 16
+    """Local sweeps around each plate corner per smoothing step (the error at a singular
+    plate end is not smooth, so the coarse grid cannot remove it)."""
     extra_sweeps: int = 1
     band_sweeps: int = 10
     band_width: int = 2
     fmg_band_sweeps: int = 50
+    """Passes over the rows with extra couplings after each smoothing step; over a band
+    of band_width nodes along a Neumann plate after each prolongation, and fmg_band_sweeps
+    after the full-multigrid interpolation onto a level that is then cycled (its error
+    along a long plate needs more)."""
     line_anisotropy: float = 1.5
+    """Cells more elongated than this get line relaxation instead of point Gauss-Seidel."""
+    max_step: float = 1.0
+    """Largest Newton step a smoother takes at a node: an early iterate of a large
+    potential can overshoot, and cosh grows fast enough that it may not come back."""
     acceleration_depth: int = 2
-    # Force ladder (compute_force).
+    acceleration_rcond: float = 1e-10
+    """Earlier iterates each V-cycle is combined with (Krylov acceleration) and the cutoff
+    of its least-squares step."""
+    tau_ratio: float = 3.0
+    """The FAS tau correction is about this many times the truncation error of a
+    second-order scheme; the solver's tolerance is relative to tau / tau_ratio."""
+    sor_check: int = 25
+    sor_sweeps: int = 200_000
+
+    # --- the force ladder (`pbgrid.refine.compute_force`) ------------------------------
     ladder_rtol: float = 1e-5
+    """Solver tolerance on the ladder's grids: tight, because the extrapolation weights
+    amplify algebraic error."""
     estimate_floor: float = 0.02
+    """Least error estimate, as a fraction of the distance between the finest grid and
+    the extrapolation."""
     max_unknowns: int = 16_000_000
+    ladder_spacing: float = 0.25
+    ladder_cells: int = 16
+    """The ladder's coarsest nominal spacing is at most ladder_spacing and gives
+    ladder_cells cells along the plate."""
+    ladder_gap_cells: int = 8
+    ladder_screening: float = 2.0
+    """The ladder's coarsest grid resolves the gap with ladder_gap_cells cells and the
+    surface layer with cells of at most ladder_screening screening lengths 1/sqrt(cosh u0)
+    (u0: the isolated plate's potential)."""
+    ladder_grids: int = 4
+    """Grids of the first, nested ladder (one multigrid solve)."""
+    solve_cells: int = 16
+    thickness_cells: int = 4
+    """`pbgrid.solver.default_spacing`: solve_cells cells along the plate (at most 1 /
+    solve_cells), thickness_cells across a thick plate."""
 
     def as_dict(self) -> dict:
         """The record as plain JSON-serialisable values."""

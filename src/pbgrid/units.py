@@ -1,6 +1,6 @@
 """SI <-> dimensionless conversions for a z:z electrolyte.
 
-The solver works in u = z e psi / kT with lengths in Debye lengths (../shared/PHYSICS.md);
+The solver works in u = z e psi / kT with lengths in Debye lengths (docs/physics.md);
 :class:`Electrolyte` holds the scales that take its results back to SI, and
 :func:`parse_quantity` reads quantities such as "20nm" or "25 mV" typed on a command line.
 Constants are CODATA values from :mod:`scipy.constants`.
@@ -85,7 +85,8 @@ class Electrolyte:
 
     @property
     def thermal_energy(self) -> float:
-        """kT in J."""
+        """kT in J, the energy that the dimensionless potential u = z e psi / kT is
+        measured against."""
         return C.k * self.temperature
 
     @property
@@ -112,7 +113,8 @@ class Electrolyte:
 
     @property
     def force_scale(self) -> float:
-        """Force per unit depth n0 kT lambda_D, in N/m."""
+        """Force per unit depth n0 kT lambda_D, in N/m: the unit of the dimensionless
+        forces of `pbgrid.Force`."""
         return self.pressure_scale * self.debye_length
 
     @property
@@ -163,8 +165,8 @@ class Electrolyte:
 
         Examples
         --------
-        >>> round(Electrolyte(1e-3).from_potential(1.0) * 1e3, 2)
-        25.69
+        >>> f"{Electrolyte(1e-3).from_potential(1.0) * 1e3:.2f} mV"   # kT/e at 25 C
+        '25.69 mV'
         """
         return _scaled(dimensionless, self.thermal_voltage)
 
@@ -194,8 +196,9 @@ class Electrolyte:
 
         Examples
         --------
-        >>> round(Electrolyte(1e-3).pressure_to_si(1.0), 1)
-        2479.0
+        >>> e = Electrolyte(1e-3)
+        >>> round(e.pressure_to_si(1.0), 1), e.pressure_to_si(2.0) == 2 * e.pressure_scale
+        (2479.0, True)
         """
         return _scaled(P, self.pressure_scale)
 
@@ -216,7 +219,8 @@ class Electrolyte:
         Examples
         --------
         >>> e = Electrolyte(1e-3)
-        >>> bool(abs(e.moment_to_si(1.0) - e.force_scale * e.debye_length) < 1e-25)
+        >>> arm = e.moment_to_si(1.0) / e.force_to_si(1.0)   # a moment is a force times an arm
+        >>> bool(abs(arm - e.debye_length) < 1e-20)
         True
         """
         return _scaled(M, self.moment_scale)

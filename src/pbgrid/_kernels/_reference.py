@@ -1,4 +1,4 @@
-"""Slow, plainly written numpy twins of the kernels in `stencil`, for the tests."""
+"""Slow, plainly written numpy twins of the kernels, for the tests."""
 
 from __future__ import annotations
 
@@ -10,10 +10,14 @@ def _neighbours(u):
     return (np.roll(u, -1, 0), np.roll(u, 1, 0), np.roll(u, -1, 1), np.roll(u, 1, 1))
 
 
-def apply_operator(u, cE, cW, cN, cS, cC, b, active):
+def apply_linear(u, cE, cW, cN, cS, cC, active):
     uE, uW, uN, uS = _neighbours(u)
-    out = cC * u - (cE * uE + cW * uW + cN * uN + cS * uS) - b + np.sinh(u)
-    return np.where(active != 0, out, 0.0)
+    return np.where(active != 0, cC * u - (cE * uE + cW * uW + cN * uN + cS * uS), 0.0)
+
+
+def apply_operator(u, cE, cW, cN, cS, cC, b, active):
+    return np.where(active != 0, apply_linear(u, cE, cW, cN, cS, cC, active) - b + np.sinh(u),
+                    0.0)
 
 
 def residual(u, f, cE, cW, cN, cS, cC, b, active):
@@ -30,8 +34,7 @@ def smooth(u, f, cE, cW, cN, cS, cC, b, active, sweeps, omega, maxstep, i0, i1, 
     for _ in range(sweeps):
         for colour in (0, 1):
             sel = inside & ((I + J) % 2 == colour)
-            uE, uW, uN, uS = _neighbours(u)
-            r = f - (cC * u - (cE * uE + cW * uW + cN * uN + cS * uS) - b + np.sinh(u))
+            r = f - apply_operator(u, cE, cW, cN, cS, cC, b, active)
             du = np.clip(omega * r / (cC + np.cosh(u)), -maxstep, maxstep)
             u = np.where(sel, u + du, u)
     return u
@@ -113,8 +116,7 @@ def smooth_lines(u, f, cE, cW, cN, cS, cC, b, active, sweeps, maxstep):
     nx, ny = u.shape
 
     def newton_line(u, idx, along_x):
-        uE, uW, uN, uS = _neighbours(u)
-        r = f - (cC * u - (cE * uE + cW * uW + cN * uN + cS * uS) - b + np.sinh(u))
+        r = f - apply_operator(u, cE, cW, cN, cS, cC, b, active)
         diag = cC + np.cosh(u)
         out = u.copy()
         for k in idx:
@@ -151,7 +153,7 @@ def row_values(u, matrix, c0):
     return matrix @ u.ravel() + c0
 
 
-def relax_rows(u, f, cE, cW, cN, cS, cC, b, rows, matrix, c0, sweeps, maxstep):
+def relax_rows(u, f, cE, cW, cN, cS, cC, b, active, rows, matrix, c0, sweeps, maxstep):
     """Gauss-Seidel in order over the listed nodes on the five-point equation plus the
     extra couplings matrix @ u.ravel() + c0 (a scipy CSR matrix, one row per node)."""
     u = u.copy()
@@ -160,17 +162,14 @@ def relax_rows(u, f, cE, cW, cN, cS, cC, b, rows, matrix, c0, sweeps, maxstep):
     for _ in range(sweeps):
         for k, p in enumerate(rows):
             i, j = divmod(int(p), ny)
-            s = (cE[i, j] * u[i + 1, j] + cW[i, j] * u[i - 1, j]
-                 + cN[i, j] * u[i, j + 1] + cS[i, j] * u[i, j - 1])
             extra = dense[k] @ u.ravel() + c0[k]
-            r = f[i, j] - (cC[i, j] * u[i, j] - s - b[i, j] + np.sinh(u[i, j]) + extra)
+            r = f[i, j] - (apply_operator(u, cE, cW, cN, cS, cC, b, active)[i, j] + extra)
             diag = max(cC[i, j] + dense[k, p], 0.25 * cC[i, j])
             u[i, j] += np.clip(r / (diag + np.cosh(u[i, j])), -maxstep, maxstep)
     return u
 
 
-def tangential_weights(x, y, active, ai, aj, bx, by, nx_, ny_, hloc, fit_min=8,
-                       pivot_min=1e-12):
+def tangential_weights(x, y, active, ai, aj, bx, by, nx_, ny_, hloc, fit_min, pivot_min):
     """The boundary fit of `pbgrid._kernels.fit` with numpy's least squares per arm:
     returns (weights (m, 25), ok (m,))."""
     m = ai.size

@@ -1,5 +1,5 @@
 """Numba kernel for the second-order constant-charge boundary fit (see
-`pbgrid.grid._second_order_correction`).
+`pbgrid.grid.couplings.second_order_couplings`).
 
 For each Neumann arm from node (i, j) to its plate point (bx, by) with unit normal
 (nx, ny) into the fluid, the nodes of the 5 x 5 block around (i, j) that are unknowns
@@ -7,7 +7,9 @@ and lie on the fluid side of the plate are fitted, in the weighted least-squares
 by a quadratic with the normal derivative imposed. The fit's tangential derivative at
 the plate point is a linear combination of those nodes; ``weights[k, p]`` is the
 coefficient of block node p = (di + 2) * 5 + (dj + 2) (in units of 1 / hloc[k], the
-arm's local length scale), 0 where the node is not used or the fit is rejected.
+arm's local length scale), 0 where the node is not used or the fit is rejected: with
+fewer than ``fit_min`` usable nodes, or a Cholesky pivot of its normal equations below
+``pivot_min`` times their largest diagonal entry.
 """
 
 from __future__ import annotations
@@ -18,14 +20,10 @@ import numpy as np
 
 from ._config import njit
 
-# Fewest usable nodes for a fit, and the smallest Cholesky pivot of its normal
-# equations relative to their largest diagonal entry (else the fit is rejected).
-FIT_MIN = 8
-PIVOT_MIN = 1e-12
-
 
 @njit
-def tangential_weights(x, y, active, ai, aj, bx, by, nx_, ny_, hloc, weights, ok):
+def tangential_weights(x, y, active, ai, aj, bx, by, nx_, ny_, hloc, fit_min, pivot_min,
+                       weights, ok):
     """Fill weights (m, 25) and ok (m,) for the m arms (see the module docstring)."""
     nxg, nyg = x.size, y.size
     M = np.zeros((25, 5))
@@ -57,7 +55,7 @@ def tangential_weights(x, y, active, ai, aj, bx, by, nx_, ny_, hloc, weights, ok
             M[p, 3] = xi * eta
             M[p, 4] = eta * eta
             count += 1
-        ok[k] = count >= FIT_MIN
+        ok[k] = count >= fit_min
         if not ok[k]:
             continue
         # Normal equations N = (W M)^T (W M), then Cholesky N = L L^T.
@@ -76,7 +74,7 @@ def tangential_weights(x, y, active, ai, aj, bx, by, nx_, ny_, hloc, weights, ok
             s = N[a, a]
             for c in range(a):
                 s -= L[a, c] * L[a, c]
-            if s <= PIVOT_MIN * scale:
+            if s <= pivot_min * scale:
                 good = False
                 break
             L[a, a] = math.sqrt(s)

@@ -1,11 +1,29 @@
-"""Numba kernels on one level: operator, residual, nonlinear point smoothers, norm.
+"""Numba kernels on one level: operator, residual, nonlinear point and line smoothers, norm.
 
 Arrays are indexed [i, j] (x, y). At an active node the discrete equation is
 
     A(u) = cC u - (cE u[i+1,j] + cW u[i-1,j] + cN u[i,j+1] + cS u[i,j-1]) - b + sinh(u) = f
 
-(see pbgrid.grid). Coefficients towards cut arms or fixed neighbours are zero, so the
+(see `pbgrid.grid.level`); `_linear` is its five-point part, the one expression every
+kernel here evaluates. Coefficients towards cut arms or fixed neighbours are zero, so the
 kernels need no knowledge of the plate. Kernels write into arrays they are given.
+
+The line smoother: on stretched grids a cell can be much longer than it is wide (along
+the gap, or above a refined plate end), and point Gauss-Seidel then stops smoothing the
+error in the long direction. Relaxing whole lines at once cures that: each line takes one
+Newton step, (cC + cosh u) du - cN du_N - cS du_S = r along a column (or the x analogue
+along a row), solved exactly by the Thomas algorithm with the other lines held fixed.
+Lines of one parity do not touch each other, so they are relaxed in parallel; the x and y
+passes together are robust for stretching in either direction. Scratch arrays lo, di, up,
+rhs of the grid's shape hold the tridiagonal systems; column i uses [i, :] and row j uses
+[:, j], so parallel lines never share memory.
+
+Each threaded driver has a serial twin (small grids: starting threads costs more than
+the work). They are written out twice because numba's cache keys compiled code by the
+Python function and its argument types, not by its options: one function compiled both
+with and without ``parallel=True`` under ``cache=True`` would load the other's machine
+code from the cache. tests/test_kernels.py::test_serial_and_parallel_drivers_agree holds
+each pair to the same bits.
 """
 
 from __future__ import annotations
@@ -18,6 +36,9 @@ from numba import prange
 
 from ._config import njit, pjit
 
+# Rows relaxed together by one thread (see `_rows`): even so several share cache lines.
+ROW_BLOCK = 16
+
 
 @njit
 def _sinh_cosh(u):
@@ -28,14 +49,21 @@ def _sinh_cosh(u):
 
 
 @njit
+def _linear(u, cE, cW, cN, cS, cC, i, j):
+    """cC u_P - (cE u_E + cW u_W + cN u_N + cS u_S) at node (i, j). Active nodes are
+    interior, so every neighbour index exists (on the mid-plane row j - 1 wraps to the
+    top row, where cS = 0)."""
+    return cC[i, j] * u[i, j] - (cE[i, j] * u[i + 1, j] + cW[i, j] * u[i - 1, j]
+                                 + cN[i, j] * u[i, j + 1] + cS[i, j] * u[i, j - 1])
+
+
+@njit
 def _apply_row(u, cE, cW, cN, cS, cC, b, active, out, i):
     for j in range(u.shape[1]):
         if active[i, j] == 0:
             out[i, j] = 0.0
             continue
-        s = (cE[i, j] * u[i + 1, j] + cW[i, j] * u[i - 1, j]
-             + cN[i, j] * u[i, j + 1] + cS[i, j] * u[i, j - 1])
-        out[i, j] = cC[i, j] * u[i, j] - s - b[i, j] + math.sinh(u[i, j])
+        out[i, j] = _linear(u, cE, cW, cN, cS, cC, i, j) - b[i, j] + math.sinh(u[i, j])
 
 
 @pjit
@@ -43,6 +71,22 @@ def apply_operator(u, cE, cW, cN, cS, cC, b, active, out):
     """out = A(u) at active nodes, 0 elsewhere."""
     for i in prange(u.shape[0]):
         _apply_row(u, cE, cW, cN, cS, cC, b, active, out, i)
+
+
+@njit
+def apply_operator_serial(u, cE, cW, cN, cS, cC, b, active, out):
+    """`apply_operator` on one thread."""
+    for i in range(u.shape[0]):
+        _apply_row(u, cE, cW, cN, cS, cC, b, active, out, i)
+
+
+@njit
+def apply_linear(u, cE, cW, cN, cS, cC, active, out):
+    """out = the five-point part of A (no b, no sinh) at active nodes, 0 elsewhere; for
+    small padded blocks whose outer ring is inactive."""
+    for i in range(u.shape[0]):
+        for j in range(u.shape[1]):
+            out[i, j] = _linear(u, cE, cW, cN, cS, cC, i, j) if active[i, j] != 0 else 0.0
 
 
 @njit
@@ -68,26 +112,15 @@ def residual_serial(u, f, cE, cW, cN, cS, cC, b, active, r):
 
 
 @njit
-def apply_operator_serial(u, cE, cW, cN, cS, cC, b, active, out):
-    """`apply_operator` on one thread."""
-    for i in range(u.shape[0]):
-        _apply_row(u, cE, cW, cN, cS, cC, b, active, out, i)
-
-
-@njit
 def _relax_row(u, f, cE, cW, cN, cS, cC, b, active, omega, maxstep, i, ja, jb, colour):
     """Newton-relax the nodes of one colour in row i, ja <= j < jb; returns max |du|."""
     big = 0.0
     for j in range(ja + (i + ja + colour) % 2, jb, 2):
         if active[i, j] == 0:
             continue
-        # Active nodes are interior, so every neighbour index exists (on the mid-plane
-        # row j - 1 wraps to the top row, where cS = 0).
-        s = (cE[i, j] * u[i + 1, j] + cW[i, j] * u[i - 1, j]
-             + cN[i, j] * u[i, j + 1] + cS[i, j] * u[i, j - 1])
         uij = u[i, j]
         sh, ch = _sinh_cosh(uij)
-        r = f[i, j] - (cC[i, j] * uij - s - b[i, j] + sh)
+        r = f[i, j] - (_linear(u, cE, cW, cN, cS, cC, i, j) - b[i, j] + sh)
         du = omega * r / (cC[i, j] + ch)
         if du > maxstep:
             du = maxstep
@@ -141,6 +174,114 @@ def smooth_parallel(u, f, cE, cW, cN, cS, cC, b, active, sweeps, omega, maxstep)
 
 
 @njit
+def _residual_diag(u, f, cE, cW, cN, cS, cC, b, i, j):
+    sh, ch = _sinh_cosh(u[i, j])
+    r = f[i, j] - (_linear(u, cE, cW, cN, cS, cC, i, j) - b[i, j] + sh)
+    return r, cC[i, j] + ch
+
+
+@njit
+def _column(u, f, cE, cW, cN, cS, cC, b, active, maxstep, i, lo, di, up, rhs):
+    ny = u.shape[1]
+    for j in range(ny):
+        if active[i, j] == 0:
+            lo[i, j] = 0.0; di[i, j] = 1.0; up[i, j] = 0.0; rhs[i, j] = 0.0
+            continue
+        r, dg = _residual_diag(u, f, cE, cW, cN, cS, cC, b, i, j)
+        lo[i, j] = -cS[i, j]
+        di[i, j] = dg
+        up[i, j] = -cN[i, j]
+        rhs[i, j] = r
+    # Thomas algorithm (the matrix is diagonally dominant: cC >= cN + cS, cosh >= 1).
+    for j in range(1, ny):
+        m = lo[i, j] / di[i, j - 1]
+        di[i, j] -= m * up[i, j - 1]
+        rhs[i, j] -= m * rhs[i, j - 1]
+    rhs[i, ny - 1] /= di[i, ny - 1]
+    for j in range(ny - 2, -1, -1):
+        rhs[i, j] = (rhs[i, j] - up[i, j] * rhs[i, j + 1]) / di[i, j]
+    for j in range(ny):
+        if active[i, j] != 0:
+            du = min(max(rhs[i, j], -maxstep), maxstep)
+            u[i, j] += du
+
+
+@njit
+def _rows(u, f, cE, cW, cN, cS, cC, b, active, maxstep, j0, j1, parity, lo, di, up, rhs):
+    """Relax the rows j0 <= j < j1 of the given parity, all together.
+
+    Row elements are ny apart in memory, so the Thomas sweeps run along x with the rows
+    innermost: each cache line then serves several rows.
+    """
+    nx = u.shape[0]
+    js = j0 + (j0 + parity) % 2
+    for i in range(nx):
+        for j in range(js, j1, 2):
+            if active[i, j] == 0:
+                lo[i, j] = 0.0; di[i, j] = 1.0; up[i, j] = 0.0; rhs[i, j] = 0.0
+                continue
+            r, dg = _residual_diag(u, f, cE, cW, cN, cS, cC, b, i, j)
+            lo[i, j] = -cW[i, j]
+            di[i, j] = dg
+            up[i, j] = -cE[i, j]
+            rhs[i, j] = r
+    for i in range(1, nx):
+        for j in range(js, j1, 2):
+            m = lo[i, j] / di[i - 1, j]
+            di[i, j] -= m * up[i - 1, j]
+            rhs[i, j] -= m * rhs[i - 1, j]
+    for j in range(js, j1, 2):
+        rhs[nx - 1, j] /= di[nx - 1, j]
+    for i in range(nx - 2, -1, -1):
+        for j in range(js, j1, 2):
+            rhs[i, j] = (rhs[i, j] - up[i, j] * rhs[i + 1, j]) / di[i, j]
+    for i in range(nx):
+        for j in range(js, j1, 2):
+            if active[i, j] != 0:
+                u[i, j] += min(max(rhs[i, j], -maxstep), maxstep)
+
+
+@pjit
+def smooth_lines(u, f, cE, cW, cN, cS, cC, b, active, sweeps, maxstep, lo, di, up, rhs):
+    """``sweeps`` alternating zebra sweeps: even then odd columns, even then odd rows."""
+    nx, ny = u.shape
+    for _ in range(sweeps):
+        for parity in range(2):
+            for k in prange((nx - parity + 1) // 2):
+                i = 2 * k + parity
+                if 0 < i < nx - 1:
+                    _column(u, f, cE, cW, cN, cS, cC, b, active, maxstep, i, lo, di, up, rhs)
+        # Rows in blocks of ROW_BLOCK (the last row, the box edge, is not solved).
+        nblocks = (ny - 1 + ROW_BLOCK - 1) // ROW_BLOCK
+        for parity in range(2):
+            for k in prange(nblocks):
+                j0 = k * ROW_BLOCK
+                j1 = min(j0 + ROW_BLOCK, ny - 1)
+                _rows(u, f, cE, cW, cN, cS, cC, b, active, maxstep, j0, j1, parity,
+                      lo, di, up, rhs)
+
+
+@njit
+def smooth_lines_serial(u, f, cE, cW, cN, cS, cC, b, active, sweeps, maxstep, lo, di, up, rhs):
+    """`smooth_lines` on one thread (small grids)."""
+    nx, ny = u.shape
+    for _ in range(sweeps):
+        for parity in range(2):
+            for k in range((nx - parity + 1) // 2):
+                i = 2 * k + parity
+                if 0 < i < nx - 1:
+                    _column(u, f, cE, cW, cN, cS, cC, b, active, maxstep, i, lo, di, up, rhs)
+        # Rows in blocks of ROW_BLOCK (the last row, the box edge, is not solved).
+        nblocks = (ny - 1 + ROW_BLOCK - 1) // ROW_BLOCK
+        for parity in range(2):
+            for k in range(nblocks):
+                j0 = k * ROW_BLOCK
+                j1 = min(j0 + ROW_BLOCK, ny - 1)
+                _rows(u, f, cE, cW, cN, cS, cC, b, active, maxstep, j0, j1, parity,
+                      lo, di, up, rhs)
+
+
+@njit
 def norm2(r, active, h):
     """Discrete L2 norm sqrt(sum r^2 h^2) over active nodes."""
     nx, ny = r.shape
@@ -171,8 +312,8 @@ def relax_rows(u, f, cE, cW, cN, cS, cC, b, rows, indptr, indices, data, c0, swe
 
     Node rows[k] (a flat index) has the equation of the five-point stencil plus
     sum(data[indptr[k]:indptr[k+1]] * u.flat[indices[...]]) + c0[k] (the second-order
-    constant-charge boundary rows, `pbgrid.grid`); each is Newton-relaxed on that full
-    equation, in order, ``sweeps`` times.
+    constant-charge boundary rows, `pbgrid.grid.couplings`); each is Newton-relaxed on
+    that full equation, in order, ``sweeps`` times.
     """
     ny = u.shape[1]
     flat = u.ravel()
@@ -180,8 +321,6 @@ def relax_rows(u, f, cE, cW, cN, cS, cC, b, rows, indptr, indices, data, c0, swe
         for k in range(rows.size):
             p = rows[k]
             i, j = p // ny, p % ny
-            s = (cE[i, j] * u[i + 1, j] + cW[i, j] * u[i - 1, j]
-                 + cN[i, j] * u[i, j + 1] + cS[i, j] * u[i, j - 1])
             extra = c0[k]
             diag = cC[i, j]
             for q in range(indptr[k], indptr[k + 1]):
@@ -190,7 +329,9 @@ def relax_rows(u, f, cE, cW, cN, cS, cC, b, rows, indptr, indices, data, c0, swe
                     diag += data[q]
             uij = u[i, j]
             sh, ch = _sinh_cosh(uij)
-            r = f[i, j] - (cC[i, j] * uij - s - b[i, j] + sh + extra)
+            r = f[i, j] - (_linear(u, cE, cW, cN, cS, cC, i, j) - b[i, j] + sh + extra)
+            # The fit's couplings may lower the diagonal; a quarter of the five-point one
+            # keeps the Newton step bounded.
             if diag < 0.25 * cC[i, j]:
                 diag = 0.25 * cC[i, j]
             du = r / (diag + ch)

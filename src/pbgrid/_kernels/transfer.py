@@ -1,7 +1,7 @@
 """Numba grid transfers between a level and the next coarser one (every other line).
 
 The grids are tensor products of nodes x[i], y[j], not necessarily uniform. Weights come
-in 1D arrays precomputed per fine level (see pbgrid.multigrid.Transfer):
+in 1D arrays precomputed per fine level (`pbgrid.grid.level.Level`):
     wx[i]  for odd i: weight of the coarse node at fine index i - 1 in linear
            interpolation along x, (x[i+1] - x[i]) / (x[i+1] - x[i-1]); i + 1 gets 1 - wx[i]
     wy[j]  the same along y

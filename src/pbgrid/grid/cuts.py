@@ -1,0 +1,135 @@
+"""Where grid edges meet the plate, and which nodes lie on or inside it.
+
+A cut fraction t of the edge from a node towards a neighbour is the distance to the
+first crossing of the plate's outline over the edge's length (1 where the edge does not
+meet the plate). Nodes within `Numerics.on_plate` of the outline count as on it; the
+threshold is absolute, so the same node is classified the same way on every level.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..geometry import PlatePair
+from ..settings import NUMERICS
+
+__all__ = ["cut_fractions", "on_plate", "distance_to_segment",
+           "segment_normals", "slit_length_in_box"]
+
+
+def cut_fractions(pair: PlatePair, x: np.ndarray, y: np.ndarray):
+    """Cut fractions of the four edges at every node, and the face that cuts each.
+
+    Returns two dicts keyed by arm ("E", "W", "N", "S"): the cut fraction of the edge
+    towards that neighbour (nearest crossing of any face, 1 where uncut) and the index of
+    that face in ``pair.segments`` (-1 where uncut), for boundary conditions that need
+    the face's normal.
+    """
+    nx, ny = x.size, y.size
+    t = {d: np.ones((nx, ny)) for d in "EWNS"}
+    seg = {d: np.full((nx, ny), -1, dtype=np.int64) for d in "EWNS"}
+    for k, (x0, y0, x1, y1) in enumerate(pair.segments):
+        tk = {d: np.ones((nx, ny)) for d in "EWNS"}
+        # Rows y = y_j (arrays viewed as [j, i]) and columns x = x_i ([i, j]).
+        _cut_lines(y, x, (y0, y1), (x0, x1), tk["E"].T, tk["W"].T)
+        _cut_lines(x, y, (x0, x1), (y0, y1), tk["N"], tk["S"])
+        for d in "EWNS":
+            better = tk[d] < t[d]
+            t[d][better] = tk[d][better]
+            seg[d][better] = k
+    return t, seg
+
+
+def on_plate(pair: PlatePair, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Boolean mask of the nodes on the plate's outline or inside it."""
+    tol = NUMERICS.on_plate
+    on = np.zeros((x.size, y.size), dtype=bool)
+    for x0, y0, x1, y1 in pair.segments:
+        # Only nodes in the segment's bounding box can lie on it.
+        ia, ib = np.searchsorted(x, [min(x0, x1) - tol, max(x0, x1) + tol])
+        ja, jb = np.searchsorted(y, [min(y0, y1) - tol, max(y0, y1) + tol])
+        X, Y = np.meshgrid(x[ia:ib], y[ja:jb], indexing="ij")
+        on[ia:ib, ja:jb] |= distance_to_segment(X, Y, x0, y0, x1, y1) < tol
+    if pair.thickness > 0:
+        X, Y = np.meshgrid(x, y, indexing="ij")
+        on |= _inside(pair.corners, X, Y)
+    return on
+
+
+def _cut_lines(lines, along, across_ends, along_ends, t_plus, t_minus):
+    """Record where grid lines ``lines[l]`` cross one segment.
+
+    ``across_ends``/``along_ends`` are the segment's end coordinates across and along the
+    lines (``along``: the node coordinates on each line); ``t_plus[l, k]`` is the cut
+    fraction of the edge from node k towards k + 1, ``t_minus[l, k]`` that of the edge
+    towards k - 1. Only the nearest crossing is kept.
+    """
+    tol = NUMERICS.on_plate
+    a0, a1 = across_ends
+    b0, b1 = along_ends
+    n = along.size
+    for l, c in enumerate(lines):
+        if a1 == a0:
+            if abs(c - a0) > tol:
+                continue
+            lo, hi = min(b0, b1), max(b0, b1)   # the segment lies on this line
+        else:
+            s = (c - a0) / (a1 - a0)
+            if s < 0.0 or s > 1.0:
+                continue
+            lo = hi = b0 + s * (b1 - b0)
+        k = int(np.searchsorted(along, lo, side="right")) - 1     # along[k] <= lo
+        if 0 <= k < n - 1:
+            d = lo - along[k]
+            if d >= tol:
+                t_plus[l, k] = min(t_plus[l, k], d / (along[k + 1] - along[k]))
+        k = int(np.searchsorted(along, hi, side="left"))          # hi <= along[k]
+        if 0 < k < n:
+            d = along[k] - hi
+            if d >= tol:
+                t_minus[l, k] = min(t_minus[l, k], d / (along[k] - along[k - 1]))
+
+
+def distance_to_segment(X, Y, x0, y0, x1, y1):
+    """Euclidean distance of the points (X, Y) to the segment (x0, y0)-(x1, y1)."""
+    dx, dy = x1 - x0, y1 - y0
+    ll = dx * dx + dy * dy
+    s = np.clip(((X - x0) * dx + (Y - y0) * dy) / ll, 0.0, 1.0)
+    return np.hypot(X - (x0 + s * dx), Y - (y0 + s * dy))
+
+
+def _inside(corners, X, Y):
+    """Strictly inside a convex polygon given counter-clockwise."""
+    inside = np.ones(X.shape, dtype=bool)
+    m = len(corners)
+    for k in range(m):
+        (ax, ay), (bx, by) = corners[k], corners[(k + 1) % m]
+        inside &= (bx - ax) * (Y - ay) - (by - ay) * (X - ax) > 0
+    return inside
+
+
+def segment_normals(pair: PlatePair) -> np.ndarray:
+    """Unit normals of plate 1's segments: outward for a thick plate, pair.normal for
+    a thin one (whose two faces are told apart by the side a node is on)."""
+    if pair.thickness == 0.0:
+        return np.array([pair.normal])
+    out = []
+    for x0, y0, x1, y1 in pair.segments:
+        dx, dy = x1 - x0, y1 - y0
+        ln = math.hypot(dx, dy)
+        out.append((dy / ln, -dx / ln))
+    return np.array(out)
+
+
+def slit_length_in_box(p, direction, length, box):
+    """Length of the ray p + r direction, 0 <= r <= length, inside box (x0, x1, y0, y1)."""
+    r_max = length
+    for c, dc, lo, hi in ((p[0], direction[0], box[0], box[1]),
+                          (p[1], direction[1], box[2], box[3])):
+        if dc > 0:
+            r_max = min(r_max, (hi - c) / dc)
+        elif dc < 0:
+            r_max = min(r_max, (lo - c) / dc)
+    return max(0.0, r_max)

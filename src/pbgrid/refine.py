@@ -1,0 +1,222 @@
+"""`compute_force`: the force to a requested accuracy, from a ladder of grids.
+
+The ladder's grids are planned to fit a node budget, solved (the first four in one nested
+multigrid solve), and each force component is extrapolated to h -> 0; the error estimate
+says how far the extrapolation can be trusted. The integrals themselves are
+`pbgrid.force.midplane_force`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+
+import numpy as np
+
+from . import _validate as V
+from .force import Force, midplane_force
+from .geometry import ConstantCharge, PlatePair
+from .grid import coarsest_spacing_limit
+from .settings import NUMERICS
+from .solver import check_inputs, ladder_coordinates, solve, solve_ladder
+
+__all__ = ["compute_force", "extrapolate", "extrapolate_second_order", "default_start_spacing"]
+
+
+def extrapolate(spacings, values) -> float:
+    """Limit h -> 0 of the last three values under the model F(h) = F* + a h + b h^2.
+
+    The ends of a thin Dirichlet plate make the potential behave like sqrt(distance), and
+    the error that this spreads over the grid is first order (the pollution of a crack
+    singularity is O(h^(2 * 1/2))), while the smooth part of the error is second order.
+    Fitting both terms removes them together (checked against grids down to spacing
+    1/256; tests/test_force.py::test_error_estimate_is_honest).
+
+    Examples
+    --------
+    >>> round(extrapolate([0.25, 0.125, 0.0625], [3.75, 3.3125, 3.140625]), 12)
+    3.0
+    """
+    h = np.asarray(spacings[-3:], dtype=float)
+    A = np.vstack([np.ones(3), h, h**2]).T
+    return float(np.linalg.solve(A, np.asarray(values, dtype=float)[-3:])[0])
+
+
+def extrapolate_second_order(spacings, values) -> float:
+    """Limit h -> 0 of the last two values under the model F(h) = F* + b h^2
+    (Richardson).
+
+    For corner-graded grids (`pbgrid.grid.Coordinates.nested` False: thick plates'
+    corners and constant-charge tips with cells ~h^2), whose grids are rebuilt rather
+    than bisected: there the force converges at second order or faster, but not as
+    a h + b h^2, and the three-term fit is biased
+    (tests/test_charge.py::test_compute_force_estimate_covers_a_tightly_solved_finer_grid).
+
+    Examples
+    --------
+    >>> round(extrapolate_second_order([0.2, 0.1], [2.96, 2.99]), 12)
+    3.0
+    """
+    h = np.asarray(spacings[-2:], dtype=float)
+    v = np.asarray(values, dtype=float)[-2:]
+    w = (h[0] / h[1]) ** 2
+    return float((w * v[1] - v[0]) / (w - 1.0))
+
+
+def default_start_spacing(pair: PlatePair) -> float:
+    """Coarsest nominal spacing of compute_force's ladder: `Numerics.ladder_cells` cells
+    along the plate, at most `Numerics.ladder_spacing`, a power of two.
+
+    Examples
+    --------
+    >>> import pbgrid
+    >>> default_start_spacing(pbgrid.PlatePair(10.0, 1.0)), default_start_spacing(pbgrid.PlatePair(1.0, 1.0))
+    (0.25, 0.0625)
+    """
+    target = min(NUMERICS.ladder_spacing, pair.length / NUMERICS.ladder_cells)
+    return 2.0 ** math.floor(math.log2(target))
+
+
+def _plan(pair, surface, h, max_unknowns, margin):
+    """The first ladder's coarsest spacing and its cells at the gap and the plate ends:
+    an eighth of the gap (`Numerics.ladder_gap_cells`) and at most twice the local
+    screening length at the surface, 1/sqrt(cosh u0) (for u0 = 10 the potential halves
+    within 0.03 Debye lengths of the plate; for constant charge u0 is the isolated
+    plate's potential); coarser where the ladder's grids would not fit the budget."""
+    hmax = coarsest_spacing_limit(pair) / 2.0
+    fine = min(h, pair.gap / NUMERICS.ladder_gap_cells,
+               NUMERICS.ladder_screening / math.sqrt(math.cosh(surface.isolated_potential)))
+    count = NUMERICS.ladder_grids
+    while ladder_coordinates(pair, surface, h, count, margin, fine)[-1].nodes > max_unknowns:
+        if 2.0 * h > hmax:
+            raise ValueError(f"max_unknowns = {max_unknowns} is too small for this plate: "
+                             f"even the coarsest ladder of {count} grids needs more nodes")
+        h *= 2.0
+        fine = min(2.0 * fine, h)
+    return h, fine
+
+
+class _Ladder:
+    """The forces on the grids solved so far, coarsest first, and their limits."""
+
+    def __init__(self, limit):
+        self.limit = limit
+        self.spacings, self.totals, self.osmotics, self.firsts = [], [], [], []
+
+    def record(self, solution) -> None:
+        f = midplane_force(solution)
+        self.spacings.append(solution.spacing)
+        self.totals.append(f.total)
+        self.osmotics.append(f.osmotic)
+        self.firsts.append(f.x_center * f.total)
+
+    def estimate(self, charged: bool) -> tuple[float, float]:
+        """(extrapolated total, its error estimate): the larger of its change from the
+        previous grids and `Numerics.estimate_floor` of the distance between the finest
+        grid and the extrapolation."""
+        h, totals = self.spacings, self.totals
+        best = self.limit(h, totals)
+        estimate = max(abs(best - self.limit(h[:-1], totals[:-1])),
+                       NUMERICS.estimate_floor * abs(totals[-1] - best))
+        if charged:
+            # Constant charge converges at order 1.5 to 2 but not always monotonically
+            # (the cut pattern of an inclined face changes from grid to grid), so the
+            # extrapolation is not trusted beyond the last grid's own change.
+            estimate = max(estimate, abs(totals[-1] - totals[-2]))
+        return best, estimate
+
+
+def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None = None,
+                  method: str = "fas", max_unknowns: int = NUMERICS.max_unknowns,
+                  rtol: float = NUMERICS.ladder_rtol, margin: float | None = None,
+                  atol: float = 0.0) -> Force:
+    """Solve on a ladder of grids and return the extrapolated force with its error.
+
+    Solves on grids h0, h0/2, h0/4, h0/8 (one nested multigrid solve; each grid bisects
+    the cells of the one before), then h0/16, ... as needed; extrapolates each force
+    component with `extrapolate` over the last three grids (on corner-graded grids, which
+    are rebuilt rather than bisected, with `extrapolate_second_order` over the last two).
+    The error estimate of the extrapolated total is the larger of its change from the
+    previous grids and 2 % of the distance between the finest grid and the
+    extrapolation; for constant charge also at least the change between the two finest
+    grids. It stops when the estimate is below ``max(accuracy * |total|, atol)``, or
+    warns and returns (with the honest estimate) when the next grid would exceed
+    ``max_unknowns``.
+
+    Parameters
+    ----------
+    pair : PlatePair
+    surface : ConstantPotential or ConstantCharge
+    accuracy : float
+        Target relative error of the total force (default 0.1 %).
+    spacing : float, optional
+        Coarsest spacing of the ladder; default `default_start_spacing`.
+    method : {"fas", "sor"}
+    max_unknowns : int
+        Largest finest grid (nodes) to use.
+    rtol : float
+        Solver tolerance relative to the truncation error; tight, because the
+        extrapolation weights amplify algebraic error.
+    margin : float, optional
+        Distance from the plates to the outer boundary; default `Numerics.margin`.
+    atol : float
+        Absolute floor of the target, in n0 kT lambda_D: the ladder stops once the
+        estimate is below ``max(accuracy * |total|, atol)`` (default 0: relative only).
+
+    Returns
+    -------
+    Force
+        With ``error_estimate`` set, plus ``spacing`` (finest), ``unknowns`` (finest) and
+        ``seconds`` (all solves).
+
+    Examples
+    --------
+    >>> import pbgrid
+    >>> f = pbgrid.compute_force(pbgrid.PlatePair(2.0, 1.0), pbgrid.ConstantPotential(2.0))
+    >>> f.error_estimate < 1e-3 * f.total
+    True
+    """
+    check_inputs(pair, surface)
+    accuracy = V.real("accuracy", accuracy, positive=True, high=1.0,
+                      hint="a relative error, e.g. 1e-3 for 0.1 %")
+    max_unknowns = V.integer("max_unknowns", max_unknowns, low=1000)
+    atol = V.real("atol", atol, nonnegative=True,
+                  hint="an absolute force in n0 kT lambda_D per unit depth")
+    h = default_start_spacing(pair) if spacing is None else V.real("spacing", spacing,
+                                                                      positive=True)
+    margin = NUMERICS.margin if margin is None else margin
+    start = time.perf_counter()
+    charged = isinstance(surface, ConstantCharge)
+    h, fine = _plan(pair, surface, h, max_unknowns, margin)
+    count = NUMERICS.ladder_grids
+    # The first grids come from one nested multigrid solve.
+    first = solve_ladder(pair, surface, h, count=count, method=method, rtol=rtol,
+                         margin=margin, fine=fine)
+    coords = ladder_coordinates(pair, surface, h, count, margin, fine)[-1]
+    ladder = _Ladder(extrapolate if coords.nested else extrapolate_second_order)
+    for solution in first[:0:-1]:
+        ladder.record(solution)
+    sol = first[0]
+    while True:
+        ladder.record(sol)
+        best, estimate = ladder.estimate(charged)
+        if estimate <= max(accuracy * abs(best), atol):
+            break
+        next_nodes = coords.refined().nodes
+        if next_nodes > max_unknowns:
+            warnings.warn(f"compute_force: estimated relative error {estimate / abs(best):.2g} "
+                          f"exceeds accuracy = {accuracy:g} (atol {atol:g}); the next grid would "
+                          f"need {next_nodes:.3g} nodes (> max_unknowns = {max_unknowns})",
+                          RuntimeWarning, stacklevel=2)
+            break
+        coords = coords.refined()
+        sol = solve(pair, surface, spacing=coords, method=method, rtol=rtol, margin=margin)
+    total = best
+    osmotic = ladder.limit(ladder.spacings, ladder.osmotics)
+    x_center = ladder.limit(ladder.spacings, ladder.firsts) / total if total else float("nan")
+    xg = pair.centroid[0]
+    return Force(total=total, osmotic=osmotic, maxwell=total - osmotic, x_center=x_center,
+                 moment=(x_center - xg) * total, error_estimate=float(estimate),
+                 spacing=ladder.spacings[-1], unknowns=sol.unknowns,
+                 seconds=time.perf_counter() - start)
