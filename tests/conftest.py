@@ -24,7 +24,8 @@ def numerics(monkeypatch):
     def change(**values):
         changed = dataclasses.replace(NUMERICS, **values)
         for name, module in list(sys.modules.items()):
-            if name.startswith("pbgrid") and isinstance(getattr(module, "NUMERICS", None), Numerics):
+            record = getattr(module, "NUMERICS", None)
+            if name.startswith("pbgrid") and isinstance(record, Numerics):
                 monkeypatch.setattr(module, "NUMERICS", changed)
         return changed
 

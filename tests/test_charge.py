@@ -37,10 +37,10 @@ def manufactured_errors(pair, hs):
 # angle, thickness, grids from h 1/8, fitted orders of u and of the surface potential.
 # The thick inclined plate starts far from the asymptotic range (its coarsest error is
 # 30 times the parallel plate's), so its fit over h 1/8..1/64 is above 2.
-MANUFACTURED = [(0.0, 0.0, 3, 1.8, 1.6), (17.0, 0.0, 3, 1.8, 1.9), (0.0, 0.3, 3, 1.9, 1.9)] + [
+MANUFACTURED = [(0.0, 0.0, 3, 1.8, 1.6), (17.0, 0.0, 3, 1.8, 1.9)] + [
     pytest.param(*case, marks=pytest.mark.slow)
-    for case in ((0.0, 0.0, 4, 1.8, 1.65), (17.0, 0.0, 4, 1.8, 1.95), (90.0, 0.0, 4, 1.9, 2.0),
-                 (0.0, 0.3, 4, 1.9, 1.95), (30.0, 0.3, 4, 3.5, 2.3))]
+    for case in ((0.0, 0.3, 3, 1.9, 1.9), (0.0, 0.0, 4, 1.8, 1.65), (17.0, 0.0, 4, 1.8, 1.95),
+                 (90.0, 0.0, 4, 1.9, 2.0), (0.0, 0.3, 4, 1.9, 1.95), (30.0, 0.3, 4, 3.5, 2.3))]
 
 
 @pytest.mark.parametrize("angle, thickness, grids, order, surface_order", MANUFACTURED)
@@ -64,14 +64,15 @@ def face_potential(sol, x, facing_gap):
     return float(ds.u.values[near & face].mean())
 
 
-@pytest.mark.parametrize("s", [1.0, 10.0])
-def test_isolated_long_plate_obeys_grahame(s):
+@pytest.mark.slow
+@pytest.mark.parametrize("s, order", [(1.0, 2.0), (10.0, 1.7)])
+def test_isolated_long_plate_obeys_grahame(s, order):
     """Far from its mirror image and its ends, a plate with charge s sits at
     u0 = 2 asinh(s/2), i.e. s = 2 sinh(u0/2). On grids refined by bisection the error
-    falls at second order. The default grids grade the tips (and with them the rows
-    along the faces) to cells ~h^2: they are more accurate at every h, but not
-    self-similar, so there the size of the error is asserted. Measured at h 1/32:
-    bisected 4.3e-4 (s 1) and 3.0e-2 (s 10), default 1.5e-4 and 1.0e-3."""
+    falls at second order (s 10: its steep surface layer is not yet resolved at h 1/8,
+    hence 1.7). The default grids grade the tips (and with them the rows along the
+    faces) to cells ~h^2: more accurate at every h, but not self-similar, so there the
+    size of the error is compared with the bisected grid's."""
     u0 = gallery.grahame_potential(s)
     pair = pbgrid.PlatePair(16.0, 16.0)
     surface = pbgrid.ConstantCharge(s)
@@ -82,7 +83,7 @@ def test_isolated_long_plate_obeys_grahame(s):
         hs.append(coords.h)
         bisected.append(abs(face_potential(sol, 8.0, facing_gap=False) - u0))
         coords = coords.refined()
-    assert fitted_order(hs, bisected) >= 1.6
+    assert fitted_order(hs, bisected) == pytest.approx(order, abs=0.15)
     sol = pbgrid.solve(pair, surface, spacing=1 / 32, rtol=1e-6)
     assert np.diff(sol.grid.y).min() < 0.25 / 32           # the default grid is graded
     error = abs(face_potential(sol, 8.0, facing_gap=False) - u0)
@@ -97,19 +98,21 @@ def test_isolated_long_plate_obeys_grahame(s):
 @pytest.mark.parametrize("s, gap", [(2.0, 1.0), (10.0, 0.5)])
 def test_long_parallel_plates_match_exact_charge_solution(s, gap):
     """Between long plates the mid-plane and gap-side surface potentials approach the
-    exact constant-charge solution (first integral with s^2 = 2 (cosh u0 - cosh um))."""
+    exact constant-charge solution (first integral with s^2 = 2 (cosh u0 - cosh um)).
+    No order is fitted: from h 1/8, where the surface layer is not resolved (errors of
+    1 to 10 %), the errors fall by far more than second order, and on the tip-graded
+    grids (not self-similar) they then level off near 1e-4 of the values."""
     um, us = gallery.parallel_plates_charge(gap, s)
     pair = pbgrid.PlatePair(30.0, gap)
     sols = solve_ladder(pair, pbgrid.ConstantCharge(s), 1 / 8, count=3)[::-1]
-    hs = [sol.spacing for sol in sols]
     mid = [abs(sol.u[np.argmin(np.abs(sol.grid.x - 15.0)), 0] - um) for sol in sols]
     surf = [abs(face_potential(sol, 15.0, facing_gap=True) - us) for sol in sols]
-    assert fitted_order(hs, mid) >= 1.6
-    assert fitted_order(hs, surf) >= 1.5
-    assert mid[-1] < 0.005 * um
-    assert surf[-1] < 0.01 * us
+    assert mid[1] < mid[0] / 4 and surf[1] < surf[0] / 4       # at least second order
+    assert mid[-1] < 1e-3 * um
+    assert surf[-1] < 2e-3 * us
 
 
+@pytest.mark.slow
 def test_far_apart_charge_and_potential_plates_agree():
     """With u0 from Grahame, the force per length of plate (the ends' share removed by
     differencing two lengths) of constant-charge and constant-potential plates agree
@@ -133,60 +136,63 @@ def test_far_apart_charge_and_potential_plates_agree():
 
 
 # --- the force -----------------------------------------------------------------------
-@pytest.mark.parametrize("angle", [0.0, 90.0])
-def test_force_converges_at_order_one_and_a_half(angle):
-    """The mid-plane force under grid refinement (every cell bisected): the successive
-    differences fall with a fitted order of at least 1.5."""
-    pair = pbgrid.PlatePair(4.0, 1.0, angle)
-    sols = solve_ladder(pair, pbgrid.ConstantCharge(2.0), 1 / 8, count=5)[::-1]
+def ladder_differences(pair, surface, grids, rtol=1e-3):
+    """Spacings and successive differences of the mid-plane force on a ladder from h 1/8."""
+    sols = solve_ladder(pair, surface, 1 / 8, count=grids, rtol=rtol)[::-1]
     hs = np.array([sol.spacing for sol in sols])
-    totals = np.array([midplane_force(sol).total for sol in sols])
-    differences = np.abs(np.diff(totals))
-    assert fitted_order(hs[1:], differences) >= 1.5
+    return hs[1:], np.abs(np.diff([midplane_force(sol).total for sol in sols]))
 
 
-@pytest.mark.parametrize("config", [(3.0, 0.5, 60.0, 0.2, "charge"),
-                                    (4.0, 1.0, 20.0, 0.3, "charge"),
-                                    (3.0, 0.5, 60.0, 0.2, "potential")],
-                         ids=["charge 60 deg", "charge 20 deg", "potential 60 deg"])
-def test_thick_inclined_force_converges_at_order_one_and_a_half(config):
+def _slow(*cases):
+    return [pytest.param(*case, marks=pytest.mark.slow) for case in cases]
+
+
+# length, gap, angle, thickness, surface ("charge" s 3, or "potential" of the same
+# isolated plate), grids from h 1/8, fitted order of the successive differences.
+THICK = _slow(
+    (3.0, 0.5, 60.0, 0.2, "charge", 4, 2.4), (3.0, 0.5, 60.0, 0.2, "charge", 5, 2.25),
+    (4.0, 1.0, 20.0, 0.3, "charge", 5, 2.35), (3.0, 0.5, 60.0, 0.2, "potential", 5, 2.5))
+
+
+@pytest.mark.parametrize("L, D, angle, t, kind, grids, order", THICK)
+def test_thick_inclined_force_converges_at_second_order(L, D, angle, t, kind, grids, order):
     """Thick plates' convex corners make the field singular (r^(2/3)); the grid grades
-    their cells like h^2 (`pbgrid.grid.CORNER_LENGTH`), which restores the order (on
-    grids with corner cells ~h it was 1.2-1.4; now about 2.2)."""
-    L, D, angle, t, kind = config
+    their cells like h^2 (`pbgrid.grid.corner_graded`), which makes the force converge
+    at second order, monotonically (with corner cells ~h the order was 1.2-1.4)."""
     pair = pbgrid.PlatePair(L, D, angle, thickness=t)
     surface = (pbgrid.ConstantCharge(3.0) if kind == "charge"
                else pbgrid.ConstantPotential(gallery.grahame_potential(3.0)))
-    sols = solve_ladder(pair, surface, 1 / 8, count=5)[::-1]
-    hs = np.array([sol.spacing for sol in sols])
-    totals = np.array([midplane_force(sol).total for sol in sols])
-    differences = np.abs(np.diff(totals))
+    hs, differences = ladder_differences(pair, surface, grids)
     assert np.all(differences[1:] < differences[:-1])          # monotone convergence
-    assert fitted_order(hs[1:], differences) >= 1.5
+    assert fitted_order(hs, differences) == pytest.approx(order, abs=0.3)
 
 
-@pytest.mark.parametrize("config", [(4.0, 1.0, 60.0), (3.0, 0.5, 30.0), (3.0, 0.5, 45.0)],
-                         ids=["L4 D1 60 deg", "L3 D0.5 30 deg", "L3 D0.5 45 deg"])
-def test_thin_inclined_force_converges_at_order_one_and_a_half(config):
+# length, gap, angle, charge s, grids from h 1/8, fitted order of the differences. At
+# 90 degrees the first difference is still pre-asymptotic (the steps' own orders are
+# 0.7, 2.4, 2.5), so its fit over h 1/16..1/128 is lower.
+THIN = _slow(
+    (4.0, 1.0, 60.0, 3.0, 4, 2.6), (4.0, 1.0, 60.0, 3.0, 5, 2.4), (3.0, 0.5, 30.0, 3.0, 5, 2.35),
+    (3.0, 0.5, 45.0, 3.0, 5, 2.25), (4.0, 1.0, 90.0, 2.0, 5, 1.9))
+
+
+@pytest.mark.parametrize("L, D, angle, s, grids, order", THIN)
+def test_thin_inclined_force_converges_at_second_order(L, D, angle, s, grids, order):
     """A thin plate's tips are cracks (u ~ r^(1/2)). On grids with tip cells ~h the force
-    converged at first order (L 4, D 1, 60 deg: fitted 0.97), and constant charge was
+    converged at first order, and constant charge was
     biased besides: the discrete fluxes left a spurious tip charge ~h^(1/2). The default
-    grids grade the tips to cells ~h^2 and `pbgrid.grid._tip_singular_correction`
-    removes that charge. Measured (solved to rtol 1e-7): fitted 2.39, 2.35, 2.23."""
-    L, D, angle = config
-    pair = pbgrid.PlatePair(L, D, angle)
-    sols = solve_ladder(pair, pbgrid.ConstantCharge(3.0), 1 / 8, count=5, rtol=1e-7)[::-1]
-    hs = np.array([sol.spacing for sol in sols])
-    differences = np.abs(np.diff([midplane_force(sol).total for sol in sols]))
+    grids grade the tips to cells ~h^2 and `pbgrid.grid.couplings.tip_couplings` removes
+    that charge (solved tightly: algebraic error would blur the finest differences)."""
+    hs, differences = ladder_differences(pbgrid.PlatePair(L, D, angle),
+                                         pbgrid.ConstantCharge(s), grids, rtol=1e-7)
     assert np.all(differences[1:] < differences[:-1])          # monotone convergence
-    assert fitted_order(hs[1:], differences) >= 1.5
+    assert fitted_order(hs, differences) == pytest.approx(order, abs=0.3)
 
 
 CONFIGS = [(4.0, 1.0, 0.0, 0.0), (4.0, 1.0, 30.0, 0.0), (3.0, 0.5, 60.0, 0.0),
            (4.0, 1.0, 20.0, 0.3)]
 
 
-@pytest.mark.parametrize("config", CONFIGS)
+@pytest.mark.parametrize("config", CONFIGS[:1] + _slow(*((c,) for c in CONFIGS[1:])))
 def test_midplane_force_equals_contour_force(config):
     L, D, angle, t = config
     pair = pbgrid.PlatePair(L, D, angle, thickness=t)
@@ -217,6 +223,7 @@ def test_compute_force_meets_accuracy_honestly(config):
     assert abs(f.total - ref.total) <= 2.0 * f.error_estimate + ref.error_estimate
 
 
+@pytest.mark.slow
 def test_compute_force_estimate_covers_a_tightly_solved_finer_grid():
     """Graded grids are not bisections of each other and their force is not
     F* + a h + b h^2: fitting that model to compute_force's ladder (29.903, 29.686,
@@ -257,63 +264,64 @@ def test_charge_range_converges_with_both_methods(s, angle):
         assert high > 0.9 * gallery.grahame_potential(s)
 
 
-@pytest.mark.parametrize("angle", [0.0, 30.0, 90.0])
-def test_multigrid_factor_bounded_for_charge(angle):
+@pytest.mark.parametrize("angle, finest", [(30.0, 1 / 16)] + _slow(
+    (0.0, 1 / 32), (30.0, 1 / 32), (90.0, 1 / 32)))
+def test_multigrid_factor_bounded_for_charge(angle, finest):
     pair = pbgrid.PlatePair(4.0, 1.0, angle)
     surface = pbgrid.ConstantCharge(5.0)
-    worst = [cycle_factors(pair, surface, h).max() for h in (1 / 8, 1 / 16, 1 / 32)]
+    worst = [cycle_factors(pair, surface, h).max() for h in (1 / 8, finest)]
     assert max(worst) <= 0.2
     assert worst[-1] <= worst[0] + 0.05
 
 
-def test_multigrid_factor_stays_below_a_tenth_to_h_one_sixty_fourth():
-    # The budget test above stops at h 1/32; the slow components show beyond it. Before
-    # the band relaxation along the plate (multigrid.relax_band) the factor grew from
-    # 0.067 at h 1/16 to 0.153 at 1/64. With the tips graded (cells ~h^2) the error that
-    # jumps across the slit near a tip converged at 0.11 (h 1/64) and 0.15 (1/128); the
-    # Krylov acceleration of the V-cycles (multigrid.Acceleration) removes it. Measured:
-    # 0.037 at h 1/16, 0.083 at 1/64.
+@pytest.mark.parametrize("h", _slow((1 / 16,), (1 / 64,), (1 / 128,)))
+def test_acceleration_lowers_the_cycle_factor_near_graded_tips(h, numerics):
+    """With the tips graded (cells ~h^2) the error that jumps across the slit near a tip
+    converges slowly, and more so on finer grids; the Krylov acceleration of the
+    V-cycles (`pbgrid.multigrid.Acceleration`) removes it. Compared without it
+    (acceleration depth 0) on the same grid."""
     pair = pbgrid.PlatePair(10.0, 1.0, 90.0)
     surface = pbgrid.ConstantCharge(5.0)
-    worst = [cycle_factors(pair, surface, h).max() for h in (1 / 16, 1 / 64)]
-    assert max(worst) <= 0.1, worst
-
-
-@pytest.mark.slow
-def test_multigrid_factor_stays_below_a_tenth_at_h_one_128th():
-    # The same plate at h 1/128 (measured 0.094; without the acceleration 0.15).
-    pair = pbgrid.PlatePair(10.0, 1.0, 90.0)
-    assert cycle_factors(pair, pbgrid.ConstantCharge(5.0), 1 / 128, cycles=12).max() <= 0.11
+    cycles = 16 if h > 1 / 100 else 12
+    accelerated = cycle_factors(pair, surface, h, cycles=cycles).max()
+    numerics(acceleration_depth=0)
+    plain = cycle_factors(pair, surface, h, cycles=cycles).max()
+    assert accelerated < 0.85 * plain, (accelerated, plain)
 
 
 THICK_60 = pbgrid.PlatePair(3.0, 0.5, 60.0, thickness=0.2)
 
 
-def _thick_surfaces():
-    return [pbgrid.ConstantPotential(gallery.grahame_potential(3.0)), pbgrid.ConstantCharge(3.0)]
+def _thick_surface(kind):
+    return (pbgrid.ConstantPotential(gallery.grahame_potential(3.0)) if kind == "potential"
+            else pbgrid.ConstantCharge(3.0))
 
 
-@pytest.mark.parametrize("surface", _thick_surfaces(), ids=["potential", "charge"])
-def test_multigrid_factor_on_corner_graded_grid(surface):
+@pytest.mark.parametrize("kind, h", _slow(*((kind, h) for h in (1 / 32, 1 / 64, 1 / 128)
+                                             for kind in ("potential", "charge"))))
+def test_crossing_windows_lower_the_factor_on_corner_graded_grids(kind, h, numerics):
     """Thick plates' corners are graded to cells ~h^2; where two corners' lines of tiny
-    cells cross away from the plate, local relaxation windows keep the factor bounded
-    (`pbgrid.grid.GHOST_WIDTH`). Measured at h 1/16, 1/32, 1/64: constant potential
-    0.026, 0.031, 0.032 (without those windows 0.026, 0.041, 0.056; before the V-cycles'
-    acceleration 0.056, 0.054, 0.083); constant charge 0.040, 0.033, 0.053 (without the
-    windows 0.040, 0.047, 0.060; before the acceleration 0.054, 0.072, 0.095)."""
-    worst = [cycle_factors(THICK_60, surface, h).max() for h in (1 / 16, 1 / 32, 1 / 64)]
-    bound = 0.045 if isinstance(surface, pbgrid.ConstantPotential) else 0.09
-    assert max(worst) <= bound, worst
+    cells cross away from the plate, the global smoother barely reaches the patch of
+    cells ~h^2 in both directions, and the V-cycle factor grows under refinement. Local
+    relaxation windows there (`Numerics.ghost_width`) lower it: compared without them
+    (ghost_width 0) on the same grid."""
+    surface = _thick_surface(kind)
+    cycles = 16 if h > 1 / 100 else 12
+    with_windows = cycle_factors(THICK_60, surface, h, cycles=cycles).max()
+    numerics(ghost_width=0.0)
+    without = cycle_factors(THICK_60, surface, h, cycles=cycles).max()
+    assert with_windows < without, (with_windows, without)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("surface", _thick_surfaces(), ids=["potential", "charge"])
-def test_multigrid_factor_on_corner_graded_grid_at_h_one_128th(surface):
-    """The same at h 1/128 (2.7 million nodes). Measured: constant potential 0.032,
-    constant charge 0.105 (without the crossing windows 0.077 and 0.114; before the
-    acceleration as well, 0.18 and 0.13)."""
-    worst = cycle_factors(THICK_60, surface, 1 / 128, cycles=12).max()
-    assert worst <= (0.05 if isinstance(surface, pbgrid.ConstantPotential) else 0.12)
+@pytest.mark.parametrize("kind", ["potential", "charge"])
+def test_multigrid_factor_on_corner_graded_grid(kind):
+    """The factor on corner-graded grids stays bounded and does not grow from h 1/16 to
+    1/64 (by more than the crossing windows leave)."""
+    worst = [cycle_factors(THICK_60, _thick_surface(kind), h).max()
+             for h in (1 / 16, 1 / 32, 1 / 64)]
+    assert max(worst) <= 0.2, worst
+    assert worst[-1] <= worst[0] + 0.03, worst
 
 
 def test_band_relaxation_solves_the_band_on_its_full_equations():

@@ -1,4 +1,4 @@
-"""The paper-comparison example and the plotting helpers, on a coarse grid."""
+"""The paper-comparison example and the plotting functions, on a coarse grid."""
 
 import csv
 import importlib.util

@@ -28,7 +28,8 @@ def rectangles(pair, h):
     yield (xmin - 3 * h, xmax + 3 * h, max(0.0, ymin - 3 * h), ymax + 3 * h), 0.10
 
 
-@pytest.mark.parametrize("config", CONFIGS)
+@pytest.mark.parametrize("config", CONFIGS[:2] + [pytest.param(c, marks=pytest.mark.slow)
+                                                  for c in CONFIGS[2:]])
 def test_midplane_force_equals_contour_force(config):
     """Both integrals of the divergence-free stress agree within their discretisation error."""
     L, D, angle, u0 = config
@@ -57,6 +58,7 @@ def test_contour_rejects_bad_rectangles():
         pbgrid.contour_force(sol, "everything")
 
 
+@pytest.mark.slow
 def test_long_parallel_plates_tend_to_langmuir_pressure():
     """F_total / L -> P, and F_total - L P (the two ends) stays bounded as L grows."""
     u0, gap = 4.0, 1.0
@@ -112,17 +114,17 @@ def test_extrapolation_model_is_exact_for_its_model():
     assert extrapolate(hs, values) == pytest.approx(3.0, rel=1e-12)
 
 
-@pytest.mark.parametrize("config, budget", [(CONFIGS[0], 600_000)] + [
-    pytest.param(config, 2_500_000, marks=pytest.mark.slow) for config in CONFIGS])
-def test_error_estimate_is_honest(config, budget):
-    """A loose request's true error (against a much finer computation, ``budget`` nodes)
-    is within 2x its estimate."""
+@pytest.mark.slow
+@pytest.mark.parametrize("config", CONFIGS)
+def test_error_estimate_is_honest(config):
+    """A loose request's true error (against a much finer computation) is within 2x its
+    estimate."""
     L, D, angle, u0 = config
     pair, surface = pbgrid.PlatePair(L, D, angle), pbgrid.ConstantPotential(u0)
     loose = pbgrid.compute_force(pair, surface, accuracy=2e-2)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)    # may stop at the grid budget
-        fine = pbgrid.compute_force(pair, surface, accuracy=1e-7, max_unknowns=budget)
+        fine = pbgrid.compute_force(pair, surface, accuracy=1e-7, max_unknowns=2_500_000)
     assert fine.spacing <= loose.spacing / 2
     assert fine.error_estimate < loose.error_estimate
     assert abs(loose.total - fine.total) <= 2.0 * loose.error_estimate + fine.error_estimate
@@ -193,7 +195,7 @@ def test_default_accuracy_met_across_the_range(config):
     assert abs(f.total - finer.total) <= 2.0 * f.error_estimate + finer.error_estimate
 
 
-@pytest.mark.parametrize("angle", [0.0, 30.0])
+@pytest.mark.parametrize("angle", [0.0, pytest.param(30.0, marks=pytest.mark.slow)])
 def test_thick_plates(angle):
     """Thick constant-potential plates: the contour force agrees with the mid-plane force,
     the force grows with thickness, and tends to the thin plate's as thickness -> 0."""

@@ -26,16 +26,20 @@ def test_shortley_weller_exact_for_quadratics(angle, gap):
     so this checks every cut distance and every folded boundary value at once. (x y^2 is
     cubic but linear in x and quadratic in y, so each 1D formula is still exact.)
     """
-    pair = pbgrid.PlatePair(2.0, gap, angle)
-    lev = build_levels(pair, quadratic, 0.125, margin=1.5, outer_value=quadratic)[0]
+    lev = assert_exact_for_quadratics(pbgrid.PlatePair(2.0, gap, angle), 0.125)
+    assert lev.on_plate.any() or (lev.tE < 1).any() or (lev.tN < 1).any()
+
+
+def assert_exact_for_quadratics(pair, h):
+    """-A(u) + sinh(u) of the quadratic, on its own Dirichlet data, is its Laplacian."""
+    lev = build_levels(pair, quadratic, h, margin=1.5, outer_value=quadratic)[0]
     X, Y = np.meshgrid(lev.x, lev.y, indexing="ij")
     u = quadratic(X, Y)
     out = np.empty_like(u)
     pbgrid.operator.apply(lev, u, out)
     act = lev.active != 0
-    lap = -(out - np.sinh(u))
-    np.testing.assert_allclose(lap[act], quad_laplacian(X, Y)[act], atol=1e-9)
-    assert lev.on_plate.any() or (lev.tE < 1).any() or (lev.tN < 1).any()
+    np.testing.assert_allclose(-(out - np.sinh(u))[act], quad_laplacian(X, Y)[act], atol=1e-9)
+    return lev
 
 
 def test_thin_plate_is_a_slit():
@@ -134,14 +138,7 @@ def test_thick_plate_corners_are_graded_like_h_squared(angle):
 def test_shortley_weller_exact_for_quadratics_thick_plate(angle):
     """The same exactness with a rectangular plate: nodes inside it are fixed, and every
     edge crossing one of its four faces carries the true distance."""
-    pair = pbgrid.PlatePair(2.0, 0.4, angle, thickness=0.3)
-    lev = build_levels(pair, quadratic, 0.0625, margin=1.5, outer_value=quadratic)[0]
-    X, Y = np.meshgrid(lev.x, lev.y, indexing="ij")
-    u = quadratic(X, Y)
-    out = np.empty_like(u)
-    pbgrid.operator.apply(lev, u, out)
-    act = lev.active != 0
-    np.testing.assert_allclose(-(out - np.sinh(u))[act], quad_laplacian(X, Y)[act], atol=1e-9)
+    lev = assert_exact_for_quadratics(pbgrid.PlatePair(2.0, 0.4, angle, thickness=0.3), 0.0625)
     assert lev.on_plate.sum() > 20                       # the inside is not solved
 
 

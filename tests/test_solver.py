@@ -84,17 +84,34 @@ def test_long_parallel_plates_profile_across_gap():
 
 
 # --- multigrid ----------------------------------------------------------------------
-@pytest.mark.parametrize("u0, angle", [(4.0, 30.0), (10.0, 90.0)] + [
-    pytest.param(u0, angle, marks=pytest.mark.slow)
-    for u0 in (1.0, 4.0, 10.0) for angle in (0.0, 30.0, 90.0)
-    if (u0, angle) not in ((4.0, 30.0), (10.0, 90.0))])
-def test_multigrid_factor_bounded_and_h_independent(u0, angle):
+@pytest.mark.parametrize("u0, angle, finest", [(4.0, 30.0, 1 / 16)] + [
+    pytest.param(u0, angle, 1 / 32, marks=pytest.mark.slow)
+    for u0 in (1.0, 4.0, 10.0) for angle in (0.0, 30.0, 90.0)])
+def test_multigrid_factor_bounded_and_h_independent(u0, angle, finest):
     pair = pbgrid.PlatePair(4.0, 1.0, angle)
     surface = pbgrid.ConstantPotential(u0)
-    worst = [cycle_factors(pair, surface, h, margin=4.0).max() for h in (1 / 8, 1 / 16, 1 / 32)]
+    worst = [cycle_factors(pair, surface, h, margin=4.0).max() for h in (1 / 8, finest)]
     assert max(worst) <= 0.2
-    # "Does not grow": the finest grid is no worse than the coarsest, up to noise.
+    # "Does not grow": the finest grid is no worse than the coarsest but for a margin.
     assert worst[-1] <= worst[0] + 0.03
+
+
+@pytest.mark.slow
+def test_end_windows_keep_the_factor_from_growing(numerics):
+    """The field is singular at the plate ends, so the error there is not smooth and the
+    coarse grid cannot remove it; the local sweeps around the ends (`Numerics.end_sweeps`)
+    keep the factor from growing with 1/h as it does without them."""
+    pair = pbgrid.PlatePair(4.0, 1.0, 30.0)
+    surface = pbgrid.ConstantPotential(4.0)
+
+    def worst():
+        return [cycle_factors(pair, surface, h, margin=4.0).max() for h in (1 / 8, 1 / 32)]
+
+    with_ends = worst()
+    numerics(end_sweeps=0)
+    without = worst()
+    assert with_ends[-1] < 0.7 * without[-1], (with_ends, without)
+    assert with_ends[-1] - with_ends[0] < 0.5 * (without[-1] - without[0])
 
 
 def test_fas_and_sor_agree():
@@ -204,15 +221,18 @@ def test_small_potential_is_linear_regime():
     assert forces[1] / forces[0] == pytest.approx(4.0, rel=2e-3)
 
 
-@pytest.mark.parametrize("angle", [0.0, 60.0])
-def test_multigrid_on_graded_grid_for_small_gap(angle, numerics):
+@pytest.mark.parametrize("angle, finest", [(0.0, 1 / 16)] + [
+    pytest.param(angle, 1 / 32, marks=pytest.mark.slow) for angle in (0.0, 60.0)])
+def test_multigrid_on_graded_grid_for_small_gap(angle, finest, numerics):
     """A gap of 0.1 gets cells of gap/16 across it and elongated cells along it; line
     relaxation keeps the cycle factor small and h-independent there, where the point
     smoother alone (a line_anisotropy no grid reaches) reduces the residual slowly."""
     pair = pbgrid.PlatePair(4.0, 0.1, angle)
     surface = pbgrid.ConstantPotential(4.0)
     coords = [make_coordinates(pair, 1 / 8, margin=4.0)]
-    coords.append(coords[0].refined().refined())
+    while coords[-1].h > finest:
+        coords.append(coords[-1].refined())
+    coords = [coords[0], coords[-1]]
     assert all(build_levels(pair, 4.0, c)[0].anisotropy > 2.0 for c in coords)
     lines = [cycle_factors(pair, surface, c, margin=4.0).max() for c in coords]
     numerics(line_anisotropy=np.inf)

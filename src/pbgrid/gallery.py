@@ -352,8 +352,8 @@ def parallel_plates_potential(gap: ArrayLike, u0: ArrayLike) -> float | np.ndarr
 
     Examples
     --------
-    >>> round(parallel_plates_potential(1.0, 4.0), 6), round(parallel_plates_potential(1.0, -2.0), 6)
-    (2.772817, -1.662575)
+    >>> [round(parallel_plates_potential(1.0, u0), 6) for u0 in (4.0, -2.0)]
+    [2.772817, -1.662575]
     """
     return _elementwise(_potential_scalar, gap, u0)
 

@@ -65,7 +65,9 @@ def _stencil(lev: Level):
 def _smooth(lev, u, f, sweeps, omega, maxstep, window, scratch):
     if window is None and omega == 1.0 and lev.anisotropy > NUMERICS.line_anisotropy:
         scratch = scratch or [np.empty(u.shape) for _ in range(4)]
-        # One alternating line sweep smooths about as well as two point sweeps.
+        # Point sweeps barely smooth along elongated cells (the small gap's rows: see
+        # test_multigrid_on_graded_grid_for_small_gap); one alternating line sweep
+        # smooths about as well as two point sweeps.
         kernel = K.smooth_lines if u.size >= PARALLEL_NODES else K.smooth_lines_serial
         kernel(u, f, *_stencil(lev), max(1, sweeps // 2), maxstep, *scratch)
         return 0.0
@@ -81,7 +83,8 @@ def smooth_ends(lev: Level, u, f, sweeps: int) -> None:
     The potential is singular at a plate end (like the square root of the distance for a
     thin plate), so the error there is not smooth and the coarse grid cannot remove it;
     without these local sweeps the V-cycle's convergence factor grows under refinement
-    (Brandt's local relaxation; tests/test_solver.py::test_multigrid_factor_does_not_grow).
+    (Brandt's local relaxation;
+    tests/test_solver.py::test_end_windows_keep_the_factor_from_growing).
     """
     windows = [tuple(int(v) for v in window) for window in lev.end_windows]
     if not windows:

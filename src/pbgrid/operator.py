@@ -6,12 +6,11 @@ The five-point part comes from the level's stencil (`pbgrid.grid.level`; the ker
 `pbgrid._kernels.stencil` evaluate it, smoothers included, through one expression), the
 extra couplings C, c0 (constant charge on inclined plates and at thin tips) from
 `pbgrid.grid.couplings`. Multigrid and SOR, the tip correction, the Newton baseline, the
-tests and the benchmarks all evaluate A here.
+tests and the benchmarks all evaluate A here. ``lev`` is a `pbgrid.grid.Level` (this
+module sits below the grid package, which uses it to build the tip correction).
 """
 
 from __future__ import annotations
-
-from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.sparse as sp
@@ -19,14 +18,11 @@ import scipy.sparse as sp
 from ._kernels import stencil as K
 from ._kernels._config import PARALLEL_NODES
 
-if TYPE_CHECKING:
-    from .grid.level import ExtraCouplings, Level
-
 __all__ = ["apply", "residual", "coupling_values", "linear_on_box", "linear_matrix",
            "max_residual"]
 
 
-def coupling_values(lev: Level, u, corr: ExtraCouplings | None = None):
+def coupling_values(lev, u, corr=None):
     """The extra couplings' contribution C u + c0 on their rows, as (rows, values), or
     None; ``corr`` defaults to the level's own."""
     corr = lev.couplings if corr is None else corr
@@ -38,7 +34,7 @@ def coupling_values(lev: Level, u, corr: ExtraCouplings | None = None):
     return corr.rows, values
 
 
-def apply(lev: Level, u, out) -> None:
+def apply(lev, u, out) -> None:
     """out = A(u) at the unknowns, 0 at fixed nodes."""
     kernel = K.apply_operator if u.size >= PARALLEL_NODES else K.apply_operator_serial
     kernel(u, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, lev.active, out)
@@ -47,7 +43,7 @@ def apply(lev: Level, u, out) -> None:
         out.ravel()[extra[0]] += extra[1]
 
 
-def residual(lev: Level, u, f, r) -> None:
+def residual(lev, u, f, r) -> None:
     """r = f - A(u) at the unknowns, 0 at fixed nodes."""
     kernel = K.residual if u.size >= PARALLEL_NODES else K.residual_serial
     kernel(u, f, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, lev.active, r)
@@ -56,14 +52,14 @@ def residual(lev: Level, u, f, r) -> None:
         r.ravel()[extra[0]] -= extra[1]
 
 
-def max_residual(lev: Level, u, f=None) -> float:
+def max_residual(lev, u, f=None) -> float:
     """Max-norm of f - A(u) over the unknowns (f = 0 by default)."""
     r = np.zeros(lev.shape)
     residual(lev, u, np.zeros(lev.shape) if f is None else f, r)
     return float(np.abs(r).max())
 
 
-def linear_on_box(lev: Level, corr: ExtraCouplings | None, psi, i0: int, j0: int):
+def linear_on_box(lev, corr, psi, i0: int, j0: int):
     """The linear part of A (no b, no c0, no sinh) applied to a function that is ``psi``
     on the block of nodes i0 <= i < i0 + psi.shape[0], j0 <= j < j0 + psi.shape[1] and
     zero elsewhere, evaluated on that block; ``corr`` are the extra couplings to include.
@@ -90,7 +86,7 @@ def linear_on_box(lev: Level, corr: ExtraCouplings | None, psi, i0: int, j0: int
     return out
 
 
-def _add_couplings_on_block(corr: ExtraCouplings, ringed, i0, j0, ny, out) -> None:
+def _add_couplings_on_block(corr, ringed, i0, j0, ny, out) -> None:
     """out += C psi on the block's rows, psi held with its ring in ``ringed`` (whose
     node (0, 0) is the grid's (i0 - 1, j0 - 1)); columns beyond the ring read zero."""
     bi, bj = out.shape
@@ -108,7 +104,7 @@ def _add_couplings_on_block(corr: ExtraCouplings, ringed, i0, j0, ny, out) -> No
     out[ri[keep], rj[keep]] += values
 
 
-def linear_matrix(lev: Level):
+def linear_matrix(lev):
     """The linear part of A over the unknowns as a sparse matrix, with the flat indices of
     the unknowns: A(u) = M u - b + sinh(u) + c0 on them (b, c0 at the unknowns), the
     Jacobian being M + diag(cosh u).

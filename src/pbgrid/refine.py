@@ -71,8 +71,8 @@ def default_start_spacing(pair: PlatePair) -> float:
     Examples
     --------
     >>> import pbgrid
-    >>> default_start_spacing(pbgrid.PlatePair(10.0, 1.0)), default_start_spacing(pbgrid.PlatePair(1.0, 1.0))
-    (0.25, 0.0625)
+    >>> [default_start_spacing(pbgrid.PlatePair(length, 1.0)) for length in (10.0, 1.0)]
+    [0.25, 0.0625]
     """
     target = min(NUMERICS.ladder_spacing, pair.length / NUMERICS.ladder_cells)
     return 2.0 ** math.floor(math.log2(target))
@@ -120,9 +120,10 @@ class _Ladder:
         estimate = max(abs(best - self.limit(h[:-1], totals[:-1])),
                        NUMERICS.estimate_floor * abs(totals[-1] - best))
         if charged:
-            # Constant charge converges at order 1.5 to 2 but not always monotonically
-            # (the cut pattern of an inclined face changes from grid to grid), so the
-            # extrapolation is not trusted beyond the last grid's own change.
+            # Constant charge does not always converge monotonically (the cut pattern of
+            # an inclined face changes from grid to grid), so the extrapolation is not
+            # trusted beyond the last grid's own change
+            # (tests/test_charge.py::test_compute_force_meets_accuracy_honestly).
             estimate = max(estimate, abs(totals[-1] - totals[-2]))
         return best, estimate
 

@@ -191,7 +191,8 @@ def _check_options(pair, surface, spacing, method, rtol, atol, maxiter, margin):
     if isinstance(spacing, Coordinates):
         nodes, h = spacing.nodes, spacing.h
     else:
-        nodes, h = ((xmax - xmin + 2 * margin + 2) / spacing) * ((ymax + margin + 1) / spacing), spacing
+        h = spacing
+        nodes = ((xmax - xmin + 2 * margin + 2) / h) * ((ymax + margin + 1) / h)
     if nodes > MAX_NODES:
         raise ValueError(f"spacing = {h:g} needs about {nodes:.3g} grid nodes, more than "
                          f"the {MAX_NODES:.0e} allowed; use a larger spacing")

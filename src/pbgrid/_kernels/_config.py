@@ -23,5 +23,6 @@ njit = _numba_njit(cache=True, nogil=True)
 pjit = _numba_njit(cache=True, nogil=True, parallel=True)
 
 # Grids smaller than this many nodes run the serial twins of the threaded kernels:
-# starting threads would cost more than the work (the results are bit-identical).
+# starting threads would cost more than the work (the results are bit-identical:
+# tests/test_kernels.py::test_serial_and_parallel_drivers_agree).
 PARALLEL_NODES = 20_000

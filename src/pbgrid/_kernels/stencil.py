@@ -261,6 +261,9 @@ def smooth_lines(u, f, cE, cW, cN, cS, cC, b, active, sweeps, maxstep, lo, di, u
                       lo, di, up, rhs)
 
 
+# The serial twin of `smooth_lines`, written out again rather than compiled from the same
+# function without parallel=True: numba's cache keys compiled code by the function and its
+# argument types, not by its options, so the second compilation would load the first's.
 @njit
 def smooth_lines_serial(u, f, cE, cW, cN, cS, cC, b, active, sweeps, maxstep, lo, di, up, rhs):
     """`smooth_lines` on one thread (small grids)."""

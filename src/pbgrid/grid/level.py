@@ -245,9 +245,11 @@ def dual_widths(c):
 
 def relaxation_windows(pair: PlatePair, x, y, h: float, half: int | None = None) -> np.ndarray:
     """(i0, i1, j0, j1) of the local-relaxation windows, ``half`` (default
-    `Numerics.end_window`) cells to each side: one around each plate corner, and one
+    `Numerics.end_window`) cells to each side: one around each plate corner
+    (tests/test_solver.py::test_end_windows_keep_the_factor_from_growing), and one
     around each crossing of two corners' grid lines where the cells are tiny in both
-    directions (corner-graded grids, see `Numerics.ghost_width`)."""
+    directions (corner-graded grids, `Numerics.ghost_width`;
+    tests/test_charge.py::test_crossing_windows_lower_the_factor_on_corner_graded_grids)."""
     plain = NUMERICS.end_window
     half = plain if half is None else half
     dx, dy = np.diff(x), np.diff(y)
@@ -256,7 +258,8 @@ def relaxation_windows(pair: PlatePair, x, y, h: float, half: int | None = None)
         return int(np.abs(t - c).argmin())
 
     def tiny(widths, k):
-        return max(widths[max(k - 1, 0)], widths[min(k, widths.size - 1)]) < NUMERICS.ghost_width * h
+        both = max(widths[max(k - 1, 0)], widths[min(k, widths.size - 1)])
+        return both < NUMERICS.ghost_width * h
 
     points = [(index(x, cx), index(y, cy), half) for cx, cy in pair.corners]
     corners = {(i, j) for i, j, _ in points}
