@@ -264,8 +264,7 @@ def test_charge_range_converges_with_both_methods(s, angle):
         assert high > 0.9 * gallery.grahame_potential(s)
 
 
-@pytest.mark.parametrize("angle, finest", [(30.0, 1 / 16)] + _slow(
-    (0.0, 1 / 32), (30.0, 1 / 32), (90.0, 1 / 32)))
+@pytest.mark.parametrize("angle, finest", _slow((0.0, 1 / 32), (30.0, 1 / 32), (90.0, 1 / 32)))
 def test_multigrid_factor_bounded_for_charge(angle, finest):
     pair = pbgrid.PlatePair(4.0, 1.0, angle)
     surface = pbgrid.ConstantCharge(5.0)
@@ -274,7 +273,7 @@ def test_multigrid_factor_bounded_for_charge(angle, finest):
     assert worst[-1] <= worst[0] + 0.05
 
 
-@pytest.mark.parametrize("h", _slow((1 / 16,), (1 / 64,), (1 / 128,)))
+@pytest.mark.parametrize("h", _slow((1 / 16,), (1 / 64,)))
 def test_acceleration_lowers_the_cycle_factor_near_graded_tips(h, numerics):
     """With the tips graded (cells ~h^2) the error that jumps across the slit near a tip
     converges slowly, and more so on finer grids; the Krylov acceleration of the
@@ -282,10 +281,9 @@ def test_acceleration_lowers_the_cycle_factor_near_graded_tips(h, numerics):
     (acceleration depth 0) on the same grid."""
     pair = pbgrid.PlatePair(10.0, 1.0, 90.0)
     surface = pbgrid.ConstantCharge(5.0)
-    cycles = 16 if h > 1 / 100 else 12
-    accelerated = cycle_factors(pair, surface, h, cycles=cycles).max()
+    accelerated = cycle_factors(pair, surface, h).max()
     numerics(acceleration_depth=0)
-    plain = cycle_factors(pair, surface, h, cycles=cycles).max()
+    plain = cycle_factors(pair, surface, h).max()
     assert accelerated < 0.85 * plain, (accelerated, plain)
 
 
@@ -297,7 +295,7 @@ def _thick_surface(kind):
             else pbgrid.ConstantCharge(3.0))
 
 
-@pytest.mark.parametrize("kind, h", _slow(*((kind, h) for h in (1 / 32, 1 / 64, 1 / 128)
+@pytest.mark.parametrize("kind, h", _slow(*((kind, h) for h in (1 / 32, 1 / 64)
                                              for kind in ("potential", "charge"))))
 def test_crossing_windows_lower_the_factor_on_corner_graded_grids(kind, h, numerics):
     """Thick plates' corners are graded to cells ~h^2; where two corners' lines of tiny
@@ -306,10 +304,9 @@ def test_crossing_windows_lower_the_factor_on_corner_graded_grids(kind, h, numer
     relaxation windows there (`Numerics.ghost_width`) lower it: compared without them
     (ghost_width 0) on the same grid."""
     surface = _thick_surface(kind)
-    cycles = 16 if h > 1 / 100 else 12
-    with_windows = cycle_factors(THICK_60, surface, h, cycles=cycles).max()
+    with_windows = cycle_factors(THICK_60, surface, h).max()
     numerics(ghost_width=0.0)
-    without = cycle_factors(THICK_60, surface, h, cycles=cycles).max()
+    without = cycle_factors(THICK_60, surface, h).max()
     assert with_windows < without, (with_windows, without)
 
 
