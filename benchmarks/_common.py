@@ -34,6 +34,7 @@ def environment() -> dict:
         "platform": platform.platform(),
         "machine": platform.machine(),
         "processor": platform.processor(),
+        "cpu_model": cpu_model(),
         "cpu_count": os.cpu_count(),
         "cpu_affinity": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
         else None,
@@ -49,6 +50,18 @@ def environment() -> dict:
         "load_average_start": load_average(),
         **git_state(),
     }
+
+
+def cpu_model() -> str | None:
+    """The CPU's model name (Linux /proc/cpuinfo; else what platform reports)."""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.lower().startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or None
 
 
 def git_state() -> dict:
