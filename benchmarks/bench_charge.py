@@ -103,8 +103,11 @@ def main(argv=None) -> int:
     print(f"largest median ratio constant charge / constant potential: {worst:.2f} "
           f"({'within' if worst <= 1.5 else 'over'} the 1.5x budget)")
     cycles = cycle_table() if args.cycles else []
-    C.write_json({"environment": env, "rows": rows, "worst_median_ratio": worst,
-                  "cycles": cycles}, args.out)
+    env["numba_threading_layer"] = C.threading_layer()
+    env["load_average_end"] = C.load_average()
+    C.write_json({"environment": env, "repeats": args.repeats, "rows": rows,
+                  "worst_median_ratio": worst, "cycles": cycles}, args.out)
+    print(f"JSON written to {args.out}")
     return 0
 
 

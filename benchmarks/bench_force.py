@@ -21,7 +21,8 @@ Accuracy checks, against answers known in the same run:
 
 JIT time is the first small compute_force call minus a second identical one, in this
 process (bench_solver.py times compile and cache load in fresh processes).
-Writes a table to stdout and JSON to benchmarks/results/bench_force.json.
+Writes a table to stdout and JSON to benchmarks/results/bench_force.json
+(benchmarks/results/quick/ with --quick).
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ from _common import (RESULTS, OtherLoad, busy_note, disturbed, environment,  # n
                      error, fmt, load_average, threading_layer, wait_quiet, write_json)
 
 DEFAULT_OUT = RESULTS / "bench_force.json"
+QUICK_OUT = RESULTS / "quick" / "bench_force.json"
 U0 = 4.0
 # (name, length, gap, angle); the last two only in full mode.
 CASES = [
@@ -199,8 +201,12 @@ def main(argv=None) -> int:
     p.add_argument("--wait", type=float, default=None,
                    help="before each case wait up to this long (seconds) for other processes "
                    "to leave the CPUs idle (default 20, 2 with --quick); 0 = do not wait")
-    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="JSON output path")
+    p.add_argument("--out", type=Path, default=None,
+                   help="JSON output path (default benchmarks/results/NAME.json, with --quick "
+                   "benchmarks/results/quick/NAME.json)")
     args = p.parse_args(argv)
+    if args.out is None:
+        args.out = QUICK_OUT if args.quick else DEFAULT_OUT
     if args.wait is None:
         args.wait = 2.0 if args.quick else 20.0
     if args.retries is None:

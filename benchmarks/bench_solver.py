@@ -20,7 +20,8 @@ SOR and Newton the best of up to --repeats runs within a few seconds (Newton: ~2
 measured in fresh processes: with an empty cache (compile) and with the on-disk cache
 (load), each as the first small solve minus a second identical one.
 
-Writes a table to stdout and JSON to benchmarks/results/bench_solver.json.
+Writes a table to stdout and JSON to benchmarks/results/bench_solver.json
+(benchmarks/results/quick/ with --quick).
 """
 
 from __future__ import annotations
@@ -49,6 +50,7 @@ from _common import (RESULTS, OtherLoad, busy_note, disturbed, environment,  # n
                      fmt as _f, load_average, threading_layer, wait_quiet, write_json)
 
 DEFAULT_OUT = RESULTS / "bench_solver.json"
+QUICK_OUT = RESULTS / "quick" / "bench_solver.json"
 
 LENGTH, GAP, U0 = 10.0, 1.0, 4.0
 FULL_SPACINGS = [1 / 8, 1 / 16, 1 / 32, 1 / 64, 1 / 128]
@@ -342,8 +344,12 @@ def main(argv=None) -> int:
     p.add_argument("--wait", type=float, default=None,
                    help="before each size wait up to this long (seconds) for other processes "
                    "to leave the CPUs idle (default 20, 2 with --quick); 0 = do not wait")
-    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="JSON output path")
+    p.add_argument("--out", type=Path, default=None,
+                   help="JSON output path (default benchmarks/results/NAME.json, with --quick "
+                   "benchmarks/results/quick/NAME.json)")
     args = p.parse_args(argv)
+    if args.out is None:
+        args.out = QUICK_OUT if args.quick else DEFAULT_OUT
     if args.wait is None:
         args.wait = 2.0 if args.quick else 20.0
     if args.retries is None:
