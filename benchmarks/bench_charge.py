@@ -8,7 +8,7 @@ the same isolated plate), default tolerance, alternating the two so that load dr
 affect both alike. The grid is the one constant charge gets by default: tips graded to
 cells ~h^2 (`make_coordinates(..., grade_tips=True)`; thick plates' corners are graded
 for both conditions). Reports the best and median wall time of each, V-cycles, unknowns
-and the ratio charge / potential (the issue's budget is 1.5x), and, for what a user
+and the ratio charge / potential (the target is at most 1.5x), and, for what a user
 sees, the ratio of constant charge on its default grid to constant potential on its
 own (ungraded for thin plates, so fewer nodes: "CC/CP default"). Level building (the
 Neumann stencil and the second-order boundary fit of inclined plates) is part of each

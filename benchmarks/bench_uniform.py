@@ -3,8 +3,8 @@ uniform grid.
 
 The default grid grades cells to 4h in the far field, which makes its levels anisotropic
 and calls for line relaxation (about 40 % more work per unknown than the point smoother
-of a uniform grid, for fewer unknowns at the same accuracy). The issue's goal is a ratio
-per unknown, so both are measured here in one run, on identical discretisations for
+of a uniform grid, for fewer unknowns at the same accuracy). The comparison is made per
+unknown, so both are measured here in one run, on identical discretisations for
 FAS and Newton. Usage: python benchmarks/bench_uniform.py [--repeats N] [--out PATH]
 
 Writes a table to stdout and JSON to benchmarks/results/bench_uniform.json.

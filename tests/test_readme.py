@@ -1,5 +1,7 @@
-"""The README's code runs: its Python block and its command lines."""
+"""The README's code runs (its Python block and its command lines), its quickstart is what
+CI runs, and its generated tables and the generated docs pages match the benchmark JSON."""
 
+import importlib.util
 import shlex
 from pathlib import Path
 
@@ -7,7 +9,8 @@ import pytest
 
 from pbgrid.cli import main
 
-README = (Path(__file__).parents[1] / "README.md").read_text()
+ROOT = Path(__file__).parents[1]
+README = (ROOT / "README.md").read_text()
 
 
 def fenced_blocks():
@@ -53,3 +56,29 @@ def test_command_lines_run(line, tmp_path, monkeypatch, capsys):
     assert "F_total" in out
     if "--plot" in args:
         assert (tmp_path / args[args.index("--plot") + 1]).stat().st_size > 0
+
+
+def test_quickstart_is_two_commands():
+    """.ci/run executes the first fenced block under "## Quickstart": exactly two commands."""
+    after = README.split("## Quickstart", 1)[1]
+    block = after.split("```", 2)[1]
+    commands = [line for line in block.splitlines()[1:] if line.strip()]
+    assert len(commands) == 2
+    assert commands[0].startswith("python -m pip install") and "pbgrid force" in commands[0]
+    assert commands[1] == "python -m pytest"
+
+
+def test_readme_is_short_and_self_contained():
+    assert len(README.splitlines()) <= 250
+    # A user who clones or installs pbgrid has only the repository.
+    assert "](../" not in README and "shared/" not in README
+
+
+def test_generated_docs_match_benchmark_json():
+    """The README's accuracy and speed tables, docs/validation.md and docs/performance.md
+    are what benchmarks/make_docs.py writes from the committed JSON (no hand edits)."""
+    spec = importlib.util.spec_from_file_location("make_docs",
+                                                  ROOT / "benchmarks" / "make_docs.py")
+    make_docs = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(make_docs)
+    assert make_docs.main(["--check"]) == 0
