@@ -64,6 +64,7 @@ def main(argv=None) -> int:
                    help="skip the table of V-cycles against spacing")
     args = p.parse_args(argv)
     env = C.environment()
+    whole = C.OtherLoad().__enter__()      # other processes' CPU use, for the record
     rows = []
     print(f"{'case':34s} {'unknowns':>9s} {'CP best':>8s} {'CC best':>8s} {'CP med':>8s} "
           f"{'CC med':>8s} {'cycles':>7s} {'ratio best':>10s} {'ratio med':>9s} "
@@ -103,10 +104,12 @@ def main(argv=None) -> int:
     print(f"largest median ratio constant charge / constant potential: {worst:.2f} "
           f"({'within' if worst <= 1.5 else 'over'} the 1.5x budget)")
     cycles = cycle_table() if args.cycles else []
+    whole.__exit__(None, None, None)
     env["numba_threading_layer"] = C.threading_layer()
     env["load_average_end"] = C.load_average()
     C.write_json({"environment": env, "repeats": args.repeats, "rows": rows,
-                  "worst_median_ratio": worst, "cycles": cycles}, args.out)
+                  "worst_median_ratio": worst, "cycles": cycles,
+                  "other_cores": whole.cores}, args.out)
     print(f"JSON written to {args.out}")
     return 0
 
