@@ -214,7 +214,7 @@ def accuracy_rows(acc) -> list[tuple[str, str, str]]:
         what = key if failed(r) else f"{plate(r)}, {surface_name(r['surface'], r['value'])}"
         add([key], f"`compute_force` error estimate, {what}",
             lambda r: f"true error {num(r['true_over_estimate'], 2)} x the estimate "
-                      f"({num(r['relative_estimate'], 2)} relative)")
+                      f"(estimate {num(r['relative_estimate'], 2)} relative)")
     return rows
 
 
@@ -398,7 +398,8 @@ def speed_readme(solver, force, charge) -> str:
                          f"{seconds(r['fas']['seconds'])} (1 thread "
                          f"{seconds(r.get('fas_1t', {}).get('seconds'))})",
                          f"Newton + sparse direct {num(r.get('ratio_newton_fas_1t'), 2)}x "
-                         f"slower than FAS on 1 thread; SOR {num(sor / r['fas']['seconds'], 2)}x"
+                         f"slower than FAS on 1 thread, SOR {num(sor / r['fas']['seconds'], 2)}x slower than "
+                         "FAS"
                          if sor else
                          f"Newton + sparse direct {num(r.get('ratio_newton_fas_1t'), 2)}x slower "
                          "than FAS on 1 thread"))
