@@ -11,7 +11,7 @@ Plates at constant potential u0, gap D (the near ends' distance), angle 0 to 90 
     python examples/paper_comparison.py --csv forces.csv --plot forces.png
 
 All quantities are dimensionless: forces per unit depth in n0 kT lambda_D, lengths in
-Debye lengths (see PHYSICS.md).
+Debye lengths (see docs/physics.md).
 """
 
 from __future__ import annotations
