@@ -8,7 +8,7 @@ the same isolated plate), default tolerance, alternating the two so that load dr
 affect both alike. The grid is the one constant charge gets by default: tips graded to
 cells ~h^2 (`make_coordinates(..., neumann=True)`; thick plates' corners are graded
 for both conditions). Reports the best and median wall time of each, V-cycles, unknowns
-and the ratio charge / potential (the budget is 1.5x), and, for what a user
+and the ratio charge / potential (the target is at most 1.5x), and, for what a user
 sees, the ratio of constant charge on its default grid to constant potential on its
 own (ungraded for thin plates, so fewer nodes: "CC/CP default"). Level building (the
 Neumann stencil and the second-order boundary fit of inclined plates) is part of each
@@ -64,6 +64,7 @@ def main(argv=None) -> int:
                    help="skip the table of V-cycles against spacing")
     args = p.parse_args(argv)
     env = C.environment()
+    whole = C.OtherLoad().__enter__()      # other processes' CPU use, for the record
     rows = []
     print(f"{'case':34s} {'unknowns':>9s} {'CP best':>8s} {'CC best':>8s} {'CP med':>8s} "
           f"{'CC med':>8s} {'cycles':>7s} {'ratio best':>10s} {'ratio med':>9s} "
@@ -103,8 +104,13 @@ def main(argv=None) -> int:
     print(f"largest median ratio constant charge / constant potential: {worst:.2f} "
           f"({'within' if worst <= 1.5 else 'over'} the 1.5x budget)")
     cycles = cycle_table() if args.cycles else []
-    C.write_json({"environment": env, "rows": rows, "worst_median_ratio": worst,
-                  "cycles": cycles}, args.out)
+    whole.__exit__(None, None, None)
+    env["numba_threading_layer"] = C.threading_layer()
+    env["load_average_end"] = C.load_average()
+    C.write_json({"environment": env, "repeats": args.repeats, "rows": rows,
+                  "worst_median_ratio": worst, "cycles": cycles,
+                  "other_cores": whole.cores}, args.out)
+    print(f"JSON written to {args.out}")
     return 0
 
 
