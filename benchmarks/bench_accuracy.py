@@ -7,7 +7,7 @@ The figures of the README's accuracy table and of docs/validation.md come from h
 check uses the public API (`pbgrid.solve`, `midplane_force`, `contour_force`,
 `compute_force`) and the exact 1D solutions of `pbgrid.gallery`, except the manufactured
 solutions, which need a source term that the public `solve` does not take (see
-`manufactured_tools`).
+`manufactured`).
 
 Checks (each a JSON record with its figures, the test that guards it and its seconds):
   manufactured_*   -lap(u) + sinh(u) = f with a smooth u_exact on the box and the plate
@@ -36,7 +36,6 @@ benchmarks/results/bench_accuracy.json (benchmarks/results/quick/ with --quick).
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 import time
 import warnings
@@ -69,52 +68,28 @@ def ladder(h0, count):
 
 
 # ----------------------------------------------------------------- manufactured solutions
-def manufactured_tools():
-    """The pieces a manufactured solution needs beyond the public API: the level hierarchy
-    with the plate's value (or charge) and the outer boundary given as functions, the
-    array-level solve with a source term, and the solution u_exact with its gradient and
-    Laplacian. Looked up by name so that this script follows the package's layout; the
-    one place here that touches internals."""
-    from pbgrid.grid import build_levels, make_coordinates
-    solve_levels = None
-    for name in ("pbgrid.multigrid", "pbgrid.solver"):
-        solve_levels = getattr(importlib.import_module(name), "solve_levels", None)
-        if solve_levels is not None:
-            break
-    if solve_levels is None:
-        raise ImportError("no solve_levels in pbgrid.multigrid or pbgrid.solver")
-    names = ("u_exact", "grad_exact", "laplacian_exact")
-    if all(hasattr(gallery, n) for n in names):
-        exact = gallery
-    else:
-        sys.path.insert(0, str(HERE.parent / "tests"))
-        exact = importlib.import_module("manufactured")
-    return build_levels, make_coordinates, solve_levels, exact
-
-
 def manufactured(pair, hs, charged):
     """Max errors of u (and for constant charge of the surface potential) on grids
     bisected from hs[0], with u_exact on the outer boundary 2 Debye lengths away."""
-    build_levels, make_coordinates, solve_levels, ex = manufactured_tools()
-
-    def charge(x, y, nx, ny):
-        gx, gy = ex.grad_exact(x, y)
-        return -(gx * nx + gy * ny)
+    # The one place here that touches internals: the level hierarchy with the plate's value
+    # (or charge) and the outer boundary given as functions, and the array-level solve.
+    from pbgrid.grid import build_levels, make_coordinates
+    from pbgrid.solver import solve_levels
+    exact = gallery.manufactured_potential
 
     coords = make_coordinates(pair, hs[0], margin=2.0)
     errors, surface = [], []
     for _ in hs:
-        levels = build_levels(pair, ex.u_exact, coords, margin=2.0, outer_value=ex.u_exact,
-                              **({"charge": charge} if charged else {}))
+        levels = build_levels(pair, exact, coords, margin=2.0, outer_value=exact,
+                              **({"charge": gallery.manufactured_charge} if charged else {}))
         coords = coords.refined()
         X, Y = np.meshgrid(levels[0].x, levels[0].y, indexing="ij")
-        f = -ex.laplacian_exact(X, Y) + np.sinh(ex.u_exact(X, Y))
-        u, *_ = solve_levels(levels, f=f, rtol=1e-6)
-        errors.append(float(np.abs(u - ex.u_exact(X, Y))[levels[0].active != 0].max()))
+        u, *_ = solve_levels(levels, f=gallery.manufactured_source(X, Y), rtol=1e-6)
+        errors.append(float(np.abs(u - exact(X, Y))[levels[0].active != 0].max()))
         if charged:
-            arms = levels[0].neumann
+            arms = levels[0].charge.arms
             surface.append(float(np.abs(arms.surface_values(u)
-                                        - ex.u_exact(arms.bx, arms.by)).max()))
+                                        - exact(arms.bx, arms.by)).max()))
     return errors, surface
 
 

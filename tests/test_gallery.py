@@ -1,7 +1,7 @@
 """The exact 1D oracles, checked against independently derived values.
 
-Independent checks used here: the sample values in PHYSICS.md; the half-gap integral in
-PHYSICS.md's own form (u = u_m + q^2, by adaptive quadrature); finite differences of the
+Independent checks used here: the sample values in docs/physics.md; the half-gap integral in
+the form of docs/physics.md (u = u_m + q^2, by adaptive quadrature); finite differences of the
 profiles against u'' = sinh u and the first integrals; shooting u'' = sinh u from the
 mid-plane; Gauss's law for the constant-charge solution; the Debye-Hueckel and
 superposition limits.
@@ -17,7 +17,7 @@ from pbgrid import gallery as G
 
 
 def half_gap_quad(um: float, u: float) -> float:
-    """Distance from the mid-plane (potential um) to potential u, PHYSICS.md's way.
+    """Distance from the mid-plane (potential um) to potential u, as docs/physics.md writes it.
 
     u = um + q^2 and cosh a - cosh b = 2 sinh((a+b)/2) sinh((a-b)/2) give the regular
     integrand q / sqrt(sinh(um + q^2/2) sinh(q^2/2)), integrated adaptively; the

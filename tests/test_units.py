@@ -37,7 +37,7 @@ def test_debye_length_formula(c, z):
 
 @pytest.mark.parametrize("c", [1e-4, 1e-3, 1e-2, 1e-1])
 def test_debye_length_rule_of_thumb(c):
-    # PHYSICS.md: NaCl at 25 C, lambda_D ~ 0.304 nm / sqrt(c).
+    # docs/physics.md: NaCl at 25 C, lambda_D ~ 0.304 nm / sqrt(c).
     assert Electrolyte(c).debye_length == pytest.approx(0.304e-9 / math.sqrt(c), rel=0.01)
 
 
@@ -65,7 +65,7 @@ def test_scales_are_consistent(c, z):
     assert el.force_scale == pytest.approx(n0kT * lam, rel=1e-8)
     assert el.moment_scale == pytest.approx(n0kT * lam ** 2, rel=1e-8)
     assert el.charge_scale == pytest.approx(EPS0 * 78.5 * K_B * 298.15 / (z * E * lam), rel=1e-8)
-    # PHYSICS.md's Maxwell-term check: (eps/2)(kT/(ze))^2 / lambda_D^2 = n0 kT.
+    # The Maxwell-term check of docs/physics.md: (eps/2)(kT/(ze))^2 / lambda_D^2 = n0 kT.
     maxwell = 0.5 * el.permittivity * (el.thermal_voltage / el.debye_length) ** 2
     assert maxwell == pytest.approx(el.pressure_scale, rel=1e-12)
 
@@ -76,7 +76,7 @@ def test_montmorillonite_face_charge():
     expected = sigma * E * debye_length(1e-3) / (EPS0 * 78.5 * K_B * 298.15)
     assert s1 == pytest.approx(expected, rel=1e-8)
     assert s1 == pytest.approx(53.87, rel=1e-3)
-    # PHYSICS.md quotes "s ~ 60 at 1 mM and ~190 at 0.1 mM"; the same formula gives 54 and
+    # The often quoted "s ~ 60 at 1 mM and ~190 at 0.1 mM"; the same formula gives 54 and
     # 170, i.e. the quoted figures are ~11 % high, but the order of magnitude agrees.
     assert 45 < s1 < 65
     s01 = Electrolyte(1e-4).to_charge(sigma)
