@@ -1,0 +1,140 @@
+"""Slow, obviously-correct numpy twin of `pbgrid._kernels.lookup.lookup`, for tests.
+
+Dense weight vectors per axis (slopes from `numpy.polynomial` fits of unit vectors), an
+einsum over the table, and the extrapolation integrals by quadrature: the same rule as
+the kernel, computed another way.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.polynomial import polynomial as npoly
+from scipy.integrate import quad
+
+from . import lookup as K
+
+
+def _weights(x, nodes, X, kind, order):
+    """Dense weights over the axis' nodes of the 1D interpolant at x."""
+    n = nodes.size
+    w = np.zeros(n)
+    if n == 1:
+        w[0] = 1.0
+        return w
+    i = min(int(np.searchsorted(nodes, x, side="right")) - 1, n - 2)
+    xq = float(K.transform(x, kind))
+    t = (xq - X[i]) / (X[i + 1] - X[i])
+    if order == 1 or n == 2:
+        w[i], w[i + 1] = 1.0 - t, t
+        return w
+    H = X[i + 1] - X[i]
+
+    def slope(k):
+        k0 = min(max(k - 1, 0), n - 3)
+        out = np.zeros(n)
+        for j in range(k0, k0 + 3):
+            unit = (np.arange(k0, k0 + 3) == j).astype(float)
+            coef = npoly.polyfit(X[k0:k0 + 3], unit, 2)
+            out[j] = npoly.polyval(X[k], npoly.polyder(coef))
+        return out
+
+    w[i] += (1 + 2 * t) * (1 - t) ** 2
+    w[i + 1] += t * t * (3 - 2 * t)
+    w += H * t * (1 - t) ** 2 * slope(i)
+    w += H * t * t * (t - 1) * slope(i + 1)
+    return w
+
+
+def _interpolate(arrays, xe, pressure=False):
+    nodes, coords, slopes, axes, constants, values, pvalues = arrays
+    vectors, shape, pshape = [], [], []
+    for row in axes:
+        start, n, kind, order, stride, pstride, param = (int(v) for v in row)
+        sl = slice(start, start + n)
+        w = _weights(xe[param], nodes[sl], coords[sl], kind, order)
+        if pressure and pstride == 0:
+            continue
+        vectors.append(w)
+        shape.append(n)
+    data = (pvalues if pressure else values).reshape(*shape, -1)
+    out = data
+    for w in vectors:
+        out = np.tensordot(w, out, axes=(0, 0))
+    return out
+
+
+def lookup(query, policy, arrays):
+    """(outputs, status) for one query, like the kernel."""
+    nodes, coords, slopes, axes, constants, values, pvalues = arrays
+    q = np.array(query, dtype=float)
+    q[K.SURFACE] = abs(q[K.SURFACE])
+    L, D, theta, v, t = q
+    nan = np.full(K.NOUT, np.nan)
+    if not (L > 0 and D > 0 and 0 <= theta <= 180 and np.isfinite([L, D, v]).all()
+            and not t < 0):
+        return nan, K.BAD_INPUT
+    xe = q.copy()
+    status, dl, dd = K.OK, 0.0, 0.0
+    for p in range(K.NPARAM):
+        fixed = constants[K.FIXED + p]
+        rows = [r for r in axes if r[K.PARAM] == p]
+        if rows:
+            r = rows[0]
+            lo, hi = nodes[r[K.START]], nodes[r[K.START] + r[K.SIZE] - 1]
+        elif not math.isnan(fixed):
+            lo = hi = fixed
+        else:
+            continue
+        x = q[p]
+        if lo <= x <= hi:
+            continue
+        if policy[p] == K.CLIP:
+            xe[p] = min(max(x, lo), hi)
+            status = max(status, K.CLIPPED)
+        elif policy[p] == K.EXTRAPOLATE and x > hi and p in (K.GAP, K.LENGTH):
+            xe[p] = hi
+            status = max(status, K.EXTRAPOLATED)
+            if p == K.GAP:
+                dd = x - hi
+            else:
+                dl = x - hi
+        elif policy[p] == K.EXTRAPOLATE:
+            status = max(status, K.NO_EXTRAPOLATION)
+        elif policy[p] == K.NAN:
+            status = max(status, K.NAN_POLICY)
+        else:
+            status = max(status, K.OUT_OF_RANGE)
+    if status >= K.OUT_OF_RANGE:
+        return nan, status
+    q0, q1, q2 = _interpolate(arrays, xe)
+    a = constants[K.FORCE_SCALE]
+    F = a * np.sinh(q0)
+    Fm = q1 * F
+    Lmax = xe[K.LENGTH]
+    xc = q2 * Lmax
+    alpha = math.radians(xe[K.ANGLE]) / 2
+    if dl > 0:
+        P = a * np.sinh(_interpolate(arrays, xe, pressure=True)[0])
+        beta = 2 * math.sin(alpha)
+
+        def density(s):  # added force per unit arc length at arc s
+            return P * math.cos(alpha) * math.exp(-beta * s)
+
+        strip_before = quad(density, 0, Lmax)[0]
+        added = quad(density, Lmax, L)[0]
+        moment = quad(lambda s: s * math.cos(alpha) * density(s), Lmax, L)[0]
+        far = 0.5 * math.exp(-beta * Lmax) * (F - strip_before)
+        M1 = xc * F + moment + far * dl * math.cos(alpha)
+        F = F + added
+        xc = M1 / F
+    if dd > 0:
+        F *= math.exp(-constants[K.DECAY_RATE] * dd)
+        Fm *= math.exp(-constants[K.DECAY_RATE] * dd)
+    if not (np.isfinite(F) and np.isfinite(xc)):
+        return nan, K.MISSING
+    Lg = L if dl > 0 else Lmax
+    tg = 0.0 if math.isnan(xe[K.THICKNESS]) else xe[K.THICKNESS]
+    centroid = 0.5 * (Lg * math.cos(alpha) - tg * math.sin(alpha))
+    return np.array([F, F - Fm, Fm, xc, (xc - centroid) * F]), status

@@ -1,0 +1,591 @@
+"""Force tables at run time: `load_table` and `ForceTable.force`.
+
+A table file (docs/tables.md) holds forces on the nodes of a rectilinear grid of the
+dimensionless parameters; this module interpolates them (docs/lookup.md). The rule is
+written in the file as ``interpolation_*`` attributes, so that a reader in another
+language reproduces a lookup:
+
+* along each axis, a coordinate X = x, log x or 1/x and an order, 1 (linear) or 3
+  (cubic Hermite with three-point slopes: C1, exact on quadratics in X);
+* the tensor product of the axes' weights applied to three quantities per node:
+  asinh(F_total / force_scale), F_maxwell / F_total and x_center / length;
+* outside the table, a policy per call and per axis: raise, clip, nan or extrapolate
+  (beyond the largest gap the exponential decay of the double-layer force, beyond the
+  longest plate the long-plate limit built on the exact 1D pressure).
+
+The numbers come from one numba kernel (`pbgrid._kernels.lookup`), which a user's own
+``@njit`` loop can call with `ForceTable.arrays`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from ._kernels import lookup as K
+
+__all__ = ["load_table", "ForceTable", "TableForce", "InterpolationRule", "LookupArrays",
+           "default_rule", "POLICIES"]
+
+POLICIES = ("raise", "clip", "nan", "extrapolate")
+_POLICY_CODES = {"raise": K.RAISE, "clip": K.CLIP, "nan": K.NAN, "extrapolate": K.EXTRAPOLATE}
+TRANSFORMS = ("linear", "log", "reciprocal")
+_TRANSFORM_CODES = {"linear": K.LINEAR, "log": K.LOG, "reciprocal": K.RECIPROCAL}
+SURFACES = ("potential", "charge")
+# Parameter names in the kernel's order; index 3 is the table's surface ("potential" or
+# "charge").
+PARAMETERS = ("length", "gap", "angle", "surface", "thickness")
+RULE_VERSION = 1
+QUANTITIES = ("asinh(F_total / interpolation_force_scale)", "F_maxwell / F_total",
+              "x_center / length")
+# Beyond the largest gap the force decays like exp(-gap): the screening of the
+# double-layer overlap (PHYSICS.md, weak overlap: P ~ 64 tanh^2(u0/4) exp(-D)).
+DEFAULT_DECAY_RATE = 1.0
+# asinh(F / a) is log-like where F >> a; with no absolute floor in the table, a is far
+# below any force a table resolves (n0 kT lambda_D per unit depth).
+DEFAULT_FORCE_SCALE = 1e-8
+# The coordinate and order of each axis unless the file says otherwise (docs/lookup.md).
+DEFAULT_TRANSFORMS = {"length": "log", "gap": "linear", "angle": "linear", "potential": "log",
+                      "charge": "log", "thickness": "linear"}
+DEFAULT_ORDERS = {"length": 3, "gap": 3, "angle": 3, "potential": 3, "charge": 3,
+                  "thickness": 1}
+REQUIRED_VARIABLES = ("F_total", "F_osmotic", "F_maxwell", "x_center", "moment", "status")
+
+
+class LookupArrays(NamedTuple):
+    """The arrays `pbgrid._kernels.lookup.lookup` takes after (query, out, policy)."""
+
+    nodes: np.ndarray
+    coords: np.ndarray
+    slopes: np.ndarray
+    axes: np.ndarray
+    constants: np.ndarray
+    values: np.ndarray
+    pressure: np.ndarray
+
+
+@dataclass(frozen=True)
+class TableForce:
+    """Interpolated forces per unit depth, dimensionless (PHYSICS.md), broadcast shape.
+
+    Attributes
+    ----------
+    total, osmotic, maxwell : ndarray or float
+        F_total, F_osmotic and F_maxwell in n0 kT lambda_D.
+    x_center : ndarray or float
+        Line of action on the mid-plane, from plate 1's near end, in lambda_D.
+    moment : ndarray or float
+        Torque on plate 1 about its centroid, counter-clockwise positive, n0 kT lambda_D^2.
+    status : ndarray or int
+        Kernel status per query (`pbgrid._kernels.lookup`: 0 in range, 1 clipped,
+        2 extrapolated, 4 NaN by the "nan" policy, 7 a missing entry).
+    """
+
+    total: np.ndarray | float
+    osmotic: np.ndarray | float
+    maxwell: np.ndarray | float
+    x_center: np.ndarray | float
+    moment: np.ndarray | float
+    status: np.ndarray | int
+
+
+@dataclass(frozen=True)
+class InterpolationRule:
+    """How a table is interpolated: per axis a coordinate transform and an order.
+
+    Parameters
+    ----------
+    axes : tuple of str
+        The table's dimensions, in file order.
+    transforms : tuple of str
+        Per axis "linear" (X = x), "log" (X = ln x) or "reciprocal" (X = 1/x).
+    orders : tuple of int
+        Per axis 1 (linear) or 3 (cubic Hermite, three-point slopes).
+    force_scale : float
+        a in the interpolated quantity asinh(F_total / a), > 0.
+    decay_rate : float
+        Rate of the exponential decay of the force beyond the largest gap, per Debye
+        length, > 0.
+    """
+
+    axes: tuple[str, ...]
+    transforms: tuple[str, ...]
+    orders: tuple[int, ...]
+    force_scale: float = DEFAULT_FORCE_SCALE
+    decay_rate: float = DEFAULT_DECAY_RATE
+
+    def __post_init__(self):
+        if not len(self.axes) == len(self.transforms) == len(self.orders):
+            raise ValueError(f"interpolation rule: {len(self.axes)} axes {self.axes} but "
+                             f"{len(self.transforms)} transforms and {len(self.orders)} orders")
+        for axis, kind, order in zip(self.axes, self.transforms, self.orders):
+            if kind not in TRANSFORMS:
+                raise ValueError(f"interpolation transform {kind!r} of axis {axis!r} is not "
+                                 f"one of {', '.join(TRANSFORMS)}")
+            if order not in (1, 3):
+                raise ValueError(f"interpolation order {order!r} of axis {axis!r} must be 1 "
+                                 "(linear) or 3 (cubic Hermite)")
+        for name in ("force_scale", "decay_rate"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"interpolation {name} = {value!r} must be a finite number > 0")
+
+    def attributes(self) -> dict:
+        """The rule as netCDF global attributes (docs/lookup.md, "In the file")."""
+        return {
+            "interpolation_version": RULE_VERSION,
+            "interpolation_axes": " ".join(self.axes),
+            "interpolation_transforms": " ".join(self.transforms),
+            "interpolation_orders": np.asarray(self.orders, dtype=np.int32),
+            "interpolation_quantities": "; ".join(QUANTITIES),
+            "interpolation_force_scale": float(self.force_scale),
+            "interpolation_decay_rate": float(self.decay_rate),
+            "interpolation_method": (
+                "tensor product over the axes of 1D weights in the coordinate X of each "
+                "axis (linear: x, log: ln x, reciprocal: 1/x); order 1: linear on the cell; "
+                "order 3: cubic Hermite on the cell with nodal slopes from the quadratic "
+                "through nodes k-1, k, k+1 (the three end nodes at the ends); outputs "
+                "F_total = force_scale sinh(q0), F_maxwell = q1 F_total, F_osmotic = "
+                "F_total - F_maxwell, x_center = q2 length, moment = (x_center - x_centroid) "
+                "F_total with x_centroid = (length cos(angle/2) - thickness sin(angle/2)) / 2"),
+        }
+
+    @classmethod
+    def from_attributes(cls, attrs: Mapping, axes: tuple[str, ...]) -> InterpolationRule:
+        """Read the rule from a file's attributes; the default rule if it has none."""
+        if "interpolation_version" not in attrs:
+            return default_rule(axes, float(attrs.get("atol", 0.0) or 0.0))
+        version = int(np.asarray(attrs["interpolation_version"]).item())
+        if version != RULE_VERSION:
+            raise ValueError(f"interpolation_version = {version} is not supported by this "
+                             f"pbgrid (it reads version {RULE_VERSION}); upgrade pbgrid")
+        named = tuple(str(attrs["interpolation_axes"]).split())
+        if named != tuple(axes):
+            raise ValueError(f"interpolation_axes {' '.join(named)!r} do not match the "
+                             f"table's dimensions {' '.join(axes)!r}")
+        return cls(axes=named,
+                   transforms=tuple(str(attrs["interpolation_transforms"]).split()),
+                   orders=tuple(int(v) for v in np.atleast_1d(attrs["interpolation_orders"])),
+                   force_scale=float(attrs["interpolation_force_scale"]),
+                   decay_rate=float(attrs["interpolation_decay_rate"]))
+
+
+def default_rule(axes, atol: float = 0.0) -> InterpolationRule:
+    """The default interpolation rule for a table with these dimensions.
+
+    Parameters
+    ----------
+    axes : sequence of str
+        The dimensions, in file order (length, gap, angle, potential or charge, thickness).
+    atol : float
+        The table's absolute floor of F_total; it becomes the force scale of
+        asinh(F_total / a), so that the interpolation is log-like above the floor and
+        linear below it (DEFAULT_FORCE_SCALE when 0).
+
+    Examples
+    --------
+    >>> default_rule(("length", "gap")).transforms
+    ('log', 'linear')
+    """
+    axes = tuple(axes)
+    unknown = [a for a in axes if a not in DEFAULT_TRANSFORMS]
+    if unknown:
+        raise ValueError(f"table axis {unknown[0]!r} is not one of "
+                         f"{', '.join(DEFAULT_TRANSFORMS)}")
+    return InterpolationRule(axes=axes, transforms=tuple(DEFAULT_TRANSFORMS[a] for a in axes),
+                             orders=tuple(DEFAULT_ORDERS[a] for a in axes),
+                             force_scale=atol if atol > 0 else DEFAULT_FORCE_SCALE)
+
+
+# ---------------------------------------------------------------------- the table
+class ForceTable:
+    """A force table in memory, ready for lookups; made by `load_table`.
+
+    Attributes
+    ----------
+    path : Path or None
+    surface : {"potential", "charge"}
+    axes : dict
+        Dimension name -> node values (increasing), in file order.
+    fixed : dict
+        Parameters held at one value (e.g. a fixed thickness) -> value.
+    rule : InterpolationRule
+    attrs : dict
+        The file's global attributes.
+    arrays : LookupArrays
+        What the numba kernel `pbgrid._kernels.lookup.lookup` takes.
+    """
+
+    def __init__(self, axes: Mapping[str, np.ndarray], data: Mapping[str, np.ndarray],
+                 surface: str, fixed: Mapping[str, float] | None = None,
+                 rule: InterpolationRule | None = None, attrs: Mapping | None = None,
+                 path: Path | None = None):
+        if surface not in SURFACES:
+            raise ValueError(f"surface = {surface!r} must be one of {', '.join(SURFACES)}")
+        self.surface = surface
+        self.path = path
+        self.attrs = dict(attrs or {})
+        self.axes = {name: np.asarray(v, dtype=float) for name, v in axes.items()}
+        self.fixed = {name: float(v) for name, v in (fixed or {}).items()}
+        names = self._parameter_names()
+        for name in self.axes:
+            if name not in names:
+                raise ValueError(f"table axis {name!r} is not one of {', '.join(names)}")
+        for name, nodes in self.axes.items():
+            if nodes.ndim != 1 or nodes.size < 1 or not np.all(np.isfinite(nodes)):
+                raise ValueError(f"table axis {name!r} must be a 1D array of finite values")
+            if np.any(np.diff(nodes) <= 0):
+                raise ValueError(f"table axis {name!r} is not strictly increasing: {nodes}")
+        self.rule = rule or default_rule(tuple(self.axes), float(self.attrs.get("atol", 0) or 0))
+        if self.rule.axes != tuple(self.axes):
+            raise ValueError(f"interpolation rule axes {self.rule.axes} do not match the table "
+                             f"axes {tuple(self.axes)}")
+        shape = tuple(v.size for v in self.axes.values())
+        self.data = {}
+        for name in ("F_total", "F_maxwell", "x_center"):
+            value = np.asarray(data[name], dtype=float)
+            if value.shape != shape:
+                raise ValueError(f"table variable {name} has shape {value.shape}, expected "
+                                 f"{shape} from the axes")
+            self.data[name] = value
+        self.arrays = self._build_arrays()
+
+    # --------------------------------------------------------------- building
+    def _parameter_names(self) -> tuple[str, ...]:
+        return ("length", "gap", "angle", self.surface, "thickness")
+
+    def _build_arrays(self) -> LookupArrays:
+        names = self._parameter_names()
+        dims = list(self.axes)
+        nodes = np.concatenate([self.axes[d] for d in dims])
+        coords = np.empty_like(nodes)
+        slopes = np.zeros((nodes.size, 3))
+        axes = np.zeros((len(dims), K.AXIS_COLUMNS), dtype=np.int64)
+        shape = [self.axes[d].size for d in dims]
+        strides = np.cumprod([1] + shape[::-1])[:-1][::-1]
+        pressure_dims = [d for d in dims if d in ("gap", self.surface)]
+        pshape = [self.axes[d].size for d in pressure_dims]
+        pstrides = dict(zip(pressure_dims, np.cumprod([1] + pshape[::-1])[:-1][::-1]))
+        start = 0
+        for k, d in enumerate(dims):
+            n = self.axes[d].size
+            kind = _TRANSFORM_CODES[self.rule.transforms[k]]
+            if kind != K.LINEAR and self.axes[d][0] <= 0:
+                raise ValueError(f"axis {d!r} starts at {self.axes[d][0]:g}: a "
+                                 f"{self.rule.transforms[k]} coordinate needs values > 0")
+            # The kernel's own transform, so that a query at a node lands on it exactly.
+            X = np.array([K.transform(float(x), kind) for x in self.axes[d]])
+            coords[start:start + n] = X
+            slopes[start:start + n] = K.slope_weights(X)
+            axes[k] = (start, n, kind, self.rule.orders[k], strides[k],
+                       pstrides.get(d, 0), names.index(d))
+            start += n
+        constants = np.full(K.NCONST, np.nan)
+        constants[K.FORCE_SCALE] = self.rule.force_scale
+        constants[K.DECAY_RATE] = self.rule.decay_rate
+        for p, name in enumerate(names):
+            if name in self.fixed:
+                constants[K.FIXED + p] = self.fixed[name]
+        F = self.data["F_total"]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            values = np.stack([np.arcsinh(F / self.rule.force_scale),
+                               self.data["F_maxwell"] / F,
+                               self.data["x_center"] / self._length_grid()], axis=-1)
+        values = np.ascontiguousarray(values.reshape(-1, K.NQUANT))
+        pressure = self._pressure_nodes(pressure_dims)
+        return LookupArrays(nodes, coords, np.ascontiguousarray(slopes), axes, constants,
+                            values, pressure)
+
+    def _length_grid(self) -> np.ndarray:
+        """Plate length at every node, broadcast to the table's shape."""
+        shape = tuple(v.size for v in self.axes.values())
+        if "length" in self.axes:
+            k = list(self.axes).index("length")
+            view = [1] * len(shape)
+            view[k] = shape[k]
+            return np.broadcast_to(self.axes["length"].reshape(view), shape)
+        if "length" not in self.fixed:
+            raise ValueError("the table has no length axis and no fixed length")
+        return np.full(shape, self.fixed["length"])
+
+    def _pressure_nodes(self, dims) -> np.ndarray:
+        """asinh(P / a) of the exact 1D pressure on the (gap, surface) nodes, as a column."""
+        from . import gallery
+
+        gaps = self.axes.get("gap", np.array([self.fixed.get("gap", np.nan)]))
+        values = self.axes.get(self.surface,
+                               np.array([self.fixed.get(self.surface, np.nan)]))
+        if not (np.all(np.isfinite(gaps)) and np.all(np.isfinite(values))):
+            return np.full((1, 1), np.nan)
+        G, S = np.meshgrid(gaps, values, indexing="ij")
+        oracle = (gallery.parallel_plates_pressure if self.surface == "potential"
+                  else gallery.parallel_plates_pressure_charge)
+        P = np.asarray(oracle(G, S), dtype=float)
+        return np.ascontiguousarray(np.arcsinh(P / self.rule.force_scale).reshape(-1, 1))
+
+    # --------------------------------------------------------------- lookups
+    def policy_codes(self, out_of_range="raise") -> np.ndarray:
+        """The kernel's per-parameter policy array for ``out_of_range``.
+
+        Parameters
+        ----------
+        out_of_range : str or mapping
+            One of "raise", "clip", "nan", "extrapolate" for every axis, or a mapping
+            axis name -> policy (axes not named raise).
+        """
+        names = self._parameter_names()
+        codes = np.full(K.NPARAM, K.RAISE, dtype=np.int64)
+        if isinstance(out_of_range, str):
+            codes[:] = _policy_code(out_of_range, "out_of_range")
+            return codes
+        if not isinstance(out_of_range, Mapping):
+            raise TypeError(f"out_of_range must be one of {', '.join(POLICIES)} or a mapping "
+                            f"axis -> policy, got {out_of_range!r}")
+        for axis, policy in out_of_range.items():
+            if axis not in names:
+                raise ValueError(f"out_of_range names axis {axis!r}; this table's parameters "
+                                 f"are {', '.join(names)}")
+            codes[names.index(axis)] = _policy_code(policy, f"out_of_range[{axis!r}]")
+        return codes
+
+    def force(self, length=None, gap=None, angle=None, potential=None, charge=None,
+              thickness=None, out_of_range="raise") -> TableForce:
+        """Interpolated force on plate 1, per unit depth, dimensionless.
+
+        Parameters
+        ----------
+        length, gap, angle, thickness : float or array_like
+            Plate length, minimum gap (Debye lengths), angle between the plates (degrees,
+            0 to 180) and thickness; broadcast together. Each axis of the table must be
+            given; a fixed parameter may be left out (it takes the table's value).
+        potential, charge : float or array_like
+            The surface value, whichever the table holds; its sign is ignored
+            (F(-u0) = F(u0)).
+        out_of_range : {"raise", "clip", "nan", "extrapolate"} or mapping
+            What to do outside the table, for all axes or per axis (docs/lookup.md):
+            raise a ValueError naming the axis, the value and the range; clip to the
+            nearest table point; return NaN; or extrapolate with the physics (only beyond
+            the largest gap and beyond the longest plate).
+
+        Returns
+        -------
+        TableForce
+            total, osmotic, maxwell, x_center, moment and the kernel status, floats for
+            scalar inputs.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from pbgrid.interpolate import ForceTable
+        >>> L, D = np.array([2.0, 4.0]), np.array([0.5, 1.0, 2.0])
+        >>> F = 3.0 * L[:, None] * np.exp(-D[None, :])
+        >>> table = ForceTable({"length": L, "gap": D},
+        ...                    {"F_total": F, "F_maxwell": 0.1 * F, "x_center": 0.5 * L[:, None] + 0 * D},
+        ...                    "potential", fixed={"angle": 0.0, "potential": 4.0})
+        >>> round(table.force(length=3.0, gap=1.5).total, 4)
+        2.0082
+        """
+        names = self._parameter_names()
+        given = {"length": length, "gap": gap, "angle": angle, "thickness": thickness}
+        if self.surface == "potential":
+            if charge is not None:
+                raise ValueError("this table is for constant potential (axis 'potential'); "
+                                 "pass potential=, not charge=")
+            given["potential"] = potential
+        else:
+            if potential is not None:
+                raise ValueError("this table is for constant charge (axis 'charge'); "
+                                 "pass charge=, not potential=")
+            given["charge"] = charge
+        columns = []
+        for name in names:
+            value = given[name]
+            if value is None:
+                if name in self.axes:
+                    raise ValueError(f"the table has a {name!r} axis "
+                                     f"({_range(self.axes[name])}): give {name}=")
+                if name not in self.fixed and name != "thickness":
+                    raise ValueError(f"the table does not say which {name} it holds: "
+                                     f"give {name}=")
+                value = self.fixed.get(name, 0.0)
+            columns.append(_real_array(name, value))
+        shape = np.broadcast_shapes(*(c.shape for c in columns))
+        _check_domain(names, columns)
+        columns[3] = np.abs(columns[3])
+        policy = self.policy_codes(out_of_range)
+        self._check_ranges(names, columns, policy)
+        n = math.prod(shape)
+        flat = [np.ascontiguousarray(np.broadcast_to(c, shape).reshape(-1)) if c.size > 1
+                else c.reshape(1) for c in columns]
+        out = np.empty((n, K.NOUT))
+        status = np.empty(n, dtype=np.int8)
+        K.lookup_many(*flat, out, status, policy, *self.arrays)
+        parts = [out[:, k].reshape(shape) for k in range(K.NOUT)]
+        if shape == ():
+            return TableForce(*(float(p) for p in parts), int(status[0]))
+        return TableForce(*parts, status.reshape(shape))
+
+    def _check_ranges(self, names, columns, policy) -> None:
+        """Raise for a value outside the table under "raise", or a side "extrapolate"
+        has no physics for; the kernel applies the other policies."""
+        for p, (name, x) in enumerate(zip(names, columns)):
+            if name in self.axes:
+                lo, hi = self.axes[name][0], self.axes[name][-1]
+            elif name in self.fixed:
+                lo = hi = self.fixed[name]
+            else:
+                continue
+            below, above = x < lo, x > hi
+            if not (below.any() or above.any()):
+                continue
+            bad = float(x[below][0] if below.any() else x[above][0])
+            where = (f"outside the table's range {_range(self.axes[name])}"
+                     if name in self.axes else f"not the table's fixed {name} {lo:g}")
+            if policy[p] == K.RAISE:
+                raise ValueError(f"{name} = {bad:g} is {where}; pass out_of_range='clip', "
+                                 "'nan' or 'extrapolate' (or a mapping per axis) to allow it")
+            if policy[p] == K.EXTRAPOLATE:
+                physical = name in ("gap", "length")
+                if not physical or below.any():
+                    side = "below" if (below.any() and physical) else "outside"
+                    raise ValueError(
+                        f"{name} = {bad:g} is {where}, and out_of_range='extrapolate' has no "
+                        f"physical model {side} it (only beyond the largest gap and the "
+                        f"longest plate); use 'clip' or 'nan' for {name!r}")
+
+    # --------------------------------------------------------------- info
+    @property
+    def ranges(self) -> dict:
+        """Parameter -> (min, max) over the table (fixed parameters: (value, value))."""
+        out = {name: (float(v[0]), float(v[-1])) for name, v in self.axes.items()}
+        out.update({name: (v, v) for name, v in self.fixed.items()})
+        return out
+
+    def __repr__(self) -> str:
+        axes = ", ".join(f"{k}[{v.size}] {_range(v)}" for k, v in self.axes.items())
+        fixed = "".join(f", {k}={v:g}" for k, v in self.fixed.items())
+        where = f" from {self.path.name}" if self.path else ""
+        return f"<ForceTable {self.surface}{where}: {axes}{fixed}>"
+
+
+def _policy_code(policy, what) -> int:
+    if policy not in _POLICY_CODES:
+        raise ValueError(f"{what} = {policy!r} is not one of {', '.join(POLICIES)}")
+    return _POLICY_CODES[policy]
+
+
+def _range(nodes) -> str:
+    return f"{nodes[0]:g} to {nodes[-1]:g}"
+
+
+def _real_array(name, value) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a real number or array of them, got {value!r}") from None
+    return arr
+
+
+def _check_domain(names, columns) -> None:
+    """One-line errors for values no plate pair can have, whatever the policy."""
+    for name, x in zip(names, columns):
+        if not np.all(np.isfinite(x)):
+            bad = x[~np.isfinite(x)].flat[0]
+            raise ValueError(f"{name} = {bad} is not finite; give finite numbers")
+    length, gap, angle, _, thickness = columns
+    for name, x, ok, valid in (("length", length, length > 0, "> 0"),
+                               ("gap", gap, gap > 0, "> 0"),
+                               ("angle", angle, (angle >= 0) & (angle <= 180),
+                                "in degrees, 0 (parallel) to 180"),
+                               ("thickness", thickness, ~(thickness < 0), ">= 0")):
+        if not np.all(ok):
+            raise ValueError(f"{name} = {x[~ok].flat[0]:g} must be {valid}")
+
+
+# ---------------------------------------------------------------------- files
+def load_table(path, allow_partial: bool = False) -> ForceTable:
+    """Open a force table file for lookups.
+
+    Parameters
+    ----------
+    path : str or Path
+        A table written by ``pbgrid table build`` (docs/tables.md).
+    allow_partial : bool
+        Accept a table in which some entries were not computed or failed; lookups that
+        touch such an entry return NaN (status 7). Refused by default.
+
+    Returns
+    -------
+    ForceTable
+
+    Raises
+    ------
+    ValueError
+        If the file is not a pbgrid table, or is partial and ``allow_partial`` is False.
+    """
+    path = Path(path)
+    ds = read_table_dataset(path)
+    try:
+        return table_from_dataset(ds, allow_partial=allow_partial, path=path)
+    finally:
+        ds.close()
+
+
+def read_table_dataset(path: Path):
+    """The file as an xarray Dataset, with one-line errors for what is not a table."""
+    import xarray as xr
+
+    if not path.is_file():
+        raise ValueError(f"table file {str(path)!r} does not exist")
+    try:
+        ds = xr.open_dataset(path, engine="netcdf4", mask_and_scale=True)
+    except Exception as exc:  # noqa: BLE001 - netCDF4/HDF5 raise many kinds
+        raise ValueError(f"{str(path)!r} is not a readable netCDF file: "
+                         f"{type(exc).__name__}: {exc}") from None
+    missing = [v for v in REQUIRED_VARIABLES if v not in ds.variables]
+    if missing or ds.attrs.get("surface") not in SURFACES:
+        ds.close()
+        what = (f"variables {', '.join(missing)}" if missing
+                else f"the surface attribute (potential or charge), got "
+                     f"{ds.attrs.get('surface')!r}")
+        raise ValueError(f"{str(path)!r} is not a pbgrid force table: it lacks {what}")
+    return ds
+
+
+def table_from_dataset(ds, allow_partial: bool = False, path: Path | None = None) -> ForceTable:
+    """A `ForceTable` from an open table Dataset (see `load_table`)."""
+    surface = str(ds.attrs["surface"])
+    order = ("length", "gap", "angle", surface, "thickness")
+    dims = tuple(ds["F_total"].dims)
+    where = f"{str(path)!r}" if path else "the table"
+    for d in dims:
+        if d not in order:
+            raise ValueError(f"{where} has a dimension {d!r}; a {surface} table's axes are "
+                             f"{', '.join(order)}")
+    fixed = {}
+    for name in order:
+        if name not in dims and name in ds.variables and ds[name].ndim == 0:
+            fixed[name] = float(ds[name].values)
+    axes = {d: np.asarray(ds[d].values, dtype=float) for d in dims}
+    status = np.asarray(ds["status"].values)
+    F = np.asarray(ds["F_total"].values, dtype=float)
+    complete = int(np.asarray(ds.attrs.get("complete", 1)).item())
+    missing = int(np.count_nonzero(~np.isfinite(F)))
+    if (missing or not complete) and not allow_partial:
+        counts = {k: int(np.count_nonzero(status == v)) for k, v in
+                  (("not computed", 0), ("failed", 3))}
+        raise ValueError(f"{where} is partial: {missing} of {F.size} entries have no force "
+                         f"({counts['not computed']} not computed, {counts['failed']} failed"
+                         f"{'; the build did not finish' if not complete else ''}); pass "
+                         "allow_partial=True (--allow-partial) to use it, lookups touching "
+                         "those entries then give NaN")
+    rule = InterpolationRule.from_attributes(ds.attrs, dims)
+    data = {name: np.asarray(ds[name].transpose(*dims).values, dtype=float)
+            for name in ("F_total", "F_maxwell", "x_center")}
+    return ForceTable(axes, data, surface, fixed=fixed, rule=rule, attrs=dict(ds.attrs),
+                      path=path)

@@ -1,0 +1,408 @@
+"""Force-table lookups: exactness, the numpy twin, scipy, out-of-range policies, files."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.interpolate import RegularGridInterpolator
+
+import pbgrid
+from pbgrid import gallery
+from pbgrid._kernels import _lookup_reference as R
+from pbgrid._kernels import lookup as K
+from pbgrid.interpolate import ForceTable, InterpolationRule, default_rule, load_table
+
+from tablefile import write_table
+
+AXES = {"length": np.array([2.0, 5.0, 10.0, 20.0, 50.0]),
+        "gap": np.array([0.1, 0.3, 1.0, 2.0, 4.0, 10.0]),
+        "angle": np.array([0.0, 30.0, 90.0, 180.0]),
+        "potential": np.array([1.0, 4.0, 8.0])}
+THICK = dict(AXES, thickness=np.array([0.0, 0.5, 1.0]))
+PARAMS = ("length", "gap", "angle", "potential", "thickness")
+
+
+def smooth_data(axes, seed=0):
+    """Positive forces, Maxwell shares in (0, 1) and lines of action, smooth but not
+    polynomial in the interpolation variables."""
+    rng = np.random.default_rng(seed)
+    grids = np.meshgrid(*axes.values(), indexing="ij")
+    g = dict(zip(axes, grids))
+    L, D = g["length"], g["gap"]
+    theta = g.get("angle", 0.0)
+    u = g.get("potential", g.get("charge", 4.0))
+    F = (L * 64 * np.tanh(u / 4) ** 2 * np.exp(-D) / (1 + np.radians(theta) * L / 3)
+         * (1 + 0.05 * rng.standard_normal(L.shape)))
+    share = 0.1 + 0.3 * np.sin(np.radians(theta) / 2) + 0.01 * rng.random(L.shape)
+    xc = L * (0.5 - 0.3 * np.sin(np.radians(theta) / 2)) + 0.01 * rng.standard_normal(L.shape)
+    return {"F_total": F, "F_maxwell": share * F, "x_center": xc}
+
+
+def table(axes=AXES, data=None, rule=None, surface="potential", fixed=None):
+    if fixed is None:
+        fixed = {} if "thickness" in axes else {"thickness": 0.0}
+    return ForceTable(axes, data or smooth_data(axes), surface, fixed=fixed, rule=rule)
+
+
+def random_points(axes, n, rng, margin=0.0):
+    """Random points inside (or, with margin > 0, partly outside) each axis."""
+    out = {}
+    for name, nodes in axes.items():
+        lo, hi = nodes[0], nodes[-1]
+        span = hi - lo
+        out[name] = rng.uniform(lo - margin * span, hi + margin * span, n)
+    return out
+
+
+def expected_at_nodes(t, data):
+    F = data["F_total"]
+    grids = np.meshgrid(*t.axes.values(), indexing="ij")
+    g = dict(zip(t.axes, grids))
+    alpha = np.radians(g["angle"]) / 2
+    thick = g.get("thickness", t.fixed.get("thickness", 0.0))
+    centroid = 0.5 * (g["length"] * np.cos(alpha) - thick * np.sin(alpha))
+    return {"total": F, "maxwell": data["F_maxwell"], "osmotic": F - data["F_maxwell"],
+            "x_center": data["x_center"], "moment": (data["x_center"] - centroid) * F}
+
+
+def at_grid(t):
+    grids = np.meshgrid(*t.axes.values(), indexing="ij")
+    return t.force(**dict(zip(t.axes, grids)))
+
+
+# ---------------------------------------------------------------- exactness
+@pytest.mark.parametrize("axes", [AXES, THICK], ids=["4 axes", "5 axes"])
+def test_exact_at_nodes(axes):
+    data = smooth_data(axes)
+    t = table(axes, data)
+    got = at_grid(t)
+    # The moment (x_center - centroid) F cancels: compare it on the scale of F L.
+    scale = np.abs(data["F_total"]).max() * 50.0
+    for name, want in expected_at_nodes(t, data).items():
+        np.testing.assert_allclose(getattr(got, name), want, rtol=1e-12,
+                                   atol=1e-14 * scale if name == "moment" else 1e-12,
+                                   err_msg=name)
+    assert np.all(got.status == K.OK)
+
+
+def coordinate(x, kind):
+    return {"linear": lambda: x, "log": lambda: np.log(x), "reciprocal": lambda: 1 / x}[kind]()
+
+
+def quadratic_table(axes, rule, rng, quadratic):
+    """Data whose three quantities are sums of products of (at most) quadratics in the
+    interpolation coordinates, a polynomial each rule must reproduce everywhere."""
+    X = {}
+    for name, kind in zip(axes, rule.transforms):
+        X[name] = coordinate(axes[name], kind)
+    # Coefficients on the scale of each coordinate, so that sinh(q0) stays finite.
+    size = np.array([np.abs(Xk).max() for Xk in X.values()])
+    coef = rng.uniform(-0.5, 0.5, size=(3, len(axes), 3)) / size[None, :, None] ** np.arange(3)
+    pair = rng.uniform(-0.2, 0.2, size=3) / (size[0] * size[1])
+
+    def quantity(q, grid):
+        total = 0.2 + pair[q] * grid[0] * grid[1]
+        for k, Xk in enumerate(grid):
+            total = total + coef[q, k, 1] * Xk + (coef[q, k, 2] * Xk ** 2 if quadratic[k]
+                                                   else 0.0)
+        return total
+
+    grids = np.meshgrid(*X.values(), indexing="ij")
+    q0 = 5.0 + quantity(0, grids)
+    scale = rule.force_scale
+    F = scale * np.sinh(q0)
+    L = np.meshgrid(*axes.values(), indexing="ij")[0]
+    data = {"F_total": F, "F_maxwell": quantity(1, grids) * F,
+            "x_center": quantity(2, grids) * L}
+
+    def exact(points):
+        Xp = []
+        for name, kind in zip(axes, rule.transforms):
+            Xp.append(coordinate(points[name], kind))
+        F = scale * np.sinh(5.0 + quantity(0, Xp))
+        return F, quantity(1, Xp) * F, quantity(2, Xp) * points["length"]
+
+    return data, exact
+
+
+@pytest.mark.parametrize("orders,quadratic", [((1, 1, 1, 1), (0, 0, 0, 0)),
+                                              ((3, 3, 3, 3), (1, 1, 1, 1)),
+                                              ((3, 1, 3, 1), (1, 0, 1, 0))])
+def test_exact_on_data_polynomial_in_the_interpolation_variables(orders, quadratic):
+    rng = np.random.default_rng(1)
+    rule = InterpolationRule(tuple(AXES), ("log", "linear", "linear", "reciprocal"),
+                             orders, force_scale=1e-3)
+    data, exact = quadratic_table(AXES, rule, rng, quadratic)
+    t = table(AXES, data, rule)
+    points = random_points(AXES, 200, rng)
+    got = t.force(**points)
+    F, Fm, xc = exact(points)
+    np.testing.assert_allclose(got.total, F, rtol=1e-11)
+    np.testing.assert_allclose(got.maxwell, Fm, rtol=1e-10, atol=1e-12 * np.abs(F).max())
+    np.testing.assert_allclose(got.x_center, xc, rtol=1e-10, atol=1e-10)
+
+
+def test_cubic_beats_linear_on_smooth_data():
+    """Hermite weights converge at third order, linear at second: halving the cells of a
+    smooth 1D function cuts the error by about 8 and 4 (a check of the weights' order)."""
+    rng = np.random.default_rng(2)
+    errors = {1: [], 3: []}
+    for n in (9, 17, 33):
+        nodes = np.linspace(1.0, 3.0, n)
+        for order in (1, 3):
+            rule = InterpolationRule(("gap",), ("linear",), (order,), force_scale=1.0)
+            F = np.sinh(np.cos(nodes) + 2.0)
+            t = ForceTable({"gap": nodes}, {"F_total": F, "F_maxwell": 0 * F,
+                                            "x_center": 0 * F + 1.0},
+                           "potential", fixed={"length": 2.0, "angle": 0.0, "potential": 1.0},
+                           rule=rule)
+            x = rng.uniform(1.0, 3.0, 400)
+            got = t.force(gap=x).total
+            errors[order].append(np.max(np.abs(np.arcsinh(got) - (np.cos(x) + 2.0))))
+    for order, want in ((1, 2.0), (3, 3.0)):
+        slopes = np.log2(np.array(errors[order][:-1]) / np.array(errors[order][1:]))
+        assert slopes == pytest.approx([want, want], abs=0.3), (order, errors[order])
+
+
+# ---------------------------------------------------------------- twins
+@pytest.mark.parametrize("policy", ["clip", "nan", "extrapolate"])
+def test_kernel_matches_numpy_twin(policy):
+    rng = np.random.default_rng(3)
+    t = table(THICK)
+    points = random_points(THICK, 60, rng, margin=0.15)
+    codes = t.policy_codes(policy)
+    out = np.empty(K.NOUT)
+    seen = set()
+    for i in range(60):
+        q = np.array([points[p][i] for p in PARAMS])
+        q[3] *= -1 if i % 2 else 1  # sign symmetry
+        status = K.lookup(q, out, codes, *t.arrays)
+        want, want_status = R.lookup(q, codes, t.arrays)
+        assert status == want_status
+        seen.add(status)
+        np.testing.assert_allclose(out, want, rtol=1e-9, atol=1e-12)
+    assert K.OK in seen and len(seen) > 1
+
+
+def test_linear_rule_matches_scipy():
+    rng = np.random.default_rng(4)
+    rule = InterpolationRule(tuple(AXES), ("linear",) * 4, (1,) * 4, force_scale=1e-2)
+    data = smooth_data(AXES)
+    t = table(AXES, data, rule)
+    q0 = np.arcsinh(data["F_total"] / 1e-2)
+    rgi = RegularGridInterpolator(tuple(AXES.values()), q0)
+    points = random_points(AXES, 300, rng)
+    got = t.force(**points).total
+    want = 1e-2 * np.sinh(rgi(np.column_stack(list(points.values()))))
+    np.testing.assert_allclose(got, want, rtol=1e-12)
+
+
+def test_user_njit_loop_equals_table_force():
+    from numba import njit
+
+    @njit
+    def dem_loop(queries, policy, nodes, coords, slopes, axes, constants, values, pressure):
+        out = np.empty((queries.shape[0], 5))
+        row = np.empty(5)
+        for i in range(queries.shape[0]):
+            K.lookup(queries[i], row, policy, nodes, coords, slopes, axes, constants,
+                     values, pressure)
+            out[i] = row
+        return out
+
+    rng = np.random.default_rng(5)
+    t = table()
+    points = random_points(AXES, 100, rng)
+    points["thickness"] = np.zeros(100)
+    queries = np.column_stack([points[p] for p in PARAMS])
+    got = dem_loop(queries, t.policy_codes("raise"), *t.arrays)
+    want = t.force(**{k: v for k, v in points.items() if k != "thickness"})
+    for k, name in enumerate(("total", "osmotic", "maxwell", "x_center", "moment")):
+        np.testing.assert_array_equal(got[:, k], getattr(want, name))
+
+
+# ---------------------------------------------------------------- out of range
+def inside(axes):
+    """A point in the middle of every axis."""
+    return {k: float(np.sqrt(v[0] * v[-1]) if v[0] > 0 else 0.5 * (v[0] + v[-1]))
+            for k, v in axes.items()}
+
+
+@pytest.mark.parametrize("axis", PARAMS)
+@pytest.mark.parametrize("side", ["below", "above"])
+def test_raise_names_axis_value_and_range(axis, side):
+    t = table(THICK)
+    point = inside(THICK)
+    nodes = THICK[axis]
+    if axis == "angle" and side == "above" or axis == "thickness" and side == "below":
+        pytest.skip("outside the physical domain, a plain ValueError (tested below)")
+    point[axis] = nodes[0] * 0.5 if side == "below" else nodes[-1] * 1.5
+    if axis == "angle":
+        t = table(dict(THICK, angle=np.array([10.0, 30.0, 90.0])))
+        point["angle"] = 5.0
+    with pytest.raises(ValueError, match=rf"{axis} = {point[axis]:g} is outside the "
+                                         rf"table's range .* out_of_range="):
+        t.force(**point)
+
+
+@pytest.mark.parametrize("axis", PARAMS)
+def test_clip_and_nan_on_every_axis(axis):
+    axes = dict(THICK, angle=np.array([10.0, 30.0, 90.0]))
+    t = table(axes)
+    point = inside(axes)
+    for side, value, edge in (("below", axes[axis][0] * 0.5, axes[axis][0]),
+                              ("above", axes[axis][-1] * 1.5, axes[axis][-1])):
+        if axis == "angle" and side == "above":
+            value = 120.0
+        if axis == "thickness" and side == "below":
+            axes_t = dict(axes, thickness=np.array([0.2, 0.5, 1.0]))
+            t2, value, edge = table(axes_t), 0.1, 0.2
+        else:
+            t2 = t
+        q = dict(point, **{axis: value})
+        at_edge = t2.force(**dict(point, **{axis: edge}))
+        clipped = t2.force(**q, out_of_range={axis: "clip"})
+        assert clipped.status == K.CLIPPED
+        assert clipped.total == at_edge.total and clipped.moment == at_edge.moment
+        nan = t2.force(**q, out_of_range="nan")
+        assert nan.status == K.NAN_POLICY and math.isnan(nan.total)
+        with pytest.raises(ValueError, match=axis):
+            t2.force(**q, out_of_range={a: "clip" for a in PARAMS if a != axis})
+
+
+@pytest.mark.parametrize("axis", PARAMS)
+def test_extrapolate_only_where_there_is_physics(axis):
+    axes = dict(THICK, angle=np.array([10.0, 30.0, 90.0]), thickness=np.array([0.2, 1.0]))
+    t = table(axes)
+    point = inside(axes)
+    for side, value in (("below", axes[axis][0] * 0.5), ("above", axes[axis][-1] * 1.5)):
+        q = dict(point, **{axis: value})
+        if side == "above" and axis in ("gap", "length"):
+            got = t.force(**q, out_of_range="extrapolate")
+            assert got.status == K.EXTRAPOLATED and got.total > 0
+        else:
+            with pytest.raises(ValueError, match="no physical model"):
+                t.force(**q, out_of_range="extrapolate")
+
+
+def test_extrapolation_beyond_gap_decays_exponentially():
+    t = table()
+    point = dict(inside(AXES), gap=10.0)
+    edge = t.force(**point)
+    for D in (11.0, 15.0):
+        got = t.force(**dict(point, gap=D), out_of_range="extrapolate")
+        assert got.total == pytest.approx(edge.total * math.exp(-(D - 10.0)), rel=1e-12)
+        assert got.maxwell / got.total == pytest.approx(edge.maxwell / edge.total, rel=1e-12)
+        assert got.x_center == pytest.approx(edge.x_center, rel=1e-12)
+
+
+def test_extrapolation_beyond_length_is_the_parallel_plate_limit():
+    """At angle 0 the added length carries the exact 1D pressure, the Maxwell part stays
+    at its end value, and a centred line of action stays centred."""
+    axes = dict(AXES)
+    data = smooth_data(axes)
+    L = np.meshgrid(*axes.values(), indexing="ij")[0]
+    data["x_center"] = 0.5 * L
+    t = table(axes, data)
+    for D, u in ((0.3, 4.0), (1.0, 8.0), (4.0, 1.0)):
+        edge = t.force(length=50.0, gap=D, angle=0.0, potential=u)
+        P = gallery.parallel_plates_pressure(D, u)
+        for L in (80.0, 500.0):
+            got = t.force(length=L, gap=D, angle=0.0, potential=u, out_of_range="extrapolate")
+            assert got.total == pytest.approx(edge.total + (L - 50.0) * P, rel=1e-9)
+            assert got.maxwell == pytest.approx(edge.maxwell, rel=1e-12)
+            assert got.x_center == pytest.approx(L / 2, rel=1e-9)
+            assert got.moment == pytest.approx(0.0, abs=1e-9 * got.total * L)
+
+
+def test_extrapolation_beyond_length_saturates_for_inclined_plates():
+    t = table()
+    edge = t.force(length=50.0, gap=1.0, angle=90.0, potential=4.0)
+    got = t.force(length=500.0, gap=1.0, angle=90.0, potential=4.0, out_of_range="extrapolate")
+    # The far end's local gap is 2 * 50 sin(45 deg) larger: the strip adds exp(-70) of it.
+    assert got.total == pytest.approx(edge.total, rel=1e-12)
+    assert got.x_center == pytest.approx(edge.x_center, rel=1e-12)
+
+
+def test_domain_errors_and_sign_symmetry():
+    t = table()
+    point = inside(AXES)
+    for name, value, match in (("length", -1.0, "length = -1 must be > 0"),
+                               ("gap", 0.0, "gap = 0 must be > 0"),
+                               ("angle", 200.0, "angle = 200 must be in degrees"),
+                               ("gap", np.nan, "gap = nan is not finite")):
+        with pytest.raises(ValueError, match=match):
+            t.force(**dict(point, **{name: value}), out_of_range="clip")
+    a = t.force(**dict(point, potential=-3.0))
+    b = t.force(**dict(point, potential=3.0))
+    assert a == b
+    with pytest.raises(ValueError, match="pass potential=, not charge="):
+        t.force(length=5, gap=1, angle=0, charge=3.0)
+    with pytest.raises(ValueError, match="has a 'gap' axis"):
+        t.force(length=5, angle=0, potential=3.0)
+    with pytest.raises(ValueError, match="out_of_range = 'wrap' is not one of"):
+        t.force(**point, out_of_range="wrap")
+    with pytest.raises(ValueError, match="names axis 'charge'"):
+        t.force(**point, out_of_range={"charge": "clip"})
+
+
+def test_broadcasting_and_scalars():
+    t = table()
+    got = t.force(length=np.array([3.0, 7.0])[:, None], gap=np.array([0.5, 1.0, 2.0]),
+                  angle=10.0, potential=2.0)
+    assert got.total.shape == (2, 3) and got.status.shape == (2, 3)
+    one = t.force(length=7.0, gap=1.0, angle=10.0, potential=2.0)
+    assert isinstance(one.total, float) and one.total == got.total[1, 1]
+
+
+# ---------------------------------------------------------------- files
+def test_load_table_round_trip(tmp_path):
+    data = smooth_data(AXES)
+    path = write_table(tmp_path / "t.nc", AXES, data, fixed={"thickness": 0.0})
+    t = load_table(path)
+    assert t.surface == "potential" and list(t.axes) == list(AXES)
+    assert t.fixed == {"thickness": 0.0}
+    assert t.rule == default_rule(tuple(AXES))
+    got = at_grid(t)
+    np.testing.assert_allclose(got.total, data["F_total"], rtol=1e-12)
+
+
+def test_rule_attributes_round_trip():
+    rule = InterpolationRule(tuple(AXES), ("log", "linear", "linear", "reciprocal"),
+                             (3, 3, 1, 1), force_scale=1e-4, decay_rate=0.9)
+    assert InterpolationRule.from_attributes(rule.attributes(), tuple(AXES)) == rule
+    with pytest.raises(ValueError, match="do not match"):
+        InterpolationRule.from_attributes(rule.attributes(), ("gap", "length"))
+
+
+def test_partial_table_refused_unless_allowed(tmp_path):
+    data = smooth_data(AXES)
+    data["F_total"] = data["F_total"].copy()
+    data["F_total"][0, 0, 0, 0] = np.nan
+    path = write_table(tmp_path / "p.nc", AXES, data, fixed={"thickness": 0.0})
+    with pytest.raises(ValueError, match="is partial: 1 of 360 entries have no force"):
+        load_table(path)
+    t = load_table(path, allow_partial=True)
+    corner = t.force(length=2.1, gap=0.11, angle=1.0, potential=1.1)
+    assert corner.status == K.MISSING and math.isnan(corner.total)
+    far = t.force(length=40.0, gap=5.0, angle=100.0, potential=6.0)
+    assert far.status == K.OK and far.total > 0
+
+
+def test_charge_table_and_bad_files(tmp_path):
+    axes = {"length": AXES["length"], "gap": AXES["gap"], "charge": np.array([1.0, 10.0])}
+    path = write_table(tmp_path / "c.nc", axes, smooth_data(axes), surface="charge",
+                       fixed={"angle": 0.0, "thickness": 1.0})
+    t = load_table(path)
+    assert t.surface == "charge" and t.fixed == {"angle": 0.0, "thickness": 1.0}
+    assert t.force(length=3.0, gap=1.0, charge=-2.0).total > 0
+    with pytest.raises(ValueError, match="pass charge=, not potential="):
+        t.force(length=3.0, gap=1.0, potential=2.0)
+    with pytest.raises(ValueError, match="not the table's fixed thickness 1"):
+        t.force(length=3.0, gap=1.0, charge=2.0, thickness=2.0)
+    junk = tmp_path / "junk.nc"
+    junk.write_text("not a table")
+    with pytest.raises(ValueError, match="is not a readable netCDF file"):
+        load_table(junk)
+    with pytest.raises(ValueError, match="does not exist"):
+        load_table(tmp_path / "missing.nc")
