@@ -1,0 +1,27 @@
+"""Errors of the table package: bad input a user can fix, each a one-line ValueError."""
+
+from __future__ import annotations
+
+__all__ = ["TableInputError", "SpecError", "TableFileError", "JournalError"]
+
+
+class TableInputError(ValueError):
+    """Bad input to a table command (the command line exits with status 2)."""
+
+
+class SpecError(TableInputError):
+    """A build spec with problems; the message lists all of them, each with its key."""
+
+    def __init__(self, source: str, problems: list[str]):
+        self.source = source
+        self.problems = list(problems)
+        count = f"{len(problems)} problems" if len(problems) > 1 else "1 problem"
+        super().__init__(f"{source}: {count}: " + "; ".join(problems))
+
+
+class TableFileError(TableInputError):
+    """A table file that is missing, unreadable, truncated, foreign or malformed."""
+
+
+class JournalError(TableInputError):
+    """A build journal that belongs to another spec or other settings, or is in use."""
