@@ -1,4 +1,4 @@
-"""The ``pbgrid`` command line: ``pbgrid force`` and ``pbgrid bench``.
+"""The ``pbgrid`` command line: ``pbgrid force``, ``pbgrid table ...`` and ``pbgrid bench``.
 
 Contract (../shared/DESIGN.md, "Command line"): bad input gives one line
 ``pbgrid: error: ...`` on stderr and exit status 2, a failed computation (no
@@ -137,6 +137,9 @@ def _build_parser() -> argparse.ArgumentParser:
         description="Run benchmarks/bench_solver.py of the source tree with this Python.")
     bench.add_argument("--quick", action="store_true", help="small sizes only (< 1 minute)")
     bench.set_defaults(run=_run_bench)
+
+    from .table.cli import add_table_commands
+    add_table_commands(commands).set_defaults(run=_run_table)
     return parser
 
 
@@ -554,6 +557,18 @@ class _Failure(Exception):
     """A computation or environment failure: one line, exit status 1."""
 
 
+def _run_table(args) -> int:
+    from .table.cli import run_table
+    from .table.errors import TableFailure, TableInputError
+
+    try:
+        return run_table(args)
+    except TableInputError as exc:
+        raise UsageError(str(exc)) from None
+    except TableFailure as exc:
+        raise _Failure(str(exc)) from None
+
+
 # ------------------------------------------------------------------ main
 def _error(message: str) -> None:
     message = " ".join(str(message).split()) or "unknown error"
@@ -575,7 +590,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = parser.parse_args(_glue_negative_values(argv, _value_flags(parser)))
         if getattr(args, "run", None) is None:
-            raise UsageError(f"give a command: force or bench (see '{PROG} --help')")
+            raise UsageError(f"give a command: force, table or bench (see '{PROG} --help')")
         return args.run(args)
     except SystemExit as exc:  # --help and --version print and exit 0
         return exc.code if isinstance(exc.code, int) else 0

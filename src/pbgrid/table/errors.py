@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-__all__ = ["TableInputError", "SpecError", "TableFileError", "JournalError"]
+__all__ = ["TableInputError", "SpecError", "TableFileError", "JournalError", "TableFailure",
+           "ExecutorError"]
 
 
 class TableInputError(ValueError):
@@ -25,3 +26,11 @@ class TableFileError(TableInputError):
 
 class JournalError(TableInputError):
     """A build journal that belongs to another spec or other settings, or is in use."""
+
+
+class TableFailure(RuntimeError):
+    """A failure that is not the user's input (the command line exits with status 1)."""
+
+
+class ExecutorError(TableFailure):
+    """The parallel machinery failed: workers running another pbgrid, a lost cluster."""

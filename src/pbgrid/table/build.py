@@ -1,0 +1,250 @@
+"""Build a table: spec -> entries in parallel -> journal -> one netCDF file.
+
+This process is the only writer: workers return records, the journal takes each one as it
+arrives, and the table file is written from memory at the end (and, for a long build,
+every ``checkpoint`` seconds and on Ctrl-C or SIGTERM, marked ``complete = 0``), always
+atomically. Rerunning a killed build resumes from its journal.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as _dt
+import json
+import signal
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import TableInputError
+from .journal import Journal
+from .schema import FORMULA, STATUS, VARIABLES, table_dataset, write_table
+from .spec import TableSpec, load_spec
+
+__all__ = ["build_table", "BuildReport", "journal_path"]
+
+# Entries with these statuses are taken from a journal; failed ones are tried again.
+REUSED = (STATUS["ok"], STATUS["accuracy_not_met"])
+DEFAULT_CHECKPOINT = 600.0
+
+
+@dataclass
+class BuildReport:
+    """What a build did.
+
+    Attributes
+    ----------
+    path : Path
+        The table file.
+    entries, reused, computed : int
+        All entries, those taken from the journal, those computed now.
+    counts : dict
+        Entries per status name (see `schema.STATUS`).
+    failures, missed : list of dict
+        Parameters and message of each failed entry, and of each that missed its accuracy.
+    seconds : float
+        Wall time of the build.
+    """
+
+    path: Path
+    entries: int
+    reused: int
+    computed: int
+    counts: dict
+    failures: list = field(default_factory=list)
+    missed: list = field(default_factory=list)
+    seconds: float = 0.0
+
+    def summary(self) -> str:
+        counts = ", ".join(f"{n} {name.replace('_', ' ')}" for name, n in self.counts.items()
+                           if n and name != "not_computed")
+        reused = f", {self.reused} reused from the journal" if self.reused else ""
+        return (f"{self.path}: {self.entries} entries ({counts}){reused}; "
+                f"{self.computed} computed in {self.seconds:.1f} s")
+
+
+def journal_path(out) -> Path:
+    """The journal of the table file ``out``: beside it, named ``<out>.journal``."""
+    out = Path(out)
+    return out.with_name(out.name + ".journal")
+
+
+def build_table(spec, out, *, workers: int | None = None, scheduler: str | None = None,
+                cluster: str | None = None, journal=None, fresh: bool = False,
+                checkpoint: float | None = DEFAULT_CHECKPOINT, progress: bool | None = None,
+                log=None) -> BuildReport:
+    """Compute every entry of a spec and write the table file.
+
+    Parameters
+    ----------
+    spec : TableSpec, str or Path
+        A spec, or the path of its TOML file.
+    out : str or Path
+        The table file to write (netCDF-4).
+    workers, scheduler, cluster
+        Where the entries run; see `executor.map_entries`.
+    journal : str or Path, optional
+        Default `journal_path(out)`. An existing journal of the same spec and settings is
+        resumed; one of another is refused (`JournalError`). Removed once the file is
+        written.
+    fresh : bool
+        Discard an existing journal.
+    checkpoint : float or None
+        Also write the file (``complete = 0``) every this many seconds; None: only at the end.
+    progress : bool, optional
+        Progress bar on stderr (default: when it is a terminal).
+    log : callable, optional
+        Called with one-line progress messages.
+
+    Returns
+    -------
+    BuildReport
+
+    Examples
+    --------
+    >>> report = build_table("tables/quick.toml", "quick.nc")  # doctest: +SKIP
+    >>> print(report.summary())  # doctest: +SKIP
+    """
+    import pbgrid
+    from pbgrid.settings import NUMERICS
+
+    from .executor import map_entries
+
+    start = time.perf_counter()
+    log = log or (lambda message: None)
+    if not isinstance(spec, TableSpec):
+        spec = load_spec(spec)
+    out = Path(out)
+    _check_out(out)
+    header = {"spec": spec.fingerprint, "numerics_version": NUMERICS.version,
+              "numerics": NUMERICS.fingerprint, "pbgrid_version": pbgrid.__version__}
+    values = _empty(spec.shape)
+    with Journal(journal or journal_path(out), header, fresh=fresh) as book:
+        reused = [i for i, record in book.entries.items() if record["status"] in REUSED]
+        for i in reused:
+            _store(values, i, book.entries[i])
+        taken = set(reused)
+        todo = [i for i in range(spec.size) if i not in taken]
+        if reused:
+            log(f"resuming from {book.path}: reusing {len(reused)} of {spec.size} entries, "
+                f"{len(todo)} to compute")
+
+        def write(complete: bool):
+            attrs = _attributes(spec, values, book.entries, complete, len(reused))
+            write_table(table_dataset(spec.axes, spec.fixed, values, attrs), out)
+
+        last = time.monotonic()
+        try:
+            with _sigterm_as_interrupt():
+                jobs = [spec.job(i) for i in todo]
+                for position, record in map_entries(jobs, workers=workers,
+                                                    scheduler=scheduler, cluster=cluster,
+                                                    progress=progress, log=log):
+                    index = todo[position]
+                    book.append(index, record)
+                    _store(values, index, record)
+                    if record["status"] == STATUS["failed"]:
+                        log(f"entry {_describe(spec.parameters(index))} failed: "
+                            f"{record['message']}")
+                    if checkpoint is not None and time.monotonic() - last > checkpoint:
+                        write(complete=False)
+                        last = time.monotonic()
+        except KeyboardInterrupt:
+            write(complete=False)
+            done = int(np.count_nonzero(values["status"]))
+            log(f"interrupted: wrote the {done} of {spec.size} entries finished so far to "
+                f"{out} (complete = 0); run the same command again to resume")
+            raise
+        write(complete=True)
+        failures = _listed(spec, values, book.entries, "failed")
+        missed = _listed(spec, values, book.entries, "accuracy_not_met")
+    book.close(remove=True)
+    counts = {name: int(np.count_nonzero(values["status"] == code))
+              for name, code in STATUS.items()}
+    return BuildReport(path=out, entries=spec.size, reused=len(reused), computed=len(todo),
+                       counts=counts, failures=failures, missed=missed,
+                       seconds=time.perf_counter() - start)
+
+
+def _check_out(out: Path) -> None:
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir():
+        raise TableInputError(f"--out {str(out)!r}: directory {str(parent)!r} does not exist")
+    if out.is_dir():
+        raise TableInputError(f"--out {str(out)!r} is a directory; give a file name such as "
+                              f"{str(out / 'table.nc')!r}")
+
+
+def _empty(shape) -> dict:
+    values = {}
+    for name, (dtype, _, _) in VARIABLES.items():
+        fill = np.nan if dtype == np.float64 else 0
+        values[name] = np.full(shape, fill, dtype=dtype)
+    return values
+
+
+def _store(values: dict, index: int, record: dict) -> None:
+    for name, array in values.items():
+        array.reshape(-1)[index] = record[name]
+
+
+def _listed(spec: TableSpec, values: dict, entries: dict, status: str) -> list[dict]:
+    """Parameters and message of every entry of the table with ``status``."""
+    indices = np.flatnonzero(values["status"].reshape(-1) == STATUS[status])
+    return [{**spec.parameters(int(i)), "message": entries[int(i)]["message"]}
+            for i in indices]
+
+
+def _describe(parameters: dict) -> str:
+    return " ".join(f"{k}={v:g}" for k, v in parameters.items())
+
+
+def _attributes(spec: TableSpec, values: dict, entries: dict, complete: bool,
+                reused: int) -> dict:
+    import pbgrid
+    from pbgrid.settings import NUMERICS
+
+    now = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    history = f"{now} pbgrid {pbgrid.__version__}: table build {spec.source}"
+    if reused:
+        history += f", resumed with {reused} entries from its journal"
+    return {
+        "title": spec.title or f"pbgrid force table (constant {spec.surface})",
+        "source": f"pbgrid {pbgrid.__version__} (pbgrid.compute_force)",
+        "history": history,
+        "date_created": now,
+        "pbgrid_version": pbgrid.__version__,
+        "surface": spec.surface,
+        "numerics": json.dumps(NUMERICS.as_dict(), sort_keys=True),
+        "numerics_version": NUMERICS.version,
+        "numerics_fingerprint": NUMERICS.fingerprint,
+        "accuracy": spec.accuracy,
+        "atol": spec.atol,
+        "max_unknowns": np.int64(spec.max_unknowns),
+        "spec": spec.text,
+        "formula": FORMULA,
+        "complete": np.int8(1 if complete else 0),
+        "failures": json.dumps(_listed(spec, values, entries, "failed")),
+    }
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """SIGTERM (a batch system's time limit) stops the build like Ctrl-C: the file is
+    written with what has finished."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+

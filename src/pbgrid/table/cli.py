@@ -1,0 +1,197 @@
+"""The ``pbgrid table`` commands: build, info, plot, validate.
+
+`add_table_commands` adds them to the main parser's subcommands; `run_table` runs the one
+chosen. Bad input raises `TableInputError` (the main command line prints one line and
+exits with status 2), a failure of the machinery `TableFailure` (status 1).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+from .errors import TableFailure, TableInputError
+
+__all__ = ["add_table_commands", "run_table"]
+
+PROG = "pbgrid"
+FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
+VALIDATE_MODULE = "pbgrid.table.validate"
+
+
+def add_table_commands(commands) -> argparse.ArgumentParser:
+    """Add ``table`` with its subcommands to ``commands`` (an argparse subparsers action);
+    return the ``table`` parser so the caller can set what runs it."""
+    table = commands.add_parser(
+        "table", allow_abbrev=False, help="build and inspect force tables for DEM codes",
+        description="Force tables: sweeps of compute_force over length, gap, angle, "
+                    "potential or charge (and thickness) in one CF netCDF file.")
+    sub = table.add_subparsers(dest="table_command", metavar="COMMAND")
+
+    build = sub.add_parser(
+        "build", allow_abbrev=False, formatter_class=argparse.RawDescriptionHelpFormatter,
+        help="compute every entry of a TOML spec into a netCDF table",
+        description="Compute every entry of SPEC.toml in parallel and write FILE.nc.\n\n"
+                    "Finished entries go to FILE.nc.journal as they finish: rerun the same "
+                    "command after\na crash or a kill and the build resumes from it.",
+        epilog="examples:\n"
+               "  pbgrid table build tables/quick.toml --out quick.nc\n"
+               "  pbgrid table build big.toml --out big.nc --cluster local --workers 8\n"
+               "  pbgrid table build big.toml --out big.nc --scheduler tcp://10.0.0.5:8786")
+    build.add_argument("spec", metavar="SPEC.toml", help="the build spec")
+    build.add_argument("--out", required=True, metavar="FILE.nc", help="the table file")
+    build.add_argument("--workers", metavar="N",
+                       help="worker processes (local pool or --cluster local); default: "
+                            "one per core")
+    where = build.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run on an existing dask.distributed cluster "
+                            "(pip install 'pbgrid[cluster]')")
+    where.add_argument("--cluster", choices=("local",),
+                       help="run on a dask LocalCluster started for this build")
+    build.add_argument("--fresh", action="store_true",
+                       help="discard an existing journal instead of resuming from it")
+    build.add_argument("--checkpoint", metavar="SECONDS", default="600",
+                       help="also write the file, marked incomplete, every SECONDS "
+                            "(default 600; 0: only at the end)")
+    build.add_argument("--no-validate", action="store_true",
+                       help="skip the validation (off-node solves) after the build")
+    build.add_argument("--validate-samples", metavar="N",
+                       help="off-node samples of the validation (default: its own)")
+    build.add_argument("--no-progress", action="store_true",
+                       help="no progress bar (it is shown only on a terminal anyway)")
+
+    info = sub.add_parser("info", allow_abbrev=False,
+                          help="axes, completeness, worst error, provenance of a table",
+                          description="Summarise a table file.")
+    info.add_argument("file", metavar="FILE.nc")
+    info.add_argument("--json", action="store_true", help="print the summary as JSON")
+
+    plot = sub.add_parser("plot", allow_abbrev=False, help="force against gap, as a figure",
+                          description="Draw F_total and F_osmotic against the gap for a few "
+                                      "lengths and angles of a table.")
+    plot.add_argument("file", metavar="FILE.nc")
+    plot.add_argument("--out", required=True, metavar="FIG.png",
+                      help="the figure (.png, .pdf or .svg)")
+
+    validate = sub.add_parser("validate", allow_abbrev=False,
+                              help="solve random off-node points and store the "
+                                   "interpolation error in the file",
+                              description="Validate a table against off-node solves.")
+    validate.add_argument("file", metavar="FILE.nc")
+    validate.add_argument("--samples", metavar="N", help="number of off-node points")
+    validate.add_argument("--seed", metavar="S", default="0", help="random seed (default 0)")
+    return table
+
+
+def run_table(args) -> int:
+    """Run the ``table`` subcommand in ``args``; return the exit status."""
+    commands = {"build": _build, "info": _info, "plot": _plot, "validate": _validate}
+    command = commands.get(getattr(args, "table_command", None))
+    if command is None:
+        raise TableInputError(f"give a table command: {', '.join(commands)} "
+                              f"(see '{PROG} table --help')")
+    return command(args)
+
+
+def _integer(flag: str, text: str | None, low: int) -> int | None:
+    if text is None:
+        return None
+    try:
+        value = int(text)
+    except ValueError:
+        raise TableInputError(f"{flag} {text!r} is not an integer") from None
+    if value < low:
+        raise TableInputError(f"{flag} {value} must be >= {low}")
+    return value
+
+
+def _say(message: str) -> None:
+    from tqdm import tqdm
+
+    # Through tqdm, so that a message does not break a progress bar on the terminal.
+    tqdm.write(f"{PROG}: {message}", file=sys.stderr)
+
+
+def _build(args) -> int:
+    from .build import build_table
+
+    workers = _integer("--workers", args.workers, 1)
+    samples = _integer("--validate-samples", args.validate_samples, 1)
+    try:
+        checkpoint = float(args.checkpoint)
+    except ValueError:
+        raise TableInputError(f"--checkpoint {args.checkpoint!r} is not a number of "
+                              "seconds") from None
+    if not checkpoint >= 0:
+        raise TableInputError(f"--checkpoint {args.checkpoint} must be >= 0 seconds")
+    if args.scheduler is not None and workers is not None:
+        raise TableInputError("--workers applies to the local pool and --cluster local; a "
+                              "--scheduler's workers are its own")
+    report = build_table(args.spec, args.out, workers=workers, scheduler=args.scheduler,
+                         cluster=args.cluster, fresh=args.fresh,
+                         checkpoint=checkpoint or None,
+                         progress=False if args.no_progress else None, log=_say)
+    print(report.summary())
+    if report.missed:
+        print(f"{len(report.missed)} entries missed the accuracy within max_unknowns (status "
+              f"accuracy_not_met), e.g.: {report.missed[0]['message']}")
+    for failure in report.failures[:10]:
+        where = " ".join(f"{k}={v:g}" for k, v in failure.items() if k != "message")
+        print(f"failed: {where}: {failure['message']}")
+    if not args.no_validate and importlib.util.find_spec(VALIDATE_MODULE) is not None:
+        _run_validation(args.out, samples, 0)
+    if report.failures:
+        raise TableFailure(f"{len(report.failures)} of {report.entries} entries failed; the "
+                           f"table {args.out} records them (status failed, attribute "
+                           "failures)")
+    return 0
+
+
+def _info(args) -> int:
+    from .info import format_summary, table_summary
+
+    summary = table_summary(args.file)
+    print(json.dumps(summary) if args.json else format_summary(summary))
+    return 0
+
+
+def _plot(args) -> int:
+    path = Path(args.out)
+    if path.suffix.lower() not in FIGURE_SUFFIXES:
+        raise TableInputError(f"--out {args.out!r} must end in one of "
+                              f"{', '.join(FIGURE_SUFFIXES)}")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise TableInputError(f"--out {args.out!r}: directory {str(parent)!r} does not exist")
+    if importlib.util.find_spec("matplotlib") is None:
+        raise TableInputError("table plot needs matplotlib, which is not installed: "
+                              "pip install 'pbgrid[plot]'")
+    from .plot import plot_table
+
+    try:
+        plot_table(args.file, path)
+    except OSError as exc:
+        raise TableFailure(f"cannot write --out {args.out!r}: {exc.strerror or exc}") from None
+    print(f"wrote {path}")
+    return 0
+
+
+def _validate(args) -> int:
+    if importlib.util.find_spec(VALIDATE_MODULE) is None:
+        raise TableFailure("table validation is not available in this version of pbgrid")
+    _run_validation(args.file, _integer("--samples", args.samples, 1),
+                    _integer("--seed", args.seed, 0))
+    return 0
+
+
+def _run_validation(path, samples: int | None, seed: int) -> None:
+    import importlib
+
+    validate_table = importlib.import_module(VALIDATE_MODULE).validate_table
+    result = validate_table(path, samples=samples, seed=seed)
+    if result is not None:
+        print(result)

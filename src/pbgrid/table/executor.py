@@ -1,0 +1,336 @@
+"""Run many entries in parallel: a local pool of worker processes, or a dask cluster.
+
+One code path (`map_entries`) over two backends. Entries are sorted longest expected
+first, grouped into chunks, and submitted with a bounded number of chunks in flight (a
+scheduler holding hundreds of thousands of futures stalls). A chunk whose worker dies is
+resubmitted, split into single entries so that an entry that kills its worker only fails
+itself; after ``retries`` resubmissions its entries are recorded as failed.
+
+Local pool: processes started with "spawn" (no forked numba or thread state), each with
+one numba thread (NUMBA_NUM_THREADS=1) and the same on-disk JIT cache as this process
+(numba keeps it beside pbgrid's sources, or in NUMBA_CACHE_DIR, which they inherit), so
+only the first process ever compiles. Dask: ``scheduler`` is the address of a running
+``dask.distributed`` scheduler; ``cluster="local"`` starts a `LocalCluster` on the loopback
+interface with one single-threaded worker process per core.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import os
+import signal
+import sys
+from collections import deque
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor
+from concurrent.futures import wait as wait_futures
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+
+from .entry import expected_cost, failed_record, provenance, run_chunk
+from .errors import ExecutorError, TableInputError
+
+__all__ = ["map_entries", "default_workers"]
+
+# Entries per chunk: at most this many, and about this many chunks per worker thread, so
+# that a chunk stays short (journaling and load balance) but the number of tasks stays far
+# below what stalls a scheduler.
+MAX_CHUNK = 16
+CHUNKS_PER_THREAD = 32
+WORKER_ENVIRONMENT = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+
+
+def default_workers() -> int:
+    """The cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def map_entries(jobs, *, workers: int | None = None, scheduler: str | None = None,
+                cluster: str | None = None, chunk_size: int | None = None,
+                max_in_flight: int | None = None, retries: int = 2,
+                progress: bool | None = None, description: str = "entries", log=None):
+    """Compute entries in parallel and yield them as they finish.
+
+    Parameters
+    ----------
+    jobs : sequence of (PlatePair, surface, options)
+        ``options`` are `pbgrid.compute_force` keyword arguments.
+    workers : int, optional
+        Worker processes of the local pool, or of ``cluster="local"``; default: one per
+        core. Not with ``scheduler``.
+    scheduler : str, optional
+        Address of a running dask.distributed scheduler (``pip install 'pbgrid[cluster]'``).
+    cluster : {"local"}, optional
+        Start a dask `LocalCluster` on the loopback interface for this run.
+    chunk_size : int, optional
+        Entries per task; default from the number of entries and of worker threads.
+    max_in_flight : int, optional
+        Chunks submitted and not yet finished; default twice the worker threads.
+    retries : int
+        Resubmissions of a chunk whose worker died, before its entries count as failed.
+    progress : bool, optional
+        A tqdm progress bar on stderr; default: only when stderr is a terminal.
+    description : str
+        The progress bar's label.
+    log : callable, optional
+        Called with one-line messages (a worker died, a chunk was resubmitted).
+
+    Yields
+    ------
+    (int, dict)
+        The job's position in ``jobs`` and its record (`entry.compute_entry`), in the
+        order the entries finish.
+
+    Raises
+    ------
+    TableInputError
+        Bad executor options, or a scheduler that cannot be reached.
+    ExecutorError
+        A worker runs another pbgrid or other numerics settings, or a task failed for
+        a reason other than a dying worker.
+    """
+    jobs = list(jobs)
+    log = log or (lambda message: None)
+    workers = _check_options(workers, scheduler, cluster, chunk_size, max_in_flight,
+                             retries)
+    if not jobs:
+        return
+    order = sorted(range(len(jobs)), key=lambda i: -expected_cost(*jobs[i]))
+    expected = provenance()
+    with _backend(workers, scheduler, cluster, log) as backend:
+        size = chunk_size or max(1, min(MAX_CHUNK, len(jobs) //
+                                        (CHUNKS_PER_THREAD * backend.capacity)))
+        chunks = deque(_Chunk([(i, jobs[i]) for i in order[k:k + size]])
+                       for k in range(0, len(order), size))
+        limit = max_in_flight or 2 * backend.capacity
+        with _progress_bar(len(jobs), description, progress) as bar:
+            for key, record in _run(backend, chunks, limit, retries, expected, log):
+                bar.update(1)
+                yield key, record
+
+
+@dataclass
+class _Chunk:
+    items: list
+    attempts: int = 0
+
+
+def _run(backend, chunks: deque, limit: int, retries: int, expected, log):
+    in_flight = {}
+    while chunks or in_flight:
+        while chunks and len(in_flight) < limit and not backend.broken:
+            chunk = chunks.popleft()
+            in_flight[backend.submit(chunk.items)] = chunk
+        lost = []
+        for future in backend.wait_first(list(in_flight)):
+            chunk = in_flight.pop(future)
+            try:
+                out = future.result()
+            except backend.lost_errors as exc:
+                lost.append((chunk, exc))
+                continue
+            except Exception as exc:  # noqa: BLE001 - run_chunk itself never raises
+                raise ExecutorError(f"a task failed on the {backend.name}: "
+                                    f"{type(exc).__name__}: {exc}") from exc
+            if tuple(out["provenance"]) != tuple(expected):
+                raise ExecutorError(
+                    f"a worker runs pbgrid {out['provenance'][0]} with numerics "
+                    f"{out['provenance'][1]}, this build pbgrid {expected[0]} with "
+                    f"numerics {expected[1]}: install the same pbgrid on every worker")
+            yield from out["results"]
+        if lost:
+            log(f"a worker died ({_reason(lost[0][1])}); resubmitting the {len(lost)} "
+                f"chunk{'s' if len(lost) > 1 else ''} it held")
+        for chunk, exc in lost:
+            if chunk.attempts >= retries:
+                for key, _ in chunk.items:
+                    yield key, failed_record(f"its worker died {chunk.attempts + 1} times "
+                                             f"({_reason(exc)})")
+            elif len(chunk.items) > 1:
+                chunks.extendleft(_Chunk([item], chunk.attempts + 1)
+                                  for item in reversed(chunk.items))
+            else:
+                chunk.attempts += 1
+                chunks.appendleft(chunk)
+        if backend.broken and not in_flight:
+            backend.restart()
+
+
+def _reason(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def _check_options(workers, scheduler, cluster, chunk_size, max_in_flight, retries):
+    if scheduler is not None and cluster is not None:
+        raise TableInputError(f"scheduler {scheduler!r} and cluster {cluster!r} exclude each "
+                              "other: give one")
+    if cluster not in (None, "local"):
+        raise TableInputError(f"cluster = {cluster!r}: the only cluster started here is "
+                              "'local'; give the address of a running one as scheduler")
+    if scheduler is not None and workers is not None:
+        raise TableInputError(f"workers = {workers} applies to the local pool or cluster, "
+                              "not to a running scheduler (its workers are its own)")
+    for name, value, low in (("workers", workers, 1), ("chunk_size", chunk_size, 1),
+                             ("max_in_flight", max_in_flight, 1), ("retries", retries, 0)):
+        if value is not None and (not isinstance(value, int) or isinstance(value, bool)
+                                  or value < low):
+            raise TableInputError(f"{name} = {value!r} must be an integer >= {low}")
+    return workers
+
+
+@contextlib.contextmanager
+def _progress_bar(total: int, description: str, progress: bool | None):
+    from tqdm import tqdm
+
+    # disable=None: tqdm shows the bar only when stderr is a terminal.
+    with tqdm(total=total, desc=description, unit="entry", file=sys.stderr,
+              disable=None if progress is None else not progress, smoothing=0.05,
+              dynamic_ncols=True) as bar:
+        yield bar
+
+
+@contextlib.contextmanager
+def _backend(workers, scheduler, cluster, log):
+    if scheduler is None and cluster is None:
+        backend = _LocalPool(workers or default_workers())
+    else:
+        backend = _Dask(scheduler, workers or default_workers(), log)
+    try:
+        yield backend
+    except BaseException:
+        backend.close(cancel=True)
+        raise
+    backend.close(cancel=False)
+
+
+@contextlib.contextmanager
+def _environment(values: dict):
+    """Set environment variables for the processes started meanwhile, then restore."""
+    old = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _init_worker() -> None:
+    # Ctrl-C reaches the whole process group; the parent stops the build, so the workers
+    # leave it to the parent instead of each printing a traceback.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class _LocalPool:
+    """A pool of spawned worker processes; replaced whole when one of them dies."""
+
+    name = "local pool"
+    lost_errors = (BrokenProcessPool,)
+
+    def __init__(self, workers: int):
+        self.capacity = workers
+        self._context = multiprocessing.get_context("spawn")
+        # The pool starts its processes as tasks arrive (and replaces none), so the
+        # environment they inherit is set for as long as the pool lives.
+        self._env = _environment(WORKER_ENVIRONMENT)
+        self._env.__enter__()
+        self._pool = self._new_pool()
+
+    def _new_pool(self):
+        return ProcessPoolExecutor(self.capacity, mp_context=self._context,
+                                   initializer=_init_worker)
+
+    @property
+    def broken(self) -> bool:
+        return bool(getattr(self._pool, "_broken", False))
+
+    def submit(self, items):
+        return self._pool.submit(run_chunk, items)
+
+    @staticmethod
+    def wait_first(futures):
+        return wait_futures(futures, return_when=FIRST_COMPLETED).done
+
+    def restart(self):
+        self._pool.shutdown(wait=True)
+        self._pool = self._new_pool()
+
+    def close(self, cancel: bool):
+        if cancel:
+            # Stop at once (Ctrl-C, an error): queued chunks are dropped and running
+            # ones killed; what finished is already journaled.
+            processes = list((getattr(self._pool, "_processes", None) or {}).values())
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            for process in processes:
+                if process.is_alive():
+                    process.kill()
+        else:
+            self._pool.shutdown(wait=True)
+        self._env.__exit__(None, None, None)
+
+
+class _Dask:
+    """A dask.distributed client, on a running scheduler or a LocalCluster of our own."""
+
+    name = "dask cluster"
+    broken = False
+
+    def __init__(self, scheduler: str | None, workers: int, log):
+        try:
+            import dask
+            import distributed
+        except ImportError:
+            raise TableInputError("a dask cluster needs dask.distributed: "
+                                  "pip install 'pbgrid[cluster]'") from None
+        self.lost_errors = (distributed.KilledWorker,)
+        self._distributed = distributed
+        self._cluster = None
+        if scheduler is None:
+            import logging
+
+            environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}))
+            environ.update(WORKER_ENVIRONMENT)
+            with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+                self._cluster = distributed.LocalCluster(
+                    n_workers=workers, threads_per_worker=1, processes=True,
+                    host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR)
+            self.client = distributed.Client(self._cluster)
+        else:
+            try:
+                self.client = distributed.Client(scheduler, timeout="20s")
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise TableInputError(f"cannot reach the dask scheduler at {scheduler!r} "
+                                      f"({_reason(exc)})") from None
+        info = self.client.scheduler_info()["workers"]
+        threads = [w.get("nthreads", 1) for w in info.values()]
+        if not threads:
+            self.close(cancel=True)
+            raise ExecutorError(f"the dask scheduler {scheduler!r} has no workers")
+        if max(threads) > 1:
+            log("dask workers with several threads run one entry at a time (numba's "
+                "parallel kernels are not re-entrant); start them with --nthreads 1 and "
+                "one worker process per core")
+        self.capacity = len(threads)
+
+    def submit(self, items):
+        return self.client.submit(run_chunk, items, pure=False)
+
+    def wait_first(self, futures):
+        return self._distributed.wait(futures, return_when="FIRST_COMPLETED").done
+
+    def restart(self):  # the scheduler replaces lost workers itself
+        pass
+
+    def close(self, cancel: bool):
+        with contextlib.suppress(Exception):
+            self.client.close()
+        if self._cluster is not None:
+            with contextlib.suppress(Exception):
+                self._cluster.close()
+

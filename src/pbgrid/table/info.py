@@ -1,0 +1,124 @@
+"""`pbgrid table info`: what a table holds, how complete it is, how it was computed."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from .schema import AXES, STATUS, open_table
+
+__all__ = ["table_summary", "format_summary"]
+
+
+def table_summary(path) -> dict:
+    """A JSON-serialisable summary of a table file.
+
+    Keys: ``path``, ``title``, ``surface``, ``complete``, ``axes`` (name -> values),
+    ``fixed`` (scalar coordinates), ``entries`` (count per status name and ``total``),
+    ``worst_error`` (the largest relative error estimate and its entry),
+    ``solver`` (accuracy, atol, max_unknowns), ``seconds`` (sum over entries),
+    ``provenance`` (pbgrid version, numerics version and fingerprint, date, history),
+    ``failures`` (parameters and message of each failed entry), and any
+    ``interpolation_*`` / ``validation_*`` attributes the file carries.
+    """
+    ds = open_table(path)
+    dims = [name for name in AXES if name in ds.dims]
+    status = ds["status"].values
+    entries = {name: int(np.count_nonzero(status == code)) for name, code in STATUS.items()}
+    entries["total"] = int(status.size)
+    worst = None
+    total = ds["F_total"].values
+    estimate = ds["error_estimate"].values
+    with np.errstate(divide="ignore", invalid="ignore"):
+        relative = np.abs(estimate) / np.abs(total)
+    finite = np.isfinite(relative) & (status != STATUS["not_computed"])
+    if finite.any():
+        k = int(np.nanargmax(np.where(finite, relative, -np.inf)))
+        position = np.unravel_index(k, status.shape)
+        worst = {"relative": float(relative.reshape(-1)[k]),
+                 "absolute": float(estimate.reshape(-1)[k]),
+                 "F_total": float(total.reshape(-1)[k]),
+                 "entry": {d: float(ds[d].values[i]) for d, i in zip(dims, position)}}
+    attrs = ds.attrs
+    extra = {k: _plain(v) for k, v in attrs.items()
+             if k.startswith(("interpolation_", "validation_"))}
+    return {
+        "path": str(path),
+        "title": str(attrs["title"]),
+        "surface": str(attrs["surface"]),
+        "complete": bool(attrs["complete"]),
+        "axes": {d: ds[d].values.tolist() for d in dims},
+        "fixed": {name: float(ds[name].values) for name in ds.coords
+                  if name in AXES and ds[name].ndim == 0},
+        "entries": entries,
+        "worst_error": worst,
+        "solver": {"accuracy": float(attrs["accuracy"]), "atol": float(attrs["atol"]),
+                   "max_unknowns": int(attrs["max_unknowns"])},
+        "seconds": float(np.nansum(ds["seconds"].values)),
+        "provenance": {"pbgrid_version": str(attrs["pbgrid_version"]),
+                       "numerics_version": str(attrs["numerics_version"]),
+                       "numerics_fingerprint": str(attrs["numerics_fingerprint"]),
+                       "date_created": str(attrs["date_created"]),
+                       "history": str(attrs["history"])},
+        "failures": json.loads(attrs["failures"]),
+        **extra,
+    }
+
+
+def _plain(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def _axis_text(values: list) -> str:
+    values = np.asarray(values)
+    if values.size == 1:
+        return f"{values[0]:g}"
+    text = f"{values.size} values {values[0]:g} .. {values[-1]:g}"
+    if values.size > 2 and values[0] > 0:
+        ratios = values[1:] / values[:-1]
+        if np.allclose(ratios, ratios[0], rtol=1e-9):
+            return text + " (log-spaced)"
+    steps = np.diff(values)
+    if values.size > 2 and np.allclose(steps, steps[0], rtol=1e-9):
+        return text + " (evenly spaced)"
+    return text + ": " + ", ".join(f"{v:g}" for v in values) if values.size <= 12 else text
+
+
+def format_summary(summary: dict) -> str:
+    """`table_summary` as readable lines."""
+    lines = [f"{summary['path']}: {summary['title']}",
+             f"  surface        constant {summary['surface']}",
+             f"  complete       {'yes' if summary['complete'] else 'no (written part-way)'}"]
+    for name, values in summary["axes"].items():
+        lines.append(f"  axis {name:<9} {_axis_text(values)}")
+    for name, value in summary["fixed"].items():
+        lines.append(f"  fixed {name:<8} {value:g}")
+    e = summary["entries"]
+    lines.append(f"  entries        {e['total']}: {e['ok']} ok, {e['accuracy_not_met']} "
+                 f"accuracy not met, {e['failed']} failed, {e['not_computed']} not computed")
+    worst = summary["worst_error"]
+    if worst is not None:
+        where = " ".join(f"{k}={v:g}" for k, v in worst["entry"].items())
+        lines.append(f"  worst error    {worst['relative']:.3g} relative "
+                     f"({worst['absolute']:.3g} of F_total {worst['F_total']:.6g}) at {where}")
+    s = summary["solver"]
+    lines.append(f"  solver         accuracy {s['accuracy']:g}, atol {s['atol']:g}, "
+                 f"max_unknowns {s['max_unknowns']}")
+    lines.append(f"  compute time   {summary['seconds']:.1f} s over all entries")
+    p = summary["provenance"]
+    lines.append(f"  computed by    pbgrid {p['pbgrid_version']}, numerics version "
+                 f"{p['numerics_version']} ({p['numerics_fingerprint']}), {p['date_created']}")
+    lines.append(f"  history        {p['history']}")
+    for failure in summary["failures"][:10]:
+        where = " ".join(f"{k}={v:g}" for k, v in failure.items() if k != "message")
+        lines.append(f"  failed         {where}: {failure['message']}")
+    if len(summary["failures"]) > 10:
+        lines.append(f"  failed         ... and {len(summary['failures']) - 10} more")
+    for key in sorted(k for k in summary if k.startswith(("interpolation_", "validation_"))):
+        lines.append(f"  {key:<14} {summary[key]}")
+    return "\n".join(lines)
