@@ -285,13 +285,25 @@ def test_extrapolate_only_where_there_is_physics(axis):
                 t.force(**q, out_of_range="extrapolate")
 
 
-def test_extrapolation_beyond_gap_decays_exponentially():
-    t = table()
-    point = dict(inside(AXES), gap=10.0)
+@pytest.mark.parametrize("c", [0.0, 0.3, 0.5])
+def test_extrapolation_beyond_gap_is_screened_decay(c):
+    """Data F = A(L, theta, u) D^-c exp(-D): the exponent c comes back from the last gap
+    cell and the force, its Maxwell share and line of action continue beyond it."""
+    axes = dict(AXES, gap=np.array([0.5, 2.0, 5.0, 8.0, 10.0]))
+    data = smooth_data(axes)
+    D = np.meshgrid(*axes.values(), indexing="ij")[1]
+    # smooth_data is A exp(-D) with noise per node: take A from one gap for all.
+    amplitude = (data["F_total"] * np.exp(D))[:, :1]
+    F = amplitude * D ** -c * np.exp(-D)
+    data = {"F_total": F, "F_maxwell": data["F_maxwell"] / data["F_total"] * F,
+            "x_center": data["x_center"]}
+    t = table(axes, data)
+    point = dict(inside(axes), gap=10.0)
     edge = t.force(**point)
-    for D in (11.0, 15.0):
-        got = t.force(**dict(point, gap=D), out_of_range="extrapolate")
-        assert got.total == pytest.approx(edge.total * math.exp(-(D - 10.0)), rel=1e-12)
+    for gap in (11.0, 15.0, 30.0):
+        got = t.force(**dict(point, gap=gap), out_of_range="extrapolate")
+        want = edge.total * (10.0 / gap) ** c * math.exp(-(gap - 10.0))
+        assert got.total == pytest.approx(want, rel=2e-3 if c else 1e-12)
         assert got.maxwell / got.total == pytest.approx(edge.maxwell / edge.total, rel=1e-12)
         assert got.x_center == pytest.approx(edge.x_center, rel=1e-12)
 
@@ -402,7 +414,7 @@ def test_charge_table_and_bad_files(tmp_path):
         t.force(length=3.0, gap=1.0, charge=2.0, thickness=2.0)
     junk = tmp_path / "junk.nc"
     junk.write_text("not a table")
-    with pytest.raises(ValueError, match="is not a readable netCDF file"):
+    with pytest.raises(ValueError, match="not a netCDF file"):
         load_table(junk)
-    with pytest.raises(ValueError, match="does not exist"):
+    with pytest.raises(ValueError, match="no such file"):
         load_table(tmp_path / "missing.nc")

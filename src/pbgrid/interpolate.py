@@ -54,7 +54,6 @@ DEFAULT_TRANSFORMS = {"length": "log", "gap": "linear", "angle": "linear", "pote
                       "charge": "log", "thickness": "linear"}
 DEFAULT_ORDERS = {"length": 3, "gap": 3, "angle": 3, "potential": 3, "charge": 3,
                   "thickness": 1}
-REQUIRED_VARIABLES = ("F_total", "F_osmotic", "F_maxwell", "x_center", "moment", "status")
 
 
 class LookupArrays(NamedTuple):
@@ -526,35 +525,18 @@ def load_table(path, allow_partial: bool = False) -> ForceTable:
     Raises
     ------
     ValueError
-        If the file is not a pbgrid table, or is partial and ``allow_partial`` is False.
+        If the file is not a readable pbgrid table (`pbgrid.table.TableFileError`), or
+        is partial and ``allow_partial`` is False.
+
+    Examples
+    --------
+    >>> table = load_table("tables/default.nc")  # doctest: +SKIP
+    >>> table.force(length=10, gap=1, angle=30, potential=4).total  # doctest: +SKIP
     """
+    from .table.schema import open_table
+
     path = Path(path)
-    ds = read_table_dataset(path)
-    try:
-        return table_from_dataset(ds, allow_partial=allow_partial, path=path)
-    finally:
-        ds.close()
-
-
-def read_table_dataset(path: Path):
-    """The file as an xarray Dataset, with one-line errors for what is not a table."""
-    import xarray as xr
-
-    if not path.is_file():
-        raise ValueError(f"table file {str(path)!r} does not exist")
-    try:
-        ds = xr.open_dataset(path, engine="netcdf4", mask_and_scale=True)
-    except Exception as exc:  # noqa: BLE001 - netCDF4/HDF5 raise many kinds
-        raise ValueError(f"{str(path)!r} is not a readable netCDF file: "
-                         f"{type(exc).__name__}: {exc}") from None
-    missing = [v for v in REQUIRED_VARIABLES if v not in ds.variables]
-    if missing or ds.attrs.get("surface") not in SURFACES:
-        ds.close()
-        what = (f"variables {', '.join(missing)}" if missing
-                else f"the surface attribute (potential or charge), got "
-                     f"{ds.attrs.get('surface')!r}")
-        raise ValueError(f"{str(path)!r} is not a pbgrid force table: it lacks {what}")
-    return ds
+    return table_from_dataset(open_table(path), allow_partial=allow_partial, path=path)
 
 
 def table_from_dataset(ds, allow_partial: bool = False, path: Path | None = None) -> ForceTable:

@@ -130,8 +130,23 @@ def lookup(query, policy, arrays):
         F = F + added
         xc = M1 / F
     if dd > 0:
-        F *= math.exp(-constants[K.DECAY_RATE] * dd)
-        Fm *= math.exp(-constants[K.DECAY_RATE] * dd)
+        rate = constants[K.DECAY_RATE]
+        gap_rows = [r for r in axes if r[K.PARAM] == K.GAP and r[K.SIZE] >= 2]
+        c = 0.0
+        if gap_rows:
+            r = gap_rows[0]
+            D1, D2 = nodes[r[K.START] + r[K.SIZE] - 2], xe[K.GAP]
+            before = xe.copy()
+            before[K.GAP] = D1
+            F1 = a * np.sinh(_interpolate(arrays, before)[0])
+            F2 = a * np.sinh(q0)
+            if F1 > 0 and F2 > 0:
+                # d ln F / dD = -(rate + c / D) at the cell's middle
+                c = float(np.clip((np.log(F1 / F2) / (D2 - D1) - rate) * (D1 + D2) / 2,
+                                  0.0, 0.5))
+        factor = math.exp(-rate * dd) * (xe[K.GAP] / (xe[K.GAP] + dd)) ** c
+        F *= factor
+        Fm *= factor
     if not (np.isfinite(F) and np.isfinite(xc)):
         return nan, K.MISSING
     Lg = L if dl > 0 else Lmax

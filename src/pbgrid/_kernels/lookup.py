@@ -50,6 +50,9 @@ RAISE, CLIP, NAN, EXTRAPOLATE = 0, 1, 2, 3
 # Status codes, larger is worse; the outputs are usable below OUT_OF_RANGE and NaN from it.
 OK, CLIPPED, EXTRAPOLATED, OUT_OF_RANGE, NAN_POLICY, NO_EXTRAPOLATION, BAD_INPUT, MISSING = (
     0, 1, 2, 3, 4, 5, 6, 7)
+# Largest algebraic exponent c of the decay D^-c exp(-D) beyond the table's gaps: two
+# plates short against the gap interact like line sources, K0(D) ~ D^-1/2 exp(-D).
+MAX_ALGEBRAIC = 0.5
 # Below this argument the strip integrals use their Taylor series (see `_strip`).
 _SERIES = 1e-3
 
@@ -249,6 +252,27 @@ def _strip(beta, dl):
 
 
 @njit
+def _decay(q0, x0, x1, x2, x3, x4, dd, values, axes, nodes, coords, slopes, constants):
+    """Factor (Dmax / D)^c exp(-rate (D - Dmax)) of the force beyond the largest gap
+    Dmax = x1, with c = (k - rate) D_mid from the decay rate k of the table's last gap
+    cell at the query's other parameters, clipped to [0, 1/2]."""
+    rate = constants[DECAY_RATE]
+    c = 0.0
+    for d in range(axes.shape[0]):
+        n = axes[d, SIZE]
+        if axes[d, PARAM] == GAP and n >= 2:
+            before = nodes[axes[d, START] + n - 2]
+            p0, _, _ = _sum3(values, axes, nodes, coords, slopes, (x0, before, x2, x3, x4))
+            scale = constants[FORCE_SCALE]
+            F_before = scale * math.sinh(p0)
+            F_last = scale * math.sinh(q0)
+            if F_before > 0.0 and F_last > 0.0:
+                k = math.log(F_before / F_last) / (x1 - before)
+                c = min(max((k - rate) * 0.5 * (x1 + before), 0.0), MAX_ALGEBRAIC)
+    return math.exp(-rate * dd) * (x1 / (x1 + dd)) ** c
+
+
+@njit
 def _fill(out, value):
     for k in range(NOUT):
         out[k] = value
@@ -352,9 +376,13 @@ def lookup(query, out, policy, nodes, coords, slopes, axes, constants, values, p
         F = F + dF
         xc = first_moment / F
     if dd > 0.0:
-        # Beyond the largest gap the double layers overlap weakly: the force decays like
-        # exp(-rate (D - Dmax)) with a fixed shape (Maxwell share, line of action).
-        decay = math.exp(-constants[DECAY_RATE] * dd)
+        # Beyond the largest gap the double layers overlap weakly and the force decays
+        # like D^-c exp(-rate D): screening, with the algebraic factor of finite plates
+        # (c = 0 for long plates, up to 1/2 for plates short against the gap, whose far
+        # fields decay like K0). c comes from the table's last gap cell; the shape
+        # (Maxwell share, line of action) is held.
+        decay = _decay(q0, x0, x1, x2, x3, x4, dd, values, axes, nodes, coords, slopes,
+                       constants)
         F *= decay
         Fm *= decay
     if math.isnan(F) or math.isnan(xc):

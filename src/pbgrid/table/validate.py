@@ -1,0 +1,307 @@
+"""A table's proof of its own accuracy: off-node solves against the interpolated values.
+
+`validate_table` draws random points between the nodes (a random cell of each axis and a
+uniform position in its interpolation coordinate), solves each with the public
+`pbgrid.compute_force` at the table's own accuracy settings, interpolates the same point,
+and stores both, with their differences, in the file as ``validation_*`` variables along
+a ``sample`` dimension; the interpolation rule goes in as ``interpolation_*`` attributes,
+so the file says how it is to be read and how well that works. The file is rewritten
+atomically. `validation_summary` condenses the stored samples for ``pbgrid table info``.
+
+Targets (docs/lookup.md): relative error of F_total at most 1 % wherever the solved force
+is above the absolute floor, median at most 0.1 %, x_center within 1 % of the plate length.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .schema import STATUS, open_table, write_table
+
+__all__ = ["validate_table", "validation_summary", "format_validation", "ValidationReport",
+           "default_samples", "TARGETS"]
+
+# Share of the entries to solve again off the nodes, and bounds on the count.
+SAMPLE_FRACTION = 0.03
+MIN_SAMPLES, MAX_SAMPLES = 10, 2000
+TARGETS = {"max_relative": 0.01, "median_relative": 0.001, "x_center": 0.01}
+PARAMETERS = ("length", "gap", "angle", "potential", "charge", "thickness")
+# Per sample: the point, the solve, the lookup, and the errors.
+_SOLVED = ("F_total", "F_osmotic", "x_center", "error_estimate", "seconds")
+_LOOKED_UP = ("F_total", "F_osmotic", "x_center")
+
+
+def default_samples(entries: int) -> int:
+    """A few per cent of the entries, at least MIN_SAMPLES and at most MAX_SAMPLES.
+
+    Examples
+    --------
+    >>> default_samples(6000)
+    180
+    """
+    return int(min(MAX_SAMPLES, max(MIN_SAMPLES, math.ceil(SAMPLE_FRACTION * entries))))
+
+
+def sample_points(table, samples: int, seed: int) -> dict:
+    """Random off-node points: per axis a random cell, and a uniform position in the
+    axis' interpolation coordinate within it; fixed parameters keep their value."""
+    from .._kernels import lookup as K
+
+    rng = np.random.default_rng(seed)
+    points = {}
+    for k, (name, nodes) in enumerate(table.axes.items()):
+        if nodes.size == 1:
+            points[name] = np.full(samples, nodes[0])
+            continue
+        kind = table.arrays.axes[k, K.TRANSFORM]
+        start = table.arrays.axes[k, K.START]
+        X = table.arrays.coords[start:start + nodes.size]
+        cell = rng.integers(0, nodes.size - 1, samples)
+        t = rng.uniform(0.0, 1.0, samples)
+        Xs = X[cell] + t * (X[cell + 1] - X[cell])
+        x = {K.LINEAR: Xs, K.LOG: np.exp(Xs), K.RECIPROCAL: 1.0 / Xs}[int(kind)]
+        # Rounding in the back-transform must not step outside the cell's range.
+        points[name] = np.clip(x, nodes[cell], nodes[cell + 1])
+    for name, value in table.fixed.items():
+        points[name] = np.full(samples, value)
+    points.setdefault("thickness", np.zeros(samples))
+    return points
+
+
+@dataclass
+class ValidationReport:
+    """What `validate_table` found; ``str()`` is the summary that ``table validate`` prints."""
+
+    path: str
+    summary: dict = field(default_factory=dict)
+
+    def __str__(self) -> str:
+        return "\n".join([f"validated {self.path}"] + format_validation(self.summary))
+
+
+def validate_table(path, samples: int | None = None, seed: int = 0, *,
+                   workers: int | None = None, progress: bool | None = None,
+                   log=None) -> ValidationReport:
+    """Solve random off-node points, compare with the lookup, store the errors in the file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A table file (docs/tables.md); partial tables are validated where their entries
+        exist.
+    samples : int, optional
+        Number of off-node points; default `default_samples` of the entry count.
+    seed : int
+        Seed of the random points (stored with them).
+    workers : int, optional
+        1: solve in this process; otherwise a local pool of that many processes (default
+        one per core), as ``pbgrid table build`` runs its entries.
+    progress : bool, optional
+        Progress bar on stderr (default: when it is a terminal).
+    log : callable, optional
+        Called with one-line messages.
+
+    Returns
+    -------
+    ValidationReport
+        Its ``summary`` is `validation_summary` of the rewritten file.
+
+    Raises
+    ------
+    TableFileError
+        If ``path`` is not a readable pbgrid table.
+    ValueError
+        For a bad ``samples`` or ``seed``.
+    """
+    import pbgrid
+
+    from ..interpolate import table_from_dataset
+    from .. import _validate as V
+
+    ds = open_table(path)
+    table = table_from_dataset(ds, allow_partial=True, path=path)
+    count = default_samples(int(ds["status"].size)) if samples is None else V.integer(
+        "samples", samples, low=1)
+    seed = V.integer("seed", seed, low=0)
+    points = sample_points(table, count, seed)
+    surface_name = table.surface
+    options = {"accuracy": float(ds.attrs["accuracy"]), "atol": float(ds.attrs["atol"]),
+               "max_unknowns": int(ds.attrs["max_unknowns"])}
+    jobs = []
+    for i in range(count):
+        pair = pbgrid.PlatePair(points["length"][i], points["gap"][i], points["angle"][i],
+                                points["thickness"][i])
+        value = points[surface_name][i]
+        surface = (pbgrid.ConstantPotential(value) if surface_name == "potential"
+                   else pbgrid.ConstantCharge(value))
+        jobs.append((pair, surface, options))
+    records = _solve(jobs, workers, progress, log)
+    looked = table.force(**{name: points[name] for name in
+                            ("length", "gap", "angle", surface_name, "thickness")})
+    for name in [v for v in ds.variables if str(v).startswith("validation_")]:
+        ds = ds.drop_vars(name)
+    ds = ds.drop_dims("sample", errors="ignore")
+    values = {f"validation_{name}": ("sample", points[name]) for name in PARAMETERS
+              if name in points}
+    for name in _SOLVED:
+        values[f"validation_{name}"] = ("sample", np.array([r[name] for r in records]))
+    for name, attr in zip(_LOOKED_UP, ("total", "osmotic", "x_center")):
+        values[f"validation_{name}_table"] = ("sample", np.asarray(getattr(looked, attr)))
+    values["validation_status"] = ("sample", np.array([r["status"] for r in records],
+                                                      dtype=np.int8))
+    solved = values["validation_F_total"][1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        values["validation_F_total_error"] = ("sample",
+                                              values["validation_F_total_table"][1] / solved - 1)
+        values["validation_x_center_error"] = (
+            "sample", (values["validation_x_center_table"][1]
+                       - values["validation_x_center"][1]) / points["length"])
+    ds = ds.assign(values)
+    _describe(ds)
+    ds.attrs.update(table.rule.attributes())
+    now = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    summary = validation_summary(ds)
+    ds.attrs.update({
+        "validation_samples": np.int64(count),
+        "validation_seed": np.int64(seed),
+        "validation_date": now,
+        "validation_pbgrid_version": pbgrid.__version__,
+        "validation_floor": options["atol"],
+        "validation_F_total_max_error": summary["F_total"]["max"],
+        "validation_F_total_median_error": summary["F_total"]["median"],
+        "validation_x_center_max_error": summary["x_center"]["max"],
+        "validation_targets": (f"|F_total error| <= {TARGETS['max_relative']:g} above the "
+                               f"floor, median <= {TARGETS['median_relative']:g}, "
+                               f"|x_center error| / length <= {TARGETS['x_center']:g}"),
+        "validation_targets_met": np.int8(summary["met"]),
+    })
+    ds.attrs["history"] = f"{ds.attrs.get('history', '')}\n{now} pbgrid " \
+                          f"{pbgrid.__version__}: table validate, {count} samples, seed {seed}"
+    write_table(ds, path)
+    return ValidationReport(str(path), summary)
+
+
+def _solve(jobs, workers, progress, log) -> list[dict]:
+    """Records of `entry.compute_entry` in job order (in this process for workers == 1)."""
+    from .entry import compute_entry
+
+    if workers == 1:
+        return [compute_entry(*job) for job in jobs]
+    from .executor import map_entries
+
+    records = [None] * len(jobs)
+    for position, record in map_entries(jobs, workers=workers, progress=progress,
+                                        description="validation", log=log):
+        records[position] = record
+    return records
+
+
+_LONG_NAMES = {
+    "F_total": "F_total solved at the sample by pbgrid.compute_force",
+    "F_osmotic": "F_osmotic solved at the sample",
+    "x_center": "x_center solved at the sample",
+    "error_estimate": "error estimate of the sample's solve",
+    "seconds": "wall time of the sample's solve",
+    "F_total_table": "F_total interpolated from the table at the sample",
+    "F_osmotic_table": "F_osmotic interpolated from the table at the sample",
+    "x_center_table": "x_center interpolated from the table at the sample",
+    "F_total_error": "relative interpolation error of F_total, table / solved - 1",
+    "x_center_error": "interpolation error of x_center over the plate length",
+    "status": "status of the sample's solve",
+}
+
+
+def _describe(ds) -> None:
+    for name in PARAMETERS:
+        key = f"validation_{name}"
+        if key in ds:
+            ds[key].attrs = {"long_name": f"{name} of the validation sample", "units":
+                             "degree" if name == "angle" else "1"}
+    for name, text in _LONG_NAMES.items():
+        ds[f"validation_{name}"].attrs = {"long_name": text, "units": "s" if name == "seconds"
+                                          else "1"}
+    ds["validation_status"].attrs.update(
+        flag_values=np.array(list(STATUS.values()), dtype=np.int8),
+        flag_meanings=" ".join(STATUS))
+
+
+def validation_summary(source) -> dict:
+    """The distribution of a table's stored validation errors.
+
+    Parameters
+    ----------
+    source : str, Path or xarray.Dataset
+        A table file or its open Dataset.
+
+    Returns
+    -------
+    dict
+        ``samples``, ``solved`` (samples whose solve succeeded), ``floor``,
+        ``above_floor``, ``F_total`` (``median``, ``p90``, ``max`` of |relative error|
+        over the samples above the floor, and ``max_below_floor``, the largest absolute
+        error of the others), ``x_center`` (``median``, ``max`` of |error| / length),
+        ``targets`` and ``met``; ``{"samples": 0}`` for a table never validated.
+    """
+    ds = open_table(source) if not hasattr(source, "data_vars") else source
+    if "validation_F_total" not in ds:
+        return {"samples": 0}
+    solved = np.asarray(ds["validation_F_total"].values, dtype=float)
+    table = np.asarray(ds["validation_F_total_table"].values, dtype=float)
+    status = np.asarray(ds["validation_status"].values)
+    floor = float(ds.attrs.get("validation_floor", ds.attrs.get("atol", 0.0)))
+    ok = np.isfinite(solved) & np.isfinite(table) & (status != STATUS["failed"])
+    above = ok & (np.abs(solved) > floor)
+    rel = np.abs(table[above] / solved[above] - 1.0)
+    below = ok & ~above
+    xerr = np.abs(np.asarray(ds["validation_x_center_error"].values, dtype=float)[ok])
+
+    def stat(values, fn):
+        return float(fn(values)) if values.size else float("nan")
+
+    summary = {
+        "samples": int(solved.size), "solved": int(np.count_nonzero(ok)), "floor": floor,
+        "above_floor": int(np.count_nonzero(above)),
+        "F_total": {"median": stat(rel, np.median),
+                    "p90": stat(rel, lambda v: np.percentile(v, 90)),
+                    "max": stat(rel, np.max),
+                    "max_below_floor": stat(np.abs(table[below] - solved[below]), np.max)},
+        "x_center": {"median": stat(xerr, np.median), "max": stat(xerr, np.max)},
+        "targets": dict(TARGETS),
+    }
+    F = summary["F_total"]
+    summary["met"] = bool(
+        summary["solved"] > 0
+        and (not rel.size or (F["max"] <= TARGETS["max_relative"]
+                              and F["median"] <= TARGETS["median_relative"]))
+        and (not below.any() or F["max_below_floor"] <= floor)
+        and summary["x_center"]["max"] <= TARGETS["x_center"])
+    return summary
+
+
+def format_validation(summary: dict) -> list[str]:
+    """Readable lines of a `validation_summary`, for ``table info`` and ``table validate``."""
+    if not summary.get("samples"):
+        return ["  validation     none (run 'pbgrid table validate FILE.nc')"]
+    F, x = summary["F_total"], summary["x_center"]
+    t = summary["targets"]
+
+    def pct(v):
+        return "n/a" if not math.isfinite(v) else f"{100 * v:.3g} %"
+
+    lines = [
+        f"  validation     {summary['samples']} off-node samples, {summary['solved']} solved, "
+        f"{summary['above_floor']} above the floor {summary['floor']:g}",
+        f"  F_total error  median {pct(F['median'])}, 90th percentile {pct(F['p90'])}, "
+        f"max {pct(F['max'])} (targets: median {pct(t['median_relative'])}, "
+        f"max {pct(t['max_relative'])})",
+        f"  x_center error median {pct(x['median'])}, max {pct(x['max'])} of the plate length "
+        f"(target {pct(t['x_center'])})",
+    ]
+    if summary["solved"] > summary["above_floor"]:
+        lines.append(f"  below floor    largest absolute error {F['max_below_floor']:.3g}")
+    lines.append(f"  targets        {'met' if summary['met'] else 'NOT met'}")
+    return lines

@@ -1,0 +1,150 @@
+"""Table validation: off-node samples stored in the file, their summary, real solves."""
+
+import math
+
+import numpy as np
+import pytest
+
+import pbgrid
+from pbgrid.interpolate import load_table
+from pbgrid.table import validate as VAL
+from pbgrid.table.schema import open_table
+
+from tablefile import write_table
+
+AXES = {"length": np.array([2.0, 4.0, 8.0]), "gap": np.array([0.5, 1.0, 2.0, 4.0]),
+        "angle": np.array([0.0, 45.0]), "potential": np.array([2.0, 4.0])}
+
+
+def exact_force(length, gap, angle, potential):
+    """A force the default rule reproduces exactly: log F linear in log L and in the gap,
+    log-linear in the angle and linear in log u0."""
+    return 3.0 * length * np.exp(-gap + 0.01 * angle) * potential ** 2
+
+
+@pytest.fixture
+def fake_solver(monkeypatch):
+    """compute_entry replaced by `exact_force`, perturbed by 2 % where angle > 30."""
+    from pbgrid.table import entry
+
+    def compute_entry(pair, surface, options):
+        F = exact_force(pair.length, pair.gap, pair.angle, surface.value)
+        F *= 1.02 if pair.angle > 30 else 1.0
+        return {"F_total": F, "F_osmotic": 0.9 * F, "F_maxwell": 0.1 * F,
+                "x_center": 0.5 * pair.length, "moment": 0.0, "error_estimate": 1e-6 * F,
+                "seconds": 0.01, "unknowns": 1, "status": 1, "message": None}
+
+    monkeypatch.setattr(entry, "compute_entry", compute_entry)
+
+
+def small_table(path):
+    grids = np.meshgrid(*AXES.values(), indexing="ij")
+    F = exact_force(*grids)
+    L = grids[0]
+    return write_table(path, AXES, {"F_total": F, "F_maxwell": 0.1 * F, "x_center": 0.5 * L},
+                       fixed={"thickness": 0.0}, attrs={"atol": 1e-3})
+
+
+def test_default_samples():
+    assert VAL.default_samples(100) == VAL.MIN_SAMPLES
+    assert VAL.default_samples(10_000) == 300
+    assert VAL.default_samples(10 ** 7) == VAL.MAX_SAMPLES
+
+
+def test_samples_lie_between_nodes_uniformly_in_the_coordinate():
+    from pbgrid.interpolate import ForceTable
+
+    axes = {"length": np.array([2.0, 8.0, 32.0]), "gap": np.array([0.1, 10.0])}
+    F = np.ones((3, 2))
+    table = ForceTable(axes, {"F_total": F, "F_maxwell": 0 * F, "x_center": F},
+                       "potential", fixed={"angle": 0.0, "potential": 1.0, "thickness": 0.0})
+    points = VAL.sample_points(table, 4000, seed=1)
+    # Length is log: each cell gets half of the samples, uniform in log length.
+    u = np.log(points["length"] / 2.0) / np.log(4.0)
+    assert np.histogram(u, bins=4, range=(0, 2))[0] == pytest.approx([1000] * 4, rel=0.1)
+    assert np.all((points["gap"] >= 0.1) & (points["gap"] <= 10.0))
+    assert np.all(points["angle"] == 0.0) and np.all(points["potential"] == 1.0)
+    again = VAL.sample_points(table, 4000, seed=1)
+    assert all(np.array_equal(points[k], again[k]) for k in points)
+
+
+def test_validation_is_stored_in_the_file(tmp_path, fake_solver):
+    path = small_table(tmp_path / "t.nc")
+    before = open_table(path)
+    report = VAL.validate_table(path, samples=40, seed=3, workers=1)
+    ds = open_table(path)
+    assert ds.sizes["sample"] == 40
+    # The entries are untouched, the rule and the validation are added.
+    for name in ("F_total", "x_center", "status"):
+        np.testing.assert_array_equal(ds[name].values, before[name].values)
+    assert ds.attrs["interpolation_axes"] == "length gap angle potential"
+    assert ds.attrs["validation_samples"] == 40 and ds.attrs["validation_seed"] == 3
+    solved = ds["validation_F_total"].values
+    looked = ds["validation_F_total_table"].values
+    # The lookup of the same points, and the fake solver's 2 % where angle > 30.
+    want = exact_force(ds["validation_length"].values, ds["validation_gap"].values,
+                       ds["validation_angle"].values, ds["validation_potential"].values)
+    np.testing.assert_allclose(looked, load_table(path).force(
+        length=ds["validation_length"].values, gap=ds["validation_gap"].values,
+        angle=ds["validation_angle"].values, potential=ds["validation_potential"].values).total)
+    inclined = ds["validation_angle"].values > 30
+    np.testing.assert_allclose(solved, want * np.where(inclined, 1.02, 1.0), rtol=1e-12)
+    np.testing.assert_allclose(ds["validation_F_total_error"].values, looked / solved - 1)
+    summary = report.summary
+    assert repr(summary) == repr(VAL.validation_summary(path))  # (NaN != NaN)
+    assert summary["samples"] == summary["solved"] == 40
+    assert inclined.any() and not summary["met"]
+    # (asinh(F / atol) is log F only to ~(atol / 2F)^2 near the smallest forces)
+    assert summary["F_total"]["max"] == pytest.approx(1 - 1 / 1.02, rel=1e-6)
+    assert "validated" in str(report) and "F_total error  median" in str(report)
+    # Validating again replaces the samples.
+    VAL.validate_table(path, samples=12, seed=4, workers=1)
+    assert open_table(path).sizes["sample"] == 12
+
+
+def test_summary_targets(tmp_path):
+    path = small_table(tmp_path / "t.nc")
+    assert VAL.validation_summary(path) == {"samples": 0}
+    assert "none" in VAL.format_validation({"samples": 0})[0]
+    ds = open_table(path)
+    errors = np.array([1e-4, -2e-4, 5e-4, 3e-3, 2e-4])
+    solved = np.array([10.0, 5.0, 1.0, 1e-4, 2.0])  # the fourth is below the floor 1e-3
+    ds = ds.assign({
+        "validation_F_total": ("sample", solved),
+        "validation_F_total_table": ("sample", solved * (1 + errors)),
+        "validation_status": ("sample", np.ones(5, dtype=np.int8)),
+        "validation_x_center_error": ("sample", np.array([1e-3, 0, 0, 0, -2e-3]))})
+    ds.attrs["validation_floor"] = 1e-3
+    s = VAL.validation_summary(ds)
+    assert s["above_floor"] == 4 and s["F_total"]["max"] == pytest.approx(5e-4)
+    assert s["F_total"]["median"] == pytest.approx(2e-4)
+    assert s["F_total"]["max_below_floor"] == pytest.approx(3e-7)
+    assert s["x_center"]["max"] == pytest.approx(2e-3) and s["met"]
+    ds["validation_F_total_table"].values[0] = 10.0 * 1.02
+    assert not VAL.validation_summary(ds)["met"]
+
+
+@pytest.mark.slow
+def test_validation_with_real_solves(tmp_path):
+    """A 2 x 3 table of compute_force entries, validated by compute_force off the nodes:
+    errors below the 1 % target wherever the ladder's own estimates are small."""
+    from pbgrid.table.build import build_table
+    from pbgrid.table.spec import parse_spec
+
+    spec = parse_spec('surface = "potential"\nthickness = 0.0\n[axes]\nlength = [2.0, 3.0]\n'
+                      'gap = [1.0, 1.5, 2.0]\nangle = [0.0]\npotential = [2.0]\n'
+                      '[solver]\naccuracy = 1e-3\n', "tiny.toml")
+    out = tmp_path / "tiny.nc"
+    build_table(spec, out, workers=1)
+    report = VAL.validate_table(out, samples=3, seed=0, workers=1)
+    s = report.summary
+    assert s["solved"] == 3
+    assert s["F_total"]["max"] < 0.01, report
+    assert s["x_center"]["max"] < 1e-6  # parallel plates: the centre, exactly
+    ds = open_table(out)
+    for i in range(3):
+        f = pbgrid.compute_force(pbgrid.PlatePair(float(ds["validation_length"][i]),
+                                                  float(ds["validation_gap"][i])),
+                                 pbgrid.ConstantPotential(2.0), accuracy=1e-3)
+        assert float(ds["validation_F_total"][i]) == f.total
+        assert math.isfinite(float(ds["validation_F_total_table"][i]))
