@@ -38,6 +38,11 @@ SWEEPS = {
               [float(v) for v in np.linspace(0.0, 180.0, 25)], {"gap": [0.3, 3.0]}),
     "potential": ({"length": 10.0, "gap": 1.0}, "potential",
                   [float(v) for v in np.linspace(1.0, 8.0, 15)], {"angle": [0.0, 45.0]}),
+    "angle_small": ({"gap": 1.0, "potential": 4.0}, "angle",
+                    [0.0, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0,
+                     25.0, 30.0, 37.5, 45.0], {"length": [2.0, 10.0, 50.0]}),
+    "length_far": ({"gap": 1.0, "potential": 4.0}, "length", [50.0, 70.0, 100.0],
+                   {"angle": [0.0, 5.0, 30.0]}),
     "gap_far": ({"length": 10.0, "potential": 4.0}, "gap", [10.0, 11.0, 12.0, 14.0],
                 {"angle": [0.0, 45.0], "length": [2.0, 10.0]}),
 }
@@ -45,7 +50,6 @@ SWEEPS = {
 
 def _cases(name):
     fixed, axis, values, extra = SWEEPS[name]
-    (key, options), = extra.items() if len(extra) == 1 else [next(iter(extra.items()))]
     grids = [dict(fixed)]
     for k, opts in extra.items():
         grids = [dict(g, **{k: v}) for g in grids for v in opts]
@@ -80,6 +84,78 @@ def solve(out: Path, names, accuracy: float) -> None:
                   flush=True)
 
 
+def _lines(name, results):
+    """The sweep's solved lines: (fixed parameters, swept values, results per value)."""
+    fixed, axis, values, extra = SWEEPS[name]
+    lines = {}
+    for case in _cases(name):
+        r = results.get(_key(case))
+        if r is None:
+            continue
+        rest = tuple(sorted((k, v) for k, v in case.items() if k != axis))
+        lines.setdefault(rest, []).append((case[axis], r))
+    return axis, lines
+
+
+def rule_errors(axis, x, F, Fm, xc, lengths, transform, order, scale, step):
+    """Errors at the points left out when every `step`-th point is a node."""
+    from pbgrid.interpolate import ForceTable, InterpolationRule
+
+    nodes = np.arange(0, len(x), step)
+    others = np.setdiff1d(np.arange(len(x)), nodes)
+    if nodes[-1] != len(x) - 1 or others.size == 0:
+        return None
+    fixed = {"length": 10.0, "gap": 1.0, "angle": 0.0, "potential": 4.0, "thickness": 0.0}
+    fixed.pop(axis)
+    data = {"F_total": F[nodes], "F_maxwell": Fm[nodes], "x_center": xc[nodes]}
+    if axis != "length":
+        fixed["length"] = float(lengths[0])
+    rule = InterpolationRule((axis,), (transform,), (order,), force_scale=scale)
+    table = ForceTable({axis: x[nodes]}, data, "potential", fixed=fixed, rule=rule)
+    got = table.force(**{axis: x[others]}, **{k: v for k, v in fixed.items()})
+    rel = np.abs(got.total / F[others] - 1.0)
+    xerr = np.abs(got.x_center - xc[others]) / lengths[others]
+    share = np.abs(got.maxwell / got.total - Fm[others] / F[others])
+    return nodes.size, float(np.max(rel)), float(np.median(rel)), float(np.max(xerr)), \
+        float(np.max(share))
+
+
+RULES = [(t, o, s) for t in ("linear", "log", "reciprocal") for o in (1, 3)
+         for s in (1e-8, 1e8)]
+
+
+def analyse(path: Path, names) -> None:
+    results = json.loads(path.read_text())
+    for name in names:
+        axis, lines = _lines(name, results)
+        for rest, points in lines.items():
+            points.sort()
+            x = np.array([p[0] for p in points])
+            F = np.array([p[1]["F_total"] for p in points])
+            Fo = np.array([p[1]["F_osmotic"] for p in points])
+            xc = np.array([p[1]["x_center"] for p in points])
+            est = np.array([p[1]["error_estimate"] for p in points]) / F
+            lengths = x if axis == "length" else np.full(x.size, dict(rest)["length"])
+            print(f"\n== {name}: {axis} from {x[0]:g} to {x[-1]:g} ({x.size} solves), "
+                  + ", ".join(f"{k} {v:g}" for k, v in rest)
+                  + f"; solve error estimate max {est.max():.1e}")
+            print(f"{'coordinate':<11}{'order':>5} {'value':<7}{'nodes':>6}"
+                  f"{'max rel':>10}{'median':>10}{'x_c/L':>10}{'share':>10}")
+            steps = [k for k in range(2, x.size) if (x.size - 1) % k == 0]
+            for transform, order, scale in RULES:
+                if transform != "linear" and x[0] <= 0:
+                    continue
+                for step in steps:
+                    r = rule_errors(axis, x, F, F - Fo, xc, lengths, transform, order,
+                                    scale, step)
+                    if r is None:
+                        continue
+                    n, mx, med, xe, sh = r
+                    value = "log F" if scale < 1 else "F"
+                    print(f"{transform:<11}{order:>5} {value:<7}{n:>6}{mx:>10.2e}{med:>10.2e}"
+                          f"{xe:>10.2e}{sh:>10.2e}")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -87,9 +163,14 @@ def main(argv=None) -> int:
     s.add_argument("--out", type=Path, required=True)
     s.add_argument("--sweeps", nargs="+", default=list(SWEEPS), choices=list(SWEEPS))
     s.add_argument("--accuracy", type=float, default=1e-3)
+    a = sub.add_parser("analyse")
+    a.add_argument("results", type=Path)
+    a.add_argument("--sweeps", nargs="+", default=list(SWEEPS), choices=list(SWEEPS))
     args = parser.parse_args(argv)
     if args.command == "solve":
         solve(args.out, args.sweeps, args.accuracy)
+    else:
+        analyse(args.results, args.sweeps)
     return 0
 
 

@@ -85,16 +85,17 @@ def test_exact_at_nodes(axes):
     assert np.all(got.status == K.OK)
 
 
-def coordinate(x, kind):
-    return {"linear": lambda: x, "log": lambda: np.log(x), "reciprocal": lambda: 1 / x}[kind]()
+def coordinate(x, kind, scale=1.0):
+    return {"linear": lambda: x, "log": lambda: np.log(x), "reciprocal": lambda: 1 / x,
+            "asinh": lambda: np.arcsinh(x / scale)}[kind]()
 
 
 def quadratic_table(axes, rule, rng, quadratic):
     """Data whose three quantities are sums of products of (at most) quadratics in the
     interpolation coordinates, a polynomial each rule must reproduce everywhere."""
     X = {}
-    for name, kind in zip(axes, rule.transforms):
-        X[name] = coordinate(axes[name], kind)
+    for name, kind, width in zip(axes, rule.transforms, rule.scales):
+        X[name] = coordinate(axes[name], kind, width)
     # Coefficients on the scale of each coordinate, so that sinh(q0) stays finite.
     size = np.array([np.abs(Xk).max() for Xk in X.values()])
     coef = rng.uniform(-0.5, 0.5, size=(3, len(axes), 3)) / size[None, :, None] ** np.arange(3)
@@ -117,8 +118,8 @@ def quadratic_table(axes, rule, rng, quadratic):
 
     def exact(points):
         Xp = []
-        for name, kind in zip(axes, rule.transforms):
-            Xp.append(coordinate(points[name], kind))
+        for name, kind, width in zip(axes, rule.transforms, rule.scales):
+            Xp.append(coordinate(points[name], kind, width))
         F = scale * np.sinh(5.0 + quantity(0, Xp))
         return F, quantity(1, Xp) * F, quantity(2, Xp) * points["length"]
 
@@ -130,8 +131,8 @@ def quadratic_table(axes, rule, rng, quadratic):
                                               ((3, 1, 3, 1), (1, 0, 1, 0))])
 def test_exact_on_data_polynomial_in_the_interpolation_variables(orders, quadratic):
     rng = np.random.default_rng(1)
-    rule = InterpolationRule(tuple(AXES), ("log", "linear", "linear", "reciprocal"),
-                             orders, force_scale=1e-3)
+    rule = InterpolationRule(tuple(AXES), ("log", "linear", "asinh", "reciprocal"),
+                             orders, scales=(1.0, 1.0, 3.0, 1.0), force_scale=1e-3)
     data, exact = quadratic_table(AXES, rule, rng, quadratic)
     t = table(AXES, data, rule)
     points = random_points(AXES, 200, rng)
@@ -380,8 +381,9 @@ def test_load_table_round_trip(tmp_path):
 
 
 def test_rule_attributes_round_trip():
-    rule = InterpolationRule(tuple(AXES), ("log", "linear", "linear", "reciprocal"),
-                             (3, 3, 1, 1), force_scale=1e-4, decay_rate=0.9)
+    rule = InterpolationRule(tuple(AXES), ("log", "linear", "asinh", "reciprocal"),
+                             (3, 3, 1, 1), scales=(1.0, 1.0, 2.5, 1.0), force_scale=1e-4,
+                             decay_rate=0.9)
     assert InterpolationRule.from_attributes(rule.attributes(), tuple(AXES)) == rule
     with pytest.raises(ValueError, match="do not match"):
         InterpolationRule.from_attributes(rule.attributes(), ("gap", "length"))

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import pbgrid
-from pbgrid.interpolate import load_table
+from pbgrid.interpolate import DEFAULT_SCALES, load_table
 from pbgrid.table import validate as VAL
 from pbgrid.table.schema import open_table
 
@@ -18,8 +18,9 @@ AXES = {"length": np.array([2.0, 4.0, 8.0]), "gap": np.array([0.5, 1.0, 2.0, 4.0
 
 def exact_force(length, gap, angle, potential):
     """A force the default rule reproduces exactly: log F linear in log L and in the gap,
-    log-linear in the angle and linear in log u0."""
-    return 3.0 * length * np.exp(-gap + 0.01 * angle) * potential ** 2
+    log-linear in the angle's coordinate and linear in log u0."""
+    X = np.arcsinh(np.asarray(angle) / DEFAULT_SCALES["angle"])
+    return 3.0 * length * np.exp(-gap + 0.1 * X) * potential ** 2
 
 
 @pytest.fixture

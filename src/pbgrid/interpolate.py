@@ -34,8 +34,9 @@ __all__ = ["load_table", "ForceTable", "TableForce", "InterpolationRule", "Looku
 
 POLICIES = ("raise", "clip", "nan", "extrapolate")
 _POLICY_CODES = {"raise": K.RAISE, "clip": K.CLIP, "nan": K.NAN, "extrapolate": K.EXTRAPOLATE}
-TRANSFORMS = ("linear", "log", "reciprocal")
-_TRANSFORM_CODES = {"linear": K.LINEAR, "log": K.LOG, "reciprocal": K.RECIPROCAL}
+TRANSFORMS = ("linear", "log", "reciprocal", "asinh")
+_TRANSFORM_CODES = {"linear": K.LINEAR, "log": K.LOG, "reciprocal": K.RECIPROCAL,
+                    "asinh": K.ASINH}
 SURFACES = ("potential", "charge")
 # Parameter names in the kernel's order; index 3 is the table's surface ("potential" or
 # "charge").
@@ -50,8 +51,12 @@ DEFAULT_DECAY_RATE = 1.0
 # below any force a table resolves (n0 kT lambda_D per unit depth).
 DEFAULT_FORCE_SCALE = 1e-8
 # The coordinate and order of each axis unless the file says otherwise (docs/lookup.md).
-DEFAULT_TRANSFORMS = {"length": "log", "gap": "linear", "angle": "linear", "potential": "log",
+DEFAULT_TRANSFORMS = {"length": "log", "gap": "linear", "angle": "asinh", "potential": "log",
                       "charge": "log", "thickness": "linear"}
+# The scale of an asinh coordinate: near-parallel plates lose force over an angle ~ 1/L
+# radians, so the angle is interpolated in asinh(angle / 2 degrees), linear below a few
+# degrees and logarithmic above (docs/lookup.md, measured with tables/node_study.py).
+DEFAULT_SCALES = {"angle": 2.0}
 DEFAULT_ORDERS = {"length": 3, "gap": 3, "angle": 3, "potential": 3, "charge": 3,
                   "thickness": 1}
 
@@ -102,9 +107,12 @@ class InterpolationRule:
     axes : tuple of str
         The table's dimensions, in file order.
     transforms : tuple of str
-        Per axis "linear" (X = x), "log" (X = ln x) or "reciprocal" (X = 1/x).
+        Per axis "linear" (X = x), "log" (X = ln x), "reciprocal" (X = 1/x) or "asinh"
+        (X = asinh(x / scale)).
     orders : tuple of int
         Per axis 1 (linear) or 3 (cubic Hermite, three-point slopes).
+    scales : tuple of float
+        Per axis the scale of an "asinh" coordinate (> 0; ignored by the others).
     force_scale : float
         a in the interpolated quantity asinh(F_total / a), > 0.
     decay_rate : float
@@ -115,11 +123,15 @@ class InterpolationRule:
     axes: tuple[str, ...]
     transforms: tuple[str, ...]
     orders: tuple[int, ...]
+    scales: tuple[float, ...] | None = None
     force_scale: float = DEFAULT_FORCE_SCALE
     decay_rate: float = DEFAULT_DECAY_RATE
 
     def __post_init__(self):
-        if not len(self.axes) == len(self.transforms) == len(self.orders):
+        if self.scales is None:
+            object.__setattr__(self, "scales", (1.0,) * len(self.axes))
+        object.__setattr__(self, "scales", tuple(float(v) for v in self.scales))
+        if not len(self.axes) == len(self.transforms) == len(self.orders) == len(self.scales):
             raise ValueError(f"interpolation rule: {len(self.axes)} axes {self.axes} but "
                              f"{len(self.transforms)} transforms and {len(self.orders)} orders")
         for axis, kind, order in zip(self.axes, self.transforms, self.orders):
@@ -129,6 +141,10 @@ class InterpolationRule:
             if order not in (1, 3):
                 raise ValueError(f"interpolation order {order!r} of axis {axis!r} must be 1 "
                                  "(linear) or 3 (cubic Hermite)")
+        for axis, scale in zip(self.axes, self.scales):
+            if not (math.isfinite(scale) and scale > 0):
+                raise ValueError(f"interpolation scale {scale!r} of axis {axis!r} must be a "
+                                 "finite number > 0")
         for name in ("force_scale", "decay_rate"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
@@ -141,12 +157,14 @@ class InterpolationRule:
             "interpolation_axes": " ".join(self.axes),
             "interpolation_transforms": " ".join(self.transforms),
             "interpolation_orders": np.asarray(self.orders, dtype=np.int32),
+            "interpolation_coordinate_scales": np.asarray(self.scales, dtype=np.float64),
             "interpolation_quantities": "; ".join(QUANTITIES),
             "interpolation_force_scale": float(self.force_scale),
             "interpolation_decay_rate": float(self.decay_rate),
             "interpolation_method": (
                 "tensor product over the axes of 1D weights in the coordinate X of each "
-                "axis (linear: x, log: ln x, reciprocal: 1/x); order 1: linear on the cell; "
+                "axis (linear: x, log: ln x, reciprocal: 1/x, asinh: asinh(x / scale) with "
+                "the axis' coordinate scale); order 1: linear on the cell; "
                 "order 3: cubic Hermite on the cell with nodal slopes from the quadratic "
                 "through nodes k-1, k, k+1 (the three end nodes at the ends); outputs "
                 "F_total = force_scale sinh(q0), F_maxwell = q1 F_total, F_osmotic = "
@@ -170,6 +188,8 @@ class InterpolationRule:
         return cls(axes=named,
                    transforms=tuple(str(attrs["interpolation_transforms"]).split()),
                    orders=tuple(int(v) for v in np.atleast_1d(attrs["interpolation_orders"])),
+                   scales=tuple(float(v) for v in
+                                np.atleast_1d(attrs["interpolation_coordinate_scales"])),
                    force_scale=float(attrs["interpolation_force_scale"]),
                    decay_rate=float(attrs["interpolation_decay_rate"]))
 
@@ -198,6 +218,7 @@ def default_rule(axes, atol: float = 0.0) -> InterpolationRule:
                          f"{', '.join(DEFAULT_TRANSFORMS)}")
     return InterpolationRule(axes=axes, transforms=tuple(DEFAULT_TRANSFORMS[a] for a in axes),
                              orders=tuple(DEFAULT_ORDERS[a] for a in axes),
+                             scales=tuple(DEFAULT_SCALES.get(a, 1.0) for a in axes),
                              force_scale=atol if atol > 0 else DEFAULT_FORCE_SCALE)
 
 
@@ -274,17 +295,19 @@ class ForceTable:
         for k, d in enumerate(dims):
             n = self.axes[d].size
             kind = _TRANSFORM_CODES[self.rule.transforms[k]]
-            if kind != K.LINEAR and self.axes[d][0] <= 0:
+            if kind in (K.LOG, K.RECIPROCAL) and self.axes[d][0] <= 0:
                 raise ValueError(f"axis {d!r} starts at {self.axes[d][0]:g}: a "
                                  f"{self.rule.transforms[k]} coordinate needs values > 0")
             # The kernel's own transform, so that a query at a node lands on it exactly.
-            X = np.array([K.transform(float(x), kind) for x in self.axes[d]])
+            X = np.array([K.transform(float(x), kind, self.rule.scales[k])
+                          for x in self.axes[d]])
             coords[start:start + n] = X
             slopes[start:start + n] = K.slope_weights(X)
             axes[k] = (start, n, kind, self.rule.orders[k], strides[k],
                        pstrides.get(d, 0), names.index(d))
             start += n
-        constants = np.full(K.NCONST, np.nan)
+        constants = np.full(K.SCALES + len(dims), np.nan)
+        constants[K.SCALES:] = self.rule.scales
         constants[K.FORCE_SCALE] = self.rule.force_scale
         constants[K.DECAY_RATE] = self.rule.decay_rate
         for p, name in enumerate(names):

@@ -16,7 +16,7 @@ from scipy.integrate import quad
 from . import lookup as K
 
 
-def _weights(x, nodes, X, kind, order):
+def _weights(x, nodes, X, kind, scale, order):
     """Dense weights over the axis' nodes of the 1D interpolant at x."""
     n = nodes.size
     w = np.zeros(n)
@@ -24,7 +24,8 @@ def _weights(x, nodes, X, kind, order):
         w[0] = 1.0
         return w
     i = min(int(np.searchsorted(nodes, x, side="right")) - 1, n - 2)
-    xq = float(K.transform(x, kind))
+    xq = {K.LINEAR: x, K.LOG: np.log(x), K.RECIPROCAL: 1 / x,
+          K.ASINH: np.arcsinh(x / scale)}[int(kind)]
     t = (xq - X[i]) / (X[i + 1] - X[i])
     if order == 1 or n == 2:
         w[i], w[i + 1] = 1.0 - t, t
@@ -50,10 +51,10 @@ def _weights(x, nodes, X, kind, order):
 def _interpolate(arrays, xe, pressure=False):
     nodes, coords, slopes, axes, constants, values, pvalues = arrays
     vectors, shape, pshape = [], [], []
-    for row in axes:
+    for d, row in enumerate(axes):
         start, n, kind, order, stride, pstride, param = (int(v) for v in row)
         sl = slice(start, start + n)
-        w = _weights(xe[param], nodes[sl], coords[sl], kind, order)
+        w = _weights(xe[param], nodes[sl], coords[sl], kind, constants[K.SCALES + d], order)
         if pressure and pstride == 0:
             continue
         vectors.append(w)

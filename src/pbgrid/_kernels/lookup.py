@@ -33,18 +33,20 @@ NPARAM = 5
 F_TOTAL, F_OSMOTIC, F_MAXWELL, X_CENTER, MOMENT = 0, 1, 2, 3, 4
 NOUT = 5
 NQUANT = 3
-# Coordinate transforms.
-LINEAR, LOG, RECIPROCAL = 0, 1, 2
+# Coordinate transforms: X = x, ln x, 1/x, asinh(x / scale) (linear below the scale,
+# logarithmic above it).
+LINEAR, LOG, RECIPROCAL, ASINH = 0, 1, 2, 3
 # Columns of the integer `axes` array, one row per dimension: where its nodes start in
 # `nodes`/`coords`/`slopes`, how many, the transform, the order (1 or 3), the stride of
 # the dimension in `values` (rows) and in `pressure`, and the parameter it holds.
 START, SIZE, TRANSFORM, ORDER, STRIDE, PSTRIDE, PARAM = 0, 1, 2, 3, 4, 5, 6
 AXIS_COLUMNS = 7
 # Entries of the float `constants` array: the force scale of q0, the decay rate of the
-# force beyond the largest gap (per Debye length), then the five parameters' fixed values
-# (NaN for a dimension, or for a parameter the table does not constrain).
+# force beyond the largest gap (per Debye length), the five parameters' fixed values (NaN
+# for a dimension, or for a parameter the table does not constrain), then one coordinate
+# scale per dimension (used by ASINH).
 FORCE_SCALE, DECAY_RATE, FIXED = 0, 1, 2
-NCONST = FIXED + NPARAM
+SCALES = FIXED + NPARAM
 # Out-of-range policies, one per parameter.
 RAISE, CLIP, NAN, EXTRAPOLATE = 0, 1, 2, 3
 # Status codes, larger is worse; the outputs are usable below OUT_OF_RANGE and NaN from it.
@@ -58,12 +60,14 @@ _SERIES = 1e-3
 
 
 @njit
-def transform(x, kind):
+def transform(x, kind, scale):
     """The interpolation coordinate X of a parameter value x."""
     if kind == LOG:
         return math.log(x)
     if kind == RECIPROCAL:
         return 1.0 / x
+    if kind == ASINH:
+        return math.asinh(x / scale)
     return x
 
 
@@ -93,7 +97,7 @@ def _put(w, j, a):
 
 
 @njit
-def stencil(nodes, coords, slopes, start, n, kind, order, x):
+def stencil(nodes, coords, slopes, start, n, kind, scale, order, x):
     """First node, node count and the four weights of the 1D interpolant at x.
 
     Linear: weights 1 - t and t on the cell, t = (X - X_i) / (X_i+1 - X_i). Cubic
@@ -106,7 +110,7 @@ def stencil(nodes, coords, slopes, start, n, kind, order, x):
     i = _interval(nodes, start, n, x)
     X0 = coords[start + i]
     H = coords[start + i + 1] - X0
-    t = (transform(x, kind) - X0) / H
+    t = (transform(x, kind, scale) - X0) / H
     if order == 1 or n == 2:
         return i, 2, (1.0 - t, t, 0.0, 0.0)
     count = 4 if n >= 4 else 3
@@ -151,13 +155,13 @@ def slope_weights(X) -> np.ndarray:
 
 
 @njit
-def _dimension(d, axes, nodes, coords, slopes, xe, pressure):
+def _dimension(d, axes, nodes, coords, slopes, constants, xe, pressure):
     """Stencil of dimension d (padded dimensions: one node of weight one, stride 0)."""
     if d >= axes.shape[0]:
         return 0, 1, (1.0, 0.0, 0.0, 0.0), 0
     n = axes[d, SIZE]
     first, count, w = stencil(nodes, coords, slopes, axes[d, START], n, axes[d, TRANSFORM],
-                              axes[d, ORDER], xe[axes[d, PARAM]])
+                              constants[SCALES + d], axes[d, ORDER], xe[axes[d, PARAM]])
     stride = axes[d, PSTRIDE] if pressure else axes[d, STRIDE]
     if pressure and stride == 0:
         # The pressure does not depend on this parameter: one node, weight one.
@@ -166,13 +170,13 @@ def _dimension(d, axes, nodes, coords, slopes, xe, pressure):
 
 
 @njit
-def _sum(values, column, axes, nodes, coords, slopes, xe, pressure):
+def _sum(values, column, axes, nodes, coords, slopes, constants, xe, pressure):
     """Tensor-product interpolation of values[:, column] (up to five dimensions)."""
-    f0, c0, w0, s0 = _dimension(0, axes, nodes, coords, slopes, xe, pressure)
-    f1, c1, w1, s1 = _dimension(1, axes, nodes, coords, slopes, xe, pressure)
-    f2, c2, w2, s2 = _dimension(2, axes, nodes, coords, slopes, xe, pressure)
-    f3, c3, w3, s3 = _dimension(3, axes, nodes, coords, slopes, xe, pressure)
-    f4, c4, w4, s4 = _dimension(4, axes, nodes, coords, slopes, xe, pressure)
+    f0, c0, w0, s0 = _dimension(0, axes, nodes, coords, slopes, constants, xe, pressure)
+    f1, c1, w1, s1 = _dimension(1, axes, nodes, coords, slopes, constants, xe, pressure)
+    f2, c2, w2, s2 = _dimension(2, axes, nodes, coords, slopes, constants, xe, pressure)
+    f3, c3, w3, s3 = _dimension(3, axes, nodes, coords, slopes, constants, xe, pressure)
+    f4, c4, w4, s4 = _dimension(4, axes, nodes, coords, slopes, constants, xe, pressure)
     acc = 0.0
     for j0 in range(c0):
         o0 = (f0 + j0) * s0
@@ -191,13 +195,13 @@ def _sum(values, column, axes, nodes, coords, slopes, xe, pressure):
 
 
 @njit
-def _sum3(values, axes, nodes, coords, slopes, xe):
+def _sum3(values, axes, nodes, coords, slopes, constants, xe):
     """`_sum` of the three quantities at once (one pass over the stencil)."""
-    f0, c0, w0, s0 = _dimension(0, axes, nodes, coords, slopes, xe, False)
-    f1, c1, w1, s1 = _dimension(1, axes, nodes, coords, slopes, xe, False)
-    f2, c2, w2, s2 = _dimension(2, axes, nodes, coords, slopes, xe, False)
-    f3, c3, w3, s3 = _dimension(3, axes, nodes, coords, slopes, xe, False)
-    f4, c4, w4, s4 = _dimension(4, axes, nodes, coords, slopes, xe, False)
+    f0, c0, w0, s0 = _dimension(0, axes, nodes, coords, slopes, constants, xe, False)
+    f1, c1, w1, s1 = _dimension(1, axes, nodes, coords, slopes, constants, xe, False)
+    f2, c2, w2, s2 = _dimension(2, axes, nodes, coords, slopes, constants, xe, False)
+    f3, c3, w3, s3 = _dimension(3, axes, nodes, coords, slopes, constants, xe, False)
+    f4, c4, w4, s4 = _dimension(4, axes, nodes, coords, slopes, constants, xe, False)
     a0 = 0.0
     a1 = 0.0
     a2 = 0.0
@@ -262,7 +266,8 @@ def _decay(q0, x0, x1, x2, x3, x4, dd, values, axes, nodes, coords, slopes, cons
         n = axes[d, SIZE]
         if axes[d, PARAM] == GAP and n >= 2:
             before = nodes[axes[d, START] + n - 2]
-            p0, _, _ = _sum3(values, axes, nodes, coords, slopes, (x0, before, x2, x3, x4))
+            p0, _, _ = _sum3(values, axes, nodes, coords, slopes, constants,
+                             (x0, before, x2, x3, x4))
             scale = constants[FORCE_SCALE]
             F_before = scale * math.sinh(p0)
             F_last = scale * math.sinh(q0)
@@ -353,7 +358,7 @@ def lookup(query, out, policy, nodes, coords, slopes, axes, constants, values, p
         _fill(out, np.nan)
         return status
     xe = (x0, x1, x2, x3, x4)
-    q0, q1, q2 = _sum3(values, axes, nodes, coords, slopes, xe)
+    q0, q1, q2 = _sum3(values, axes, nodes, coords, slopes, constants, xe)
     scale = constants[FORCE_SCALE]
     F = scale * math.sinh(q0)
     Fm = q1 * F
@@ -363,7 +368,7 @@ def lookup(query, out, policy, nodes, coords, slopes, axes, constants, values, p
         # whose local gap opens as D + 2 s sin(theta/2) and whose pressure decays from the
         # 1D pressure P(D) like exp(-(local gap - D)); it adds osmotic force only, and
         # the far end's share of the end corrections moves with the far end.
-        P = scale * math.sinh(_sum(pressure, 0, axes, nodes, coords, slopes, xe, True))
+        P = scale * math.sinh(_sum(pressure, 0, axes, nodes, coords, slopes, constants, xe, True))
         half = math.radians(x2) / 2.0
         ca = math.cos(half)
         beta = 2.0 * math.sin(half)

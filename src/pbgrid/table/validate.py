@@ -63,7 +63,9 @@ def sample_points(table, samples: int, seed: int) -> dict:
         cell = rng.integers(0, nodes.size - 1, samples)
         t = rng.uniform(0.0, 1.0, samples)
         Xs = X[cell] + t * (X[cell + 1] - X[cell])
-        x = {K.LINEAR: Xs, K.LOG: np.exp(Xs), K.RECIPROCAL: 1.0 / Xs}[int(kind)]
+        scale = table.arrays.constants[K.SCALES + k]
+        x = {K.LINEAR: Xs, K.LOG: np.exp(Xs), K.RECIPROCAL: 1.0 / Xs,
+             K.ASINH: scale * np.sinh(Xs)}[int(kind)]
         # Rounding in the back-transform must not step outside the cell's range.
         points[name] = np.clip(x, nodes[cell], nodes[cell + 1])
     for name, value in table.fixed.items():
