@@ -111,7 +111,7 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
     import pbgrid
     from pbgrid.settings import NUMERICS
 
-    from .executor import map_entries
+    from .executor import check_options, map_entries
 
     start = time.perf_counter()
     log = log or (lambda message: None)
@@ -119,6 +119,7 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
         spec = load_spec(spec)
     out = Path(out)
     _check_out(out)
+    check_options(workers=workers, scheduler=scheduler, cluster=cluster)  # before a journal
     header = {"spec": spec.fingerprint, "numerics_version": NUMERICS.version,
               "numerics": NUMERICS.fingerprint, "pbgrid_version": pbgrid.__version__}
     values = _empty(spec.shape)
@@ -136,13 +137,14 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
             attrs = _attributes(spec, values, book.entries, complete, len(reused))
             write_table(table_dataset(spec.axes, spec.fixed, values, attrs), out)
 
+        jobs = [spec.job(i) for i in todo]
+        results = map_entries(jobs, workers=workers, scheduler=scheduler, cluster=cluster,
+                              progress=progress, log=log)
         last = time.monotonic()
         try:
-            with _sigterm_as_interrupt():
-                jobs = [spec.job(i) for i in todo]
-                for position, record in map_entries(jobs, workers=workers,
-                                                    scheduler=scheduler, cluster=cluster,
-                                                    progress=progress, log=log):
+            # closing: an interrupt stops the workers at once, not when garbage collected.
+            with _sigterm_as_interrupt(), contextlib.closing(results):
+                for position, record in results:
                     index = todo[position]
                     book.append(index, record)
                     _store(values, index, record)

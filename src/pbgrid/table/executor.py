@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from .entry import expected_cost, failed_record, provenance, run_chunk
 from .errors import ExecutorError, TableInputError
 
-__all__ = ["map_entries", "default_workers"]
+__all__ = ["map_entries", "check_options", "default_workers"]
 
 # Entries per chunk: at most this many, and about this many chunks per worker thread, so
 # that a chunk stays short (journaling and load balance) but the number of tasks stays far
@@ -78,11 +78,12 @@ def map_entries(jobs, *, workers: int | None = None, scheduler: str | None = Non
     log : callable, optional
         Called with one-line messages (a worker died, a chunk was resubmitted).
 
-    Yields
-    ------
-    (int, dict)
+    Returns
+    -------
+    iterator of (int, dict)
         The job's position in ``jobs`` and its record (`entry.compute_entry`), in the
-        order the entries finish.
+        order the entries finish. The options are checked at the call; the workers
+        start when iteration starts and stop when it ends or the iterator is closed.
 
     Raises
     ------
@@ -93,9 +94,14 @@ def map_entries(jobs, *, workers: int | None = None, scheduler: str | None = Non
         a reason other than a dying worker.
     """
     jobs = list(jobs)
-    log = log or (lambda message: None)
-    workers = _check_options(workers, scheduler, cluster, chunk_size, max_in_flight,
-                             retries)
+    check_options(workers, scheduler, cluster, chunk_size, max_in_flight, retries)
+    # Checked now, run when iterated.
+    return _map(jobs, workers, scheduler, cluster, chunk_size, max_in_flight, retries,
+                progress, description, log or (lambda message: None))
+
+
+def _map(jobs, workers, scheduler, cluster, chunk_size, max_in_flight, retries, progress,
+         description, log):
     if not jobs:
         return
     order = sorted(range(len(jobs)), key=lambda i: -expected_cost(*jobs[i]))
@@ -163,7 +169,9 @@ def _reason(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
 
-def _check_options(workers, scheduler, cluster, chunk_size, max_in_flight, retries):
+def check_options(workers=None, scheduler=None, cluster=None, chunk_size=None,
+                  max_in_flight=None, retries=0) -> None:
+    """Raise `TableInputError` for executor options `map_entries` would refuse."""
     if scheduler is not None and cluster is not None:
         raise TableInputError(f"scheduler {scheduler!r} and cluster {cluster!r} exclude each "
                               "other: give one")
@@ -178,7 +186,6 @@ def _check_options(workers, scheduler, cluster, chunk_size, max_in_flight, retri
         if value is not None and (not isinstance(value, int) or isinstance(value, bool)
                                   or value < low):
             raise TableInputError(f"{name} = {value!r} must be an integer >= {low}")
-    return workers
 
 
 @contextlib.contextmanager

@@ -1,0 +1,372 @@
+"""Building tables: every entry equals a direct compute_force call, the same values with 1
+and 2 workers, interrupted builds resume, the file records its provenance; the commands.
+
+The entries are tiny (length 2, gaps 1-2, accuracy 1e-2, a 20000-node budget under which
+the inclined pairs do not fit and fail), so a build is dominated by starting its workers.
+"""
+
+import contextlib
+import json
+import shutil
+import subprocess
+import warnings
+
+import numpy as np
+import pytest
+
+import pbgrid
+from pbgrid.cli import main
+from pbgrid.settings import NUMERICS
+from pbgrid.table import open_table
+from pbgrid.table import executor as executor_module
+from pbgrid.table.build import build_table, journal_path
+from pbgrid.table.schema import REQUIRED_ATTRS, STATUS, VARIABLES
+from pbgrid.table.spec import parse_spec
+
+TINY = """\
+title = "tiny test table"
+surface = "potential"
+[axes]
+length = [2]
+gap = [1, 2]
+angle = [0, 30]
+potential = [1, 2]
+[solver]
+accuracy = 1e-2
+max_unknowns = 20000
+"""
+# What every build must reproduce exactly (seconds is a timing, not a result).
+COMPARED = ("F_total", "F_osmotic", "F_maxwell", "x_center", "moment", "error_estimate",
+            "unknowns", "status")
+
+
+def direct_values(spec) -> dict:
+    """The entries computed here with pbgrid.compute_force, one call each, classified as
+    the table documents: an exception is failed, a RuntimeWarning accuracy_not_met."""
+    out = {name: np.zeros(spec.shape, dtype=VARIABLES[name][0]) for name in COMPARED}
+    for i in range(spec.size):
+        p = spec.parameters(i)
+        pair = pbgrid.PlatePair(p["length"], p["gap"], p["angle"], p["thickness"])
+        surface = pbgrid.ConstantPotential(p["potential"])
+        where = np.unravel_index(i, spec.shape)
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                force = pbgrid.compute_force(pair, surface, accuracy=spec.accuracy,
+                                             atol=spec.atol, max_unknowns=spec.max_unknowns)
+        except ValueError:
+            for name in COMPARED[:-2]:
+                out[name][where] = np.nan
+            out["unknowns"][where] = 0
+            out["status"][where] = STATUS["failed"]
+            continue
+        for name, attr in (("F_total", "total"), ("F_osmotic", "osmotic"),
+                           ("F_maxwell", "maxwell"), ("x_center", "x_center"),
+                           ("moment", "moment"), ("error_estimate", "error_estimate"),
+                           ("unknowns", "unknowns")):
+            out[name][where] = getattr(force, attr)
+        missed = any(issubclass(w.category, RuntimeWarning) for w in caught)
+        out["status"][where] = STATUS["accuracy_not_met" if missed else "ok"]
+    return out
+
+
+def assert_same_entries(a, b):
+    for name in COMPARED:
+        np.testing.assert_array_equal(np.asarray(a[name]), np.asarray(b[name]), err_msg=name)
+
+
+@pytest.fixture(scope="module")
+def spec_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("spec") / "tiny.toml"
+    path.write_text(TINY)
+    return path
+
+
+@pytest.fixture(scope="module")
+def built(spec_file, tmp_path_factory):
+    """The tiny table built with two worker processes: (report, path, dataset)."""
+    out = tmp_path_factory.mktemp("built") / "tiny.nc"
+    report = build_table(spec_file, out, workers=2, checkpoint=None)
+    return report, out, open_table(out)
+
+
+def test_every_entry_equals_a_direct_compute_force_call(built):
+    report, _, ds = built
+    spec = parse_spec(TINY)
+    direct = direct_values(spec)
+    statuses = set(np.unique(direct["status"]).tolist())
+    # Both paths are exercised: if this fails, pick a budget under which some entries fit.
+    assert STATUS["ok"] in statuses and STATUS["failed"] in statuses, statuses
+    assert_same_entries(ds, direct)
+    assert report.entries == 8 and report.reused == 0 and report.computed == 8
+    assert report.counts["failed"] == len(report.failures) == int(
+        np.count_nonzero(direct["status"] == STATUS["failed"]))
+    assert all("max_unknowns" in f["message"] for f in report.failures)
+
+
+def test_file_records_provenance_and_reads_back(built):
+    _, out, ds = built
+    for name, (dtype, _, _) in VARIABLES.items():
+        assert ds[name].dtype == dtype
+        assert ds[name].dims == ("length", "gap", "angle", "potential")
+    for name in REQUIRED_ATTRS:
+        assert name in ds.attrs, name
+    attrs = ds.attrs
+    assert attrs["pbgrid_version"] == pbgrid.__version__
+    assert json.loads(attrs["numerics"]) == NUMERICS.as_dict()
+    assert attrs["numerics_fingerprint"] == NUMERICS.fingerprint
+    assert attrs["numerics_version"] == NUMERICS.version
+    assert attrs["spec"] == TINY and attrs["title"] == "tiny test table"
+    assert (attrs["accuracy"], attrs["atol"], attrs["max_unknowns"]) == (1e-2, 0.0, 20000)
+    assert attrs["complete"] == 1 and attrs["surface"] == "potential"
+    failures = json.loads(attrs["failures"])
+    assert len(failures) == attrs["entries_failed"] > 0
+    assert set(failures[0]) == {"length", "gap", "angle", "potential", "thickness", "message"}
+    assert attrs["entries_ok"] + attrs["entries_failed"] + attrs["entries_accuracy_not_met"] \
+        == 8 and attrs["entries_not_computed"] == 0
+    assert float(ds["thickness"]) == 0.0
+    ok = ds["status"].values == STATUS["ok"]
+    assert np.all(ds["seconds"].values > 0) and np.all(ds["unknowns"].values[ok] > 0)
+    # One file, no journal or temporary file left beside it.
+    assert sorted(p.name for p in out.parent.iterdir()) == ["tiny.nc"]
+    if shutil.which("ncdump") is None:
+        pytest.skip("ncdump not installed (Debian: apt-get install netcdf-bin)")
+    header = subprocess.run(["ncdump", "-h", str(out)], capture_output=True, text=True,
+                            check=True).stdout
+    assert "double F_total(length, gap, angle, potential)" in header
+    assert ":pbgrid_table_format = 1" in header
+
+
+def test_interrupted_build_writes_a_partial_file_and_one_worker_resumes(
+        built, spec_file, tmp_path, monkeypatch, capsys):
+    """Stopped after 6 entries (Ctrl-C), the file says it is incomplete; the same command
+    resumes with one worker, reuses the finished entries and ends with the values of the
+    two-worker build."""
+    real = executor_module.map_entries
+
+    def stopped_after_six(*args, **kwargs):
+        with contextlib.closing(real(*args, **kwargs)) as results:
+            for count, item in enumerate(results):
+                if count == 6:
+                    raise KeyboardInterrupt
+                yield item
+
+    monkeypatch.setattr(executor_module, "map_entries", stopped_after_six)
+    out = tmp_path / "tiny.nc"
+    with pytest.raises(KeyboardInterrupt):
+        build_table(spec_file, out, workers=1, checkpoint=None)
+    partial = open_table(out)
+    assert partial.attrs["complete"] == 0
+    assert partial.attrs["entries_not_computed"] == 2
+    done = partial["status"].values != STATUS["not_computed"]
+    for name in COMPARED:
+        np.testing.assert_array_equal(partial[name].values[done], built[2][name].values[done])
+    assert journal_path(out).exists()
+    finished = int(np.count_nonzero(np.isin(partial["status"].values,
+                                            [STATUS["ok"], STATUS["accuracy_not_met"]])))
+
+    monkeypatch.setattr(executor_module, "map_entries", real)
+    code = main(["table", "build", str(spec_file), "--out", str(out), "--workers", "1",
+                 "--no-validate"])
+    stdout, stderr = capsys.readouterr()
+    # Failed entries are tried again and fail again; the build says so with status 1.
+    assert code == 1
+    assert f"reusing {finished} of 8 entries" in stderr
+    assert stderr.strip().splitlines()[-1].startswith("pbgrid: error: ")
+    assert f"{finished} reused from the journal" in stdout
+    final = open_table(out)
+    assert final.attrs["complete"] == 1
+    assert_same_entries(final, built[2])
+    assert not journal_path(out).exists()
+
+
+def test_journal_of_another_spec_is_refused(spec_file, tmp_path, capsys):
+    out = tmp_path / "t.nc"
+    other = tmp_path / "other.toml"
+    other.write_text(TINY.replace("gap = [1, 2]", "gap = [1, 3]"))
+    from pbgrid.table.journal import Journal
+    Journal(journal_path(out), {"spec": parse_spec(TINY).fingerprint}).close()
+    code = main(["table", "build", str(other), "--out", str(out), "--no-validate"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1
+    assert "belongs to another build" in err and "--fresh" in err
+
+
+def test_info_and_plot(built, tmp_path, capsys):
+    _, out, ds = built
+    assert main(["table", "info", str(out)]) == 0
+    text = capsys.readouterr().out
+    failed = ds.attrs["entries_failed"]
+    assert f"entries        8: {8 - failed} ok, 0 accuracy not met, {failed} failed" in text
+    assert "axis gap       2 values 1 .. 2" in text
+    assert f"pbgrid {pbgrid.__version__}" in text and NUMERICS.fingerprint in text
+    assert "worst error" in text and "failed         length=2" in text
+    assert main(["table", "info", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["entries"]["failed"] == failed and summary["complete"] is True
+    assert summary["axes"]["potential"] == [1.0, 2.0]
+    ok = ds["status"].values == STATUS["ok"]
+    relative = np.abs(ds["error_estimate"].values / ds["F_total"].values)[ok]
+    assert summary["worst_error"]["relative"] == pytest.approx(relative.max(), rel=1e-12)
+    pytest.importorskip("matplotlib")
+    figure = tmp_path / "tiny.png"
+    assert main(["table", "plot", str(out), "--out", str(figure)]) == 0
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("kind", ["missing", "text", "truncated", "foreign"])
+def test_bad_table_files_one_line_exit_2(built, tmp_path, capsys, kind):
+    path = tmp_path / "bad.nc"
+    if kind == "text":
+        path.write_text("not netCDF\n")
+    elif kind == "truncated":
+        data = built[1].read_bytes()
+        path.write_bytes(data[: len(data) * 2 // 3])
+    elif kind == "foreign":
+        import xarray as xr
+        xr.Dataset({"t": ("x", np.arange(3.0))}).to_netcdf(path, engine="netcdf4")
+    for command in (["info", str(path)], ["plot", str(path), "--out", str(tmp_path / "f.png")]):
+        if command[0] == "plot":
+            pytest.importorskip("matplotlib")
+        code = main(["table", *command])
+        out, err = capsys.readouterr()
+        assert code == 2 and out == "" and err.count("\n") == 1, err
+        assert err.startswith(f"pbgrid: error: {path}")
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["build", "S", "--out", "t.nc", "--workers", "0"], "--workers 0 must be >= 1"),
+    (["build", "S", "--out", "t.nc", "--workers", "two"], "not an integer"),
+    (["build", "S", "--out", "t.nc", "--scheduler", "tcp://x:1", "--workers", "2"],
+     "--workers applies to the local pool"),
+    (["build", "S", "--out", "t.nc", "--scheduler", "tcp://x:1", "--cluster", "local"],
+     "not allowed with argument"),
+    (["build", "S", "--out", "nowhere/t.nc"], "does not exist"),
+    (["build", "S", "--out", "t.nc", "--checkpoint", "soon"], "--checkpoint"),
+    (["plot", "t.nc", "--out", "t.gif"], "must end in one of"),
+    ([], "give a table command"),
+])
+def test_command_line_errors(spec_file, tmp_path, monkeypatch, capsys, argv, words):
+    monkeypatch.chdir(tmp_path)
+    argv = [str(spec_file) if a == "S" else a for a in argv]
+    code = main(["table", *argv])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and words in err, err
+    assert not (tmp_path / "t.nc.journal").exists()
+
+
+# ---------------------------------------------------------------- heavier: slow
+MEDIUM = TINY.replace("gap = [1, 2]", "gap = [1, 1.5, 2, 3]").replace(
+    "angle = [0, 30]", "angle = [0]").replace("potential = [1, 2]", "potential = [1, 2, 4]"
+).replace("max_unknowns = 20000", "max_unknowns = 30000")
+
+
+@pytest.fixture(scope="module")
+def medium(tmp_path_factory):
+    """A 12-entry spec (all within budget) and its entries computed directly."""
+    path = tmp_path_factory.mktemp("medium") / "medium.toml"
+    path.write_text(MEDIUM)
+    direct = direct_values(parse_spec(MEDIUM))
+    assert np.all(direct["status"] == STATUS["ok"])
+    return path, direct
+
+
+def _command(spec, out, *extra):
+    import os
+    import sys
+    from pathlib import Path
+    src = str(Path(pbgrid.__file__).resolve().parents[1])
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [src] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
+    argv = [sys.executable, "-m", "pbgrid", "table", "build", str(spec), "--out", str(out),
+            "--no-validate", "--no-progress", *extra]
+    return argv, env
+
+
+def _wait_for_entries(journal, count, process, timeout=600.0):
+    import time
+    start = time.monotonic()
+    while time.monotonic() - start < timeout:
+        if journal.exists() and journal.read_bytes().count(b"\n") >= 1 + count:
+            return
+        assert process.poll() is None, process.communicate()
+        time.sleep(0.05)
+    raise AssertionError(f"no {count} journaled entries within {timeout} s")
+
+
+@pytest.mark.slow
+def test_sigkilled_build_resumes_with_the_same_values(medium, tmp_path):
+    import os
+    import re
+    import signal
+    spec, direct = medium
+    out = tmp_path / "m.nc"
+    argv, env = _command(spec, out, "--workers", "2")
+    process = subprocess.Popen(argv, env=env, start_new_session=True,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        _wait_for_entries(journal_path(out), 3, process)
+    finally:
+        os.killpg(process.pid, signal.SIGKILL)  # the builder and its workers, no warning
+        process.communicate()
+    assert not out.exists()
+    kept = journal_path(out).read_bytes().count(b"\n") - 1
+    assert 3 <= kept < 12
+    done = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr
+    reused = int(re.search(r"reusing (\d+) of 12 entries", done.stderr).group(1))
+    assert reused >= kept - 1 and reused >= 3  # a line cut by the kill is dropped
+    assert f"{reused} reused from the journal; {12 - reused} computed" in done.stdout
+    table = open_table(out)
+    assert table.attrs["complete"] == 1
+    assert_same_entries(table, direct)
+    assert not journal_path(out).exists()
+
+
+def _workers_of(pid):
+    """Process ids of the spawned pool workers whose parent is ``pid`` (Linux /proc)."""
+    from pathlib import Path
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+            cmdline = (stat.parent / "cmdline").read_bytes()
+        except OSError:
+            continue
+        if int(fields[1]) == pid and b"spawn_main" in cmdline:
+            found.append(int(stat.parent.name))
+    return found
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not __import__("os").path.isdir("/proc"), reason="needs Linux /proc")
+def test_killed_worker_chunk_is_redone(medium, tmp_path):
+    import os
+    import signal
+    spec, direct = medium
+    out = tmp_path / "m.nc"
+    argv, env = _command(spec, out, "--workers", "2")
+    process = subprocess.Popen(argv, env=env, start_new_session=True,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_for_entries(journal_path(out), 1, process)
+        workers = _workers_of(process.pid)
+        assert workers, "no pool workers found"
+        os.kill(workers[0], signal.SIGKILL)
+        stdout, stderr = process.communicate(timeout=900)
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+    assert process.returncode == 0, stderr
+    assert "a worker died" in stderr and "resubmitting" in stderr
+    assert "12 entries (12 ok)" in stdout
+    assert_same_entries(open_table(out), direct)
+
+
+@pytest.mark.slow
+def test_local_dask_cluster_gives_identical_values(built, spec_file, tmp_path):
+    pytest.importorskip("distributed")
+    out = tmp_path / "tiny.nc"
+    report = build_table(spec_file, out, cluster="local", workers=2, checkpoint=None)
+    assert report.computed == 8
+    assert_same_entries(open_table(out), built[2])

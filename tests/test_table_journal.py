@@ -1,0 +1,84 @@
+"""The build journal: entries survive a reopen, a cut last line is dropped, a journal of
+another build or in use is refused."""
+
+import math
+
+import pytest
+
+from pbgrid.table import JournalError
+from pbgrid.table.journal import Journal
+
+HEADER = {"spec": "abc", "numerics": "n1", "numerics_version": "1", "pbgrid_version": "0.1"}
+
+
+def record(value, status=1):
+    return {"F_total": value, "F_osmotic": math.nan, "status": status, "message": None}
+
+
+def test_entries_survive_a_reopen(tmp_path):
+    path = tmp_path / "t.nc.journal"
+    with Journal(path, HEADER) as book:
+        book.append(3, record(1.25))
+        book.append(0, record(0.1 + 0.2))
+        book.append(3, record(2.5))  # the last record of an index wins
+    book = Journal(path, HEADER)
+    assert set(book.entries) == {0, 3}
+    assert book.entries[0]["F_total"] == 0.1 + 0.2  # floats exactly
+    assert book.entries[3]["F_total"] == 2.5
+    assert math.isnan(book.entries[0]["F_osmotic"])
+    book.close(remove=True)
+    assert not path.exists()
+
+
+def test_a_line_cut_by_a_kill_is_dropped(tmp_path):
+    path = tmp_path / "t.nc.journal"
+    with Journal(path, HEADER) as book:
+        book.append(0, record(1.0))
+        book.append(1, record(2.0))
+    data = path.read_bytes()
+    path.write_bytes(data[:-7])  # the last line loses its end, as under SIGKILL
+    with Journal(path, HEADER) as book:
+        assert set(book.entries) == {0}
+        book.append(2, record(3.0))
+    with Journal(path, HEADER) as book:
+        assert {i: r["F_total"] for i, r in book.entries.items()} == {0: 1.0, 2: 3.0}
+
+
+@pytest.mark.parametrize("key", ["spec", "numerics", "pbgrid_version"])
+def test_journal_of_another_build_is_refused(tmp_path, key):
+    path = tmp_path / "t.nc.journal"
+    with Journal(path, HEADER) as book:
+        book.append(0, record(1.0))
+    other = dict(HEADER, **{key: "different"})
+    with pytest.raises(JournalError) as info:
+        Journal(path, other)
+    message = str(info.value)
+    assert "\n" not in message and key in message and "--fresh" in message
+    with Journal(path, other, fresh=True) as book:  # --fresh starts over
+        assert book.entries == {}
+    with Journal(path, other) as book:
+        assert book.entries == {}
+
+
+def test_foreign_or_damaged_journal_is_refused(tmp_path):
+    path = tmp_path / "t.nc.journal"
+    path.write_text("hello\n")
+    with pytest.raises(JournalError, match="not a pbgrid build journal"):
+        Journal(path, HEADER)
+    with Journal(path, HEADER, fresh=True) as book:
+        book.append(0, record(1.0))
+    with open(path, "a") as fh:
+        fh.write("{broken\n")
+        fh.write('{"index": 1, "status": 1}\n')
+    with pytest.raises(JournalError, match="line 3 is damaged"):
+        Journal(path, HEADER)
+
+
+def test_journal_in_use_is_refused(tmp_path):
+    pytest.importorskip("fcntl")
+    path = tmp_path / "t.nc.journal"
+    with Journal(path, HEADER):
+        with pytest.raises(JournalError, match="another build is using"):
+            Journal(path, HEADER)
+    with Journal(path, HEADER):  # free again once closed
+        pass
