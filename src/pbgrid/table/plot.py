@@ -42,7 +42,7 @@ def plot_table(path, out) -> None:
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
-        from matplotlib.ticker import FuncFormatter
+        from matplotlib.ticker import NullFormatter
     except ImportError as exc:
         raise ImportError("table plots need matplotlib: pip install 'pbgrid[plot]'") from exc
 
@@ -81,10 +81,10 @@ def plot_table(path, out) -> None:
                 axis.plot(gap[missed], y[missed], "o", mfc="none", color=colour, ms=6)
                 drawn = drawn or bool(np.any(np.isfinite(shown)))
         axis.set_xscale("log")
-        # Plain numbers on the gap axis ("0.5", "2"), also for less than a decade.
-        plain = FuncFormatter(lambda v, _: f"{v:g}")
-        axis.xaxis.set_major_formatter(plain)
-        axis.xaxis.set_minor_formatter(plain)
+        # A few gaps: ticks at the table's nodes, as plain numbers ("0.5", "2").
+        if gap.size <= 8:
+            axis.set_xticks(gap, [f"{v:g}" for v in gap])
+            axis.xaxis.set_minor_formatter(NullFormatter())
         axis.set_xlabel("gap D (Debye lengths)")
         axis.set_title(label)
         axis.grid(True, which="both", alpha=0.3)
@@ -92,7 +92,7 @@ def plot_table(path, out) -> None:
     if drawn and np.all(forces[np.isfinite(forces)] > 0):
         axes[0].set_yscale("log")
     axes[0].set_ylabel("force per unit depth (n0 kT lambda_D)")
-    axes[0].legend(fontsize=8)
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside right center", fontsize=8)
     where = ", ".join(f"{k} = {v:g}" for k, v in fixed.items())
     fig.suptitle(f"{ds.attrs['title']}: {where}; open markers missed the accuracy "
                  f"{float(ds.attrs['accuracy']):g}", fontsize=10)
