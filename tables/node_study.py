@@ -41,10 +41,20 @@ SWEEPS = {
     "angle_small": ({"gap": 1.0, "potential": 4.0}, "angle",
                     [0.0, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0,
                      25.0, 30.0, 37.5, 45.0], {"length": [2.0, 10.0, 50.0]}),
+    "angle_tiny": ({"gap": 0.1, "potential": 4.0}, "angle",
+                   [0.0, 0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0], {"length": [10.0, 50.0]}),
     "length_far": ({"gap": 1.0, "potential": 4.0}, "length", [50.0, 70.0, 100.0],
                    {"angle": [0.0, 5.0, 30.0]}),
     "gap_far": ({"length": 10.0, "potential": 4.0}, "gap", [10.0, 11.0, 12.0, 14.0],
                 {"angle": [0.0, 45.0], "length": [2.0, 10.0]}),
+    # Thick constant-charge plates (tables/charge.toml).
+    "charge": ({"length": 10.0, "gap": 1.0, "thickness": 0.5}, "charge",
+               _logspace(0.5, 100.0, 13), {"angle": [0.0, 45.0]}),
+    "charge_gap": ({"length": 10.0, "charge": 10.0, "thickness": 0.5}, "gap",
+                   _logspace(0.1, 10.0, 17), {"angle": [0.0, 45.0]}),
+    "charge_thickness": ({"length": 2.0, "gap": 1.0, "charge": 10.0}, "thickness",
+                         [0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 1.0, 1.4, 1.9],
+                         {"angle": [0.0, 90.0, 180.0]}),
 }
 
 
@@ -74,8 +84,9 @@ def solve(out: Path, names, accuracy: float) -> None:
             start = time.perf_counter()
             pair = pbgrid.PlatePair(case["length"], case["gap"], case["angle"],
                                     case.get("thickness", 0.0))
-            f = pbgrid.compute_force(pair, pbgrid.ConstantPotential(case["potential"]),
-                                     accuracy=accuracy)
+            surface = (pbgrid.ConstantCharge(case["charge"]) if "charge" in case
+                       else pbgrid.ConstantPotential(case["potential"]))
+            f = pbgrid.compute_force(pair, surface, accuracy=accuracy)
             results[key] = {"F_total": f.total, "F_osmotic": f.osmotic,
                             "x_center": f.x_center, "error_estimate": f.error_estimate,
                             "seconds": time.perf_counter() - start}
@@ -97,34 +108,49 @@ def _lines(name, results):
     return axis, lines
 
 
-def rule_errors(axis, x, F, Fm, xc, lengths, transform, order, scale, step):
-    """Errors at the points left out when every `step`-th point is a node."""
+def rule_errors(axis, x, F, Fm, xc, lengths, transform, width, order, scale, nodes,
+                surface="potential", value=4.0, thickness=0.0):
+    """Errors at the points left out when the points at indices `nodes` are the nodes."""
     from pbgrid.interpolate import ForceTable, InterpolationRule
 
-    nodes = np.arange(0, len(x), step)
+    nodes = np.asarray(nodes)
     others = np.setdiff1d(np.arange(len(x)), nodes)
-    if nodes[-1] != len(x) - 1 or others.size == 0:
+    others = others[(x[others] > x[nodes[0]]) & (x[others] < x[nodes[-1]])]
+    if others.size == 0:
         return None
-    fixed = {"length": 10.0, "gap": 1.0, "angle": 0.0, "potential": 4.0, "thickness": 0.0}
+    fixed = {"length": 10.0, "gap": 1.0, "angle": 0.0, surface: value, "thickness": thickness}
     fixed.pop(axis)
     data = {"F_total": F[nodes], "F_maxwell": Fm[nodes], "x_center": xc[nodes]}
     if axis != "length":
         fixed["length"] = float(lengths[0])
-    rule = InterpolationRule((axis,), (transform,), (order,), force_scale=scale)
-    table = ForceTable({axis: x[nodes]}, data, "potential", fixed=fixed, rule=rule)
+    rule = InterpolationRule((axis,), (transform,), (order,), scales=(width,),
+                             force_scale=scale)
+    table = ForceTable({axis: x[nodes]}, data, surface, fixed=fixed, rule=rule)
     got = table.force(**{axis: x[others]}, **{k: v for k, v in fixed.items()})
     rel = np.abs(got.total / F[others] - 1.0)
     xerr = np.abs(got.x_center - xc[others]) / lengths[others]
     share = np.abs(got.maxwell / got.total - Fm[others] / F[others])
+    worst = float(x[others][np.argmax(rel)])
     return nodes.size, float(np.max(rel)), float(np.median(rel)), float(np.max(xerr)), \
-        float(np.max(share))
+        float(np.max(share)), worst
 
 
-RULES = [(t, o, s) for t in ("linear", "log", "reciprocal") for o in (1, 3)
-         for s in (1e-8, 1e8)]
+# (coordinate, its scale, order, force scale a of asinh(F / a)): a = 1e-8 interpolates
+# log F, a = 1e8 interpolates F itself.
+RULES = [(t, w, o, a) for t, w in (("linear", 1.0), ("log", 1.0), ("reciprocal", 1.0),
+                                   ("asinh", 0.3), ("asinh", 1.0), ("asinh", 3.0))
+         for o in (1, 3) for a in (1e-8, 1e8)]
 
 
-def analyse(path: Path, names) -> None:
+def _subsets(x, wanted):
+    """Candidate node sets: every k-th point, or (``wanted``) the points nearest given
+    values."""
+    if wanted:
+        return [sorted({int(np.argmin(np.abs(x - v))) for v in wanted})]
+    return [list(range(0, x.size, k)) for k in range(2, x.size) if (x.size - 1) % k == 0]
+
+
+def analyse(path: Path, names, nodes=None, log_force_only=False) -> None:
     results = json.loads(path.read_text())
     for name in names:
         axis, lines = _lines(name, results)
@@ -136,24 +162,30 @@ def analyse(path: Path, names) -> None:
             xc = np.array([p[1]["x_center"] for p in points])
             est = np.array([p[1]["error_estimate"] for p in points]) / F
             lengths = x if axis == "length" else np.full(x.size, dict(rest)["length"])
+            known = dict(rest)
+            surface = "charge" if "charge" in known or axis == "charge" else "potential"
+            value = known.get(surface, 1.0)
+            thickness = known.get("thickness", 0.0)
             print(f"\n== {name}: {axis} from {x[0]:g} to {x[-1]:g} ({x.size} solves), "
                   + ", ".join(f"{k} {v:g}" for k, v in rest)
                   + f"; solve error estimate max {est.max():.1e}")
-            print(f"{'coordinate':<11}{'order':>5} {'value':<7}{'nodes':>6}"
-                  f"{'max rel':>10}{'median':>10}{'x_c/L':>10}{'share':>10}")
-            steps = [k for k in range(2, x.size) if (x.size - 1) % k == 0]
-            for transform, order, scale in RULES:
-                if transform != "linear" and x[0] <= 0:
+            print(f"{'coordinate':<16}{'order':>5} {'value':<7}{'nodes':>6}"
+                  f"{'max rel':>10}{'median':>10}{'x_c/L':>10}{'share':>10}  worst at")
+            for transform, width, order, scale in RULES:
+                if transform in ("log", "reciprocal") and x[0] <= 0:
                     continue
-                for step in steps:
-                    r = rule_errors(axis, x, F, F - Fo, xc, lengths, transform, order,
-                                    scale, step)
+                if log_force_only and scale > 1:
+                    continue
+                for subset in _subsets(x, nodes):
+                    r = rule_errors(axis, x, F, F - Fo, xc, lengths, transform, width, order,
+                                    scale, subset, surface, value, thickness)
                     if r is None:
                         continue
-                    n, mx, med, xe, sh = r
-                    value = "log F" if scale < 1 else "F"
-                    print(f"{transform:<11}{order:>5} {value:<7}{n:>6}{mx:>10.2e}{med:>10.2e}"
-                          f"{xe:>10.2e}{sh:>10.2e}")
+                    n, mx, med, xe, sh, worst = r
+                    what = "log F" if scale < 1 else "F"
+                    name_ = transform if transform != "asinh" else f"asinh(x/{width:g})"
+                    print(f"{name_:<16}{order:>5} {what:<7}{n:>6}{mx:>10.2e}{med:>10.2e}"
+                          f"{xe:>10.2e}{sh:>10.2e}  {worst:g}")
 
 
 def main(argv=None) -> int:
@@ -166,11 +198,16 @@ def main(argv=None) -> int:
     a = sub.add_parser("analyse")
     a.add_argument("results", type=Path)
     a.add_argument("--sweeps", nargs="+", default=list(SWEEPS), choices=list(SWEEPS))
+    a.add_argument("--nodes", type=float, nargs="+",
+                   help="one candidate node set (the sweep points nearest these values) "
+                        "instead of every k-th point")
+    a.add_argument("--log-force", action="store_true",
+                   help="only rules that interpolate log F")
     args = parser.parse_args(argv)
     if args.command == "solve":
         solve(args.out, args.sweeps, args.accuracy)
     else:
-        analyse(args.results, args.sweeps)
+        analyse(args.results, args.sweeps, args.nodes, args.log_force)
     return 0
 
 

@@ -104,8 +104,9 @@ def quadratic_table(axes, rule, rng, quadratic):
     def quantity(q, grid):
         total = 0.2 + pair[q] * grid[0] * grid[1]
         for k, Xk in enumerate(grid):
-            total = total + coef[q, k, 1] * Xk + (coef[q, k, 2] * Xk ** 2 if quadratic[k]
-                                                   else 0.0)
+            # The Maxwell share q1 is multilinear whatever the orders.
+            square = quadratic[k] and q != 1
+            total = total + coef[q, k, 1] * Xk + (coef[q, k, 2] * Xk ** 2 if square else 0.0)
         return total
 
     grids = np.meshgrid(*X.values(), indexing="ij")
@@ -202,11 +203,11 @@ def test_user_njit_loop_equals_table_force():
     from numba import njit
 
     @njit
-    def dem_loop(queries, policy, nodes, coords, slopes, axes, constants, values, pressure):
+    def dem_loop(queries, policy, nodes, coords, cells, axes, constants, values, pressure):
         out = np.empty((queries.shape[0], 5))
         row = np.empty(5)
         for i in range(queries.shape[0]):
-            K.lookup(queries[i], row, policy, nodes, coords, slopes, axes, constants,
+            K.lookup(queries[i], row, policy, nodes, coords, cells, axes, constants,
                      values, pressure)
             out[i] = row
         return out

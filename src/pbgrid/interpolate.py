@@ -66,7 +66,7 @@ class LookupArrays(NamedTuple):
 
     nodes: np.ndarray
     coords: np.ndarray
-    slopes: np.ndarray
+    cells: np.ndarray
     axes: np.ndarray
     constants: np.ndarray
     values: np.ndarray
@@ -284,14 +284,14 @@ class ForceTable:
         dims = list(self.axes)
         nodes = np.concatenate([self.axes[d] for d in dims])
         coords = np.empty_like(nodes)
-        slopes = np.zeros((nodes.size, 3))
         axes = np.zeros((len(dims), K.AXIS_COLUMNS), dtype=np.int64)
         shape = [self.axes[d].size for d in dims]
         strides = np.cumprod([1] + shape[::-1])[:-1][::-1]
         pressure_dims = [d for d in dims if d in ("gap", self.surface)]
         pshape = [self.axes[d].size for d in pressure_dims]
         pstrides = dict(zip(pressure_dims, np.cumprod([1] + pshape[::-1])[:-1][::-1]))
-        start = 0
+        cells = []
+        start = cell = 0
         for k, d in enumerate(dims):
             n = self.axes[d].size
             kind = _TRANSFORM_CODES[self.rule.transforms[k]]
@@ -302,17 +302,24 @@ class ForceTable:
             X = np.array([K.transform(float(x), kind, self.rule.scales[k])
                           for x in self.axes[d]])
             coords[start:start + n] = X
-            slopes[start:start + n] = K.slope_weights(X)
-            axes[k] = (start, n, kind, self.rule.orders[k], strides[k],
-                       pstrides.get(d, 0), names.index(d))
+            polynomials = K.cell_polynomials(X, self.rule.orders[k])
+            cells.append(polynomials)
+            axes[k] = (start, n, kind, self.rule.orders[k], strides[k], pstrides.get(d, 0),
+                       names.index(d), cell, K.window(n, self.rule.orders[k]))
             start += n
-        constants = np.full(K.SCALES + len(dims), np.nan)
-        constants[K.SCALES:] = self.rule.scales
+            cell += len(polynomials)
+        constants = np.empty(K.SCALES + len(dims))
         constants[K.FORCE_SCALE] = self.rule.force_scale
         constants[K.DECAY_RATE] = self.rule.decay_rate
         for p, name in enumerate(names):
-            if name in self.fixed:
-                constants[K.FIXED + p] = self.fixed[name]
+            if name in self.axes:
+                lo, hi = self.axes[name][0], self.axes[name][-1]
+            elif name in self.fixed:
+                lo = hi = self.fixed[name]
+            else:
+                lo, hi = -np.inf, np.inf
+            constants[K.LOW + p], constants[K.HIGH + p] = lo, hi
+        constants[K.SCALES:] = self.rule.scales
         F = self.data["F_total"]
         with np.errstate(invalid="ignore", divide="ignore"):
             values = np.stack([np.arcsinh(F / self.rule.force_scale),
@@ -320,8 +327,8 @@ class ForceTable:
                                self.data["x_center"] / self._length_grid()], axis=-1)
         values = np.ascontiguousarray(values.reshape(-1, K.NQUANT))
         pressure = self._pressure_nodes(pressure_dims)
-        return LookupArrays(nodes, coords, np.ascontiguousarray(slopes), axes, constants,
-                            values, pressure)
+        return LookupArrays(nodes, coords, np.ascontiguousarray(np.concatenate(cells)), axes,
+                            constants, values, pressure)
 
     def _length_grid(self) -> np.ndarray:
         """Plate length at every node, broadcast to the table's shape."""

@@ -48,13 +48,16 @@ def _weights(x, nodes, X, kind, scale, order):
     return w
 
 
-def _interpolate(arrays, xe, pressure=False):
-    nodes, coords, slopes, axes, constants, values, pvalues = arrays
-    vectors, shape, pshape = [], [], []
+def _interpolate(arrays, xe, pressure=False, linear=False):
+    """The quantities at xe (q0, q1, q2 with each axis' order, or all linear), or the
+    pressure's q0."""
+    nodes, coords, cells, axes, constants, values, pvalues = arrays
+    vectors, shape = [], []
     for d, row in enumerate(axes):
-        start, n, kind, order, stride, pstride, param = (int(v) for v in row)
+        start, n, kind, order, stride, pstride, param = (int(v) for v in row[:7])
         sl = slice(start, start + n)
-        w = _weights(xe[param], nodes[sl], coords[sl], kind, constants[K.SCALES + d], order)
+        w = _weights(xe[param], nodes[sl], coords[sl], kind, constants[K.SCALES + d],
+                     1 if linear else order)
         if pressure and pstride == 0:
             continue
         vectors.append(w)
@@ -68,7 +71,7 @@ def _interpolate(arrays, xe, pressure=False):
 
 def lookup(query, policy, arrays):
     """(outputs, status) for one query, like the kernel."""
-    nodes, coords, slopes, axes, constants, values, pvalues = arrays
+    nodes, coords, cells, axes, constants, values, pvalues = arrays
     q = np.array(query, dtype=float)
     q[K.SURFACE] = abs(q[K.SURFACE])
     L, D, theta, v, t = q
@@ -79,16 +82,15 @@ def lookup(query, policy, arrays):
     xe = q.copy()
     status, dl, dd = K.OK, 0.0, 0.0
     for p in range(K.NPARAM):
-        fixed = constants[K.FIXED + p]
         rows = [r for r in axes if r[K.PARAM] == p]
         if rows:
             r = rows[0]
             lo, hi = nodes[r[K.START]], nodes[r[K.START] + r[K.SIZE] - 1]
-        elif not math.isnan(fixed):
-            lo = hi = fixed
         else:
-            continue
+            lo, hi = constants[K.LOW + p], constants[K.HIGH + p]
         x = q[p]
+        if np.isnan(x) and np.isinf(lo):
+            continue
         if lo <= x <= hi:
             continue
         if policy[p] == K.CLIP:
@@ -109,7 +111,8 @@ def lookup(query, policy, arrays):
             status = max(status, K.OUT_OF_RANGE)
     if status >= K.OUT_OF_RANGE:
         return nan, status
-    q0, q1, q2 = _interpolate(arrays, xe)
+    q0, _, q2 = _interpolate(arrays, xe)
+    q1 = _interpolate(arrays, xe, linear=True)[1]
     a = constants[K.FORCE_SCALE]
     F = a * np.sinh(q0)
     Fm = q1 * F

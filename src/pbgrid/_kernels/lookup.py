@@ -5,17 +5,19 @@ A table is a rectilinear grid over up to five parameters, always addressed in th
     0 length, 1 gap, 2 angle (degrees), 3 surface value (|u0| or |s|), 4 thickness
 
 Each parameter is a dimension of the table or fixed (one value). Along a dimension the
-interpolation runs in a transformed coordinate X (identity, log or reciprocal) with linear
-or cubic Hermite weights, over three quantities stored per node:
+interpolation runs in a transformed coordinate X (identity, log, reciprocal or asinh),
+over three quantities stored per node:
 
     q0 = asinh(F_total / force_scale)      (log-like above the scale, linear below)
     q1 = F_maxwell / F_total
     q2 = x_center / length
 
-from which `lookup` rebuilds the five outputs. The arrays are built once in Python
-(`pbgrid.interpolate.ForceTable.arrays`) and passed as arguments: numba bakes global
-arrays into compiled code, which then cannot be cached. The functions return a status code
-and never raise; `pbgrid.interpolate` turns codes into exceptions.
+q0 and q2 use each dimension's order (1: linear, 3: cubic Hermite); q1, a small share
+with no accuracy target of its own, is multilinear. `lookup` rebuilds the five outputs.
+The arrays are built once in Python (`pbgrid.interpolate.ForceTable.arrays`) and passed
+as arguments: numba bakes global arrays into compiled code, which then cannot be cached.
+The functions return a status code and never raise; `pbgrid.interpolate` turns codes into
+exceptions.
 """
 
 from __future__ import annotations
@@ -37,16 +39,18 @@ NQUANT = 3
 # logarithmic above it).
 LINEAR, LOG, RECIPROCAL, ASINH = 0, 1, 2, 3
 # Columns of the integer `axes` array, one row per dimension: where its nodes start in
-# `nodes`/`coords`/`slopes`, how many, the transform, the order (1 or 3), the stride of
-# the dimension in `values` (rows) and in `pressure`, and the parameter it holds.
-START, SIZE, TRANSFORM, ORDER, STRIDE, PSTRIDE, PARAM = 0, 1, 2, 3, 4, 5, 6
-AXIS_COLUMNS = 7
+# `nodes`/`coords`, how many, the transform, the order (1 or 3), the stride of the
+# dimension in `values` (rows) and in `pressure`, the parameter it holds, where its cells
+# start in `cells`, and the window of nodes a cell's weights span (1 to 4).
+START, SIZE, TRANSFORM, ORDER, STRIDE, PSTRIDE, PARAM, CELLS, WINDOW = range(9)
+AXIS_COLUMNS = 9
 # Entries of the float `constants` array: the force scale of q0, the decay rate of the
-# force beyond the largest gap (per Debye length), the five parameters' fixed values (NaN
-# for a dimension, or for a parameter the table does not constrain), then one coordinate
-# scale per dimension (used by ASINH).
-FORCE_SCALE, DECAY_RATE, FIXED = 0, 1, 2
-SCALES = FIXED + NPARAM
+# force beyond the largest gap (per Debye length), each parameter's lowest and highest
+# value in the table (equal for a fixed parameter, -inf and inf for one the table does
+# not constrain), then one coordinate scale per dimension (used by ASINH).
+FORCE_SCALE, DECAY_RATE, LOW = 0, 1, 2
+HIGH = LOW + NPARAM
+SCALES = HIGH + NPARAM
 # Out-of-range policies, one per parameter.
 RAISE, CLIP, NAN, EXTRAPOLATE = 0, 1, 2, 3
 # Status codes, larger is worse; the outputs are usable below OUT_OF_RANGE and NaN from it.
@@ -57,6 +61,7 @@ OK, CLIPPED, EXTRAPOLATED, OUT_OF_RANGE, NAN_POLICY, NO_EXTRAPOLATION, BAD_INPUT
 MAX_ALGEBRAIC = 0.5
 # Below this argument the strip integrals use their Taylor series (see `_strip`).
 _SERIES = 1e-3
+_ONE = (1.0, 0.0, 0.0, 0.0)
 
 
 @njit
@@ -73,63 +78,70 @@ def transform(x, kind, scale):
 
 @njit
 def _interval(nodes, start, n, x):
-    """Index i of the cell nodes[i] <= x <= nodes[i + 1], for n >= 2 and x in range."""
-    lo, hi = 0, n - 1
-    while hi - lo > 1:
-        mid = (lo + hi) >> 1
-        if nodes[start + mid] <= x:
-            lo = mid
-        else:
-            hi = mid
-    return lo
+    """Index i of the cell nodes[i] <= x <= nodes[i + 1], for n >= 2 and x in range.
+
+    Branch-free bisection (the select compiles to a conditional move): random queries
+    would mispredict every branch of the textbook loop."""
+    lo = 0
+    size = n
+    while size > 1:
+        half = size >> 1
+        mid = lo + half
+        lo = mid if nodes[start + mid] <= x else lo
+        size -= half
+    return min(lo, n - 2)
 
 
-@njit
-def _put(w, j, a):
-    """The 4-tuple w with a added to slot j (tuples keep the weights off the heap)."""
-    if j == 0:
-        return (w[0] + a, w[1], w[2], w[3])
-    if j == 1:
-        return (w[0], w[1] + a, w[2], w[3])
-    if j == 2:
-        return (w[0], w[1], w[2] + a, w[3])
-    return (w[0], w[1], w[2], w[3] + a)
-
-
-@njit
-def stencil(nodes, coords, slopes, start, n, kind, scale, order, x):
-    """First node, node count and the four weights of the 1D interpolant at x.
-
-    Linear: weights 1 - t and t on the cell, t = (X - X_i) / (X_i+1 - X_i). Cubic
-    Hermite: h00 f_i + h01 f_i+1 + H (h10 m_i + h11 m_i+1) with H = X_i+1 - X_i and the
-    slope m_k from the quadratic through three nodes around k (`slope_weights`). It is C1,
-    exact at the nodes and on quadratics in X; a 3-node axis uses the one quadratic.
-    """
+def window(n: int, order: int) -> int:
+    """Nodes a cell's weights span: 1 for one node, 2 linear, up to 4 cubic."""
     if n == 1:
-        return 0, 1, (1.0, 0.0, 0.0, 0.0)
-    i = _interval(nodes, start, n, x)
-    X0 = coords[start + i]
-    H = coords[start + i + 1] - X0
-    t = (transform(x, kind, scale) - X0) / H
+        return 1
     if order == 1 or n == 2:
-        return i, 2, (1.0 - t, t, 0.0, 0.0)
-    count = 4 if n >= 4 else 3
-    first = min(max(i - 1, 0), n - count)
-    s = 1.0 - t
-    h00 = (1.0 + 2.0 * t) * s * s
-    h01 = t * t * (3.0 - 2.0 * t)
-    h10 = t * s * s * H
-    h11 = -t * t * s * H
-    w = _put((0.0, 0.0, 0.0, 0.0), i - first, h00)
-    w = _put(w, i + 1 - first, h01)
-    for k in range(i, i + 2):
-        h = h10 if k == i else h11
-        row = start + k
-        k0 = min(max(k - 1, 0), n - 3) - first
-        w = _put(w, k0, h * slopes[row, 0])
-        w = _put(w, k0 + 1, h * slopes[row, 1])
-        w = _put(w, k0 + 2, h * slopes[row, 2])
-    return first, count, w
+        return 2
+    return min(4, n)
+
+
+def first_node(i: int, n: int, width: int) -> int:
+    """First node of cell i's window (the kernel computes the same inline)."""
+    if width <= 2:
+        return i if width == 2 else 0
+    return min(max(i - 1, 0), n - width)
+
+
+def cell_polynomials(X, order: int) -> np.ndarray:
+    """Per cell, the weights of its window's nodes as cubics in t: (cells, 4, 4).
+
+    Entry [i, j, p] is the coefficient of t^p in the weight of node first + j on cell i,
+    with t = (X - X_i) / (X_i+1 - X_i). Linear: 1 - t and t. Cubic Hermite: h00 f_i +
+    h01 f_i+1 + H (h10 m_i + h11 m_i+1) with H = X_i+1 - X_i and the slope m_k from the
+    quadratic through nodes k0, k0 + 1, k0 + 2, k0 = clip(k - 1, 0, n - 3) (`slope_weights`):
+    C1, exact at the nodes and on quadratics in X; a 3-node axis uses the one quadratic.
+    """
+    X = np.asarray(X, dtype=float)
+    n = X.size
+    if n == 1:
+        out = np.zeros((1, 4, 4))
+        out[0, 0, 0] = 1.0
+        return out
+    width = window(n, order)
+    slopes = slope_weights(X)
+    out = np.zeros((n - 1, 4, 4))
+    for i in range(n - 1):
+        first = first_node(i, n, width)
+        if width == 2:
+            out[i, 0, :2] = (1.0, -1.0)
+            out[i, 1, :2] = (0.0, 1.0)
+            continue
+        H = X[i + 1] - X[i]
+        # Hermite basis in powers of t: h00 = 1 - 3t^2 + 2t^3, h01 = 3t^2 - 2t^3,
+        # h10 = t - 2t^2 + t^3, h11 = -t^2 + t^3.
+        out[i, i - first] += (1.0, 0.0, -3.0, 2.0)
+        out[i, i + 1 - first] += (0.0, 0.0, 3.0, -2.0)
+        for k, basis in ((i, (0.0, 1.0, -2.0, 1.0)), (i + 1, (0.0, 0.0, -1.0, 1.0))):
+            k0 = min(max(k - 1, 0), n - 3) - first
+            for m in range(3):
+                out[i, k0 + m] += H * slopes[k, m] * np.asarray(basis)
+    return out
 
 
 def slope_weights(X) -> np.ndarray:
@@ -155,74 +167,130 @@ def slope_weights(X) -> np.ndarray:
 
 
 @njit
-def _dimension(d, axes, nodes, coords, slopes, constants, xe, pressure):
-    """Stencil of dimension d (padded dimensions: one node of weight one, stride 0)."""
-    if d >= axes.shape[0]:
-        return 0, 1, (1.0, 0.0, 0.0, 0.0), 0
+def _window(d, x, nodes, coords, cells, axes, constants):
+    """Dimension d at x: (first node, window, its four weights, cell, t)."""
     n = axes[d, SIZE]
-    first, count, w = stencil(nodes, coords, slopes, axes[d, START], n, axes[d, TRANSFORM],
-                              constants[SCALES + d], axes[d, ORDER], xe[axes[d, PARAM]])
-    stride = axes[d, PSTRIDE] if pressure else axes[d, STRIDE]
-    if pressure and stride == 0:
-        # The pressure does not depend on this parameter: one node, weight one.
-        return 0, 1, (1.0, 0.0, 0.0, 0.0), 0
-    return first, count, w, stride
+    if n == 1:
+        return 0, 1, _ONE, 0, 0.0
+    start = axes[d, START]
+    i = _interval(nodes, start, n, x)
+    X0 = coords[start + i]
+    t = (transform(x, axes[d, TRANSFORM], constants[SCALES + d]) - X0) / (
+        coords[start + i + 1] - X0)
+    width = axes[d, WINDOW]
+    first = i if width == 2 else min(max(i - 1, 0), n - width)
+    c = axes[d, CELLS] + i
+    w = (cells[c, 0, 0] + t * (cells[c, 0, 1] + t * (cells[c, 0, 2] + t * cells[c, 0, 3])),
+         cells[c, 1, 0] + t * (cells[c, 1, 1] + t * (cells[c, 1, 2] + t * cells[c, 1, 3])),
+         cells[c, 2, 0] + t * (cells[c, 2, 1] + t * (cells[c, 2, 2] + t * cells[c, 2, 3])),
+         cells[c, 3, 0] + t * (cells[c, 3, 1] + t * (cells[c, 3, 2] + t * cells[c, 3, 3])))
+    return first, width, w, i, t
 
 
 @njit
-def _sum(values, column, axes, nodes, coords, slopes, constants, xe, pressure):
-    """Tensor-product interpolation of values[:, column] (up to five dimensions)."""
-    f0, c0, w0, s0 = _dimension(0, axes, nodes, coords, slopes, constants, xe, pressure)
-    f1, c1, w1, s1 = _dimension(1, axes, nodes, coords, slopes, constants, xe, pressure)
-    f2, c2, w2, s2 = _dimension(2, axes, nodes, coords, slopes, constants, xe, pressure)
-    f3, c3, w3, s3 = _dimension(3, axes, nodes, coords, slopes, constants, xe, pressure)
-    f4, c4, w4, s4 = _dimension(4, axes, nodes, coords, slopes, constants, xe, pressure)
-    acc = 0.0
+def _contract(values, a, b, o0, c0, w0, s0, o1, c1, w1, s1, o2, c2, w2, s2, o3, c3, w3, s3,
+              o4, c4, w4, s4):
+    """Tensor-product sums of columns a and b of values over five windows (first node
+    offsets o, counts c, weights w, strides s), contracted one dimension at a time in
+    scalars: no temporaries, and 4^d + 4^(d-1) + ... products instead of d 4^d."""
+    ra = 0.0
+    rb = 0.0
     for j0 in range(c0):
-        o0 = (f0 + j0) * s0
+        p0 = (o0 + j0) * s0
+        a1 = 0.0
+        b1 = 0.0
         for j1 in range(c1):
-            o1 = o0 + (f1 + j1) * s1
-            v1 = w0[j0] * w1[j1]
+            p1 = p0 + (o1 + j1) * s1
+            a2 = 0.0
+            b2 = 0.0
             for j2 in range(c2):
-                o2 = o1 + (f2 + j2) * s2
-                v2 = v1 * w2[j2]
+                p2 = p1 + (o2 + j2) * s2
+                a3 = 0.0
+                b3 = 0.0
                 for j3 in range(c3):
-                    o3 = o2 + (f3 + j3) * s3
-                    v3 = v2 * w3[j3]
+                    p3 = p2 + (o3 + j3) * s3
+                    a4 = 0.0
+                    b4 = 0.0
                     for j4 in range(c4):
-                        acc += v3 * w4[j4] * values[o3 + (f4 + j4) * s4, column]
-    return acc
+                        row = p3 + (o4 + j4) * s4
+                        a4 += w4[j4] * values[row, a]
+                        b4 += w4[j4] * values[row, b]
+                    a3 += w3[j3] * a4
+                    b3 += w3[j3] * b4
+                a2 += w2[j2] * a3
+                b2 += w2[j2] * b3
+            a1 += w1[j1] * a2
+            b1 += w1[j1] * b2
+        ra += w0[j0] * a1
+        rb += w0[j0] * b1
+    return ra, rb
 
 
 @njit
-def _sum3(values, axes, nodes, coords, slopes, constants, xe):
-    """`_sum` of the three quantities at once (one pass over the stencil)."""
-    f0, c0, w0, s0 = _dimension(0, axes, nodes, coords, slopes, constants, xe, False)
-    f1, c1, w1, s1 = _dimension(1, axes, nodes, coords, slopes, constants, xe, False)
-    f2, c2, w2, s2 = _dimension(2, axes, nodes, coords, slopes, constants, xe, False)
-    f3, c3, w3, s3 = _dimension(3, axes, nodes, coords, slopes, constants, xe, False)
-    f4, c4, w4, s4 = _dimension(4, axes, nodes, coords, slopes, constants, xe, False)
-    a0 = 0.0
-    a1 = 0.0
-    a2 = 0.0
-    for j0 in range(c0):
-        o0 = (f0 + j0) * s0
-        for j1 in range(c1):
-            o1 = o0 + (f1 + j1) * s1
-            v1 = w0[j0] * w1[j1]
-            for j2 in range(c2):
-                o2 = o1 + (f2 + j2) * s2
-                v2 = v1 * w2[j2]
-                for j3 in range(c3):
-                    o3 = o2 + (f3 + j3) * s3
-                    v3 = v2 * w3[j3]
-                    for j4 in range(c4):
-                        o = o3 + (f4 + j4) * s4
-                        v = v3 * w4[j4]
-                        a0 += v * values[o, 0]
-                        a1 += v * values[o, 1]
-                        a2 += v * values[o, 2]
-    return a0, a1, a2
+def _linear(n, i, t):
+    """Cell node, count and weights of the multilinear interpolant of q1."""
+    if n == 1:
+        return 0, 1, _ONE
+    return i, 2, (1.0 - t, t, 0.0, 0.0)
+
+
+@njit
+def _interpolate(xe, nodes, coords, cells, axes, constants, values, pressure, with_pressure):
+    """(q0, q1, q2, q0 of the 1D pressure) at the parameters xe (inside the table)."""
+    nd = axes.shape[0]
+    o0, c0, w0, i0, t0 = _window(0, xe[axes[0, PARAM]], nodes, coords, cells, axes,
+                                 constants)
+    s0 = axes[0, STRIDE]
+    o1, c1, w1, i1, t1, s1 = 0, 1, _ONE, 0, 0.0, 0
+    o2, c2, w2, i2, t2, s2 = 0, 1, _ONE, 0, 0.0, 0
+    o3, c3, w3, i3, t3, s3 = 0, 1, _ONE, 0, 0.0, 0
+    o4, c4, w4, i4, t4, s4 = 0, 1, _ONE, 0, 0.0, 0
+    if nd > 1:
+        o1, c1, w1, i1, t1 = _window(1, xe[axes[1, PARAM]], nodes, coords, cells, axes,
+                                     constants)
+        s1 = axes[1, STRIDE]
+    if nd > 2:
+        o2, c2, w2, i2, t2 = _window(2, xe[axes[2, PARAM]], nodes, coords, cells, axes,
+                                     constants)
+        s2 = axes[2, STRIDE]
+    if nd > 3:
+        o3, c3, w3, i3, t3 = _window(3, xe[axes[3, PARAM]], nodes, coords, cells, axes,
+                                     constants)
+        s3 = axes[3, STRIDE]
+    if nd > 4:
+        o4, c4, w4, i4, t4 = _window(4, xe[axes[4, PARAM]], nodes, coords, cells, axes,
+                                     constants)
+        s4 = axes[4, STRIDE]
+    q0, q2 = _contract(values, 0, 2, o0, c0, w0, s0, o1, c1, w1, s1, o2, c2, w2, s2,
+                       o3, c3, w3, s3, o4, c4, w4, s4)
+    n0 = axes[0, SIZE]
+    n1 = axes[1, SIZE] if nd > 1 else 1
+    n2 = axes[2, SIZE] if nd > 2 else 1
+    n3 = axes[3, SIZE] if nd > 3 else 1
+    n4 = axes[4, SIZE] if nd > 4 else 1
+    l0, k0, v0 = _linear(n0, i0, t0)
+    l1, k1, v1 = _linear(n1, i1, t1)
+    l2, k2, v2 = _linear(n2, i2, t2)
+    l3, k3, v3 = _linear(n3, i3, t3)
+    l4, k4, v4 = _linear(n4, i4, t4)
+    q1, _ = _contract(values, 1, 1, l0, k0, v0, s0, l1, k1, v1, s1, l2, k2, v2, s2,
+                      l3, k3, v3, s3, l4, k4, v4, s4)
+    qp = 0.0
+    if with_pressure:
+        # The 1D pressure depends on the gap and the surface value only: the other
+        # dimensions have pressure stride 0, so one node of weight one each.
+        ps0 = axes[0, PSTRIDE]
+        ps1 = axes[1, PSTRIDE] if nd > 1 else 0
+        ps2 = axes[2, PSTRIDE] if nd > 2 else 0
+        ps3 = axes[3, PSTRIDE] if nd > 3 else 0
+        ps4 = axes[4, PSTRIDE] if nd > 4 else 0
+        qp, _ = _contract(pressure, 0, 0,
+                          o0 if ps0 else 0, c0 if ps0 else 1, w0 if ps0 else _ONE, ps0,
+                          o1 if ps1 else 0, c1 if ps1 else 1, w1 if ps1 else _ONE, ps1,
+                          o2 if ps2 else 0, c2 if ps2 else 1, w2 if ps2 else _ONE, ps2,
+                          o3 if ps3 else 0, c3 if ps3 else 1, w3 if ps3 else _ONE, ps3,
+                          o4 if ps4 else 0, c4 if ps4 else 1, w4 if ps4 else _ONE, ps4)
+    return q0, q1, q2, qp
 
 
 @njit
@@ -256,7 +324,8 @@ def _strip(beta, dl):
 
 
 @njit
-def _decay(q0, x0, x1, x2, x3, x4, dd, values, axes, nodes, coords, slopes, constants):
+def _decay(q0, x0, x1, x2, x3, x4, dd, nodes, coords, cells, axes, constants, values,
+           pressure):
     """Factor (Dmax / D)^c exp(-rate (D - Dmax)) of the force beyond the largest gap
     Dmax = x1, with c = (k - rate) D_mid from the decay rate k of the table's last gap
     cell at the query's other parameters, clipped to [0, 1/2]."""
@@ -266,8 +335,8 @@ def _decay(q0, x0, x1, x2, x3, x4, dd, values, axes, nodes, coords, slopes, cons
         n = axes[d, SIZE]
         if axes[d, PARAM] == GAP and n >= 2:
             before = nodes[axes[d, START] + n - 2]
-            p0, _, _ = _sum3(values, axes, nodes, coords, slopes, constants,
-                             (x0, before, x2, x3, x4))
+            p0, _, _, _ = _interpolate((x0, before, x2, x3, x4), nodes, coords, cells, axes,
+                                       constants, values, pressure, False)
             scale = constants[FORCE_SCALE]
             F_before = scale * math.sinh(p0)
             F_last = scale * math.sinh(q0)
@@ -284,7 +353,7 @@ def _fill(out, value):
 
 
 @njit
-def lookup(query, out, policy, nodes, coords, slopes, axes, constants, values, pressure):
+def lookup(query, out, policy, nodes, coords, cells, axes, constants, values, pressure):
     """Interpolate one entry; write (F_total, F_osmotic, F_maxwell, x_center, moment).
 
     Parameters
@@ -292,13 +361,13 @@ def lookup(query, out, policy, nodes, coords, slopes, axes, constants, values, p
     query : float64[5]
         length, gap, angle (degrees), surface value (the sign is ignored) and thickness,
         dimensionless. A fixed parameter must equal the table's value (else it is out of
-        range); NaN in a fixed slot the table does not constrain is ignored.
+        range); a NaN thickness is ignored when the table does not constrain it.
     out : float64[5]
         Receives the outputs, NaN when the status is OUT_OF_RANGE or worse.
     policy : int64[5]
         Out-of-range policy per parameter: RAISE (report), CLIP, NAN, EXTRAPOLATE (beyond
         the largest gap: exponential decay; beyond the longest plate: the long-plate limit).
-    nodes, coords, slopes, axes, constants, values, pressure
+    nodes, coords, cells, axes, constants, values, pressure
         The table's arrays, as `ForceTable.arrays` holds them.
 
     Returns
@@ -324,23 +393,15 @@ def lookup(query, out, policy, nodes, coords, slopes, axes, constants, values, p
     x2 = theta
     x3 = v
     x4 = t
+    given = (L, D, theta, v, t)
     for p in range(NPARAM):
-        x = L if p == 0 else D if p == 1 else theta if p == 2 else v if p == 3 else t
-        fixed = constants[FIXED + p]
-        lo = fixed
-        hi = fixed
-        if math.isnan(fixed):
-            lo = math.inf
-            for d in range(axes.shape[0]):
-                if axes[d, PARAM] == p:
-                    lo = nodes[axes[d, START]]
-                    hi = nodes[axes[d, START] + axes[d, SIZE] - 1]
-            if lo == math.inf:
-                continue  # the table does not constrain this parameter
+        x = given[p]
         if math.isnan(x):
+            if math.isinf(constants[LOW + p]):
+                continue  # a thickness the table does not constrain
             _fill(out, np.nan)
             return BAD_INPUT
-        xe, code, excess = _policy(x, lo, hi, policy[p], p)
+        xe, code, excess = _policy(x, constants[LOW + p], constants[HIGH + p], policy[p], p)
         status = max(status, code)
         if p == 0:
             x0 = xe
@@ -357,8 +418,8 @@ def lookup(query, out, policy, nodes, coords, slopes, axes, constants, values, p
     if status >= OUT_OF_RANGE:
         _fill(out, np.nan)
         return status
-    xe = (x0, x1, x2, x3, x4)
-    q0, q1, q2 = _sum3(values, axes, nodes, coords, slopes, constants, xe)
+    q0, q1, q2, qp = _interpolate((x0, x1, x2, x3, x4), nodes, coords, cells, axes,
+                                  constants, values, pressure, dl > 0.0)
     scale = constants[FORCE_SCALE]
     F = scale * math.sinh(q0)
     Fm = q1 * F
@@ -368,7 +429,7 @@ def lookup(query, out, policy, nodes, coords, slopes, axes, constants, values, p
         # whose local gap opens as D + 2 s sin(theta/2) and whose pressure decays from the
         # 1D pressure P(D) like exp(-(local gap - D)); it adds osmotic force only, and
         # the far end's share of the end corrections moves with the far end.
-        P = scale * math.sinh(_sum(pressure, 0, axes, nodes, coords, slopes, constants, xe, True))
+        P = scale * math.sinh(qp)
         half = math.radians(x2) / 2.0
         ca = math.cos(half)
         beta = 2.0 * math.sin(half)
@@ -386,8 +447,8 @@ def lookup(query, out, policy, nodes, coords, slopes, axes, constants, values, p
         # (c = 0 for long plates, up to 1/2 for plates short against the gap, whose far
         # fields decay like K0). c comes from the table's last gap cell; the shape
         # (Maxwell share, line of action) is held.
-        decay = _decay(q0, x0, x1, x2, x3, x4, dd, values, axes, nodes, coords, slopes,
-                       constants)
+        decay = _decay(q0, x0, x1, x2, x3, x4, dd, nodes, coords, cells, axes, constants,
+                       values, pressure)
         F *= decay
         Fm *= decay
     if math.isnan(F) or math.isnan(xc):
@@ -409,7 +470,7 @@ def lookup(query, out, policy, nodes, coords, slopes, axes, constants, values, p
 
 @njit
 def lookup_many(length, gap, angle, surface, thickness, out, status, policy, nodes, coords,
-                slopes, axes, constants, values, pressure):
+                cells, axes, constants, values, pressure):
     """`lookup` over arrays of queries; each input has length n or 1 (broadcast).
 
     ``out`` is (n, 5), ``status`` (n,) int8; returns the worst status.
@@ -424,7 +485,7 @@ def lookup_many(length, gap, angle, surface, thickness, out, status, policy, nod
         query[2] = angle[i if angle.size > 1 else 0]
         query[3] = surface[i if surface.size > 1 else 0]
         query[4] = thickness[i if thickness.size > 1 else 0]
-        code = lookup(query, row, policy, nodes, coords, slopes, axes, constants, values,
+        code = lookup(query, row, policy, nodes, coords, cells, axes, constants, values,
                       pressure)
         for k in range(NOUT):
             out[i, k] = row[k]
