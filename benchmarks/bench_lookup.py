@@ -88,16 +88,20 @@ def _numba_loop():
 
 
 def best_rate(fn, n, repeats):
-    """(queries per second of the fastest run, its other-process CPU load)."""
-    best, load = np.inf, None
+    """Queries per second of the fastest run by the wall clock and by this process's CPU
+    time (less sensitive to other processes taking turns on the cores), and the
+    other-process CPU load during the fastest."""
+    best, best_cpu, load = np.inf, np.inf, None
     for _ in range(repeats):
         with OtherLoad() as other:
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), time.process_time()
             fn()
             seconds = time.perf_counter() - start
+            cpu_seconds = time.process_time() - cpu
         if seconds < best:
             best, load = seconds, other.cores
-    return n / best, load
+        best_cpu = min(best_cpu, cpu_seconds)
+    return n / best, n / best_cpu, load
 
 
 def run_pbgrid(table, q, repeats, label):
@@ -110,13 +114,15 @@ def run_pbgrid(table, q, repeats, label):
     compile_s = time.perf_counter() - start
     assert loop(q, out, policy, *table.arrays) == 0
     rows = []
-    rate, load = best_rate(lambda: loop(q, out, policy, *table.arrays), q.shape[0], repeats)
-    rows.append({"label": f"numba loop ({label})", "rate": rate, "other_cores": load,
-                 "compile_seconds": compile_s})
+    rate, cpu, load = best_rate(lambda: loop(q, out, policy, *table.arrays), q.shape[0],
+                                repeats)
+    rows.append({"label": f"numba loop ({label})", "rate": rate, "cpu_rate": cpu,
+                 "other_cores": load, "compile_seconds": compile_s})
     columns = {name: q[:, k] for k, name in enumerate(PARAMS) if name in table.axes}
     table.force(**{k: v[:10] for k, v in columns.items()})
-    rate, load = best_rate(lambda: table.force(**columns), q.shape[0], repeats)
-    rows.append({"label": f"table.force ({label})", "rate": rate, "other_cores": load})
+    rate, cpu, load = best_rate(lambda: table.force(**columns), q.shape[0], repeats)
+    rows.append({"label": f"table.force ({label})", "rate": rate, "cpu_rate": cpu,
+                 "other_cores": load})
     got = table.force(**columns)
     assert np.array_equal(got.total, out[:, 0]), "numba loop and table.force differ"
     return rows, out
@@ -147,9 +153,10 @@ def run_scipy(table, q, repeats, cubic_queries):
     for method, n in (("linear", q.shape[0]), ("cubic", cubic_queries)):
         rgi = RegularGridInterpolator(grid, values, method=method)
         rgi(X[:10])
-        rate, load = best_rate(lambda: rgi(X[:n]), n, repeats if method == "linear" else 1)
-        rows.append({"label": f"scipy RGI {method}", "rate": rate, "other_cores": load,
-                     "queries": n})
+        rate, cpu, load = best_rate(lambda: rgi(X[:n]), n,
+                                    repeats if method == "linear" else 1)
+        rows.append({"label": f"scipy RGI {method}", "rate": rate, "cpu_rate": cpu,
+                     "other_cores": load, "queries": n})
     return rows
 
 
@@ -182,23 +189,18 @@ def main(argv=None) -> int:
     linear_rows, _ = run_pbgrid(linear, q, args.repeats, "linear rule")
     rows += linear_rows
     rows += run_scipy(table, q, args.repeats, args.cubic_queries)
-    rates = {r["label"]: r["rate"] for r in rows}
-    rgi = rates["scipy RGI linear"]
-    ratios = {
-        "numba loop (default rule) / scipy RGI linear": rates["numba loop (default rule)"] / rgi,
-        "table.force (default rule) / scipy RGI linear": rates["table.force (default rule)"] / rgi,
-        "numba loop (linear rule) / scipy RGI linear": rates["numba loop (linear rule)"] / rgi,
-        "numba loop (default rule) / scipy RGI cubic":
-            rates["numba loop (default rule)"] / rates["scipy RGI cubic"],
-    }
+    ratios = _ratios({r["label"]: r["rate"] for r in rows})
+    cpu_ratios = _ratios({r["label"]: r["cpu_rate"] for r in rows})
     shape = " x ".join(f"{k} {v.size}" for k, v in table.axes.items())
     print(f"bench_lookup: pbgrid {pbgrid.__version__}, table {args.table or 'model'} "
           f"({shape}, orders {rule.orders}), {args.queries} queries, best of {args.repeats}")
-    print(f"{'method':<30}{'lookups/s':>14}{'other cores':>13}")
+    print(f"{'method':<30}{'lookups/s':>14}{'per CPU s':>14}{'other cores':>13}")
     for r in rows:
-        print(f"{r['label']:<30}{r['rate']:>14.3e}{fmt(r['other_cores'], '13.2f')}")
+        print(f"{r['label']:<30}{r['rate']:>14.3e}{r['cpu_rate']:>14.3e}"
+              f"{fmt(r['other_cores'], '13.2f')}")
+    print(f"{'ratio':<50} {'wall':>8} {'CPU':>8}")
     for k, v in ratios.items():
-        print(f"{k:<50} {v:8.1f}x")
+        print(f"{k:<50} {v:7.1f}x {cpu_ratios[k]:7.1f}x")
     compile_s = rows[0]["compile_seconds"]
     print(f"compile (or cache load) of the numba loop: {compile_s:.2f} s")
     note = busy_note(rows, env)
@@ -206,12 +208,24 @@ def main(argv=None) -> int:
         print(note)
     env["load_average_end"] = load_average()
     write_json({"environment": env, "table": {"source": str(args.table or "model"),
-                                              "axes": {k: v.tolist() for k, v in table.axes.items()},
+                                              "axes": {k: v.tolist()
+                                                       for k, v in table.axes.items()},
                                               "orders": list(rule.orders)},
                 "queries": args.queries, "repeats": args.repeats, "rows": rows,
-                "ratios": ratios}, args.out)
+                "ratios": ratios, "cpu_ratios": cpu_ratios}, args.out)
     print(f"wrote {args.out}")
     return 0
+
+
+def _ratios(rates: dict) -> dict:
+    rgi = rates["scipy RGI linear"]
+    return {
+        "numba loop (default rule) / scipy RGI linear": rates["numba loop (default rule)"] / rgi,
+        "table.force (default rule) / scipy RGI linear": rates["table.force (default rule)"] / rgi,
+        "numba loop (linear rule) / scipy RGI linear": rates["numba loop (linear rule)"] / rgi,
+        "numba loop (default rule) / scipy RGI cubic":
+            rates["numba loop (default rule)"] / rates["scipy RGI cubic"],
+    }
 
 
 if __name__ == "__main__":

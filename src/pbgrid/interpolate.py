@@ -453,7 +453,8 @@ class ForceTable:
                 else c.reshape(1) for c in columns]
         out = np.empty((n, K.NOUT))
         status = np.empty(n, dtype=np.int8)
-        K.lookup_many(*flat, out, status, policy, *self.arrays)
+        K.lookup_many(*flat, out, status, np.empty(K.NPARAM), np.empty(K.NOUT), policy,
+                      *self.arrays)
         parts = [out[:, k].reshape(shape) for k in range(K.NOUT)]
         if shape == ():
             return TableForce(*(float(p) for p in parts), int(status[0]))

@@ -26,7 +26,17 @@ import math
 
 import numpy as np
 
+from numba import njit as _numba_njit
+
 from ._config import njit
+
+# Passing arrays costs reference counting (an atomic update per array per call), which
+# measured ~1 us per lookup here, several times the interpolation itself. So the helpers
+# are inlined into `lookup` at numba's IR level, and `lookup` and `lookup_many`, which
+# never allocate, are compiled without numba's reference-counting runtime (`_nrt=False`;
+# they can still be called from any @njit function). Same flags as `njit` otherwise.
+_inline = _numba_njit(cache=True, nogil=True, inline="always")
+_no_refcount = _numba_njit(cache=True, nogil=True, _nrt=False)
 
 # Parameters (query and fixed vectors).
 LENGTH, GAP, ANGLE, SURFACE, THICKNESS = 0, 1, 2, 3, 4
@@ -76,7 +86,7 @@ def transform(x, kind, scale):
     return x
 
 
-@njit
+@_inline
 def _interval(nodes, start, n, x):
     """Index i of the cell nodes[i] <= x <= nodes[i + 1], for n >= 2 and x in range.
 
@@ -166,7 +176,7 @@ def slope_weights(X) -> np.ndarray:
     return out
 
 
-@njit
+@_inline
 def _window(d, x, nodes, coords, cells, axes, constants):
     """Dimension d at x: (first node, window, its four weights, cell, t)."""
     n = axes[d, SIZE]
@@ -187,12 +197,20 @@ def _window(d, x, nodes, coords, cells, axes, constants):
     return first, width, w, i, t
 
 
-@njit
+@_inline
 def _contract(values, a, b, o0, c0, w0, s0, o1, c1, w1, s1, o2, c2, w2, s2, o3, c3, w3, s3,
               o4, c4, w4, s4):
-    """Tensor-product sums of columns a and b of values over five windows (first node
-    offsets o, counts c, weights w, strides s), contracted one dimension at a time in
-    scalars: no temporaries, and 4^d + 4^(d-1) + ... products instead of d 4^d."""
+    """Tensor-product sums of columns a and b of values over five windows (first node o,
+    count c, weights w, stride s), contracted one dimension at a time in scalars (no
+    temporaries; 4^d + 4^(d-1) + ... products instead of d 4^d). The last window is
+    always a real dimension and is summed as a fixed four-term tree, its unused slots
+    (zero weight) reading the window's last node: without fastmath a loop would chain
+    every addition on the one before."""
+    r1 = o4 * s4
+    r2 = (o4 + min(1, c4 - 1)) * s4
+    r3 = (o4 + min(2, c4 - 1)) * s4
+    r4 = (o4 + min(3, c4 - 1)) * s4
+    u0, u1, u2, u3 = w4[0], w4[1], w4[2], w4[3]
     ra = 0.0
     rb = 0.0
     for j0 in range(c0):
@@ -209,12 +227,10 @@ def _contract(values, a, b, o0, c0, w0, s0, o1, c1, w1, s1, o2, c2, w2, s2, o3, 
                 b3 = 0.0
                 for j3 in range(c3):
                     p3 = p2 + (o3 + j3) * s3
-                    a4 = 0.0
-                    b4 = 0.0
-                    for j4 in range(c4):
-                        row = p3 + (o4 + j4) * s4
-                        a4 += w4[j4] * values[row, a]
-                        b4 += w4[j4] * values[row, b]
+                    a4 = ((u0 * values[p3 + r1, a] + u1 * values[p3 + r2, a])
+                          + (u2 * values[p3 + r3, a] + u3 * values[p3 + r4, a]))
+                    b4 = ((u0 * values[p3 + r1, b] + u1 * values[p3 + r2, b])
+                          + (u2 * values[p3 + r3, b] + u3 * values[p3 + r4, b]))
                     a3 += w3[j3] * a4
                     b3 += w3[j3] * b4
                 a2 += w2[j2] * a3
@@ -226,7 +242,7 @@ def _contract(values, a, b, o0, c0, w0, s0, o1, c1, w1, s1, o2, c2, w2, s2, o3, 
     return ra, rb
 
 
-@njit
+@_inline
 def _linear(n, i, t):
     """Cell node, count and weights of the multilinear interpolant of q1."""
     if n == 1:
@@ -234,40 +250,27 @@ def _linear(n, i, t):
     return i, 2, (1.0 - t, t, 0.0, 0.0)
 
 
-@njit
+@_inline
+def _slot(k, xe, nodes, coords, cells, axes, constants):
+    """Window of the dimension in slot k of five, the table's dimensions filling the last
+    slots (so slot 4 is always real); an empty slot is one node of weight one."""
+    d = k - (NPARAM - axes.shape[0])
+    if d < 0:
+        return 0, 1, _ONE, 0, 0.0, 0, 1, 0
+    o, c, w, i, t = _window(d, xe[axes[d, PARAM]], nodes, coords, cells, axes, constants)
+    return o, c, w, i, t, axes[d, STRIDE], axes[d, SIZE], axes[d, PSTRIDE]
+
+
+@_inline
 def _interpolate(xe, nodes, coords, cells, axes, constants, values, pressure, with_pressure):
     """(q0, q1, q2, q0 of the 1D pressure) at the parameters xe (inside the table)."""
-    nd = axes.shape[0]
-    o0, c0, w0, i0, t0 = _window(0, xe[axes[0, PARAM]], nodes, coords, cells, axes,
-                                 constants)
-    s0 = axes[0, STRIDE]
-    o1, c1, w1, i1, t1, s1 = 0, 1, _ONE, 0, 0.0, 0
-    o2, c2, w2, i2, t2, s2 = 0, 1, _ONE, 0, 0.0, 0
-    o3, c3, w3, i3, t3, s3 = 0, 1, _ONE, 0, 0.0, 0
-    o4, c4, w4, i4, t4, s4 = 0, 1, _ONE, 0, 0.0, 0
-    if nd > 1:
-        o1, c1, w1, i1, t1 = _window(1, xe[axes[1, PARAM]], nodes, coords, cells, axes,
-                                     constants)
-        s1 = axes[1, STRIDE]
-    if nd > 2:
-        o2, c2, w2, i2, t2 = _window(2, xe[axes[2, PARAM]], nodes, coords, cells, axes,
-                                     constants)
-        s2 = axes[2, STRIDE]
-    if nd > 3:
-        o3, c3, w3, i3, t3 = _window(3, xe[axes[3, PARAM]], nodes, coords, cells, axes,
-                                     constants)
-        s3 = axes[3, STRIDE]
-    if nd > 4:
-        o4, c4, w4, i4, t4 = _window(4, xe[axes[4, PARAM]], nodes, coords, cells, axes,
-                                     constants)
-        s4 = axes[4, STRIDE]
+    o0, c0, w0, i0, t0, s0, n0, ps0 = _slot(0, xe, nodes, coords, cells, axes, constants)
+    o1, c1, w1, i1, t1, s1, n1, ps1 = _slot(1, xe, nodes, coords, cells, axes, constants)
+    o2, c2, w2, i2, t2, s2, n2, ps2 = _slot(2, xe, nodes, coords, cells, axes, constants)
+    o3, c3, w3, i3, t3, s3, n3, ps3 = _slot(3, xe, nodes, coords, cells, axes, constants)
+    o4, c4, w4, i4, t4, s4, n4, ps4 = _slot(4, xe, nodes, coords, cells, axes, constants)
     q0, q2 = _contract(values, 0, 2, o0, c0, w0, s0, o1, c1, w1, s1, o2, c2, w2, s2,
                        o3, c3, w3, s3, o4, c4, w4, s4)
-    n0 = axes[0, SIZE]
-    n1 = axes[1, SIZE] if nd > 1 else 1
-    n2 = axes[2, SIZE] if nd > 2 else 1
-    n3 = axes[3, SIZE] if nd > 3 else 1
-    n4 = axes[4, SIZE] if nd > 4 else 1
     l0, k0, v0 = _linear(n0, i0, t0)
     l1, k1, v1 = _linear(n1, i1, t1)
     l2, k2, v2 = _linear(n2, i2, t2)
@@ -279,11 +282,6 @@ def _interpolate(xe, nodes, coords, cells, axes, constants, values, pressure, wi
     if with_pressure:
         # The 1D pressure depends on the gap and the surface value only: the other
         # dimensions have pressure stride 0, so one node of weight one each.
-        ps0 = axes[0, PSTRIDE]
-        ps1 = axes[1, PSTRIDE] if nd > 1 else 0
-        ps2 = axes[2, PSTRIDE] if nd > 2 else 0
-        ps3 = axes[3, PSTRIDE] if nd > 3 else 0
-        ps4 = axes[4, PSTRIDE] if nd > 4 else 0
         qp, _ = _contract(pressure, 0, 0,
                           o0 if ps0 else 0, c0 if ps0 else 1, w0 if ps0 else _ONE, ps0,
                           o1 if ps1 else 0, c1 if ps1 else 1, w1 if ps1 else _ONE, ps1,
@@ -293,7 +291,7 @@ def _interpolate(xe, nodes, coords, cells, axes, constants, values, pressure, wi
     return q0, q1, q2, qp
 
 
-@njit
+@_inline
 def _policy(x, lo, hi, policy, param):
     """Apply an out-of-range policy: (value to interpolate at, status, excess above hi)."""
     if lo <= x <= hi:
@@ -309,7 +307,7 @@ def _policy(x, lo, hi, policy, param):
     return x, OUT_OF_RANGE, 0.0
 
 
-@njit
+@_inline
 def _strip(beta, dl):
     """Integrals of e^(-beta r) and r e^(-beta r) over 0 <= r <= dl."""
     z = beta * dl
@@ -323,7 +321,7 @@ def _strip(beta, dl):
     return g, g2
 
 
-@njit
+@_inline
 def _decay(q0, x0, x1, x2, x3, x4, dd, nodes, coords, cells, axes, constants, values,
            pressure):
     """Factor (Dmax / D)^c exp(-rate (D - Dmax)) of the force beyond the largest gap
@@ -346,13 +344,13 @@ def _decay(q0, x0, x1, x2, x3, x4, dd, nodes, coords, cells, axes, constants, va
     return math.exp(-rate * dd) * (x1 / (x1 + dd)) ** c
 
 
-@njit
+@_inline
 def _fill(out, value):
     for k in range(NOUT):
         out[k] = value
 
 
-@njit
+@_no_refcount
 def lookup(query, out, policy, nodes, coords, cells, axes, constants, values, pressure):
     """Interpolate one entry; write (F_total, F_osmotic, F_maxwell, x_center, moment).
 
@@ -468,16 +466,15 @@ def lookup(query, out, policy, nodes, coords, cells, axes, constants, values, pr
     return status
 
 
-@njit
-def lookup_many(length, gap, angle, surface, thickness, out, status, policy, nodes, coords,
-                cells, axes, constants, values, pressure):
+@_no_refcount
+def lookup_many(length, gap, angle, surface, thickness, out, status, query, row, policy,
+                nodes, coords, cells, axes, constants, values, pressure):
     """`lookup` over arrays of queries; each input has length n or 1 (broadcast).
 
-    ``out`` is (n, 5), ``status`` (n,) int8; returns the worst status.
+    ``out`` is (n, 5), ``status`` (n,) int8; ``query`` and ``row`` are scratch float64
+    arrays of 5 (this function allocates nothing). Returns the worst status.
     """
     n = out.shape[0]
-    query = np.empty(NPARAM)
-    row = np.empty(NOUT)
     worst = OK
     for i in range(n):
         query[0] = length[i if length.size > 1 else 0]
