@@ -51,10 +51,9 @@ SWEEPS = {
     "charge": ({"length": 10.0, "gap": 1.0, "thickness": 0.5}, "charge",
                _logspace(0.5, 100.0, 13), {"angle": [0.0, 45.0]}),
     "charge_gap": ({"length": 10.0, "charge": 10.0, "thickness": 0.5}, "gap",
-                   _logspace(0.1, 10.0, 17), {"angle": [0.0, 45.0]}),
+                   _logspace(0.1, 10.0, 17), {"angle": [0.0]}),
     "charge_thickness": ({"length": 2.0, "gap": 1.0, "charge": 10.0}, "thickness",
-                         [0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 1.0, 1.4, 1.9],
-                         {"angle": [0.0, 90.0, 180.0]}),
+                         [0.1, 0.2, 0.5, 1.0, 1.5, 1.9], {"angle": [0.0, 90.0]}),
 }
 
 

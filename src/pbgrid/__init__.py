@@ -7,6 +7,8 @@ from .force import ContourForce, Force, compute_force, contour_force, midplane_f
 from .geometry import ConstantCharge, ConstantPotential, PlatePair
 from .solver import Solution, solve
 from .units import Electrolyte
+from .interpolate import ForceTable, load_table
+from .dem import DEMForceModel
 
 try:
     __version__ = _version("pbgrid")
@@ -18,5 +20,6 @@ __all__ = [
     "solve", "Solution", "ConvergenceError",
     "midplane_force", "contour_force", "compute_force", "Force", "ContourForce",
     "Electrolyte",
+    "load_table", "ForceTable", "DEMForceModel",
     "__version__",
 ]

@@ -53,10 +53,11 @@ DEFAULT_FORCE_SCALE = 1e-8
 # The coordinate and order of each axis unless the file says otherwise (docs/lookup.md).
 DEFAULT_TRANSFORMS = {"length": "log", "gap": "linear", "angle": "asinh", "potential": "log",
                       "charge": "log", "thickness": "linear"}
-# The scale of an asinh coordinate: near-parallel plates lose force over an angle ~ 1/L
-# radians, so the angle is interpolated in asinh(angle / 2 degrees), linear below a few
-# degrees and logarithmic above (docs/lookup.md, measured with tables/node_study.py).
-DEFAULT_SCALES = {"angle": 2.0}
+# The scale of an asinh coordinate: near-parallel plates lose force over an opening of
+# the far end comparable to the gap, an angle ~ gap / length radians, so the angle is
+# interpolated in asinh(angle / 1 degree), linear below a degree and logarithmic above
+# (docs/lookup.md, measured with tables/node_study.py).
+DEFAULT_SCALES = {"angle": 1.0}
 DEFAULT_ORDERS = {"length": 3, "gap": 3, "angle": 3, "potential": 3, "charge": 3,
                   "thickness": 1}
 
@@ -470,7 +471,8 @@ class ForceTable:
                 lo = hi = self.fixed[name]
             else:
                 continue
-            below, above = x < lo, x > hi
+            slack = K.RANGE_TOLERANCE * max(abs(lo), abs(hi), 1.0)
+            below, above = x < lo - slack, x > hi + slack
             if not (below.any() or above.any()):
                 continue
             bad = float(x[below][0] if below.any() else x[above][0])

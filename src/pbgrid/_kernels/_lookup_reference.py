@@ -91,7 +91,9 @@ def lookup(query, policy, arrays):
         x = q[p]
         if np.isnan(x) and np.isinf(lo):
             continue
-        if lo <= x <= hi:
+        slack = K.RANGE_TOLERANCE * max(abs(lo), abs(hi), 1.0)
+        if lo - slack <= x <= hi + slack:
+            xe[p] = min(max(x, lo), hi)
             continue
         if policy[p] == K.CLIP:
             xe[p] = min(max(x, lo), hi)

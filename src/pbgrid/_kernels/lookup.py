@@ -66,6 +66,9 @@ RAISE, CLIP, NAN, EXTRAPOLATE = 0, 1, 2, 3
 # Status codes, larger is worse; the outputs are usable below OUT_OF_RANGE and NaN from it.
 OK, CLIPPED, EXTRAPOLATED, OUT_OF_RANGE, NAN_POLICY, NO_EXTRAPOLATION, BAD_INPUT, MISSING = (
     0, 1, 2, 3, 4, 5, 6, 7)
+# Relative slack of the range checks: a fixed thickness of 0.5 given in metres comes back
+# from the conversion as 0.5000000000000001.
+RANGE_TOLERANCE = 1e-9
 # Largest algebraic exponent c of the decay D^-c exp(-D) beyond the table's gaps: two
 # plates short against the gap interact like line sources, K0(D) ~ D^-1/2 exp(-D).
 MAX_ALGEBRAIC = 0.5
@@ -293,9 +296,11 @@ def _interpolate(xe, nodes, coords, cells, axes, constants, values, pressure, wi
 
 @_inline
 def _policy(x, lo, hi, policy, param):
-    """Apply an out-of-range policy: (value to interpolate at, status, excess above hi)."""
-    if lo <= x <= hi:
-        return x, OK, 0.0
+    """Apply an out-of-range policy: (value to interpolate at, status, excess above hi).
+    Values within RANGE_TOLERANCE of the range (rounding in a unit conversion) are in it."""
+    slack = RANGE_TOLERANCE * max(abs(lo), abs(hi), 1.0)
+    if lo - slack <= x <= hi + slack:
+        return min(max(x, lo), hi), OK, 0.0
     if policy == CLIP:
         return min(max(x, lo), hi), CLIPPED, 0.0
     if policy == EXTRAPOLATE:

@@ -1,0 +1,262 @@
+"""Force tables in SI units for DEM codes: `DEMForceModel(table, electrolyte)`.
+
+A table is dimensionless (lengths in Debye lengths, potentials in kT/(z e), forces per
+unit depth in n0 kT lambda_D); one electrolyte fixes the scales (`pbgrid.Electrolyte`),
+so one table serves every salt concentration. `DEMForceModel.force` converts a symmetric
+pair given in metres, degrees (or radians) and volts (or C/m^2) and returns SI values;
+`DEMForceModel.pair_forces` takes general 2D pairs of platelets, maps each onto the
+table's mirror-symmetric pair (`pbgrid._kernels.pairs`, docs/lookup.md) and returns
+force vectors and torques for a DEM step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ._kernels import lookup as K
+from ._kernels import pairs as P
+from .interpolate import ForceTable, load_table
+from .units import Electrolyte
+
+__all__ = ["DEMForceModel", "DEMForce", "PairForces"]
+
+ANGLE_UNITS = ("degree", "radian")
+
+
+@dataclass(frozen=True)
+class DEMForce:
+    """Forces on plate 1 of a symmetric pair in SI units (per unit depth unless a width
+    was given, then for plates of that width).
+
+    Attributes
+    ----------
+    total, osmotic, maxwell : ndarray or float
+        Force along the mid-plane normal, repulsive when positive: N/m (N with a width).
+    moment : ndarray or float
+        Torque on plate 1 about its centroid, counter-clockwise positive: N (N m).
+    x_center : ndarray or float
+        Line of action on the mid-plane, from plate 1's near end, in m.
+    application : ndarray or float
+        Where the line of action meets each plate: the distance along the plate from
+        its near end, in m (the same on both plates by symmetry).
+    status : ndarray or int
+        The lookup's status (`pbgrid.interpolate.TableForce`).
+    """
+
+    total: np.ndarray | float
+    osmotic: np.ndarray | float
+    maxwell: np.ndarray | float
+    moment: np.ndarray | float
+    x_center: np.ndarray | float
+    application: np.ndarray | float
+    status: np.ndarray | int
+
+
+@dataclass(frozen=True)
+class PairForces:
+    """Forces of general 2D pairs (SI): arrays over the pairs.
+
+    Attributes
+    ----------
+    force : ndarray (n, 2)
+        Force on the first plate of each pair (the second gets minus it), N/m.
+    contact : ndarray (n, 2)
+        The point both forces act at, m.
+    torque : ndarray (n, 2)
+        Torque on the first and the second plate about their centres, N (N m per m).
+    length, gap, angle : ndarray (n,)
+        The symmetric pair each was mapped to: m, m, degrees.
+    status : ndarray (n,) int8
+        Lookup status, or `pbgrid._kernels.pairs.TOUCHING` (8) for plates whose centre
+        lines touch or whose faces overlap; such pairs and those out of range (status
+        3 and up) carry zero force.
+    """
+
+    force: np.ndarray
+    contact: np.ndarray
+    torque: np.ndarray
+    length: np.ndarray
+    gap: np.ndarray
+    angle: np.ndarray
+    status: np.ndarray
+
+
+class DEMForceModel:
+    """A force table in SI units for one electrolyte.
+
+    Parameters
+    ----------
+    table : ForceTable, str or Path
+        A table, or the path of a table file (`pbgrid.load_table`).
+    electrolyte : Electrolyte
+        Sets the Debye length and the scales of potential, charge, force and moment.
+
+    Examples
+    --------
+    >>> import pbgrid
+    >>> model = pbgrid.DEMForceModel("tables/default.nc", pbgrid.Electrolyte(1e-3))  # doctest: +SKIP
+    >>> f = model.force(length=100e-9, gap=5e-9, angle=10, potential=0.1)  # doctest: +SKIP
+    >>> f.total  # N/m  # doctest: +SKIP
+    """
+
+    def __init__(self, table, electrolyte: Electrolyte):
+        if isinstance(table, (str, Path)):
+            table = load_table(table)
+        if not isinstance(table, ForceTable):
+            raise TypeError(f"table must be a ForceTable or a table file path, got {table!r}")
+        if not isinstance(electrolyte, Electrolyte):
+            raise TypeError(f"electrolyte must be a pbgrid.Electrolyte, got {electrolyte!r}")
+        self.table = table
+        self.electrolyte = electrolyte
+
+    def __repr__(self) -> str:
+        e = self.electrolyte
+        return (f"<DEMForceModel {self.table!r}, {e.concentration:g} mol/L z={e.valence}, "
+                f"Debye length {e.debye_length:.4g} m>")
+
+    # ------------------------------------------------------------------ inputs
+    def _dimensionless(self, length, gap, angle, potential, charge, thickness, angle_unit):
+        e = self.electrolyte
+        if angle_unit not in ANGLE_UNITS:
+            raise ValueError(f"angle_unit = {angle_unit!r} is not one of "
+                             f"{', '.join(ANGLE_UNITS)}")
+        degrees = None
+        if angle is not None:
+            degrees = np.asarray(angle, dtype=float)
+            if angle_unit == "radian":
+                degrees = np.degrees(degrees)
+        surface = {}
+        if potential is not None:
+            surface["potential"] = e.to_potential(potential)
+        if charge is not None:
+            surface["charge"] = e.to_charge(charge)
+        return dict(length=None if length is None else e.to_length(length),
+                    gap=None if gap is None else e.to_length(gap), angle=degrees,
+                    thickness=None if thickness is None else e.to_length(thickness),
+                    **surface)
+
+    # ------------------------------------------------------------------ lookups
+    def force(self, length, gap, angle=None, potential=None, charge=None, thickness=None,
+              angle_unit: str = "degree", width=None, out_of_range="raise") -> DEMForce:
+        """Force on plate 1 of a symmetric pair, in SI units.
+
+        Parameters
+        ----------
+        length, gap, thickness : float or array_like
+            Plate length, minimum surface-to-surface gap and thickness, in m.
+        angle : float or array_like
+            Angle between the plates, in ``angle_unit`` (0 = parallel, up to 180 deg).
+        potential : float or array_like
+            Surface potential in V (constant-potential tables); the sign is ignored.
+        charge : float or array_like
+            Surface charge density in C/m^2 (constant-charge tables).
+        angle_unit : {"degree", "radian"}
+        width : float, optional
+            Plate width in m (out of the plane): forces in N and moments in N m instead
+            of per unit depth (plane strain, PHYSICS.md).
+        out_of_range : str or mapping
+            As for `ForceTable.force`.
+
+        Returns
+        -------
+        DEMForce
+        """
+        e = self.electrolyte
+        args = self._dimensionless(length, gap, angle, potential, charge, thickness,
+                                   angle_unit)
+        f = self.table.force(**args, out_of_range=out_of_range)
+        depth = 1.0
+        if width is not None:
+            depth = float(width)
+            if not (math.isfinite(depth) and depth > 0):
+                raise ValueError(f"width = {width!r} must be a finite length > 0 in m")
+        angle_deg = args["angle"] if args["angle"] is not None else self.table.fixed.get(
+            "angle", 0.0)
+        half = np.radians(angle_deg) / 2.0
+        cosine = np.cos(half)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            arc = np.where(cosine > 1e-9, np.asarray(f.x_center) / cosine, 0.0)
+        arc = arc if np.ndim(arc) else float(arc)
+        return DEMForce(total=e.force_to_si(f.total) * depth,
+                        osmotic=e.force_to_si(f.osmotic) * depth,
+                        maxwell=e.force_to_si(f.maxwell) * depth,
+                        moment=e.moment_to_si(f.moment) * depth,
+                        x_center=e.from_length(f.x_center),
+                        application=e.from_length(arc), status=f.status)
+
+    def pair_forces(self, centers, directions, pairs, length, potential=None, charge=None,
+                    thickness=0.0, out_of_range="raise") -> PairForces:
+        """Forces and torques of general 2D pairs of equal platelets, in SI units.
+
+        Parameters
+        ----------
+        centers : array_like (m, 2)
+            Plate centres, m.
+        directions : array_like (m, 2)
+            Unit vectors along the plates (either sign).
+        pairs : array_like (n, 2) of int
+            Indices of the plates of each pair.
+        length, thickness : float
+            Plate length and thickness, m (the same for all plates).
+        potential, charge : float
+            Surface potential (V) or charge density (C/m^2), whichever the table holds.
+        out_of_range : str or mapping
+            As for `ForceTable.force`; "raise" raises for the first pair out of range.
+
+        Returns
+        -------
+        PairForces
+        """
+        e = self.electrolyte
+        centers = np.ascontiguousarray(centers, dtype=float) / e.debye_length
+        directions = np.ascontiguousarray(directions, dtype=float)
+        pairs = np.ascontiguousarray(pairs, dtype=np.int64)
+        if centers.ndim != 2 or centers.shape[1] != 2 or directions.shape != centers.shape:
+            raise ValueError(f"centers and directions must both be (m, 2) arrays, got "
+                             f"{centers.shape} and {directions.shape}")
+        if pairs.ndim != 2 or pairs.shape[1] != 2 or pairs.size and (
+                pairs.min() < 0 or pairs.max() >= len(centers)):
+            raise ValueError(f"pairs must be an (n, 2) array of plate indices in "
+                             f"[0, {len(centers)}), got shape {pairs.shape}")
+        norms = np.hypot(directions[:, 0], directions[:, 1])
+        if not np.allclose(norms, 1.0, rtol=1e-9):
+            raise ValueError("directions must be unit vectors")
+        value = self._surface_value(potential, charge)
+        L = e.to_length(length)
+        t = e.to_length(thickness)
+        codes = self.table.policy_codes(out_of_range)
+        out = np.empty((len(pairs), P.NFORCE))
+        status = np.empty(len(pairs), dtype=np.int8)
+        P.pair_forces(centers, directions, pairs, L, t, value, out, status,
+                      np.empty(K.NPARAM), np.empty(K.NOUT), np.empty(P.NPAIR), codes,
+                      *self.table.arrays)
+        if np.any(codes == K.RAISE) and np.any(status == K.OUT_OF_RANGE):
+            k = int(np.flatnonzero(status == K.OUT_OF_RANGE)[0])
+            self.table.force(length=out[k, P.MAPPED_LENGTH], gap=out[k, P.MAPPED_GAP],
+                             angle=out[k, P.MAPPED_ANGLE],
+                             **{self.table.surface: value}, thickness=t,
+                             out_of_range=out_of_range)  # raises with the axis named
+        return PairForces(force=e.force_to_si(out[:, [P.FX, P.FY]]),
+                          contact=e.from_length(out[:, [P.CX, P.CY]]),
+                          torque=e.moment_to_si(out[:, [P.TORQUE1, P.TORQUE2]]),
+                          length=e.from_length(out[:, P.MAPPED_LENGTH]),
+                          gap=e.from_length(out[:, P.MAPPED_GAP]),
+                          angle=out[:, P.MAPPED_ANGLE].copy(), status=status)
+
+    def _surface_value(self, potential, charge) -> float:
+        e = self.electrolyte
+        if (potential is None) == (charge is None):
+            raise ValueError("give one of potential= (V) or charge= (C/m^2)")
+        if self.table.surface == "potential":
+            if potential is None:
+                raise ValueError("this table is for constant potential: pass potential= "
+                                 "(V), not charge=")
+            return float(e.to_potential(float(potential)))
+        if charge is None:
+            raise ValueError("this table is for constant charge: pass charge= (C/m^2), "
+                             "not potential=")
+        return float(e.to_charge(float(charge)))

@@ -1,0 +1,157 @@
+"""DEMForceModel: SI conversion checked by hand; general pairs mapped onto the table."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy import constants as C
+
+import pbgrid
+from pbgrid._kernels import pairs as P
+from pbgrid._kernels.lookup import OK
+
+from test_interpolate import AXES, smooth_data, table
+
+
+def hand_scales(c, T=298.15, eps_r=78.5, z=1):
+    """The SI scales written out from PHYSICS.md, independently of pbgrid.units."""
+    n0 = 1000.0 * C.N_A * c
+    kT = C.k * T
+    eps = C.epsilon_0 * eps_r
+    debye = math.sqrt(eps * kT / (2.0 * n0 * (z * C.e) ** 2))
+    return {"debye": debye, "volt": kT / (z * C.e), "force": n0 * kT * debye,
+            "moment": n0 * kT * debye ** 2, "charge": eps * kT / (z * C.e * debye)}
+
+
+@pytest.fixture(scope="module")
+def model():
+    return pbgrid.DEMForceModel(table(), pbgrid.Electrolyte(1e-3))
+
+
+def test_si_against_a_hand_computed_conversion(model):
+    s = hand_scales(1e-3)
+    assert s["debye"] == pytest.approx(9.62e-9, rel=1e-3)  # 0.304 nm / sqrt(c), PHYSICS.md
+    L, D, theta, psi = 80e-9, 6e-9, 20.0, 0.075
+    got = model.force(length=L, gap=D, angle=theta, potential=psi)
+    want = model.table.force(length=L / s["debye"], gap=D / s["debye"], angle=theta,
+                             potential=psi / s["volt"])
+    assert got.total == pytest.approx(want.total * s["force"], rel=1e-12)
+    assert got.osmotic == pytest.approx(want.osmotic * s["force"], rel=1e-12)
+    assert got.maxwell == pytest.approx(want.maxwell * s["force"], rel=1e-12)
+    assert got.moment == pytest.approx(want.moment * s["moment"], rel=1e-12)
+    assert got.x_center == pytest.approx(want.x_center * s["debye"], rel=1e-12)
+    arc = want.x_center / math.cos(math.radians(theta) / 2) * s["debye"]
+    assert got.application == pytest.approx(arc, rel=1e-12)
+    radians = model.force(length=L, gap=D, angle=math.radians(theta), potential=-psi,
+                          angle_unit="radian")
+    assert radians.total == pytest.approx(got.total, rel=1e-12)
+    wide = model.force(length=L, gap=D, angle=theta, potential=psi, width=1e-6)
+    assert wide.total == pytest.approx(got.total * 1e-6, rel=1e-12)
+    arrays = model.force(length=[L, 2 * L], gap=D, angle=theta, potential=psi)
+    assert arrays.total.shape == (2,) and arrays.total[0] == pytest.approx(got.total)
+
+
+def test_charge_table_in_si():
+    axes = {"length": AXES["length"], "gap": AXES["gap"], "charge": np.array([1.0, 10.0])}
+    t = pbgrid.ForceTable(axes, smooth_data(axes), "charge",
+                          fixed={"angle": 0.0, "thickness": 0.5})
+    m = pbgrid.DEMForceModel(t, pbgrid.Electrolyte(1e-2))
+    s = hand_scales(1e-2)
+    sigma = 0.01  # C/m^2
+    got = m.force(length=50e-9, gap=3e-9, charge=sigma, thickness=0.5 * s["debye"])
+    want = t.force(length=50e-9 / s["debye"], gap=3e-9 / s["debye"],
+                   charge=sigma / s["charge"])
+    assert got.total == pytest.approx(want.total * s["force"], rel=1e-9)
+    with pytest.raises(ValueError, match="pass charge=, not potential="):
+        m.force(length=50e-9, gap=3e-9, potential=0.05, thickness=0.5 * s["debye"])
+
+
+def test_bad_inputs(model):
+    with pytest.raises(ValueError, match="angle_unit = 'deg' is not one of"):
+        model.force(length=1e-7, gap=1e-8, angle=1, potential=0.05, angle_unit="deg")
+    with pytest.raises(TypeError, match="electrolyte must be a pbgrid.Electrolyte"):
+        pbgrid.DEMForceModel(model.table, 1e-3)
+    with pytest.raises(ValueError, match="give one of potential="):
+        model.pair_forces([[0, 0], [0, 1e-8]], [[1, 0], [1, 0]], [[0, 1]], 1e-7)
+
+
+def symmetric_plates(L, D, theta, rotation=0.0, shift=(0.0, 0.0)):
+    """Centres and directions of the table's pair (PHYSICS.md), rotated and shifted."""
+    a = math.radians(theta) / 2
+    p1 = np.array([0.0, D / 2])
+    e1 = np.array([math.cos(a), math.sin(a)])
+    p2 = np.array([0.0, -D / 2])
+    e2 = np.array([math.cos(a), -math.sin(a)])
+    c = np.array([p1 + L / 2 * e1, p2 + L / 2 * e2])
+    e = np.array([e1, -e2])  # the second given pointing the other way: sign is free
+    R = np.array([[math.cos(rotation), -math.sin(rotation)],
+                  [math.sin(rotation), math.cos(rotation)]])
+    return c @ R.T + np.asarray(shift), e @ R.T, R
+
+
+@pytest.mark.parametrize("theta", [0.0, 10.0, 60.0, 150.0])
+@pytest.mark.parametrize("rotation", [0.0, 0.7, -2.5])
+def test_symmetric_pairs_map_exactly(model, theta, rotation):
+    e = model.electrolyte
+    L, D, u = 20 * e.debye_length, 1.5 * e.debye_length, 0.1
+    centers, directions, R = symmetric_plates(L, D, theta, rotation, shift=(3e-7, -1e-7))
+    got = model.pair_forces(centers, directions, [[0, 1], [1, 0]], L, potential=u)
+    assert np.all(got.status == OK)
+    np.testing.assert_allclose(got.length, L, rtol=1e-12)
+    np.testing.assert_allclose(got.gap, D, rtol=1e-9)
+    np.testing.assert_allclose(got.angle, theta, atol=1e-6)
+    want = model.force(length=L, gap=D, angle=theta, potential=u)
+    normal = R @ np.array([0.0, 1.0])
+    np.testing.assert_allclose(got.force[0], want.total * normal, rtol=1e-9,
+                               atol=1e-12 * want.total)
+    np.testing.assert_allclose(got.force[1], -got.force[0], rtol=1e-9,
+                               atol=1e-12 * want.total)
+    # The torque on plate 1 about its centre is the table's moment about the centroid
+    # (parallel plates have no near end: the mapping may take the mirror image, whose
+    # moment has the other sign; physically it is zero there).
+    torque = got.torque[0, 0] if theta > 0 else abs(got.torque[0, 0])
+    moment = want.moment if theta > 0 else abs(want.moment)
+    assert torque == pytest.approx(moment, rel=1e-6)
+    # Angular momentum: r x F of both forces about the origin plus the torques vanish.
+    for k in range(2):
+        i, j = ((0, 1), (1, 0))[k]
+        lever = sum(centers[p][0] * f[1] - centers[p][1] * f[0] for p, f in
+                    ((i, got.force[k]), (j, -got.force[k])))
+        assert lever + got.torque[k].sum() == pytest.approx(0.0, abs=1e-9 * want.total * L)
+
+
+def test_offset_parallel_plates_use_their_overlap(model):
+    e = model.electrolyte
+    L, D = 20 * e.debye_length, e.debye_length
+    shift = 5 * e.debye_length
+    centers = np.array([[0.0, D / 2], [shift, -D / 2]])
+    directions = np.array([[1.0, 0.0], [-1.0, 0.0]])
+    got = model.pair_forces(centers, directions, [[0, 1]], L, potential=0.1)
+    assert got.length[0] == pytest.approx(L - shift)
+    assert got.angle[0] == pytest.approx(0.0) and got.gap[0] == pytest.approx(D)
+    # Pushed straight apart, at the middle of the overlap (the test table's line of
+    # action is the centre up to 1 % noise).
+    assert got.force[0, 0] == pytest.approx(0.0, abs=1e-12 * got.force[0, 1])
+    assert abs(got.contact[0, 0] - shift / 2) < 0.01 * L
+
+
+def test_touching_and_crossing_pairs_carry_no_force(model):
+    L = 20 * model.electrolyte.debye_length
+    centers = np.array([[0.0, 0.0], [0.0, 0.0], [L, 0.0]])
+    directions = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 0.0]])
+    got = model.pair_forces(centers, directions, [[0, 1], [0, 2]], L, potential=0.1,
+                            out_of_range="clip")
+    assert list(got.status) == [P.TOUCHING, P.TOUCHING]
+    assert np.all(got.force == 0) and np.all(got.torque == 0)
+
+
+def test_far_pairs_follow_the_policy(model):
+    L = 20 * model.electrolyte.debye_length
+    centers = np.array([[0.0, 0.0], [0.0, 50 * model.electrolyte.debye_length]])
+    directions = np.array([[1.0, 0.0], [1.0, 0.0]])
+    with pytest.raises(ValueError, match="gap = 50 is outside"):
+        model.pair_forces(centers, directions, [[0, 1]], L, potential=0.1)
+    got = model.pair_forces(centers, directions, [[0, 1]], L, potential=0.1,
+                            out_of_range={"gap": "extrapolate"})
+    # Plate 0 is below plate 1: pushed down, by exp(-40) of a close force.
+    assert -1e-12 < got.force[0, 1] < 0
