@@ -140,6 +140,13 @@ def _build_parser() -> argparse.ArgumentParser:
 
     from .table.cli import add_table_commands
     add_table_commands(commands).set_defaults(run=_run_table)
+
+    from . import query
+    query.add_arguments(commands.add_parser(
+        "query", allow_abbrev=False, help="look up one entry of a force table",
+        description="Interpolate a force table built by 'pbgrid table build' "
+                    "(dimensionless inputs and outputs, as in the table)."))
+    commands.choices["query"].set_defaults(run=_run_query)
     return parser
 
 
@@ -569,6 +576,15 @@ def _run_table(args) -> int:
         raise _Failure(str(exc)) from None
 
 
+def _run_query(args) -> int:
+    from . import query
+
+    try:
+        return query.run(args)
+    except (ValueError, TypeError) as exc:
+        raise UsageError(str(exc)) from None
+
+
 # ------------------------------------------------------------------ main
 def _error(message: str) -> None:
     message = " ".join(str(message).split()) or "unknown error"
@@ -590,7 +606,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = parser.parse_args(_glue_negative_values(argv, _value_flags(parser)))
         if getattr(args, "run", None) is None:
-            raise UsageError(f"give a command: force, table or bench (see '{PROG} --help')")
+            raise UsageError(f"give a command: force, table, query or bench "
+                             f"(see '{PROG} --help')")
         return args.run(args)
     except SystemExit as exc:  # --help and --version print and exit 0
         return exc.code if isinstance(exc.code, int) else 0
