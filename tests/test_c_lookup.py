@@ -32,7 +32,7 @@ def program(tmp_path_factory):
 def test_c_reproduces_five_lookups(program, tmp_path, axes):
     fixed = {} if "thickness" in axes else {"thickness": 0.0}
     path = write_table(tmp_path / "t.nc", axes, smooth_data(axes), fixed=fixed,
-                       attrs=default_rule(tuple(axes)).attributes())
+                       attrs=default_rule(tuple(axes), nodes=axes).attributes())
     table = load_table(path)
     rng = np.random.default_rng(7)
     queries = []

@@ -52,14 +52,14 @@ DEFAULT_DECAY_RATE = 1.0
 DEFAULT_FORCE_SCALE = 1e-8
 # The coordinate and order of each axis unless the file says otherwise (docs/lookup.md).
 DEFAULT_TRANSFORMS = {"length": "log", "gap": "linear", "angle": "asinh", "potential": "log",
-                      "charge": "log", "thickness": "linear"}
+                      "charge": "log", "thickness": "log"}
 # The scale of an asinh coordinate: near-parallel plates lose force over an opening of
 # the far end comparable to the gap, an angle ~ gap / length radians, so the angle is
 # interpolated in asinh(angle / 1 degree), linear below a degree and logarithmic above
 # (docs/lookup.md, measured with tables/node_study.py).
 DEFAULT_SCALES = {"angle": 1.0}
 DEFAULT_ORDERS = {"length": 3, "gap": 3, "angle": 3, "potential": 3, "charge": 3,
-                  "thickness": 1}
+                  "thickness": 3}
 
 
 class LookupArrays(NamedTuple):
@@ -174,10 +174,12 @@ class InterpolationRule:
         }
 
     @classmethod
-    def from_attributes(cls, attrs: Mapping, axes: tuple[str, ...]) -> InterpolationRule:
-        """Read the rule from a file's attributes; the default rule if it has none."""
+    def from_attributes(cls, attrs: Mapping, axes: tuple[str, ...],
+                        nodes: Mapping | None = None) -> InterpolationRule:
+        """Read the rule from a file's attributes; the default rule (`default_rule` of
+        the axes and their ``nodes``) if it has none."""
         if "interpolation_version" not in attrs:
-            return default_rule(axes, float(attrs.get("atol", 0.0) or 0.0))
+            return default_rule(axes, float(attrs.get("atol", 0.0) or 0.0), nodes)
         version = int(np.asarray(attrs["interpolation_version"]).item())
         if version != RULE_VERSION:
             raise ValueError(f"interpolation_version = {version} is not supported by this "
@@ -195,7 +197,7 @@ class InterpolationRule:
                    decay_rate=float(attrs["interpolation_decay_rate"]))
 
 
-def default_rule(axes, atol: float = 0.0) -> InterpolationRule:
+def default_rule(axes, atol: float = 0.0, nodes: Mapping | None = None) -> InterpolationRule:
     """The default interpolation rule for a table with these dimensions.
 
     Parameters
@@ -206,6 +208,9 @@ def default_rule(axes, atol: float = 0.0) -> InterpolationRule:
         The table's absolute floor of F_total; it becomes the force scale of
         asinh(F_total / a), so that the interpolation is log-like above the floor and
         linear below it (DEFAULT_FORCE_SCALE when 0).
+    nodes : mapping, optional
+        Axis -> node values: an axis whose first node is not positive (a thickness axis
+        from 0) takes a linear coordinate instead of a logarithmic one.
 
     Examples
     --------
@@ -217,7 +222,15 @@ def default_rule(axes, atol: float = 0.0) -> InterpolationRule:
     if unknown:
         raise ValueError(f"table axis {unknown[0]!r} is not one of "
                          f"{', '.join(DEFAULT_TRANSFORMS)}")
-    return InterpolationRule(axes=axes, transforms=tuple(DEFAULT_TRANSFORMS[a] for a in axes),
+    nodes = nodes or {}
+
+    def transform(axis):
+        kind = DEFAULT_TRANSFORMS[axis]
+        if kind in ("log", "reciprocal") and axis in nodes and np.min(nodes[axis]) <= 0:
+            return "linear"
+        return kind
+
+    return InterpolationRule(axes=axes, transforms=tuple(transform(a) for a in axes),
                              orders=tuple(DEFAULT_ORDERS[a] for a in axes),
                              scales=tuple(DEFAULT_SCALES.get(a, 1.0) for a in axes),
                              force_scale=atol if atol > 0 else DEFAULT_FORCE_SCALE)
@@ -262,7 +275,8 @@ class ForceTable:
                 raise ValueError(f"table axis {name!r} must be a 1D array of finite values")
             if np.any(np.diff(nodes) <= 0):
                 raise ValueError(f"table axis {name!r} is not strictly increasing: {nodes}")
-        self.rule = rule or default_rule(tuple(self.axes), float(self.attrs.get("atol", 0) or 0))
+        self.rule = rule or default_rule(tuple(self.axes),
+                                         float(self.attrs.get("atol", 0) or 0), self.axes)
         if self.rule.axes != tuple(self.axes):
             raise ValueError(f"interpolation rule axes {self.rule.axes} do not match the table "
                              f"axes {tuple(self.axes)}")
@@ -599,7 +613,7 @@ def table_from_dataset(ds, allow_partial: bool = False, path: Path | None = None
                          f"{'; the build did not finish' if not complete else ''}); pass "
                          "allow_partial=True (--allow-partial) to use it, lookups touching "
                          "those entries then give NaN")
-    rule = InterpolationRule.from_attributes(ds.attrs, dims)
+    rule = InterpolationRule.from_attributes(ds.attrs, dims, axes)
     data = {name: np.asarray(ds[name].transpose(*dims).values, dtype=float)
             for name in ("F_total", "F_maxwell", "x_center")}
     return ForceTable(axes, data, surface, fixed=fixed, rule=rule, attrs=dict(ds.attrs),
