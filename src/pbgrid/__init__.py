@@ -8,6 +8,8 @@ from .geometry import ConstantCharge, ConstantPotential, PlatePair
 from .refine import compute_force
 from .solver import Solution, solve
 from .units import Electrolyte
+from .interpolate import ForceTable, load_table
+from .dem import DEMForceModel
 
 try:
     __version__ = _version("pbgrid")
@@ -19,5 +21,6 @@ __all__ = [
     "solve", "Solution", "ConvergenceError",
     "midplane_force", "contour_force", "compute_force", "Force", "ContourForce",
     "Electrolyte",
+    "load_table", "ForceTable", "DEMForceModel",
     "__version__",
 ]

@@ -1,0 +1,496 @@
+"""Force-table lookup as plain numba functions over the table's arrays.
+
+A table is a rectilinear grid over up to five parameters, always addressed in this order:
+
+    0 length, 1 gap, 2 angle (degrees), 3 surface value (|u0| or |s|), 4 thickness
+
+Each parameter is a dimension of the table or fixed (one value). Along a dimension the
+interpolation runs in a transformed coordinate X (identity, log, reciprocal or asinh),
+over three quantities stored per node:
+
+    q0 = asinh(F_total / force_scale)      (log-like above the scale, linear below)
+    q1 = F_maxwell / F_total
+    q2 = x_center / length
+
+q0 and q2 use each dimension's order (1: linear, 3: cubic Hermite); q1, a small share
+with no accuracy target of its own, is multilinear. `lookup` rebuilds the five outputs.
+The arrays are built once in Python (`pbgrid.interpolate.ForceTable.arrays`) and passed
+as arguments: numba bakes global arrays into compiled code, which then cannot be cached.
+The functions return a status code and never raise; `pbgrid.interpolate` turns codes into
+exceptions.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from numba import njit as _numba_njit
+
+from ._config import njit
+
+# Passing arrays costs reference counting (an atomic update per array per call), which
+# measured ~1 us per lookup here, several times the interpolation itself. So the helpers
+# are inlined into `lookup` at numba's IR level, and `lookup` and `lookup_many`, which
+# never allocate, are compiled without numba's reference-counting runtime (`_nrt=False`;
+# they can still be called from any @njit function). Same flags as `njit` otherwise.
+_inline = _numba_njit(cache=True, nogil=True, inline="always")
+_no_refcount = _numba_njit(cache=True, nogil=True, _nrt=False)
+
+# Parameters (query and fixed vectors).
+LENGTH, GAP, ANGLE, SURFACE, THICKNESS = 0, 1, 2, 3, 4
+NPARAM = 5
+# Outputs.
+F_TOTAL, F_OSMOTIC, F_MAXWELL, X_CENTER, MOMENT = 0, 1, 2, 3, 4
+NOUT = 5
+NQUANT = 3
+# Coordinate transforms: X = x, ln x, 1/x, asinh(x / scale) (linear below the scale,
+# logarithmic above it).
+LINEAR, LOG, RECIPROCAL, ASINH = 0, 1, 2, 3
+# Columns of the integer `axes` array, one row per dimension: where its nodes start in
+# `nodes`/`coords`, how many, the transform, the order (1 or 3), the stride of the
+# dimension in `values` (rows) and in `pressure`, the parameter it holds, where its cells
+# start in `cells`, and the window of nodes a cell's weights span (1 to 4).
+START, SIZE, TRANSFORM, ORDER, STRIDE, PSTRIDE, PARAM, CELLS, WINDOW = range(9)
+AXIS_COLUMNS = 9
+# Entries of the float `constants` array: the force scale of q0, the decay rate of the
+# force beyond the largest gap (per Debye length), each parameter's lowest and highest
+# value in the table (equal for a fixed parameter, -inf and inf for one the table does
+# not constrain), then one coordinate scale per dimension (used by ASINH).
+FORCE_SCALE, DECAY_RATE, LOW = 0, 1, 2
+HIGH = LOW + NPARAM
+SCALES = HIGH + NPARAM
+# Out-of-range policies, one per parameter.
+RAISE, CLIP, NAN, EXTRAPOLATE = 0, 1, 2, 3
+# Status codes, larger is worse; the outputs are usable below OUT_OF_RANGE and NaN from it.
+OK, CLIPPED, EXTRAPOLATED, OUT_OF_RANGE, NAN_POLICY, NO_EXTRAPOLATION, BAD_INPUT, MISSING = (
+    0, 1, 2, 3, 4, 5, 6, 7)
+# Relative slack of the range checks: a fixed thickness of 0.5 given in metres comes back
+# from the conversion as 0.5000000000000001.
+RANGE_TOLERANCE = 1e-9
+# Largest algebraic exponent c of the decay D^-c exp(-D) beyond the table's gaps: two
+# plates short against the gap interact like line sources, K0(D) ~ D^-1/2 exp(-D).
+MAX_ALGEBRAIC = 0.5
+# Below this argument the strip integrals use their Taylor series (see `_strip`).
+_SERIES = 1e-3
+_ONE = (1.0, 0.0, 0.0, 0.0)
+
+
+@njit
+def transform(x, kind, scale):
+    """The interpolation coordinate X of a parameter value x."""
+    if kind == LOG:
+        return math.log(x)
+    if kind == RECIPROCAL:
+        return 1.0 / x
+    if kind == ASINH:
+        return math.asinh(x / scale)
+    return x
+
+
+@_inline
+def _interval(nodes, start, n, x):
+    """Index i of the cell nodes[i] <= x <= nodes[i + 1], for n >= 2 and x in range.
+
+    Branch-free bisection (the select compiles to a conditional move): random queries
+    would mispredict every branch of the textbook loop."""
+    lo = 0
+    size = n
+    while size > 1:
+        half = size >> 1
+        mid = lo + half
+        lo = mid if nodes[start + mid] <= x else lo
+        size -= half
+    return min(lo, n - 2)
+
+
+def window(n: int, order: int) -> int:
+    """Nodes a cell's weights span: 1 for one node, 2 linear, up to 4 cubic."""
+    if n == 1:
+        return 1
+    if order == 1 or n == 2:
+        return 2
+    return min(4, n)
+
+
+def first_node(i: int, n: int, width: int) -> int:
+    """First node of cell i's window (the kernel computes the same inline)."""
+    if width <= 2:
+        return i if width == 2 else 0
+    return min(max(i - 1, 0), n - width)
+
+
+def cell_polynomials(X, order: int) -> np.ndarray:
+    """Per cell, the weights of its window's nodes as cubics in t: (cells, 4, 4).
+
+    Entry [i, j, p] is the coefficient of t^p in the weight of node first + j on cell i,
+    with t = (X - X_i) / (X_i+1 - X_i). Linear: 1 - t and t. Cubic Hermite: h00 f_i +
+    h01 f_i+1 + H (h10 m_i + h11 m_i+1) with H = X_i+1 - X_i and the slope m_k from the
+    quadratic through nodes k0, k0 + 1, k0 + 2, k0 = clip(k - 1, 0, n - 3) (`slope_weights`):
+    C1, exact at the nodes and on quadratics in X; a 3-node axis uses the one quadratic.
+    """
+    X = np.asarray(X, dtype=float)
+    n = X.size
+    if n == 1:
+        out = np.zeros((1, 4, 4))
+        out[0, 0, 0] = 1.0
+        return out
+    width = window(n, order)
+    slopes = slope_weights(X)
+    out = np.zeros((n - 1, 4, 4))
+    for i in range(n - 1):
+        first = first_node(i, n, width)
+        if width == 2:
+            out[i, 0, :2] = (1.0, -1.0)
+            out[i, 1, :2] = (0.0, 1.0)
+            continue
+        H = X[i + 1] - X[i]
+        # Hermite basis in powers of t: h00 = 1 - 3t^2 + 2t^3, h01 = 3t^2 - 2t^3,
+        # h10 = t - 2t^2 + t^3, h11 = -t^2 + t^3.
+        out[i, i - first] += (1.0, 0.0, -3.0, 2.0)
+        out[i, i + 1 - first] += (0.0, 0.0, 3.0, -2.0)
+        for k, basis in ((i, (0.0, 1.0, -2.0, 1.0)), (i + 1, (0.0, 0.0, -1.0, 1.0))):
+            k0 = min(max(k - 1, 0), n - 3) - first
+            for m in range(3):
+                out[i, k0 + m] += H * slopes[k, m] * np.asarray(basis)
+    return out
+
+
+def slope_weights(X) -> np.ndarray:
+    """Weights of the three-point (quadratic) derivative at each node of coordinates X.
+
+    Row k holds the weights of the values at nodes k0, k0 + 1, k0 + 2, with
+    k0 = clip(k - 1, 0, n - 3): the derivative at X_k of the quadratic through them.
+    Zeros for fewer than three nodes (such axes are linear).
+    """
+    X = np.asarray(X, dtype=float)
+    n = X.size
+    out = np.zeros((n, 3))
+    if n < 3:
+        return out
+    for k in range(n):
+        k0 = min(max(k - 1, 0), n - 3)
+        a, b, c = X[k0], X[k0 + 1], X[k0 + 2]
+        x = X[k]
+        out[k, 0] = ((x - b) + (x - c)) / ((a - b) * (a - c))
+        out[k, 1] = ((x - a) + (x - c)) / ((b - a) * (b - c))
+        out[k, 2] = ((x - a) + (x - b)) / ((c - a) * (c - b))
+    return out
+
+
+@_inline
+def _window(d, x, nodes, coords, cells, axes, constants):
+    """Dimension d at x: (first node, window, its four weights, cell, t)."""
+    n = axes[d, SIZE]
+    if n == 1:
+        return 0, 1, _ONE, 0, 0.0
+    start = axes[d, START]
+    i = _interval(nodes, start, n, x)
+    X0 = coords[start + i]
+    t = (transform(x, axes[d, TRANSFORM], constants[SCALES + d]) - X0) / (
+        coords[start + i + 1] - X0)
+    width = axes[d, WINDOW]
+    first = i if width == 2 else min(max(i - 1, 0), n - width)
+    c = axes[d, CELLS] + i
+    w = (cells[c, 0, 0] + t * (cells[c, 0, 1] + t * (cells[c, 0, 2] + t * cells[c, 0, 3])),
+         cells[c, 1, 0] + t * (cells[c, 1, 1] + t * (cells[c, 1, 2] + t * cells[c, 1, 3])),
+         cells[c, 2, 0] + t * (cells[c, 2, 1] + t * (cells[c, 2, 2] + t * cells[c, 2, 3])),
+         cells[c, 3, 0] + t * (cells[c, 3, 1] + t * (cells[c, 3, 2] + t * cells[c, 3, 3])))
+    return first, width, w, i, t
+
+
+@_inline
+def _contract(values, a, b, o0, c0, w0, s0, o1, c1, w1, s1, o2, c2, w2, s2, o3, c3, w3, s3,
+              o4, c4, w4, s4):
+    """Tensor-product sums of columns a and b of values over five windows (first node o,
+    count c, weights w, stride s), contracted one dimension at a time in scalars (no
+    temporaries; 4^d + 4^(d-1) + ... products instead of d 4^d). The last window is
+    always a real dimension and is summed as a fixed four-term tree, its unused slots
+    (zero weight) reading the window's last node: without fastmath a loop would chain
+    every addition on the one before."""
+    r1 = o4 * s4
+    r2 = (o4 + min(1, c4 - 1)) * s4
+    r3 = (o4 + min(2, c4 - 1)) * s4
+    r4 = (o4 + min(3, c4 - 1)) * s4
+    u0, u1, u2, u3 = w4[0], w4[1], w4[2], w4[3]
+    ra = 0.0
+    rb = 0.0
+    for j0 in range(c0):
+        p0 = (o0 + j0) * s0
+        a1 = 0.0
+        b1 = 0.0
+        for j1 in range(c1):
+            p1 = p0 + (o1 + j1) * s1
+            a2 = 0.0
+            b2 = 0.0
+            for j2 in range(c2):
+                p2 = p1 + (o2 + j2) * s2
+                a3 = 0.0
+                b3 = 0.0
+                for j3 in range(c3):
+                    p3 = p2 + (o3 + j3) * s3
+                    a4 = ((u0 * values[p3 + r1, a] + u1 * values[p3 + r2, a])
+                          + (u2 * values[p3 + r3, a] + u3 * values[p3 + r4, a]))
+                    b4 = ((u0 * values[p3 + r1, b] + u1 * values[p3 + r2, b])
+                          + (u2 * values[p3 + r3, b] + u3 * values[p3 + r4, b]))
+                    a3 += w3[j3] * a4
+                    b3 += w3[j3] * b4
+                a2 += w2[j2] * a3
+                b2 += w2[j2] * b3
+            a1 += w1[j1] * a2
+            b1 += w1[j1] * b2
+        ra += w0[j0] * a1
+        rb += w0[j0] * b1
+    return ra, rb
+
+
+@_inline
+def _linear(n, i, t):
+    """Cell node, count and weights of the multilinear interpolant of q1."""
+    if n == 1:
+        return 0, 1, _ONE
+    return i, 2, (1.0 - t, t, 0.0, 0.0)
+
+
+@_inline
+def _slot(k, xe, nodes, coords, cells, axes, constants):
+    """Window of the dimension in slot k of five, the table's dimensions filling the last
+    slots (so slot 4 is always real); an empty slot is one node of weight one."""
+    d = k - (NPARAM - axes.shape[0])
+    if d < 0:
+        return 0, 1, _ONE, 0, 0.0, 0, 1, 0
+    o, c, w, i, t = _window(d, xe[axes[d, PARAM]], nodes, coords, cells, axes, constants)
+    return o, c, w, i, t, axes[d, STRIDE], axes[d, SIZE], axes[d, PSTRIDE]
+
+
+@_inline
+def _interpolate(xe, nodes, coords, cells, axes, constants, values, pressure, with_pressure):
+    """(q0, q1, q2, q0 of the 1D pressure) at the parameters xe (inside the table)."""
+    o0, c0, w0, i0, t0, s0, n0, ps0 = _slot(0, xe, nodes, coords, cells, axes, constants)
+    o1, c1, w1, i1, t1, s1, n1, ps1 = _slot(1, xe, nodes, coords, cells, axes, constants)
+    o2, c2, w2, i2, t2, s2, n2, ps2 = _slot(2, xe, nodes, coords, cells, axes, constants)
+    o3, c3, w3, i3, t3, s3, n3, ps3 = _slot(3, xe, nodes, coords, cells, axes, constants)
+    o4, c4, w4, i4, t4, s4, n4, ps4 = _slot(4, xe, nodes, coords, cells, axes, constants)
+    q0, q2 = _contract(values, 0, 2, o0, c0, w0, s0, o1, c1, w1, s1, o2, c2, w2, s2,
+                       o3, c3, w3, s3, o4, c4, w4, s4)
+    l0, k0, v0 = _linear(n0, i0, t0)
+    l1, k1, v1 = _linear(n1, i1, t1)
+    l2, k2, v2 = _linear(n2, i2, t2)
+    l3, k3, v3 = _linear(n3, i3, t3)
+    l4, k4, v4 = _linear(n4, i4, t4)
+    q1, _ = _contract(values, 1, 1, l0, k0, v0, s0, l1, k1, v1, s1, l2, k2, v2, s2,
+                      l3, k3, v3, s3, l4, k4, v4, s4)
+    qp = 0.0
+    if with_pressure:
+        # The 1D pressure depends on the gap and the surface value only: the other
+        # dimensions have pressure stride 0, so one node of weight one each.
+        qp, _ = _contract(pressure, 0, 0,
+                          o0 if ps0 else 0, c0 if ps0 else 1, w0 if ps0 else _ONE, ps0,
+                          o1 if ps1 else 0, c1 if ps1 else 1, w1 if ps1 else _ONE, ps1,
+                          o2 if ps2 else 0, c2 if ps2 else 1, w2 if ps2 else _ONE, ps2,
+                          o3 if ps3 else 0, c3 if ps3 else 1, w3 if ps3 else _ONE, ps3,
+                          o4 if ps4 else 0, c4 if ps4 else 1, w4 if ps4 else _ONE, ps4)
+    return q0, q1, q2, qp
+
+
+@_inline
+def _policy(x, lo, hi, policy, param):
+    """Apply an out-of-range policy: (value to interpolate at, status, excess above hi).
+    Values within RANGE_TOLERANCE of the range (rounding in a unit conversion) are in it."""
+    slack = RANGE_TOLERANCE * max(abs(lo), abs(hi), 1.0)
+    if lo - slack <= x <= hi + slack:
+        return min(max(x, lo), hi), OK, 0.0
+    if policy == CLIP:
+        return min(max(x, lo), hi), CLIPPED, 0.0
+    if policy == EXTRAPOLATE:
+        if x > hi and (param == GAP or param == LENGTH):
+            return hi, EXTRAPOLATED, x - hi
+        return x, NO_EXTRAPOLATION, 0.0
+    if policy == NAN:
+        return x, NAN_POLICY, 0.0
+    return x, OUT_OF_RANGE, 0.0
+
+
+@_inline
+def _strip(beta, dl):
+    """Integrals of e^(-beta r) and r e^(-beta r) over 0 <= r <= dl."""
+    z = beta * dl
+    if z < _SERIES:
+        # Taylor series: the closed forms cancel catastrophically as beta -> 0.
+        g = dl * (1.0 - z / 2.0 + z * z / 6.0 - z * z * z / 24.0)
+        g2 = dl * dl * (0.5 - z / 3.0 + z * z / 8.0 - z * z * z / 30.0)
+        return g, g2
+    g = -math.expm1(-z) / beta
+    g2 = (-math.expm1(-z) - z * math.exp(-z)) / (beta * beta)
+    return g, g2
+
+
+@_inline
+def _decay(q0, x0, x1, x2, x3, x4, dd, nodes, coords, cells, axes, constants, values,
+           pressure):
+    """Factor (Dmax / D)^c exp(-rate (D - Dmax)) of the force beyond the largest gap
+    Dmax = x1, with c = (k - rate) D_mid from the decay rate k of the table's last gap
+    cell at the query's other parameters, clipped to [0, 1/2]."""
+    rate = constants[DECAY_RATE]
+    c = 0.0
+    for d in range(axes.shape[0]):
+        n = axes[d, SIZE]
+        if axes[d, PARAM] == GAP and n >= 2:
+            before = nodes[axes[d, START] + n - 2]
+            p0, _, _, _ = _interpolate((x0, before, x2, x3, x4), nodes, coords, cells, axes,
+                                       constants, values, pressure, False)
+            scale = constants[FORCE_SCALE]
+            F_before = scale * math.sinh(p0)
+            F_last = scale * math.sinh(q0)
+            if F_before > 0.0 and F_last > 0.0:
+                k = math.log(F_before / F_last) / (x1 - before)
+                c = min(max((k - rate) * 0.5 * (x1 + before), 0.0), MAX_ALGEBRAIC)
+    return math.exp(-rate * dd) * (x1 / (x1 + dd)) ** c
+
+
+@_inline
+def _fill(out, value):
+    for k in range(NOUT):
+        out[k] = value
+
+
+@_no_refcount
+def lookup(query, out, policy, nodes, coords, cells, axes, constants, values, pressure):
+    """Interpolate one entry; write (F_total, F_osmotic, F_maxwell, x_center, moment).
+
+    Parameters
+    ----------
+    query : float64[5]
+        length, gap, angle (degrees), surface value (the sign is ignored) and thickness,
+        dimensionless. A fixed parameter must equal the table's value (else it is out of
+        range); a NaN thickness is ignored when the table does not constrain it.
+    out : float64[5]
+        Receives the outputs, NaN when the status is OUT_OF_RANGE or worse.
+    policy : int64[5]
+        Out-of-range policy per parameter: RAISE (report), CLIP, NAN, EXTRAPOLATE (beyond
+        the largest gap: exponential decay; beyond the longest plate: the long-plate limit).
+    nodes, coords, cells, axes, constants, values, pressure
+        The table's arrays, as `ForceTable.arrays` holds them.
+
+    Returns
+    -------
+    int
+        The status: OK, CLIPPED, EXTRAPOLATED, OUT_OF_RANGE, NAN_POLICY, NO_EXTRAPOLATION,
+        BAD_INPUT or MISSING (an entry of the stencil was not computed).
+    """
+    L = query[LENGTH]
+    D = query[GAP]
+    theta = query[ANGLE]
+    v = abs(query[SURFACE])
+    t = query[THICKNESS]
+    if not (L > 0.0 and D > 0.0 and 0.0 <= theta <= 180.0 and math.isfinite(L)
+            and math.isfinite(D) and math.isfinite(v) and not t < 0.0):
+        _fill(out, np.nan)
+        return BAD_INPUT
+    status = OK
+    dl = 0.0
+    dd = 0.0
+    x0 = L
+    x1 = D
+    x2 = theta
+    x3 = v
+    x4 = t
+    given = (L, D, theta, v, t)
+    for p in range(NPARAM):
+        x = given[p]
+        if math.isnan(x):
+            if math.isinf(constants[LOW + p]):
+                continue  # a thickness the table does not constrain
+            _fill(out, np.nan)
+            return BAD_INPUT
+        xe, code, excess = _policy(x, constants[LOW + p], constants[HIGH + p], policy[p], p)
+        status = max(status, code)
+        if p == 0:
+            x0 = xe
+            dl = excess
+        elif p == 1:
+            x1 = xe
+            dd = excess
+        elif p == 2:
+            x2 = xe
+        elif p == 3:
+            x3 = xe
+        else:
+            x4 = xe
+    if status >= OUT_OF_RANGE:
+        _fill(out, np.nan)
+        return status
+    q0, q1, q2, qp = _interpolate((x0, x1, x2, x3, x4), nodes, coords, cells, axes,
+                                  constants, values, pressure, dl > 0.0)
+    scale = constants[FORCE_SCALE]
+    F = scale * math.sinh(q0)
+    Fm = q1 * F
+    xc = q2 * x0
+    if dl > 0.0:
+        # Beyond the longest plate (see docs/lookup.md): the added length is a strip
+        # whose local gap opens as D + 2 s sin(theta/2) and whose pressure decays from the
+        # 1D pressure P(D) like exp(-(local gap - D)); it adds osmotic force only, and
+        # the far end's share of the end corrections moves with the far end.
+        P = scale * math.sinh(qp)
+        half = math.radians(x2) / 2.0
+        ca = math.cos(half)
+        beta = 2.0 * math.sin(half)
+        q = math.exp(-beta * x0)
+        g, g2 = _strip(beta, dl)
+        gL, _ = _strip(beta, x0)
+        dF = P * ca * q * g
+        far = 0.5 * q * (F - P * ca * gL)
+        first_moment = xc * F + P * ca * ca * q * (x0 * g + g2) + far * dl * ca
+        F = F + dF
+        xc = first_moment / F
+    if dd > 0.0:
+        # Beyond the largest gap the double layers overlap weakly and the force decays
+        # like D^-c exp(-rate D): screening, with the algebraic factor of finite plates
+        # (c = 0 for long plates, up to 1/2 for plates short against the gap, whose far
+        # fields decay like K0). c comes from the table's last gap cell; the shape
+        # (Maxwell share, line of action) is held.
+        decay = _decay(q0, x0, x1, x2, x3, x4, dd, nodes, coords, cells, axes, constants,
+                       values, pressure)
+        F *= decay
+        Fm *= decay
+    if math.isnan(F) or math.isnan(xc):
+        _fill(out, np.nan)
+        return MISSING
+    # Geometry of the point asked for: the query itself when extrapolating, the table's
+    # nearest point when clipping.
+    Lg = L if dl > 0.0 else x0
+    half = math.radians(x2) / 2.0
+    tg = x4 if not math.isnan(x4) else 0.0
+    centroid = 0.5 * (Lg * math.cos(half) - tg * math.sin(half))
+    out[F_TOTAL] = F
+    out[F_OSMOTIC] = F - Fm
+    out[F_MAXWELL] = Fm
+    out[X_CENTER] = xc
+    out[MOMENT] = (xc - centroid) * F
+    return status
+
+
+@_no_refcount
+def lookup_many(length, gap, angle, surface, thickness, out, status, query, row, policy,
+                nodes, coords, cells, axes, constants, values, pressure):
+    """`lookup` over arrays of queries; each input has length n or 1 (broadcast).
+
+    ``out`` is (n, 5), ``status`` (n,) int8; ``query`` and ``row`` are scratch float64
+    arrays of 5 (this function allocates nothing). Returns the worst status.
+    """
+    n = out.shape[0]
+    worst = OK
+    for i in range(n):
+        query[0] = length[i if length.size > 1 else 0]
+        query[1] = gap[i if gap.size > 1 else 0]
+        query[2] = angle[i if angle.size > 1 else 0]
+        query[3] = surface[i if surface.size > 1 else 0]
+        query[4] = thickness[i if thickness.size > 1 else 0]
+        code = lookup(query, row, policy, nodes, coords, cells, axes, constants, values,
+                      pressure)
+        for k in range(NOUT):
+            out[i, k] = row[k]
+        status[i] = code
+        worst = max(worst, code)
+    return worst
