@@ -106,7 +106,7 @@ def test_every_entry_equals_a_direct_compute_force_call(built):
 
 def test_file_records_provenance_and_reads_back(built):
     _, out, ds = built
-    for name, (dtype, _, _) in VARIABLES.items():
+    for name, (dtype, *_) in VARIABLES.items():
         assert ds[name].dtype == dtype
         assert ds[name].dims == ("length", "gap", "angle", "potential")
     for name in REQUIRED_ATTRS:

@@ -19,7 +19,7 @@ def synthetic_table(complete=1):
             "potential": np.array([1.0, 2.0])}
     shape = (2, 3, 2)
     rng = np.random.default_rng(1)
-    values = {name: rng.normal(size=shape) for name, (dtype, _, _) in VARIABLES.items()
+    values = {name: rng.normal(size=shape) for name, (dtype, *_) in VARIABLES.items()
               if dtype == np.float64}
     values["F_total"][0, 0, 0] = np.nan
     values["unknowns"] = rng.integers(1000, 2 ** 40, size=shape)
@@ -48,11 +48,12 @@ def table_file(tmp_path):
 def test_round_trip_keeps_values_dtypes_and_attributes(table_file):
     original = synthetic_table()
     ds = open_table(table_file)
-    for name, (dtype, long_name, units) in VARIABLES.items():
+    for name, (dtype, long_name, units, comment) in VARIABLES.items():
         assert ds[name].dtype == dtype, name
         np.testing.assert_array_equal(ds[name].values, original[name].values)
         assert ds[name].attrs["long_name"] == long_name
         assert ds[name].attrs.get("units") == units
+        assert ds[name].attrs.get("comment") == comment
         assert ds[name].dims == ("length", "gap", "potential")
     for name in ("length", "gap", "potential"):
         assert ds[name].dtype == np.float64

@@ -182,7 +182,7 @@ def _check_out(out: Path) -> None:
 
 def _empty(shape) -> dict:
     values = {}
-    for name, (dtype, _, _) in VARIABLES.items():
+    for name, (dtype, *_) in VARIABLES.items():
         fill = np.nan if dtype == np.float64 else 0
         values[name] = np.full(shape, fill, dtype=dtype)
     return values

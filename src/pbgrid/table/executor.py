@@ -127,9 +127,17 @@ class _Chunk:
 def _run(backend, chunks: deque, limit: int, retries: int, expected, log):
     in_flight = {}
     while chunks or in_flight:
+        if backend.broken and not in_flight:
+            backend.restart()
         while chunks and len(in_flight) < limit and not backend.broken:
-            chunk = chunks.popleft()
-            in_flight[backend.submit(chunk.items)] = chunk
+            try:
+                future = backend.submit(chunks[0].items)
+            except backend.lost_errors:  # the pool broke before a future told us
+                backend.lost()
+                break
+            in_flight[future] = chunks.popleft()
+        if not in_flight:  # the pool broke as we submitted: restart it first
+            continue
         lost = []
         for future in backend.wait_first(list(in_flight)):
             chunk = in_flight.pop(future)
@@ -148,6 +156,7 @@ def _run(backend, chunks: deque, limit: int, retries: int, expected, log):
                     f"numerics {expected[1]}: install the same pbgrid on every worker")
             yield from out["results"]
         if lost:
+            backend.lost()
             log(f"a worker died ({_reason(lost[0][1])}); resubmitting the {len(lost)} "
                 f"chunk{'s' if len(lost) > 1 else ''} it held")
         for chunk, exc in lost:
@@ -161,8 +170,6 @@ def _run(backend, chunks: deque, limit: int, retries: int, expected, log):
             else:
                 chunk.attempts += 1
                 chunks.appendleft(chunk)
-        if backend.broken and not in_flight:
-            backend.restart()
 
 
 def _reason(exc: BaseException) -> str:
@@ -242,6 +249,8 @@ class _LocalPool:
 
     def __init__(self, workers: int):
         self.capacity = workers
+        # After a worker died every future of the pool fails: wait for them, then restart.
+        self.broken = False
         self._context = multiprocessing.get_context("spawn")
         # The pool starts its processes as tasks arrive (and replaces none), so the
         # environment they inherit is set for as long as the pool lives.
@@ -253,10 +262,6 @@ class _LocalPool:
         return ProcessPoolExecutor(self.capacity, mp_context=self._context,
                                    initializer=_init_worker)
 
-    @property
-    def broken(self) -> bool:
-        return bool(getattr(self._pool, "_broken", False))
-
     def submit(self, items):
         return self._pool.submit(run_chunk, items)
 
@@ -264,9 +269,13 @@ class _LocalPool:
     def wait_first(futures):
         return wait_futures(futures, return_when=FIRST_COMPLETED).done
 
+    def lost(self):
+        self.broken = True
+
     def restart(self):
         self._pool.shutdown(wait=True)
         self._pool = self._new_pool()
+        self.broken = False
 
     def close(self, cancel: bool):
         if cancel:
@@ -331,8 +340,10 @@ class _Dask:
     def wait_first(self, futures):
         return self._distributed.wait(futures, return_when="FIRST_COMPLETED").done
 
-    def restart(self):  # the scheduler replaces lost workers itself
+    def lost(self):  # the scheduler replaces lost workers itself
         pass
+
+    restart = lost
 
     def close(self, cancel: bool):
         with contextlib.suppress(Exception):

@@ -33,23 +33,24 @@ AXIS_ATTRS = {
     "thickness": {"long_name": "plate thickness in Debye lengths", "units": "1"},
 }
 
-# name -> (dtype, long_name, units)
+# name -> (dtype, long_name, units, comment: the scale of a dimensionless value)
+_FORCE = "dimensionless, in units of n0 kT lambda_D (per unit depth of the plates)"
 VARIABLES = {
     "F_total": (np.float64, "total double-layer force on plate 1 (osmotic + Maxwell), per "
-                            "unit depth, in n0 kT lambda_D", "1"),
+                            "unit depth", "1", _FORCE),
     "F_osmotic": (np.float64, "osmotic part, integral of 2 (cosh u - 1) over the mid-plane",
-                  "1"),
-    "F_maxwell": (np.float64, "Maxwell-stress part, F_total - F_osmotic", "1"),
-    "x_center": (np.float64, "line of action on the mid-plane, from plate 1's near end, in "
-                             "Debye lengths", "1"),
-    "moment": (np.float64, "torque on plate 1 about its centroid, counter-clockwise "
-                           "positive, in n0 kT lambda_D^2", "1"),
-    "error_estimate": (np.float64, "estimated absolute error of F_total", "1"),
-    "seconds": (np.float64, "wall time of the entry's computation", "s"),
-    "unknowns": (np.int64, "nodes of the finest grid used", "1"),
-    "status": (np.int8, "entry status", None),
+                  "1", _FORCE),
+    "F_maxwell": (np.float64, "Maxwell-stress part, F_total - F_osmotic", "1", _FORCE),
+    "x_center": (np.float64, "line of action on the mid-plane, from plate 1's near end", "1",
+                 "dimensionless, in Debye lengths lambda_D"),
+    "moment": (np.float64, "torque on plate 1 about its centroid, counter-clockwise positive",
+               "1", "dimensionless, in units of n0 kT lambda_D^2 (per unit depth)"),
+    "error_estimate": (np.float64, "estimated absolute error of F_total", "1", _FORCE),
+    "seconds": (np.float64, "wall time of the entry's computation", "s", None),
+    "unknowns": (np.int64, "nodes of the finest grid used", "1", None),
+    "status": (np.int8, "entry status", None, None),
 }
-FLOAT_VARIABLES = tuple(k for k, (dtype, _, _) in VARIABLES.items() if dtype == np.float64)
+FLOAT_VARIABLES = tuple(k for k, v in VARIABLES.items() if v[0] == np.float64)
 
 STATUS = {"not_computed": 0, "ok": 1, "accuracy_not_met": 2, "failed": 3}
 STATUS_NAMES = tuple(STATUS)
@@ -104,13 +105,15 @@ def table_dataset(axes: dict, fixed: dict, values: dict, attrs: dict):
     for name, value in fixed.items():
         coords[name] = xr.Variable((), np.float64(value), attrs=dict(AXIS_ATTRS[name]))
     data = {}
-    for name, (dtype, long_name, units) in VARIABLES.items():
+    for name, (dtype, long_name, units, comment) in VARIABLES.items():
         array = np.asarray(values[name], dtype=dtype)
         if array.shape != shape:
             raise ValueError(f"{name} has shape {array.shape}, the axes give {shape}")
         var_attrs = {"long_name": long_name}
         if units is not None:
             var_attrs["units"] = units
+        if comment is not None:
+            var_attrs["comment"] = comment
         if name == "status":
             var_attrs["flag_values"] = np.array(list(STATUS.values()), dtype=np.int8)
             var_attrs["flag_meanings"] = " ".join(STATUS_NAMES)

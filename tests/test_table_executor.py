@@ -1,0 +1,171 @@
+"""The executor's loop on a scripted backend: chunks of dead workers are redone, entries
+whose worker keeps dying fail alone, results of another pbgrid are refused, the number
+of chunks in flight stays bounded. (The real pools are exercised in test_table_build.)"""
+
+from collections import deque
+from concurrent.futures import Future
+from concurrent.futures.process import BrokenProcessPool
+
+import pytest
+
+import pbgrid
+from pbgrid.table import executor
+from pbgrid.table.entry import compute_entry, expected_cost, provenance
+from pbgrid.table.errors import ExecutorError, TableInputError
+from pbgrid.table.schema import STATUS
+
+HERE = provenance()
+
+
+class Scripted:
+    """A backend whose futures finish at once: a chunk holding a key in ``deadly`` kills
+    its worker (as many times as ``deadly`` says), and every other chunk in flight then
+    fails too, as in a process pool."""
+
+    name = "scripted pool"
+    lost_errors = (BrokenProcessPool,)
+
+    def __init__(self, deadly=None, provenance=HERE, break_at_submit=0):
+        self.deadly = dict(deadly or {})
+        self.provenance = provenance
+        self.break_at_submit = break_at_submit
+        self.broken = False
+        self.restarts = 0
+        self.submitted = []
+        self.in_flight = 0
+        self.most_in_flight = 0
+        self.capacity = 2
+
+    def submit(self, items):
+        if self.break_at_submit:
+            self.break_at_submit -= 1
+            raise BrokenProcessPool("broken before submit")
+        keys = [key for key, _ in items]
+        self.submitted.append(keys)
+        self.in_flight += 1
+        self.most_in_flight = max(self.most_in_flight, self.in_flight)
+        future = Future()
+        killer = next((k for k in keys if self.deadly.get(k, 0) > 0), None)
+        if killer is not None or self.broken:
+            if killer is not None:
+                self.deadly[killer] -= 1
+            future.set_exception(BrokenProcessPool("a worker was terminated"))
+        else:
+            future.set_result({"provenance": self.provenance,
+                               "results": [(key, {"status": STATUS["ok"], "job": job})
+                                           for key, job in items]})
+        return future
+
+    def wait_first(self, futures):
+        self.in_flight -= len(futures)
+        return futures
+
+    def lost(self):
+        self.broken = True
+
+    def restart(self):
+        self.broken = False
+        self.restarts += 1
+
+
+def run(backend, sizes, limit=4, retries=2):
+    chunks, key = deque(), 0
+    for size in sizes:
+        chunks.append(executor._Chunk([(key + i, f"job{key + i}") for i in range(size)]))
+        key += size
+    messages = []
+    results = dict(executor._run(backend, chunks, limit, retries, HERE, messages.append))
+    return results, messages
+
+
+def test_chunk_of_a_dead_worker_is_redone_entry_by_entry():
+    backend = Scripted(deadly={4: 1})
+    results, messages = run(backend, [3, 3, 3])
+    assert sorted(results) == list(range(9))
+    assert all(r["status"] == STATUS["ok"] for r in results.values())
+    assert [results[k]["job"] for k in range(9)] == [f"job{k}" for k in range(9)]
+    assert [3, 4, 5] in backend.submitted and [3] in backend.submitted  # split on retry
+    assert backend.restarts == 1
+    assert any("a worker died" in m and "resubmitting" in m for m in messages)
+
+
+def test_entry_that_keeps_killing_its_worker_fails_alone():
+    backend = Scripted(deadly={1: 99})
+    results, _ = run(backend, [2, 2], retries=2)
+    assert results[1]["status"] == STATUS["failed"]
+    assert "died 3 times" in results[1]["message"]
+    assert [results[k]["status"] for k in (0, 2, 3)] == [STATUS["ok"]] * 3
+    assert backend.submitted.count([1]) == 2  # split after the first death, twice more
+
+
+def test_pool_broken_at_submit_is_restarted():
+    backend = Scripted(break_at_submit=1)
+    results, _ = run(backend, [1, 1, 1])
+    assert sorted(results) == [0, 1, 2] and backend.restarts == 1
+
+
+def test_chunks_in_flight_stay_bounded():
+    backend = Scripted()
+
+    def wait_one(futures):  # finish one chunk at a time, so the bound is what limits
+        backend.in_flight -= 1
+        return futures[:1]
+
+    backend.wait_first = wait_one
+    results, _ = run(backend, [1] * 20, limit=3)
+    assert len(results) == 20 and backend.most_in_flight == 3
+
+
+def test_results_of_another_pbgrid_are_refused():
+    backend = Scripted(provenance=("9.9", "other"))
+    with pytest.raises(ExecutorError, match="install the same pbgrid on every worker"):
+        run(backend, [1])
+
+
+def test_a_task_error_that_is_not_a_dead_worker_stops_the_run():
+    backend = Scripted()
+
+    def failing(items):
+        future = Future()
+        future.set_exception(ModuleNotFoundError("No module named 'pbgrid'"))
+        return future
+
+    backend.submit = failing
+    with pytest.raises(ExecutorError, match="No module named 'pbgrid'"):
+        run(backend, [1])
+
+
+@pytest.mark.parametrize("kwargs, words", [
+    ({"workers": 0}, "workers = 0"),
+    ({"scheduler": "tcp://x:1", "cluster": "local"}, "exclude each other"),
+    ({"cluster": "slurm"}, "only cluster started here is 'local'"),
+    ({"scheduler": "tcp://x:1", "workers": 2}, "not to a running scheduler"),
+    ({"chunk_size": 0}, "chunk_size = 0"),
+])
+def test_bad_options_are_refused_at_the_call(kwargs, words):
+    with pytest.raises(TableInputError, match=words):
+        executor.map_entries([], **kwargs)
+
+
+def test_expected_cost_ranks_the_expensive_entries_first():
+    def cost(length, gap, angle=0.0, u0=2.0, accuracy=1e-3):
+        return expected_cost(pbgrid.PlatePair(length, gap, angle),
+                             pbgrid.ConstantPotential(u0), {"accuracy": accuracy})
+
+    assert cost(10, 0.1) > cost(10, 1)
+    assert cost(50, 1) > cost(10, 1)
+    assert cost(10, 1, 90) > cost(10, 1, 0)
+    assert cost(10, 1, u0=10) > cost(10, 1, u0=1)
+    assert cost(10, 1, accuracy=1e-4) > cost(10, 1, accuracy=1e-3)
+
+
+def test_compute_entry_records_failures_and_missed_accuracy():
+    pair, surface = pbgrid.PlatePair(2.0, 2.0), pbgrid.ConstantPotential(2.0)
+    failed = compute_entry(pair, surface, {"accuracy": 1e-2, "max_unknowns": 1000})
+    assert failed["status"] == STATUS["failed"] and failed["unknowns"] == 0
+    assert failed["message"].startswith("ValueError: max_unknowns = 1000")
+    # The four-grid ladder fits 20000 nodes; a fifth grid for 1e-6 would not.
+    missed = compute_entry(pair, surface, {"accuracy": 1e-6, "max_unknowns": 20000})
+    assert missed["status"] == STATUS["accuracy_not_met"]
+    assert missed["error_estimate"] > 1e-6 * missed["F_total"] > 0
+    assert "compute_force" in missed["message"]
