@@ -166,9 +166,12 @@ def test_interrupted_build_writes_a_partial_file_and_one_worker_resumes(
                                             [STATUS["ok"], STATUS["accuracy_not_met"]])))
 
     monkeypatch.setattr(executor_module, "map_entries", real)
+    calls = fake_validation(monkeypatch)
     code = main(["table", "build", str(spec_file), "--out", str(out), "--workers", "1",
-                 "--no-validate"])
+                 "--validate-samples", "7"])
     stdout, stderr = capsys.readouterr()
+    # The build validates the finished file with the lookup side's validate_table.
+    assert calls == [(str(out), 7, 0, 1)] and "validated" in stdout
     # Failed entries are tried again and fail again; the build says so with status 1.
     assert code == 1
     assert f"reusing {finished} of 8 entries" in stderr
@@ -178,6 +181,41 @@ def test_interrupted_build_writes_a_partial_file_and_one_worker_resumes(
     assert final.attrs["complete"] == 1
     assert_same_entries(final, built[2])
     assert not journal_path(out).exists()
+
+
+def fake_validation(monkeypatch):
+    """Stand in for pbgrid.table.validate (the lookup side's module) and record its calls:
+    (path, samples, seed, the file's complete flag at the time)."""
+    import importlib.machinery
+    import sys
+    import types
+    calls = []
+
+    def validate_table(path, samples=None, seed=0):
+        calls.append((str(path), samples, seed, int(open_table(path).attrs["complete"])))
+        return f"validated {path}"
+
+    module = types.ModuleType("pbgrid.table.validate")
+    module.__spec__ = importlib.machinery.ModuleSpec("pbgrid.table.validate", None)
+    module.validate_table = validate_table
+    monkeypatch.setitem(sys.modules, "pbgrid.table.validate", module)
+    return calls
+
+
+def test_validate_command_calls_validate_table(built, monkeypatch, capsys):
+    calls = fake_validation(monkeypatch)
+    out = built[1]
+    assert main(["table", "validate", str(out), "--samples", "5", "--seed", "3"]) == 0
+    assert calls == [(str(out), 5, 3, 1)]
+    assert capsys.readouterr().out.strip() == f"validated {out}"
+
+
+def test_validate_command_without_the_module_exits_1(built, monkeypatch, capsys):
+    import pbgrid.table.cli as table_cli
+    monkeypatch.setattr(table_cli, "VALIDATE_MODULE", "pbgrid.table.no_such_module")
+    assert main(["table", "validate", str(built[1])]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "validation is not available" in err
 
 
 def test_journal_of_another_spec_is_refused(spec_file, tmp_path, capsys):
