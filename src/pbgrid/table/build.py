@@ -21,7 +21,7 @@ import numpy as np
 
 from .errors import TableInputError
 from .journal import Journal
-from .schema import FORMULA, STATUS, VARIABLES, table_dataset, write_table
+from .schema import FORMULA, STATUS, VARIABLES, status_counts, table_dataset, write_table
 from .spec import TableSpec, load_spec
 
 __all__ = ["build_table", "BuildReport", "journal_path"]
@@ -164,11 +164,9 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
         failures = _listed(spec, values, book.entries, "failed")
         missed = _listed(spec, values, book.entries, "accuracy_not_met")
     book.close(remove=True)
-    counts = {name: int(np.count_nonzero(values["status"] == code))
-              for name, code in STATUS.items()}
     return BuildReport(path=out, entries=spec.size, reused=len(reused), computed=len(todo),
-                       counts=counts, failures=failures, missed=missed,
-                       seconds=time.perf_counter() - start)
+                       counts=status_counts(values["status"]), failures=failures,
+                       missed=missed, seconds=time.perf_counter() - start)
 
 
 def _check_out(out: Path) -> None:
