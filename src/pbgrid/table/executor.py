@@ -9,7 +9,7 @@ itself; after ``retries`` resubmissions its entries are recorded as failed.
 Local pool: processes started with "spawn" (no forked numba or thread state), each with
 one numba thread (NUMBA_NUM_THREADS=1) and the same on-disk JIT cache as this process
 (numba keeps it beside pbgrid's sources, or in NUMBA_CACHE_DIR, which they inherit), so
-only the first process ever compiles. Dask: ``scheduler`` is the address of a running
+kernels compiled once, by any earlier run, are only loaded. Dask: ``scheduler`` is the address of a running
 ``dask.distributed`` scheduler; ``cluster="local"`` starts a `LocalCluster` on the loopback
 interface with one single-threaded worker process per core.
 """
