@@ -1,12 +1,14 @@
-"""The README's code runs (its Python block and its command lines), its quickstart is what
+"""The README's code runs (its Python blocks and its command lines), its quickstart is what
 CI runs, and its generated tables and the generated docs pages match the benchmark JSON."""
 
 import importlib.util
 import shlex
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+import pbgrid
 from pbgrid.cli import main
 
 ROOT = Path(__file__).parents[1]
@@ -28,11 +30,28 @@ def fenced_blocks():
     return blocks
 
 
-def test_python_block_runs():
+def quick_table_stand_in(path):
+    """A file on the nodes of tables/quick.toml with a smooth model force, standing in for
+    the built table (building it takes minutes; the README's code reads it the same way)."""
+    from pbgrid.interpolate import default_rule
+    from pbgrid.table.spec import load_spec
+    from tablefile import write_table
+    from test_interpolate import smooth_data
+
+    spec = load_spec(ROOT / "tables" / "quick.toml")
+    axes = {name: np.asarray(nodes, dtype=float) for name, nodes in spec.axes.items()}
+    write_table(path, axes, smooth_data(axes), fixed={"thickness": 0.0},
+                attrs=default_rule(tuple(axes), nodes=axes).attributes())
+
+
+def test_python_blocks_run(tmp_path, monkeypatch):
     blocks = [text for language, text in fenced_blocks() if language == "python"]
-    assert blocks
+    assert len(blocks) >= 2
+    monkeypatch.chdir(tmp_path)
     for code in blocks:
-        exec(compile(code, "README.md", "exec"), {})
+        if "quick.nc" in code:
+            quick_table_stand_in(tmp_path / "quick.nc")
+        exec(compile(code, "README.md", "exec"), {"pbgrid": pbgrid})
 
 
 def command_lines():
@@ -64,7 +83,10 @@ def test_quickstart_is_two_commands():
     block = after.split("```", 2)[1]
     commands = [line for line in block.splitlines()[1:] if line.strip()]
     assert len(commands) == 2
-    assert commands[0].startswith("python -m pip install") and "pbgrid force" in commands[0]
+    # Install, then the main job: build the quick table and look a force up in it.
+    assert commands[0].startswith("python -m pip install")
+    assert "pbgrid table build tables/quick.toml --out quick.nc" in commands[0]
+    assert "pbgrid query quick.nc" in commands[0]
     assert commands[1] == "python -m pytest"
 
 
