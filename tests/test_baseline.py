@@ -101,3 +101,18 @@ def test_bad_options(kwargs):
     level = build_levels(pbgrid.PlatePair(4.0, 1.0), 2.0, SPACING)[0]
     with pytest.raises(ValueError):
         newton_direct(level, **kwargs)
+
+
+@pytest.mark.parametrize("kind", ["potential", "charge"])
+def test_newton_amg_matches_newton_direct(kind):
+    """The same Newton steps with AMG linear solves reach the same discrete solution."""
+    pytest.importorskip("pyamg")
+    from pbgrid.baseline import newton_amg
+
+    level = (build_levels(pbgrid.PlatePair(4.0, 1.0, 30.0), 2.0, SPACING)[0]
+             if kind == "potential" else charge_level())
+    u_direct, _, _ = newton_direct(level)
+    u_amg, steps, history = newton_amg(level)
+    assert history[-1] <= 1e-10 * history[0]
+    assert steps >= 1
+    assert np.max(np.abs(u_amg - u_direct)) < 1e-8
