@@ -115,7 +115,9 @@ def _direct(jac, rhs):
 def _amg(jac, rhs):
     import pyamg
 
-    ml = pyamg.ruge_stuben_solver(jac, max_coarse=500)
+    # A sparse LU on the coarsest level: pyamg's default dense pseudo-inverse there took
+    # seconds per solve.
+    ml = pyamg.ruge_stuben_solver(jac, max_coarse=500, coarse_solver="splu")
     return ml.solve(rhs, tol=AMG_RTOL, maxiter=200)
 
 
