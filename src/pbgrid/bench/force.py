@@ -114,9 +114,8 @@ def run(level: str) -> dict:
         warm_inputs += [(pbgrid.PlatePair(2.0, 1.0, 30.0, t), pbgrid.ConstantCharge(2.0))
                         for t in (0.0, 0.2)]
     with OtherLoad() as load:
-        t = measure(lambda: [_compute(p, s, accuracy=5e-2, spacing=0.5)
-                                  for p, s in warm_inputs],
-                    repeats=1, warmup=0)
+        t = measure(lambda: [_compute(p, s, **{**options, "accuracy": 5e-2})
+                             for p, s in warm_inputs], repeats=1, warmup=0)
     warm = {"seconds": t.best, "other_cores": load.cores,
             "what": "compile or cache load, plus one loose compute_force per surface kind"}
     cases = [run_case(*c[:1], "typical", *c[1:], repeats, budget, options) for c in typical]
