@@ -245,29 +245,29 @@ def test_help_exits_0(capsys):
     assert code == 0 and "--concentration" in out
 
 
-def test_bench_missing_script(capsys, monkeypatch, tmp_path):
-    monkeypatch.setattr(cli, "_bench_script", lambda: tmp_path / "bench_solver.py")
-    code, out, err = run(capsys, "bench")
-    assert code == 2 and err.count("\n") == 1 and "source tree" in err
+def test_bench_unknown_suite(capsys):
+    code, out, err = run(capsys, "bench", "--suite", "nosuch")
+    assert code == 2 and err.count("\n") == 1 and "nosuch" in err and "solver" in err
 
 
-@pytest.mark.parametrize("status", [0, 3])
-def test_bench_runs_script_with_same_python(capfd, monkeypatch, tmp_path, status):
-    script = tmp_path / "bench_solver.py"
-    script.write_text("import sys\nprint('ARGS', sys.executable, sys.argv[1:])\n"
-                      f"sys.exit({status})\n")
-    monkeypatch.setattr(cli, "_bench_script", lambda: script)
-    code = main(["bench", "--quick"])
-    out, err = capfd.readouterr()
-    assert f"ARGS {sys.executable} ['--quick']" in out
-    assert code == (0 if status == 0 else 1)
-    if status:
-        assert "status 3" in err
+def test_bench_out_is_a_file(capsys, tmp_path):
+    path = tmp_path / "taken"
+    path.write_text("")
+    code, out, err = run(capsys, "bench", "--out", str(path), "--suite", "environment")
+    assert code == 2 and err.count("\n") == 1 and "is a file" in err
 
 
-def test_bench_script_location():
-    assert cli._bench_script() == Path(cli.__file__).resolve().parents[2] / "benchmarks" / \
-        "bench_solver.py"
+def test_bench_failed_suite_exits_1(capsys, monkeypatch, tmp_path):
+    """A suite that raises is recorded as failed in its JSON; the command exits 1."""
+    from pbgrid.bench import environment
+
+    def broken(level):
+        raise RuntimeError("no machine")
+    monkeypatch.setattr(environment, "run", broken)
+    code, out, err = run(capsys, "bench", "--out", str(tmp_path), "--suite", "environment")
+    assert code == 1 and err.count("\n") == 1 and "suite failed" in err
+    record = json.loads((tmp_path / "environment.json").read_text())
+    assert record["status"] == "failed" and "no machine" in record["error"]
 
 
 def test_python_dash_m(capsys, monkeypatch):

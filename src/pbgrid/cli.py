@@ -1,4 +1,4 @@
-"""The ``pbgrid`` command line: ``pbgrid force``, ``pbgrid table ...`` and ``pbgrid bench``.
+"""The ``pbgrid`` command line: ``pbgrid force``, ``pbgrid table ...``, ``query`` and ``bench``.
 
 Contract: bad input gives one line
 ``pbgrid: error: ...`` on stderr and exit status 2, a failed computation (no
@@ -20,7 +20,6 @@ import json
 import math
 import os
 import re
-import subprocess
 import sys
 import warnings
 from importlib.metadata import PackageNotFoundError, version as _version
@@ -132,11 +131,13 @@ def _build_parser() -> argparse.ArgumentParser:
                           "(needs matplotlib: pip install 'pbgrid[plot]')")
     force.set_defaults(run=_run_force)
 
-    bench = commands.add_parser(
-        "bench", allow_abbrev=False, help="run the solver benchmarks (source tree only)",
-        description="Run benchmarks/bench_solver.py of the source tree with this Python.")
-    bench.add_argument("--quick", action="store_true", help="small sizes only (< 1 minute)")
-    bench.set_defaults(run=_run_bench)
+    from .bench.runner import add_arguments as add_bench_arguments
+    add_bench_arguments(commands.add_parser(
+        "bench", allow_abbrev=False, help="run the benchmark suites, write JSON and a summary",
+        description="Time pbgrid against the alternatives (solvers, compute_force, table "
+                    "builds, lookups) and record the machine; --quick takes under two "
+                    "minutes."))
+    commands.choices["bench"].set_defaults(run=_run_bench)
 
     from .table.cli import add_table_commands
     add_table_commands(commands).set_defaults(run=_run_table)
@@ -543,19 +544,13 @@ def _report_warnings(caught) -> None:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
 
-def _bench_script() -> Path:
-    return Path(__file__).resolve().parents[2] / "benchmarks" / "bench_solver.py"
-
-
 def _run_bench(args) -> int:
-    script = _bench_script()
-    if not script.is_file():
-        raise UsageError(f"benchmarks not found at {str(script)!r}: they ship with the source "
-                         "tree (git clone the repository, pip install -e ., run there)")
-    command = [sys.executable, str(script)] + (["--quick"] if args.quick else [])
-    status = subprocess.run(command).returncode
-    if status != 0:
-        raise _Failure(f"benchmark {script.name} exited with status {status}")
+    from .bench.runner import main as run_bench
+
+    if args.out.exists() and not args.out.is_dir():
+        raise UsageError(f"--out {str(args.out)!r} is a file; give a folder")
+    if run_bench(args) != 0:
+        raise _Failure(f"a benchmark suite failed; see the JSON in {str(args.out)!r}")
     return 0
 
 

@@ -1,0 +1,86 @@
+"""`pbgrid bench`: the runner writes every suite's JSON in the documented schema, a summary
+and plots. Figures are never asserted (the machine is shared); only that they exist,
+parse and follow `pbgrid.bench.schema`."""
+
+import copy
+import json
+
+import pytest
+
+from pbgrid.bench import sample
+from pbgrid.bench.schema import SCHEMA_VERSION, SUITES, check, check_file
+from pbgrid.cli import main
+
+
+@pytest.fixture(scope="module")
+def bench_out(tmp_path_factory):
+    """One tiny run of every suite (the tests' level: tiny grids, one worker)."""
+    out = tmp_path_factory.mktemp("bench")
+    assert main(["bench", "--quick", "--tiny", "--out", str(out)]) == 0
+    return out
+
+
+@pytest.mark.parametrize("suite", SUITES)
+def test_suite_json_follows_the_schema(bench_out, suite):
+    path = bench_out / f"{suite}.json"
+    data = json.loads(path.read_text())
+    assert data["schema_version"] == SCHEMA_VERSION and data["suite"] == suite
+    assert data["status"] == "ok", data.get("error")
+    assert data["level"] == "tiny"
+    assert check_file(path) == []
+
+
+def test_summary_and_plots_written(bench_out):
+    text = (bench_out / "summary.md").read_text()
+    for title in ("Solvers", "compute_force", "Table builds", "Lookups"):
+        assert title in text
+    pytest.importorskip("matplotlib")
+    for name in ("solver_time.png", "lookup_throughput.png", "entry_cost.png"):
+        assert (bench_out / name).stat().st_size > 0
+
+
+def test_solver_methods_agree_on_each_grid(bench_out):
+    """Every method that ran solved the same discrete equations as FAS."""
+    sizes = json.loads((bench_out / "solver.json").read_text())["results"]["sizes"]
+    assert len(sizes) >= 4
+    for size in sizes:
+        for name, rec in size["methods"].items():
+            if "max_diff_vs_fas" in rec:
+                assert rec["max_diff_vs_fas"] < 1e-3, (name, size["spacing"])
+
+
+def test_checker_finds_departures(bench_out):
+    """The checker is not a rubber stamp: each kind of damage is named."""
+    good = json.loads((bench_out / "solver.json").read_text())
+    bad = copy.deepcopy(good)
+    bad["schema_version"] = 0
+    assert any("schema_version" in p for p in check(bad))
+    bad = copy.deepcopy(good)
+    del bad["results"]["sizes"][1:]
+    assert any("at least 4" in p for p in check(bad))
+    bad = copy.deepcopy(good)
+    del bad["results"]["sizes"][0]["methods"]["fas"]["best_seconds"]
+    assert any("best_seconds" in p for p in check(bad))
+    bad = copy.deepcopy(good)
+    del bad["environment"]["cpu_count"]
+    assert any("cpu_count" in p for p in check(bad))
+    lookups = json.loads((bench_out / "lookups.json").read_text())
+    del lookups["results"]["interpolation_error"]["F_total_relative_error"]["p90"]
+    assert any("p90" in p for p in check(lookups))
+
+
+def test_sample_is_fixed():
+    """The seeded sample: 40 constant-potential then 20 constant-charge entries in the
+    documented ranges, the same on every call; entry 0 as an independent implementation
+    of the same generator printed it."""
+    entries = sample.sample()
+    assert entries == sample.sample()
+    assert [e["kind"] for e in entries] == ["potential"] * 40 + ["charge"] * 20
+    assert sample.label(entries[0]) == "L 11.3 D 0.124 178 deg u0 4.97"
+    for e in entries:
+        assert 2 <= e["length"] <= 50 and 0.1 <= e["gap"] <= 10 and 0 <= e["angle"] <= 180
+        if e["kind"] == "potential":
+            assert 1 <= e["potential"] <= 8 and e["thickness"] == 0
+        else:
+            assert 0.5 <= e["charge"] <= 100
+            assert (e["thickness"] > 0) == (e["index"] >= 50)
