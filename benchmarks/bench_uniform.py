@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 import numba
@@ -22,6 +21,7 @@ import numpy as np
 
 import pbgrid
 from pbgrid.baseline import newton_direct
+from pbgrid.bench.harness import measure
 from pbgrid.grid import build_levels, make_coordinates
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -32,12 +32,9 @@ SURFACE = pbgrid.ConstantPotential(4.0)
 
 
 def best_of(fn, repeats):
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), float(np.median(times)), out
+    """Best and median seconds of ``repeats`` runs after no warm-up, and the last result."""
+    t = measure(fn, repeats, warmup=0)
+    return t.best, t.median, t.value
 
 
 def measure(label, coords, repeats):

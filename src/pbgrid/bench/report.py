@@ -36,7 +36,7 @@ def spacing(h) -> str:
     if not isinstance(h, (int, float)) or h <= 0:
         return "-"
     n = 1.0 / h
-    return f"1/{round(n)}" if abs(n - round(n)) < 1e-6 else f"{h:.4g}"
+    return f"1/{round(n)}" if abs(n - round(n)) < 1e-6 else f"1/{n:.2f}"
 
 
 def table(header, rows) -> list[str]:

@@ -21,7 +21,7 @@ from .environment import environment, load_average
 from .harness import OtherLoad, error_record
 from .schema import SCHEMA_VERSION, SUITES
 
-__all__ = ["run_bench", "add_arguments", "DEFAULT_OUT"]
+__all__ = ["run_bench", "add_arguments", "json_default", "DEFAULT_OUT"]
 
 DEFAULT_OUT = "pbgrid-bench"
 
@@ -41,7 +41,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--tiny", action="store_true", help=argparse.SUPPRESS)
 
 
-def _json_default(o):
+def json_default(o):
+    """numpy scalars and arrays as JSON numbers and lists; anything else as str."""
     if isinstance(o, (np.floating, np.integer, np.bool_)):
         return o.item()
     if isinstance(o, np.ndarray):
@@ -100,7 +101,7 @@ def run_bench(out=DEFAULT_OUT, suites=None, level: str = "full", log=print) -> d
         log(f"{name}: running ({level}) ...")
         rec = run_suite(name, level)
         path = out / f"{name}.json"
-        path.write_text(json.dumps(rec, indent=1, default=_json_default) + "\n")
+        path.write_text(json.dumps(rec, indent=1, default=json_default) + "\n")
         records[name] = rec
         status = "" if rec["status"] == "ok" else f" FAILED: {rec['error']}"
         log(f"{name}: {rec['wall_seconds']:.1f} s -> {path}{status}")
