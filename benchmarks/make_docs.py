@@ -397,7 +397,7 @@ def speed_readme(records, charge) -> str:
     force = _ok(records, "force")
     if force is not None:
         for c in force["cases"]:
-            if _ran(c) and c["name"] in ("L10 D1 a30", "L10 D0.1 a0", "L50 D0.1 a90"):
+            if _ran(c) and c["name"] in ("L10 D1 a30", "L50 D0.1 a90"):
                 rows.append((f"`compute_force` to 0.1 %, {plate(c)}, u0 {g(c['u0'])} "
                              f"({c['kind']})", seconds(c["best_seconds"]),
                              f"estimated error {num(c['error_estimate_relative'], 2)}, "
@@ -417,14 +417,6 @@ def speed_readme(records, charge) -> str:
                          f"{num(1e6 / rate[key], 2)} us",
                          f"{num(lookups['ratios'].get(key + ' / scipy RGI linear'), 2)}x the "
                          "rate of scipy's linear RegularGridInterpolator"))
-    tables = _ok(records, "tables")
-    if tables is not None:
-        two = next((m for m in tables["modes"] if m["label"] == "local-2" and "wall_seconds" in m),
-                   None)
-        if two is not None:
-            rows.append((f"table build, {tables['entries']} entries, 2 workers",
-                         f"{num(two['entries_per_second'], 2)} entries/s",
-                         f"{num(two.get('speedup_vs_local_1'), 2)}x one worker"))
     if charge is not None and charge.get("rows"):
         ratios = [r["ratio_median"] for r in charge["rows"]]
         rows.append((f"constant charge against constant potential, same grid, "
