@@ -37,7 +37,7 @@ ITERATIONS = {"fas": "V-cycles", "fas_1thread": "V-cycles", "sor": "sweeps",
 # level -> (length, gap, u0, spacings, repeats, repeat budget in seconds)
 SERIES = {
     "tiny": (2.0, 1.0, 2.0, (1 / 2, 1 / 4, 1 / 8, 1 / 16), 1, 0.0),
-    "quick": (10.0, 1.0, 4.0, (1 / 8, 1 / 16, 1 / 32, 1 / 64), 2, 2.0),
+    "quick": (10.0, 1.0, 4.0, (1 / 4, 1 / 8, 1 / 16, 1 / 32), 2, 2.0),
     "full": (10.0, 1.0, 4.0, (1 / 8, 1 / 16, 1 / 32, 1 / 64, 1 / 128), 3, 10.0),
 }
 # Largest finest-grid unknowns each slow method is run at, per level: their cost grows

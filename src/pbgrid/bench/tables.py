@@ -11,7 +11,9 @@ give identical values (recorded).
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -41,7 +43,7 @@ surface = "potential"
 [axes]
 length = [4]
 gap = [1, 2]
-angle = [0, 90]
+angle = [0]
 potential = [2]
 [solver]
 accuracy = 1e-2
@@ -71,6 +73,22 @@ def _warm_up(spec) -> float:
     start = time.perf_counter()
     compute_entry(*spec.job(0))
     return time.perf_counter() - start
+
+
+@contextlib.contextmanager
+def _kept_environment(names=("NUMBA_NUM_THREADS", "OMP_NUM_THREADS")):
+    """Restore these environment variables afterwards: a dask LocalCluster's nannies run
+    in this process and leave the workers' values behind, and numba refuses to compile
+    once NUMBA_NUM_THREADS differs from the size of its running thread pool."""
+    old = {k: os.environ.get(k) for k in names}
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def run_mode(spec, label: str, options: dict, directory: Path):
@@ -113,7 +131,8 @@ def run(level: str) -> dict:
                                         "skipped": "not at the tiny level (worker start-up)"})
                 continue
             try:
-                row, ds = run_mode(spec, label, options, Path(tmp))
+                with _kept_environment():
+                    row, ds = run_mode(spec, label, options, Path(tmp))
                 values[label] = ds
             except Exception as exc:  # noqa: BLE001 - a failed mode is reported, not fatal
                 row = {"label": label, **options, **error_record(exc)}
