@@ -422,9 +422,9 @@ def speed_readme(records, charge) -> str:
         rows.append((f"constant charge against constant potential, same grid, "
                      f"{len(ratios)} cases", "-",
                      f"{min(ratios):.2f}-{max(ratios):.2f}x the time (medians)"))
-    if not rows:
+    if not records or not rows:
         return missing_bench()
-    first = next(r for r in records.values())
+    first = next(iter(records.values()))
     busiest = max((r["load"].get("other_cores") or 0.0 for r in records.values()), default=0.0)
     cpus = first["environment"].get("cpu_count")
     note = (f" During the run other processes kept up to {busiest:.1f} of the {cpus} CPUs "

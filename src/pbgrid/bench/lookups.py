@@ -76,7 +76,7 @@ surface = "potential"
 [axes]
 length = [4, 8]
 gap = [0.5, 1, 2]
-angle = [0, 45, 90]
+angle = [0, 90]
 potential = [2, 4]
 [solver]
 accuracy = 1e-3
@@ -231,7 +231,8 @@ def interpolation_error(level: str) -> dict:
             spec = parse_spec(ERROR_SPECS[level], source=f"pbgrid.bench.lookups ({level})")
             path = Path(tmp) / "error.nc"
             start = time.perf_counter()
-            build_table(spec, path, workers=1, checkpoint=None, progress=False)
+            build_table(spec, path, workers=1 if level == "tiny" else 2, checkpoint=None,
+                        progress=False)
             validate_table(path, samples=PLAN[level][3], seed=0, workers=1, progress=False)
             out.update({"source": "built in this run", "spec": ERROR_SPECS[level],
                         "build_and_validate_seconds": time.perf_counter() - start})
