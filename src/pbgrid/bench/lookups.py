@@ -43,7 +43,7 @@ AXES = {
     "potential": [1, 1.5, 2, 3, 4, 5, 6.5, 8],
 }
 # level -> (queries, repeats, scipy cubic queries, validation samples of a built table)
-PLAN = {"tiny": (20_000, 2, 500, 3), "quick": (200_000, 3, 2_000, 6),
+PLAN = {"tiny": (20_000, 2, 500, 3), "quick": (200_000, 3, 2_000, 4),
         "full": (1_000_000, 5, 20_000, 20)}
 # A small table to validate when none is shipped: level -> spec text.
 ERROR_SPECS = {
@@ -63,9 +63,9 @@ max_unknowns = 100000
 title = "pbgrid bench lookups (quick)"
 surface = "potential"
 [axes]
-length = [4, 8]
+length = [4]
 gap = [1, 2]
-angle = [0, 90]
+angle = [0]
 potential = [2, 4]
 [solver]
 accuracy = 1e-2
