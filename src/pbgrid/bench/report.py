@@ -174,7 +174,10 @@ def _lookups(r) -> list[str]:
     if "error" in e:
         return out + ["", f"Interpolation error: failed ({e['error']})."]
     f, x = e["F_total_relative_error"], e["x_center_error"]
-    out += ["", f"Interpolation error of a table ({e['source']}, {e['entries']} entries, "
+    coarse = ("; two or three nodes per axis, far coarser than a real table, so this checks "
+              "the validation path, not a table's accuracy (docs/lookup.md)"
+              if e["source"] == "built in this run" else "")
+    out += ["", f"Interpolation error of a table ({e['source']}{coarse}; {e['entries']} entries, "
             f"{e['samples']} off-node samples solved again): |F_total| relative error median "
             f"{num(f['median'], 2)}, 90th percentile {num(f['p90'], 2)}, largest "
             f"{num(f['max'], 2)}; x_center error / length median {num(x['median'], 2)}, "
