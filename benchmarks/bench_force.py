@@ -20,7 +20,8 @@ Accuracy checks, against answers known in the same run:
               (F(50) - F(10)) / 40, in which the ends cancel, against the same pressure.
 
 JIT time is the first small compute_force call minus a second identical one, in this
-process (bench_solver.py times compile and cache load in fresh processes).
+process. The timings of these cases are also the `force` suite of `pbgrid bench`, from
+which the docs take them; this script is kept for its accuracy checks (docs/validation.md).
 Writes a table to stdout and JSON to benchmarks/results/bench_force.json
 (benchmarks/results/quick/ with --quick).
 """
