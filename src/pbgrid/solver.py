@@ -142,19 +142,21 @@ def default_spacing(pair: PlatePair) -> float:
 
 
 def coordinates(pair: PlatePair, surface: Surface, spacing: float,
-                margin: float = NUMERICS.margin, fine: float | None = None) -> Coordinates:
+                margin: float = NUMERICS.margin, fine: float | None = None,
+                top: float | None = None) -> Coordinates:
     """The finest grid lines for a solve: a constant-charge plate is a Neumann boundary,
-    which decides its corner grading (`pbgrid.grid.corner_graded`)."""
+    which decides its corner grading (`pbgrid.grid.corner_graded`); ``top`` crops the
+    box (`pbgrid.grid.make_coordinates`)."""
     return make_coordinates(pair, spacing, margin, fine,
-                            neumann=isinstance(surface, ConstantCharge))
+                            neumann=isinstance(surface, ConstantCharge), top=top)
 
 
 def ladder_coordinates(pair: PlatePair, surface: Surface, spacing: float, count: int,
-                       margin: float = NUMERICS.margin,
-                       fine: float | None = None) -> list[Coordinates]:
+                       margin: float = NUMERICS.margin, fine: float | None = None,
+                       top: float | None = None) -> list[Coordinates]:
     """``count`` grids from nominal ``spacing`` down, coarsest first, each the
     `Coordinates.refined` of the one before."""
-    out = [coordinates(pair, surface, spacing, margin, fine)]
+    out = [coordinates(pair, surface, spacing, margin, fine, top)]
     for _ in range(count - 1):
         out.append(out[-1].refined())
     return out

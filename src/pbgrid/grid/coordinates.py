@@ -17,6 +17,7 @@ import numpy as np
 
 from ..geometry import PlatePair
 from ..settings import NUMERICS
+from .crop import clipped_outline
 
 __all__ = ["Coordinates", "make_coordinates", "coarsest_spacing_limit", "corner_graded"]
 
@@ -41,6 +42,13 @@ class Coordinates:
     # rebuilds instead of bisecting (the grid is not self-similar).
     remake: object = field(default=None, repr=False, compare=False)
     fine_ratio: float = field(default=1.0, repr=False, compare=False)
+    # The height the box was cropped at (`make_coordinates`' ``top``), or None.
+    top: float | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def cropped(self) -> bool:
+        """True when the box was cropped above the plate (`make_coordinates`' ``top``)."""
+        return self.top is not None
 
     @property
     def nested(self) -> bool:
@@ -54,7 +62,7 @@ class Coordinates:
             h = self.h / 2.0
             return self.remake(h, fine=self.fine_ratio * h)
         return Coordinates(_halved(self.x), _halved(self.y), self.h / 2.0,
-                           self.coarsenings + 1)
+                           self.coarsenings + 1, top=self.top)
 
     @property
     def nodes(self) -> int:
@@ -186,7 +194,8 @@ def _padded(lines, at_least, both_ends):
 
 def make_coordinates(pair: PlatePair, spacing: float, margin: float = NUMERICS.margin,
                      fine: float | None = None, far_factor: float = NUMERICS.far_factor,
-                     corner_fine: float | None = None, neumann: bool = False) -> Coordinates:
+                     corner_fine: float | None = None, neumann: bool = False,
+                     top: float | None = None) -> Coordinates:
     """Grid lines through the plate's ends, about ``spacing`` apart, ``margin`` around it.
 
     The near end (0, gap/2) becomes a node and so does the far end (where it is more
@@ -208,6 +217,12 @@ def make_coordinates(pair: PlatePair, spacing: float, margin: float = NUMERICS.m
     growing by `Numerics.corner_grading` spacing per Debye length; all corners are then
     grid lines.
 
+    ``top`` crops the box at that height when the plate reaches above it
+    (`pbgrid.grid.crop.crop_height`): the box ends there (padded up to a whole
+    coarsest cell) instead of ``margin`` above the plate, the corners above it are no
+    longer grid lines or foci, and the levels built on these coordinates hold the cut
+    part's potential on the frame it faces (`pbgrid.grid.crop.crop_boundary`).
+
     Examples
     --------
     >>> import pbgrid
@@ -227,10 +242,19 @@ def make_coordinates(pair: PlatePair, spacing: float, margin: float = NUMERICS.m
     # Aligned pieces may have cells a little larger than h, hence 1.25.
     k = max(0, int(math.floor(math.log2(1.25 * hmax / h))))
     corners = pair.corners
+    if top is not None and pair.bounds[3] <= top:
+        top = None
+    outline = corners
+    if top is not None:
+        top = float(top)
+        outline = clipped_outline(pair, top)
+        corners = corners[corners[:, 1] < top]
     half = 0.5 * corner_fine
-    bx = _breaks(corners[:, 0], half)
+    bx = _breaks(outline[:, 0], half)
     # The mid-plane and the near end's height always; higher corners if not too close.
     by = [0.0] + _breaks(corners[:, 1], half)
+    if top is not None:
+        by = [v for v in by if v < top - half] + [top]
     grading = NUMERICS.grading
     rate = NUMERICS.corner_grading if corner_fine < fine else grading
     ends_x = [(v, v, fine, grading) for v in corners[:, 0]]
@@ -245,8 +269,10 @@ def make_coordinates(pair: PlatePair, spacing: float, margin: float = NUMERICS.m
     left = _margin_lines(inner_x[0], -1.0, margin, h, foci_x, extent_x, far_factor)[::-1]
     right = _margin_lines(inner_x[-1], 1.0, margin, h, foci_x, extent_x, far_factor)
     x = _padded(np.concatenate([left, inner_x, right]), block, both_ends=True)
-    top = _margin_lines(inner_y[-1], 1.0, margin, h, foci_y, extent_y, far_factor)
-    y = _padded(np.concatenate([inner_y, top]), block, both_ends=False)
+    above = (np.zeros(0) if top is not None else
+             _margin_lines(inner_y[-1], 1.0, margin, h, foci_y, extent_y, far_factor))
+    y = _padded(np.concatenate([inner_y, above]), block, both_ends=False)
     remake = (partial(make_coordinates, pair, margin=margin, far_factor=far_factor,
-                      neumann=neumann) if graded else None)
-    return Coordinates(x=x, y=y, h=h, coarsenings=k, remake=remake, fine_ratio=fine / h)
+                      neumann=neumann, top=top) if graded else None)
+    return Coordinates(x=x, y=y, h=h, coarsenings=k, remake=remake, fine_ratio=fine / h,
+                       top=top)

@@ -261,11 +261,13 @@ def relaxation_windows(pair: PlatePair, x, y, h: float, half: int | None = None)
         both = max(widths[max(k - 1, 0)], widths[min(k, widths.size - 1)])
         return both < NUMERICS.ghost_width * h
 
-    points = [(index(x, cx), index(y, cy), half) for cx, cy in pair.corners]
+    # Corners above a cropped box (`pbgrid.grid.crop`) are not in it.
+    inside = pair.corners[pair.corners[:, 1] <= y[-1]]
+    points = [(index(x, cx), index(y, cy), half) for cx, cy in inside]
     corners = {(i, j) for i, j, _ in points}
     ghost = min(half, plain)                   # no plate there: the plain window size
-    for i in sorted({index(x, cx) for cx in pair.corners[:, 0]}):
-        for j in sorted({index(y, cy) for cy in pair.corners[:, 1]}):
+    for i in sorted({index(x, cx) for cx in inside[:, 0]}):
+        for j in sorted({index(y, cy) for cy in inside[:, 1]}):
             if (i, j) not in corners and tiny(dx, i) and tiny(dy, j):
                 points.append((i, j, ghost))
     windows = []
