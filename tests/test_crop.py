@@ -37,6 +37,17 @@ def forces(pair, surface, h, distances):
     return full, np.array(out)
 
 
+def test_crop_of_a_large_gap_decays_like_exp_minus_two_y():
+    """A plate standing up over a large gap (where the mid-plane force is smallest and
+    the cut part matters most): 3 and 5 Debye lengths above the near end."""
+    pair, surface = pbgrid.PlatePair(20.0, 8.0, 90.0), pbgrid.ConstantPotential(4.0)
+    full, cropped = forces(pair, surface, 0.25, (3.0, 5.0))
+    error = np.abs(cropped - full) / full
+    assert error[1] < 1e-4
+    assert error[1] < error[0] / 20.0
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("pair, surface", [
     (pbgrid.PlatePair(11.3, 0.124, 178.0), pbgrid.ConstantPotential(5.0)),
     (pbgrid.PlatePair(20.0, 8.0, 90.0), pbgrid.ConstantPotential(4.0)),
