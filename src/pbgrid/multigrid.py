@@ -18,7 +18,7 @@ from .errors import ConvergenceError
 from .grid import Level
 from .settings import NUMERICS
 
-__all__ = ["solve_fas", "vcycle", "smooth", "smooth_ends", "relax_band", "restrict",
+__all__ = ["solve_fas", "solve_fas_from", "vcycle", "smooth", "smooth_ends", "relax_band", "restrict",
            "prolong_add", "interpolate", "norm", "truncation_norm", "coarse_solve",
            "Workspace", "Acceleration", "stop_target", "fail"]
 
@@ -329,19 +329,38 @@ def solve_fas(levels: list[Level], f, rtol: float, atol: float, maxiter: int,
     coarse_solve(levels[last], ws.u[last], ws.f[last], ws.r[last], ws.lines[last])
     results = []
     for k in range(last - 1, -1, -1):
-        lev = levels[k]
-        interpolate(lev, ws.u[k + 1], ws.u[k])
-        inactive = lev.active == 0
-        ws.u[k][inactive] = lev.fixed[inactive]
         cycled = k == 0 or nested
-        relax_band(lev, ws.u[k], ws.f[k],
-                   NUMERICS.fmg_band_sweeps if cycled else NUMERICS.band_sweeps)
+        _start_from_coarser(levels, ws, k, NUMERICS.fmg_band_sweeps if cycled
+                            else NUMERICS.band_sweeps)
         if cycled:
             results.append(_cycle_to_tolerance(levels, ws, k, rtol, atol, maxiter, presmooth,
                                                postsmooth, callback if k == 0 else None))
         else:
             vcycle(levels, ws, k, presmooth, postsmooth)
     return results[::-1] if nested else results[0]
+
+
+def _start_from_coarser(levels, ws, k: int, band_sweeps: int) -> None:
+    """Level k's start: the next coarser level's iterate interpolated, the fixed nodes
+    set, the band along a Neumann plate relaxed."""
+    lev = levels[k]
+    interpolate(lev, ws.u[k + 1], ws.u[k])
+    inactive = lev.active == 0
+    ws.u[k][inactive] = lev.fixed[inactive]
+    relax_band(lev, ws.u[k], ws.f[k], band_sweeps)
+
+
+def solve_fas_from(levels: list[Level], coarse_u, rtol: float, atol: float, maxiter: int,
+                   presmooth: int, postsmooth: int, callback=None):
+    """A(u) = 0 on the finest of ``levels``, started from ``coarse_u``, the converged
+    solution of the next coarser level (``levels[1]``): the last step of a nested full
+    multigrid, for a ladder that adds one grid at a time on top of a hierarchy it has
+    already solved. Returns what `solve_fas` returns."""
+    ws = Workspace(levels)
+    np.copyto(ws.u[1], coarse_u)
+    _start_from_coarser(levels, ws, 0, NUMERICS.fmg_band_sweeps)
+    return _cycle_to_tolerance(levels, ws, 0, rtol, atol, maxiter, presmooth, postsmooth,
+                               callback)
 
 
 def _cycle_to_tolerance(levels, ws, k, rtol, atol, maxiter, presmooth, postsmooth, callback):

@@ -17,11 +17,12 @@ import numpy as np
 from . import _validate as V
 from .force import Force, midplane_force
 from .geometry import ConstantCharge, PlatePair
-from .grid import coarsest_spacing_limit
+from .grid import coarsest_spacing_limit, crop_height
 from .settings import NUMERICS
-from .solver import check_inputs, ladder_coordinates, solve, solve_ladder
+from .solver import check_inputs, ladder_coordinates, refinements
 
-__all__ = ["compute_force", "extrapolate", "extrapolate_second_order", "default_start_spacing"]
+__all__ = ["compute_force", "extrapolate", "extrapolate_second_order", "default_start_spacing",
+           "crop_distance"]
 
 
 def extrapolate(spacings, values) -> float:
@@ -78,7 +79,21 @@ def default_start_spacing(pair: PlatePair) -> float:
     return 2.0 ** math.floor(math.log2(target))
 
 
-def _plan(pair, surface, h, max_unknowns, margin):
+def crop_distance(accuracy: float) -> float:
+    """How far above the plates' lowest point `compute_force` crops the box at this
+    accuracy: `Numerics.crop_distance` at 1e-3, ln(10) / 2 higher per decade tighter
+    (the crop moves the force by about exp(-2 distance), tests/test_crop.py), never
+    lower than at 1e-3.
+
+    Examples
+    --------
+    >>> round(crop_distance(1e-3), 3), round(crop_distance(1e-5), 3)
+    (5.0, 7.303)
+    """
+    return NUMERICS.crop_distance + 0.5 * max(0.0, math.log(1e-3 / accuracy))
+
+
+def _plan(pair, surface, h, max_unknowns, margin, top=None):
     """The first ladder's coarsest spacing and its cells at the gap and the plate ends:
     an eighth of the gap (`Numerics.ladder_gap_cells`) and at most twice the local
     screening length at the surface, 1/sqrt(cosh u0) (for u0 = 10 the potential halves
@@ -88,13 +103,14 @@ def _plan(pair, surface, h, max_unknowns, margin):
     fine = min(h, pair.gap / NUMERICS.ladder_gap_cells,
                NUMERICS.ladder_screening / math.sqrt(math.cosh(surface.isolated_potential)))
     count = NUMERICS.ladder_grids
-    while ladder_coordinates(pair, surface, h, count, margin, fine)[-1].nodes > max_unknowns:
+    while (ladder_coordinates(pair, surface, h, count, margin, fine, top)[-1].nodes
+           > max_unknowns):
         if 2.0 * h > hmax:
             raise ValueError(f"max_unknowns = {max_unknowns} is too small for this plate: "
                              f"even the coarsest ladder of {count} grids needs more nodes")
         h *= 2.0
         fine = min(2.0 * fine, h)
-    return h, fine
+    return ladder_coordinates(pair, surface, h, 1, margin, fine, top)[0]
 
 
 class _Ladder:
@@ -110,6 +126,12 @@ class _Ladder:
         self.totals.append(f.total)
         self.osmotics.append(f.osmotic)
         self.firsts.append(f.x_center * f.total)
+
+    @property
+    def ready(self) -> bool:
+        """Enough grids for an estimate: the limit, and the limit without the finest
+        grid (three grids each for `extrapolate`, two for `extrapolate_second_order`)."""
+        return len(self.totals) >= (4 if self.limit is extrapolate else 3)
 
     def estimate(self, charged: bool) -> tuple[float, float]:
         """(extrapolated total, its error estimate): the larger of its change from the
@@ -128,22 +150,50 @@ class _Ladder:
         return best, estimate
 
 
+def _climb(ladder: _Ladder, solutions, charged, target, max_unknowns):
+    """Record the ladder's grids one at a time from ``solutions`` (`pbgrid.solver.
+    refinements`) until the estimate meets ``target(best)`` or the next grid would
+    exceed ``max_unknowns`` (then warn). Returns (best, estimate, finest solution)."""
+    for coords, sol in solutions:
+        ladder.record(sol)
+        if not ladder.ready:
+            continue
+        best, estimate = ladder.estimate(charged)
+        if estimate <= target(best):
+            return best, estimate, sol
+        nodes = coords.refined().nodes
+        if nodes > max_unknowns:
+            warnings.warn(f"compute_force: estimated relative error {estimate / abs(best):.2g} "
+                          f"exceeds the target {target(best) / abs(best):.2g}; the next grid "
+                          f"would need {nodes:.3g} nodes (> max_unknowns = {max_unknowns})",
+                          RuntimeWarning, stacklevel=3)
+            return best, estimate, sol
+
+
 def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None = None,
                   method: str = "fas", max_unknowns: int = NUMERICS.max_unknowns,
                   rtol: float = NUMERICS.ladder_rtol, margin: float | None = None,
-                  atol: float = 0.0) -> Force:
+                  atol: float = NUMERICS.force_atol, crop: bool = True) -> Force:
     """Solve on a ladder of grids and return the extrapolated force with its error.
 
-    Solves on grids h0, h0/2, h0/4, h0/8 (one nested multigrid solve; each grid bisects
-    the cells of the one before), then h0/16, ... as needed; extrapolates each force
-    component with `extrapolate` over the last three grids (on corner-graded grids, which
-    are rebuilt rather than bisected, with `extrapolate_second_order` over the last two).
+    Solves on grids h0, h0/2, h0/4, ... one at a time (each grid bisects the cells of
+    the one before and is one more level on top of the multigrid hierarchy already
+    solved), and extrapolates each force component with `extrapolate` over the last
+    three grids (on corner-graded grids, which are rebuilt rather than bisected, with
+    `extrapolate_second_order` over the last two), from the fourth grid on (the third on
+    corner-graded grids).
     The error estimate of the extrapolated total is the larger of its change from the
     previous grids and 2 % of the distance between the finest grid and the
     extrapolation; for constant charge also at least the change between the two finest
     grids. It stops when the estimate is below ``max(accuracy * |total|, atol)``, or
     warns and returns (with the honest estimate) when the next grid would exceed
     ``max_unknowns``.
+
+    With ``crop`` (the default) a plate that rises more than `crop_distance` above its
+    lowest point is cut off there: the box ends at that height, with the cut part's
+    Gouy-Chapman potential on the frame it faces (`pbgrid.grid.crop`). That moves the
+    force by about exp(-2 distance), a few per cent of ``accuracy`` at most, and shrinks
+    the box of long inclined plates several times.
 
     Parameters
     ----------
@@ -162,8 +212,11 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
     margin : float, optional
         Distance from the plates to the outer boundary; default `Numerics.margin`.
     atol : float
-        Absolute floor of the target, in n0 kT lambda_D: the ladder stops once the
-        estimate is below ``max(accuracy * |total|, atol)`` (default 0: relative only).
+        Absolute floor of the target, in n0 kT lambda_D per unit depth: the ladder stops
+        once the estimate is below ``max(accuracy * |total|, atol)``; default
+        `Numerics.force_atol` (1e-4, see docs/numerics.md), 0 for a relative target only.
+    crop : bool
+        Crop the box above the plates (see above); False keeps the whole plate in it.
 
     Returns
     -------
@@ -189,30 +242,12 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
     margin = NUMERICS.margin if margin is None else margin
     start = time.perf_counter()
     charged = isinstance(surface, ConstantCharge)
-    h, fine = _plan(pair, surface, h, max_unknowns, margin)
-    count = NUMERICS.ladder_grids
-    # The first grids come from one nested multigrid solve.
-    first = solve_ladder(pair, surface, h, count=count, method=method, rtol=rtol,
-                         margin=margin, fine=fine)
-    coords = ladder_coordinates(pair, surface, h, count, margin, fine)[-1]
+    top = crop_height(pair, crop_distance(accuracy)) if crop else None
+    coords = _plan(pair, surface, h, max_unknowns, margin, top)
     ladder = _Ladder(extrapolate if coords.nested else extrapolate_second_order)
-    for solution in first[:0:-1]:
-        ladder.record(solution)
-    sol = first[0]
-    while True:
-        ladder.record(sol)
-        best, estimate = ladder.estimate(charged)
-        if estimate <= max(accuracy * abs(best), atol):
-            break
-        next_nodes = coords.refined().nodes
-        if next_nodes > max_unknowns:
-            warnings.warn(f"compute_force: estimated relative error {estimate / abs(best):.2g} "
-                          f"exceeds accuracy = {accuracy:g} (atol {atol:g}); the next grid would "
-                          f"need {next_nodes:.3g} nodes (> max_unknowns = {max_unknowns})",
-                          RuntimeWarning, stacklevel=2)
-            break
-        coords = coords.refined()
-        sol = solve(pair, surface, spacing=coords, method=method, rtol=rtol, margin=margin)
+    best, estimate, sol = _climb(ladder, refinements(pair, surface, coords, method, rtol, margin),
+                                 charged, lambda best: max(accuracy * abs(best), atol),
+                                 max_unknowns)
     total = best
     osmotic = ladder.limit(ladder.spacings, ladder.osmotics)
     x_center = ladder.limit(ladder.spacings, ladder.firsts) / total if total else float("nan")

@@ -20,7 +20,7 @@ __all__ = ["Numerics", "NUMERICS"]
 class Numerics:
     """Constants of the grids, the solver and the force ladder (dimensionless units)."""
 
-    version: str = "1"
+    version: str = "2"
 
     # --- grid lines (`pbgrid.grid.coordinates`) ---------------------------------------
     margin: float = 7.0
@@ -126,7 +126,16 @@ class Numerics:
     surface layer with cells of at most ladder_screening screening lengths 1/sqrt(cosh u0)
     (u0: the isolated plate's potential)."""
     ladder_grids: int = 4
-    """Grids of the first, nested ladder (one multigrid solve)."""
+    """Grids the first ladder must fit in the node budget (a bisected ladder's first
+    estimate needs four)."""
+    crop_distance: float = 5.0
+    """At accuracy 1e-3 compute_force crops the box this many Debye lengths above the
+    plates' lowest point (`pbgrid.refine.crop_distance`): the force moves by about
+    exp(-2 distance), at most 2.4e-5 relative at 5 (tests/test_crop.py)."""
+    force_atol: float = 1e-4
+    """compute_force's default absolute floor of the target, n0 kT lambda_D per unit
+    depth (docs/numerics.md: about 1/1000 of the thermal force kT / lambda_D on a
+    platelet 100 nm deep in 0.1 M salt)."""
     solve_cells: int = 16
     thickness_cells: int = 4
     """`pbgrid.solver.default_spacing`: solve_cells cells along the plate (at most 1 /

@@ -18,11 +18,11 @@ import xarray as xr
 from . import _validate as V
 from .geometry import ConstantCharge, ConstantPotential, PlatePair, Surface
 from .grid import Coordinates, Level, build_levels, coarsest_spacing_limit, make_coordinates
-from .multigrid import solve_fas
+from .multigrid import solve_fas, solve_fas_from
 from .settings import NUMERICS
 from .sor import solve_sor
 
-__all__ = ["Solution", "solve", "solve_ladder", "solve_levels", "default_spacing",
+__all__ = ["Solution", "solve", "solve_ladder", "refinements", "solve_levels", "default_spacing",
            "coordinates", "ladder_coordinates"]
 
 METHODS = ("fas", "sor")
@@ -297,12 +297,12 @@ def _fill_plate(lev: Level, u) -> None:
     flat[rest] = values.mean()
 
 
-def _levels(pair, surface, coords: Coordinates, margin):
+def _levels(pair, surface, coords: Coordinates, margin, count=None):
     if isinstance(surface, ConstantCharge):
         # The plate nodes are not unknowns; the isolated plate's potential is their guess.
         return build_levels(pair, surface.isolated_potential, coords, margin,
-                            charge=surface.s)
-    return build_levels(pair, surface.u0, coords, margin)
+                            charge=surface.s, count=count)
+    return build_levels(pair, surface.u0, coords, margin, count=count)
 
 
 def solve_levels(levels: list[Level], f: np.ndarray | None = None, method: str = "fas",
@@ -349,3 +349,37 @@ def solve_ladder(pair: PlatePair, surface: Surface, spacing: float, count: int =
     seconds = time.perf_counter() - start
     return [_solution(pair, surface, levels[k:], "fas", *results[k], seconds)
             for k in range(count)]
+
+
+def refinements(pair: PlatePair, surface: Surface, coords: Coordinates, method: str = "fas",
+                rtol: float = 1e-3, margin: float = NUMERICS.margin):
+    """Converged solutions on ``coords``, ``coords.refined()``, ... as they are asked
+    for: a generator of (`Coordinates`, `Solution`), coarsest first, without end.
+
+    With FAS on nested grids each new grid is one more level on top of the hierarchy
+    already built and solved, started from the coarser grid's converged solution (the
+    last step of a nested full multigrid), so stopping after any grid costs about what
+    `solve_ladder` would have for the grids so far. With SOR, and on corner-graded grids
+    (rebuilt rather than bisected), each grid is solved on its own.
+    """
+    c, margin, _ = _check_options(pair, surface, coords, method, rtol, 0.0, None, margin)
+    if not isinstance(c, Coordinates):
+        raise TypeError(f"coords must be pbgrid.grid.Coordinates, got {type(c).__name__}")
+    if method == "sor" or not c.nested:
+        while True:
+            yield c, solve(pair, surface, spacing=c, method=method, rtol=rtol, margin=margin)
+            c = c.refined()
+    start = time.perf_counter()
+    levels = _levels(pair, surface, c, margin)
+    result = solve_fas(levels, np.zeros(levels[0].shape), rtol, 0.0, NUMERICS.max_cycles,
+                       NUMERICS.presmooth, NUMERICS.postsmooth)
+    while True:
+        # _solution fills the plate nodes of u in place: hand it a copy, keep the iterate.
+        u = result[0]
+        yield c, _solution(pair, surface, levels, "fas", u.copy(), *result[1:],
+                           time.perf_counter() - start)
+        start = time.perf_counter()
+        c = c.refined()
+        levels = _levels(pair, surface, c, margin, count=1) + levels
+        result = solve_fas_from(levels, u, rtol, 0.0, NUMERICS.max_cycles,
+                                NUMERICS.presmooth, NUMERICS.postsmooth)
