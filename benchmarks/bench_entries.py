@@ -15,7 +15,8 @@ machine the CPU time is the steadier figure). Printed and written to JSON: mean,
 and worst seconds and finest-grid nodes (per surface kind), the five slowest entries
 with their parameters, and for ten entries (every sixth) the true error against a
 tighter compute_force
-(accuracy --reference-accuracy, default 1e-5) next to the error estimate, and the
+(accuracy and atol a fifth of the entry's estimate, or --reference-accuracy) next to the
+error estimate, and the
 `pbgrid force --length 10 --gap 1 --angle 30 --potential 4` case timed in-process (best
 of 3). Only the public API is used, so the script runs unchanged on any version of pbgrid.
 
@@ -63,7 +64,10 @@ CHARGE = (0.5, 100.0)
 THICKNESS = (0.1, 1.0)
 # Every sixth entry gets a reference: 7 constant potential, 2 thin and 1 thick charged.
 REFERENCE_EVERY = 6
-REFERENCE_ACCURACY = 1e-5
+# The reference is compute_force with accuracy and atol at this share of the entry's own
+# estimate (relative and absolute), so it is tighter by construction and costs only the
+# grids that takes (tests/test_honesty.py uses the same rule).
+REFERENCE_SHARE = 0.2
 # A reference judges an entry only if its own estimate is at most this share of the
 # entry's (and it used a finer grid).
 TIGHTER = 0.25
@@ -145,6 +149,13 @@ def run_entry(e: dict, **options) -> dict:
     return out
 
 
+def reference_options(total: float, estimate: float) -> dict:
+    """compute_force options of a reference for an entry with this total and estimate:
+    accuracy and atol at `REFERENCE_SHARE` of its estimate."""
+    return {"accuracy": min(1e-3, max(1e-7, REFERENCE_SHARE * estimate / abs(total))),
+            "atol": REFERENCE_SHARE * estimate}
+
+
 def summary(rows: list[dict]) -> dict:
     ok = [r for r in rows if "error" not in r]
     if not ok:
@@ -189,7 +200,9 @@ def main(argv=None) -> int:
     p.add_argument("--accuracy", type=float, default=1e-3)
     p.add_argument("--atol", type=float, default=None,
                    help="absolute floor passed to compute_force (default: its own)")
-    p.add_argument("--reference-accuracy", type=float, default=REFERENCE_ACCURACY)
+    p.add_argument("--reference-accuracy", type=float, default=None,
+                   help="accuracy of the tighter solves (default: a fifth of each entry's "
+                   "estimate, relative and absolute)")
     p.add_argument("--reference-max-unknowns", type=int, default=None,
                    help="max_unknowns of the tighter solves (default: compute_force's)")
     p.add_argument("--no-reference", action="store_true", help="skip the tighter solves")
@@ -272,11 +285,18 @@ def main(argv=None) -> int:
 
     checks = []
     if references:
-        print(f"\nReferences: compute_force at accuracy {args.reference_accuracy:g}")
+        print("\nReferences: compute_force at "
+              + (f"accuracy {args.reference_accuracy:g}" if args.reference_accuracy
+                 else f"accuracy and atol {REFERENCE_SHARE:g} of the entry's estimate"))
     by_index = {r["index"]: r for r in rows}
     for k in references:
         base = by_index[k]
-        ref_options = {"accuracy": args.reference_accuracy}
+        if "error" in base:
+            checks.append({"index": k, "label": base["label"], "reference": None})
+            continue
+        ref_options = (reference_options(base["total"], base["error_estimate"])
+                       if args.reference_accuracy is None
+                       else {"accuracy": args.reference_accuracy})
         if args.reference_max_unknowns is not None:
             ref_options["max_unknowns"] = args.reference_max_unknowns
         ref = run_entry(entries[k], **ref_options)

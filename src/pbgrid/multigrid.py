@@ -252,15 +252,21 @@ def truncation_norm(levels: list[Level], u) -> float:
 
 def coarse_solve(lev: Level, u, f, r, scratch=None) -> None:
     """Smooth the coarsest level until its residual has fallen by
-    `Numerics.coarse_reduction` (or `Numerics.coarse_sweeps` are spent)."""
+    `Numerics.coarse_reduction`, or has stalled (fallen by less than a factor
+    `Numerics.coarse_stall` over `Numerics.coarse_check` sweeps: round-off, once the
+    cycles have converged the coarse problem), or `Numerics.coarse_sweeps` are spent."""
     OP.residual(lev, u, f, r)
-    r0 = norm(lev, r)
+    r0 = last = norm(lev, r)
     check = NUMERICS.coarse_check
     for _ in range(NUMERICS.coarse_sweeps // check):
         smooth(lev, u, f, check, scratch=scratch)
         OP.residual(lev, u, f, r)
-        if norm(lev, r) <= NUMERICS.coarse_reduction * r0 or norm(lev, r) < 1e-300:
+        now = norm(lev, r)
+        if now <= NUMERICS.coarse_reduction * r0 or now < 1e-300:
             return
+        if now > NUMERICS.coarse_stall * last:
+            return
+        last = now
 
 
 def vcycle(levels: list[Level], ws: Workspace, k: int, presmooth: int, postsmooth: int) -> float:

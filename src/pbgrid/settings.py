@@ -79,9 +79,12 @@ class Numerics:
     coarse_reduction: float = 1e-6
     coarse_sweeps: int = 5000
     coarse_check: int = 50
+    coarse_stall: float = 0.99
     """The coarsest grid is smoothed, checked every coarse_check sweeps, until its
     residual has fallen by coarse_reduction (or coarse_sweeps run out), so the cycle's
-    quality never hinges on it."""
+    quality never hinges on it; it stops early when a check finds the residual fallen by
+    less than a factor coarse_stall (round-off: late in a solve the coarse residual
+    starts near it, and 5000 sweeps were a quarter of a solve's time)."""
     end_sweeps: int = 16
     """Local sweeps around each plate corner per smoothing step (the error at a singular
     plate end is not smooth, so the coarse grid cannot remove it)."""
@@ -134,8 +137,8 @@ class Numerics:
     exp(-2 distance), at most 2.4e-5 relative at 5 (tests/test_crop.py)."""
     force_atol: float = 1e-4
     """compute_force's default absolute floor of the target, n0 kT lambda_D per unit
-    depth (docs/numerics.md: about 1/1000 of the thermal force kT / lambda_D on a
-    platelet 100 nm deep in 0.1 M salt)."""
+    depth (docs/numerics.md: about 1/1800 of the thermal force kT / lambda_D on a
+    platelet 100 nm deep, at any salt concentration)."""
     solve_cells: int = 16
     thickness_cells: int = 4
     """`pbgrid.solver.default_spacing`: solve_cells cells along the plate (at most 1 /
