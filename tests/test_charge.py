@@ -124,8 +124,8 @@ def test_far_apart_charge_and_potential_plates_agree():
     for gap in gaps:
         per_length = {}
         for surface in (pbgrid.ConstantCharge(s), pbgrid.ConstantPotential(u0)):
-            f1 = pbgrid.compute_force(pbgrid.PlatePair(10.0, gap), surface).total
-            f2 = pbgrid.compute_force(pbgrid.PlatePair(20.0, gap), surface).total
+            f1 = pbgrid.compute_force(pbgrid.PlatePair(10.0, gap), surface, atol=0.0).total
+            f2 = pbgrid.compute_force(pbgrid.PlatePair(20.0, gap), surface, atol=0.0).total
             per_length[surface.kind] = (f2 - f1) / 10.0
         cc, cp = per_length["constant_charge"], per_length["constant_potential"]
         assert cc == pytest.approx(gallery.parallel_plates_pressure_charge(gap, s), rel=2e-3)
@@ -218,7 +218,7 @@ def test_compute_force_meets_accuracy_honestly(config):
     pair = pbgrid.PlatePair(L, D, angle, thickness=t)
     surface = pbgrid.ConstantCharge(3.0)
     f = pbgrid.compute_force(pair, surface, accuracy=1e-3)
-    ref = pbgrid.compute_force(pair, surface, accuracy=2e-4)
+    ref = pbgrid.compute_force(pair, surface, accuracy=2e-4, atol=0.0)
     assert f.error_estimate <= 1e-3 * f.total
     assert abs(f.total - ref.total) <= 2.0 * f.error_estimate + ref.error_estimate
 

@@ -12,7 +12,7 @@ pytestmark = pytest.mark.slow
 
 def solve(length, gap, angle, u0=4.0):
     return pbgrid.compute_force(pbgrid.PlatePair(length, gap, angle),
-                                pbgrid.ConstantPotential(u0), accuracy=1e-3)
+                                pbgrid.ConstantPotential(u0), accuracy=1e-3, atol=0.0)
 
 
 def line_table(axis, nodes, fixed):

@@ -8,6 +8,7 @@ import pytest
 import pbgrid
 from pbgrid import gallery
 from pbgrid.refine import extrapolate
+from pbgrid.settings import NUMERICS
 
 
 CONFIGS = [  # length, gap, angle, u0
@@ -124,7 +125,8 @@ def test_error_estimate_is_honest(config):
     loose = pbgrid.compute_force(pair, surface, accuracy=2e-2)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)    # may stop at the grid budget
-        fine = pbgrid.compute_force(pair, surface, accuracy=1e-7, max_unknowns=2_500_000)
+        fine = pbgrid.compute_force(pair, surface, accuracy=1e-7, atol=0.0,
+                                     max_unknowns=2_500_000)
     assert fine.spacing <= loose.spacing / 2
     assert fine.error_estimate < loose.error_estimate
     assert abs(loose.total - fine.total) <= 2.0 * loose.error_estimate + fine.error_estimate
@@ -149,7 +151,7 @@ def test_absolute_floor_stops_the_ladder_early():
                                    atol=1.01 * first.error_estimate)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)    # stops at the grid budget
-        relative = pbgrid.compute_force(pair, surface, spacing=0.5, accuracy=1e-6,
+        relative = pbgrid.compute_force(pair, surface, spacing=0.5, accuracy=1e-6, atol=0.0,
                                         max_unknowns=300_000)
     assert floored.spacing == first.spacing > relative.spacing
     assert floored.error_estimate <= 1.01 * first.error_estimate
@@ -161,7 +163,7 @@ def test_absolute_floor_stops_the_ladder_early():
 def test_compute_force_warns_when_budget_runs_out():
     with pytest.warns(RuntimeWarning, match="exceeds accuracy"):
         f = pbgrid.compute_force(pbgrid.PlatePair(2.0, 1.0, 30.0), pbgrid.ConstantPotential(4.0),
-                                 accuracy=1e-7, max_unknowns=300_000)
+                                 accuracy=1e-7, atol=0.0, max_unknowns=300_000)
     assert f.error_estimate > 1e-7 * f.total
 
 
@@ -171,7 +173,7 @@ def test_default_accuracy_met_for_small_gaps(config):
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)
         f = pbgrid.compute_force(pbgrid.PlatePair(L, D, angle), pbgrid.ConstantPotential(u0))
-    assert f.error_estimate <= 1e-3 * f.total
+    assert f.error_estimate <= max(1e-3 * f.total, NUMERICS.force_atol)
 
 
 @pytest.mark.slow
@@ -188,10 +190,11 @@ def test_default_accuracy_met_across_the_range(config):
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)
         f = pbgrid.compute_force(pair, surface)
-    assert f.error_estimate <= 1e-3 * f.total
+    assert f.error_estimate <= max(1e-3 * f.total, NUMERICS.force_atol)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        finer = pbgrid.compute_force(pair, surface, accuracy=1e-7, max_unknowns=20_000_000)
+        finer = pbgrid.compute_force(pair, surface, accuracy=1e-7, atol=0.0,
+                                     max_unknowns=20_000_000)
     assert abs(f.total - finer.total) <= 2.0 * f.error_estimate + finer.error_estimate
 
 

@@ -146,6 +146,7 @@ def test_validation_with_real_solves(tmp_path):
     for i in range(3):
         f = pbgrid.compute_force(pbgrid.PlatePair(float(ds["validation_length"][i]),
                                                   float(ds["validation_gap"][i])),
-                                 pbgrid.ConstantPotential(2.0), accuracy=1e-3)
+                                 pbgrid.ConstantPotential(2.0), accuracy=1e-3,
+                                 atol=float(ds.attrs["atol"]))
         assert float(ds["validation_F_total"][i]) == f.total
         assert math.isfinite(float(ds["validation_F_total_table"][i]))

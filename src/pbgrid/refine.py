@@ -150,21 +150,22 @@ class _Ladder:
         return best, estimate
 
 
-def _climb(ladder: _Ladder, solutions, charged, target, max_unknowns):
+def _climb(ladder: _Ladder, solutions, charged, accuracy, atol, max_unknowns):
     """Record the ladder's grids one at a time from ``solutions`` (`pbgrid.solver.
-    refinements`) until the estimate meets ``target(best)`` or the next grid would
-    exceed ``max_unknowns`` (then warn). Returns (best, estimate, finest solution)."""
+    refinements`) until the estimate is below max(accuracy |best|, atol) or the next
+    grid would exceed ``max_unknowns`` (then warn). Returns (best, estimate, finest
+    solution)."""
     for coords, sol in solutions:
         ladder.record(sol)
         if not ladder.ready:
             continue
         best, estimate = ladder.estimate(charged)
-        if estimate <= target(best):
+        if estimate <= max(accuracy * abs(best), atol):
             return best, estimate, sol
         nodes = coords.refined().nodes
         if nodes > max_unknowns:
             warnings.warn(f"compute_force: estimated relative error {estimate / abs(best):.2g} "
-                          f"exceeds the target {target(best) / abs(best):.2g}; the next grid "
+                          f"exceeds accuracy = {accuracy:g} (atol {atol:g}); the next grid "
                           f"would need {nodes:.3g} nodes (> max_unknowns = {max_unknowns})",
                           RuntimeWarning, stacklevel=3)
             return best, estimate, sol
@@ -246,8 +247,7 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
     coords = _plan(pair, surface, h, max_unknowns, margin, top)
     ladder = _Ladder(extrapolate if coords.nested else extrapolate_second_order)
     best, estimate, sol = _climb(ladder, refinements(pair, surface, coords, method, rtol, margin),
-                                 charged, lambda best: max(accuracy * abs(best), atol),
-                                 max_unknowns)
+                                 charged, accuracy, atol, max_unknowns)
     total = best
     osmotic = ladder.limit(ladder.spacings, ladder.osmotics)
     x_center = ladder.limit(ladder.spacings, ladder.firsts) / total if total else float("nan")
