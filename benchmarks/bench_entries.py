@@ -31,7 +31,10 @@ from __future__ import annotations
 import os
 
 # One numba thread unless the caller chose otherwise: entries of a table run one per core.
-os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+# Only when run as a script: the tests import the sample from here, and numba refuses a
+# thread count changed after its threads have started.
+if __name__ == "__main__":
+    os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
 import math  # noqa: E402
