@@ -260,6 +260,10 @@ def main(argv=None) -> int:
     for k in wanted:
         row = run_entry(entries[k], **options)
         rows.append(row)
+        # A run stopped part-way (the sample takes minutes on a busy machine) still
+        # leaves its entries; the complete record below replaces this one.
+        write_json({"environment": env, "seed": SEED, "options": options, "partial": True,
+                    "entries": rows}, args.out)
         if "error" in row:
             print(f"{k:3d} {row['label']:44s} FAILED: {row['error']}", flush=True)
             continue
