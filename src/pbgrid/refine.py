@@ -1,8 +1,8 @@
 """`compute_force`: the force to a requested accuracy, from a ladder of grids.
 
-The ladder's grids are planned to fit a node budget, solved (the first four in one nested
-multigrid solve), and each force component is extrapolated to h -> 0; the error estimate
-says how far the extrapolation can be trusted. The integrals themselves are
+The ladder's grids are planned to fit a node budget and solved one at a time (nested
+grids as one growing multigrid hierarchy, `pbgrid.solver.refinements`) until the error
+estimate of the force extrapolated to h -> 0 meets the target. The integrals themselves are
 `pbgrid.force.midplane_force`.
 """
 
