@@ -318,3 +318,20 @@ def test_acceleration_of_depth_zero_does_nothing():
     kept = u.copy()
     assert off.step(u, np.zeros(lev.shape), r, 1.0) == 1.0
     np.testing.assert_array_equal(u, kept)
+
+
+def test_refinements_add_one_level_per_grid_and_agree_with_solve_ladder():
+    """`pbgrid.solver.refinements` grows one hierarchy a level at a time, and its grids'
+    forces are those of the nested ladder solved in one pass."""
+    from pbgrid.solver import coordinates, refinements, solve_ladder
+
+    pair, surface = pbgrid.PlatePair(2.0, 1.0, 30.0), pbgrid.ConstantPotential(2.0)
+    grids = refinements(pair, surface, coordinates(pair, surface, 0.25), rtol=1e-7)
+    sols = [next(grids)[1] for _ in range(3)]
+    assert [len(s.levels) for s in sols] == [len(sols[0].levels) + k for k in range(3)]
+    assert sols[1].levels[1] is sols[0].levels[0]
+    ladder = solve_ladder(pair, surface, 0.25, count=3, rtol=1e-7)[::-1]
+    for grown, whole in zip(sols, ladder):
+        assert grown.spacing == whole.spacing
+        assert (pbgrid.midplane_force(grown).total
+                == pytest.approx(pbgrid.midplane_force(whole).total, rel=1e-7))
