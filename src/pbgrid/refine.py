@@ -73,7 +73,7 @@ def default_start_spacing(pair: PlatePair) -> float:
     --------
     >>> import pbgrid
     >>> [default_start_spacing(pbgrid.PlatePair(length, 1.0)) for length in (10.0, 1.0)]
-    [0.5, 0.125]
+    [0.25, 0.0625]
     """
     target = min(NUMERICS.ladder_spacing, pair.length / NUMERICS.ladder_cells)
     return 2.0 ** math.floor(math.log2(target))
@@ -95,7 +95,7 @@ def crop_distance(accuracy: float) -> float:
 
 def _plan(pair, surface, h, max_unknowns, margin, top=None):
     """The first ladder's coarsest spacing and its cells at the gap and the plate ends:
-    a quarter of the gap (`Numerics.ladder_gap_cells`) and at most four times the local
+    an eighth of the gap (`Numerics.ladder_gap_cells`) and at most twice the local
     screening length at the surface, 1/sqrt(cosh u0) (for u0 = 10 the potential halves
     within 0.03 Debye lengths of the plate; for constant charge u0 is the isolated
     plate's potential); coarser where the ladder's grids would not fit the budget."""

@@ -119,15 +119,12 @@ class Numerics:
     """Least error estimate, as a fraction of the distance between the finest grid and
     the extrapolation."""
     max_unknowns: int = 16_000_000
-    ladder_spacing: float = 0.5
-    ladder_cells: int = 8
+    ladder_spacing: float = 0.25
+    ladder_cells: int = 16
     """The ladder's coarsest nominal spacing is at most ladder_spacing and gives
-    ladder_cells cells along the plate. One grid coarser than the first ladders had
-    (1/4, 16 cells, gap/8, 2 screening lengths): grids are added one at a time until the
-    estimate meets the target, so a coarse start costs only its small grids when it falls
-    short, and a quarter of the finest grid when it does not (docs/numerics.md)."""
-    ladder_gap_cells: int = 4
-    ladder_screening: float = 4.0
+    ladder_cells cells along the plate."""
+    ladder_gap_cells: int = 8
+    ladder_screening: float = 2.0
     """The ladder's coarsest grid resolves the gap with ladder_gap_cells cells and the
     surface layer with cells of at most ladder_screening screening lengths 1/sqrt(cosh u0)
     (u0: the isolated plate's potential)."""
