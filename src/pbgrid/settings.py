@@ -20,7 +20,7 @@ __all__ = ["Numerics", "NUMERICS"]
 class Numerics:
     """Constants of the grids, the solver and the force ladder (dimensionless units)."""
 
-    version: str = "1"
+    version: str = "2"
 
     # --- grid lines (`pbgrid.grid.coordinates`) ---------------------------------------
     margin: float = 7.0
@@ -79,9 +79,12 @@ class Numerics:
     coarse_reduction: float = 1e-6
     coarse_sweeps: int = 5000
     coarse_check: int = 50
+    coarse_stall: float = 0.99
     """The coarsest grid is smoothed, checked every coarse_check sweeps, until its
     residual has fallen by coarse_reduction (or coarse_sweeps run out), so the cycle's
-    quality never hinges on it."""
+    quality never hinges on it; it stops early when a check finds the residual fallen by
+    less than a factor coarse_stall (round-off: late in a solve the coarse residual
+    starts near it, and 5000 sweeps were a quarter of a solve's time)."""
     end_sweeps: int = 16
     """Local sweeps around each plate corner per smoothing step (the error at a singular
     plate end is not smooth, so the coarse grid cannot remove it)."""
@@ -126,7 +129,16 @@ class Numerics:
     surface layer with cells of at most ladder_screening screening lengths 1/sqrt(cosh u0)
     (u0: the isolated plate's potential)."""
     ladder_grids: int = 4
-    """Grids of the first, nested ladder (one multigrid solve)."""
+    """Grids the first ladder must fit in the node budget (a bisected ladder's first
+    estimate needs four)."""
+    crop_distance: float = 5.0
+    """At accuracy 1e-3 compute_force crops the box this many Debye lengths above the
+    plates' lowest point (`pbgrid.refine.crop_distance`): the force moves by about
+    exp(-2 distance), at most 2.4e-5 relative at 5 (tests/test_crop.py)."""
+    force_atol: float = 1e-4
+    """compute_force's default absolute floor of the target, n0 kT lambda_D per unit
+    depth (docs/numerics.md: about 1/1800 of the thermal force kT / lambda_D on a
+    platelet 100 nm deep, at any salt concentration)."""
     solve_cells: int = 16
     thickness_cells: int = 4
     """`pbgrid.solver.default_spacing`: solve_cells cells along the plate (at most 1 /
