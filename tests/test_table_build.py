@@ -117,7 +117,9 @@ def test_file_records_provenance_and_reads_back(built):
     assert attrs["numerics_fingerprint"] == NUMERICS.fingerprint
     assert attrs["numerics_version"] == NUMERICS.version
     assert attrs["spec"] == TINY and attrs["title"] == "tiny test table"
-    assert (attrs["accuracy"], attrs["atol"], attrs["max_unknowns"]) == (1e-2, 0.0, 20000)
+    # The tiny spec names no atol: the default floor is compute_force's.
+    assert (attrs["accuracy"], attrs["atol"], attrs["max_unknowns"]) == (
+        1e-2, NUMERICS.force_atol, 20000)
     assert attrs["complete"] == 1 and attrs["surface"] == "potential"
     failures = json.loads(attrs["failures"])
     assert len(failures) == attrs["entries_failed"] > 0

@@ -56,7 +56,7 @@ def test_defaults_and_thickness_axis():
                       'charge = [1, 60]\nthickness = [0, 0.5]\n')
     assert spec.dims == ("length", "gap", "angle", "charge", "thickness")
     assert spec.fixed == {}
-    assert spec.options == {"accuracy": 1e-3, "atol": 0.0,
+    assert spec.options == {"accuracy": 1e-3, "atol": NUMERICS.force_atol,
                             "max_unknowns": NUMERICS.max_unknowns}
     assert type(spec.job(0)[1]).__name__ == "ConstantCharge"
 

@@ -9,7 +9,7 @@
     potential = [1, 2, 4]
     [solver]
     accuracy = 1e-3                  # relative target of F_total
-    atol = 0.0                       # absolute floor, n0 kT lambda_D
+    atol = 1e-4                      # absolute floor, n0 kT lambda_D (the default)
     max_unknowns = 16000000          # grid budget per entry
 
 `parse_spec` checks everything before any solve and reports all problems at once, each
@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..settings import NUMERICS
 from .errors import SpecError
 from .schema import AXES
 
@@ -68,7 +69,7 @@ class TableSpec:
     axes: dict
     fixed: dict
     accuracy: float = DEFAULT_ACCURACY
-    atol: float = 0.0
+    atol: float = NUMERICS.force_atol
     max_unknowns: int = 16_000_000
     title: str = ""
     text: str = ""
@@ -346,7 +347,7 @@ def _solver(solver: dict, problems: list[str]) -> dict:
                         "relative error such as 1e-3")
     else:
         options["accuracy"] = float(accuracy)
-    atol = solver.get("atol", 0.0)
+    atol = solver.get("atol", NUMERICS.force_atol)
     if not _is_number(atol) or not 0 <= atol < math.inf:
         problems.append(f"solver.atol = {atol!r}: must be a finite number >= 0, an absolute "
                         "force in n0 kT lambda_D")
@@ -360,6 +361,5 @@ def _solver(solver: dict, problems: list[str]) -> dict:
         else:
             options["max_unknowns"] = value
     else:
-        from pbgrid.settings import NUMERICS
         options["max_unknowns"] = int(NUMERICS.max_unknowns)
     return options
