@@ -26,7 +26,10 @@ import math
 
 import numpy as np
 
+from llvmlite import ir as _ir
 from numba import njit as _numba_njit
+from numba import types as _types
+from numba.extending import intrinsic as _intrinsic
 
 from ._config import njit
 
@@ -75,6 +78,19 @@ MAX_ALGEBRAIC = 0.5
 # Below this argument the strip integrals use their Taylor series (see `_strip`).
 _SERIES = 1e-3
 _ONE = (1.0, 0.0, 0.0, 0.0)
+
+
+@_intrinsic
+def _fma(typingctx, a, b, c):
+    """a * b + c rounded once (llvm.fma). Explicit rather than a fastmath contraction,
+    which the compiler makes or not depending on the caller it is inlined into: a
+    user's loop and `lookup_many` must give the same bits."""
+    sig = _types.float64(_types.float64, _types.float64, _types.float64)
+
+    def codegen(context, builder, signature, args):
+        fn = builder.module.declare_intrinsic("llvm.fma", [_ir.DoubleType()])
+        return builder.call(fn, args)
+    return sig, codegen
 
 
 @njit
@@ -294,6 +310,117 @@ def _interpolate(xe, nodes, coords, cells, axes, constants, values, pressure, wi
     return q0, q1, q2, qp
 
 
+# The 4-axis fast path. A table's usual shape (length, gap, angle, surface value) gets
+# the same rule with every loop written out: each window padded to four slots (the
+# unused ones repeat the window's last node with weight zero) or, when no axis is cubic,
+# to two; row offsets in uint64, whose indices need no negative-index wraparound; and
+# each sum a chain of fused multiply-adds. The sums run in another order than
+# `_contract`'s, so the two paths agree to rounding (about 1e-15), not bit for bit.
+@_inline
+def _slots(d, x, nodes, coords, cells, axes, constants):
+    """Dimension d at x: row offsets and weights of its four window slots, then of the
+    two corners of its cell (for the multilinear sums)."""
+    s = np.uint64(axes[d, STRIDE])
+    if axes[d, SIZE] == 1:
+        z = np.uint64(0)
+        return (z, z, z, z), (1.0, 0.0, 0.0, 0.0), (z, z), (1.0, 0.0)
+    o, c, w, i, t = _window(d, x, nodes, coords, cells, axes, constants)
+    last = o + c - 1
+    return ((np.uint64(o) * s, np.uint64(min(o + 1, last)) * s,
+             np.uint64(min(o + 2, last)) * s, np.uint64(min(o + 3, last)) * s), w,
+            (np.uint64(i) * s, np.uint64(i + 1) * s), (1.0 - t, t))
+
+
+@_inline
+def _sum4(w, x0, x1, x2, x3):
+    return _fma(w[3], x3, _fma(w[2], x2, _fma(w[1], x1, w[0] * x0)))
+
+
+@_inline
+def _sum2(w, x0, x1):
+    return _fma(w[1], x1, w[0] * x0)
+
+
+@_inline
+def _row(values, p, a, u):
+    """q0 and q2 over one window of the last axis."""
+    p0, p1, p2, p3 = p + a[0], p + a[1], p + a[2], p + a[3]
+    return (_sum4(u, values[p0, 0], values[p1, 0], values[p2, 0], values[p3, 0]),
+            _sum4(u, values[p0, 2], values[p1, 2], values[p2, 2], values[p3, 2]))
+
+
+@_inline
+def _plane(values, p, b, v, a, u):
+    x0, y0 = _row(values, p + b[0], a, u)
+    x1, y1 = _row(values, p + b[1], a, u)
+    x2, y2 = _row(values, p + b[2], a, u)
+    x3, y3 = _row(values, p + b[3], a, u)
+    return _sum4(v, x0, x1, x2, x3), _sum4(v, y0, y1, y2, y3)
+
+
+@_inline
+def _cube(values, p, c, w, b, v, a, u):
+    x0, y0 = _plane(values, p + c[0], b, v, a, u)
+    x1, y1 = _plane(values, p + c[1], b, v, a, u)
+    x2, y2 = _plane(values, p + c[2], b, v, a, u)
+    x3, y3 = _plane(values, p + c[3], b, v, a, u)
+    return _sum4(w, x0, x1, x2, x3), _sum4(w, y0, y1, y2, y3)
+
+
+@_inline
+def _hermite4(values, o0, w0, o1, w1, o2, w2, o3, w3):
+    """q0 and q2 over the 4^4 stencil."""
+    x0, y0 = _cube(values, o0[0], o1, w1, o2, w2, o3, w3)
+    x1, y1 = _cube(values, o0[1], o1, w1, o2, w2, o3, w3)
+    x2, y2 = _cube(values, o0[2], o1, w1, o2, w2, o3, w3)
+    x3, y3 = _cube(values, o0[3], o1, w1, o2, w2, o3, w3)
+    return _sum4(w0, x0, x1, x2, x3), _sum4(w0, y0, y1, y2, y3)
+
+
+@_inline
+def _edge(values, p, e, l):
+    """q0, q1, q2 along the last axis' cell (two corners)."""
+    p0, p1 = p + e[0], p + e[1]
+    return (_sum2(l, values[p0, 0], values[p1, 0]), _sum2(l, values[p0, 1], values[p1, 1]),
+            _sum2(l, values[p0, 2], values[p1, 2]))
+
+
+@_inline
+def _square(values, p, f, m, e, l):
+    a0, b0, c0 = _edge(values, p + f[0], e, l)
+    a1, b1, c1 = _edge(values, p + f[1], e, l)
+    return _sum2(m, a0, a1), _sum2(m, b0, b1), _sum2(m, c0, c1)
+
+
+@_inline
+def _box(values, p, g, k, f, m, e, l):
+    a0, b0, c0 = _square(values, p + g[0], f, m, e, l)
+    a1, b1, c1 = _square(values, p + g[1], f, m, e, l)
+    return _sum2(k, a0, a1), _sum2(k, b0, b1), _sum2(k, c0, c1)
+
+
+@_inline
+def _multilinear4(values, e0, l0, e1, l1, e2, l2, e3, l3):
+    """q0, q1, q2 multilinear over the 2^4 corners of the cell."""
+    a0, b0, c0 = _box(values, e0[0], e1, l1, e2, l2, e3, l3)
+    a1, b1, c1 = _box(values, e0[1], e1, l1, e2, l2, e3, l3)
+    return _sum2(l0, a0, a1), _sum2(l0, b0, b1), _sum2(l0, c0, c1)
+
+
+@_inline
+def _interpolate4(xe, nodes, coords, cells, axes, constants, values):
+    """(q0, q1, q2) at xe (inside the table) for a table of four dimensions."""
+    o0, w0, e0, l0 = _slots(0, xe[axes[0, PARAM]], nodes, coords, cells, axes, constants)
+    o1, w1, e1, l1 = _slots(1, xe[axes[1, PARAM]], nodes, coords, cells, axes, constants)
+    o2, w2, e2, l2 = _slots(2, xe[axes[2, PARAM]], nodes, coords, cells, axes, constants)
+    o3, w3, e3, l3 = _slots(3, xe[axes[3, PARAM]], nodes, coords, cells, axes, constants)
+    m0, q1, m2 = _multilinear4(values, e0, l0, e1, l1, e2, l2, e3, l3)
+    if max(axes[0, WINDOW], axes[1, WINDOW], axes[2, WINDOW], axes[3, WINDOW]) <= 2:
+        return m0, q1, m2
+    q0, q2 = _hermite4(values, o0, w0, o1, w1, o2, w2, o3, w3)
+    return q0, q1, q2
+
+
 @_inline
 def _policy(x, lo, hi, policy, param):
     """Apply an out-of-range policy: (value to interpolate at, status, excess above hi).
@@ -421,8 +548,16 @@ def lookup(query, out, policy, nodes, coords, cells, axes, constants, values, pr
     if status >= OUT_OF_RANGE:
         _fill(out, np.nan)
         return status
-    q0, q1, q2, qp = _interpolate((x0, x1, x2, x3, x4), nodes, coords, cells, axes,
-                                  constants, values, pressure, dl > 0.0)
+    if axes.shape[0] == 4:
+        q0, q1, q2 = _interpolate4((x0, x1, x2, x3, x4), nodes, coords, cells, axes,
+                                   constants, values)
+        qp = 0.0
+        if dl > 0.0:
+            _, _, _, qp = _interpolate((x0, x1, x2, x3, x4), nodes, coords, cells, axes,
+                                       constants, values, pressure, True)
+    else:
+        q0, q1, q2, qp = _interpolate((x0, x1, x2, x3, x4), nodes, coords, cells, axes,
+                                      constants, values, pressure, dl > 0.0)
     scale = constants[FORCE_SCALE]
     F = scale * math.sinh(q0)
     Fm = q1 * F
