@@ -29,6 +29,7 @@ import numpy as np
 from llvmlite import ir as _ir
 from numba import njit as _numba_njit
 from numba import types as _types
+from numba.core import cgutils as _cgutils
 from numba.extending import intrinsic as _intrinsic
 
 from ._config import njit
@@ -88,7 +89,9 @@ def _fma(typingctx, a, b, c):
     sig = _types.float64(_types.float64, _types.float64, _types.float64)
 
     def codegen(context, builder, signature, args):
-        fn = builder.module.declare_intrinsic("llvm.fma", [_ir.DoubleType()])
+        double = _ir.DoubleType()
+        fn = _cgutils.get_or_insert_function(
+            builder.module, _ir.FunctionType(double, [double] * 3), "llvm.fma.f64")
         return builder.call(fn, args)
     return sig, codegen
 
@@ -477,6 +480,18 @@ def _decay(q0, x0, x1, x2, x3, x4, dd, nodes, coords, cells, axes, constants, va
 
 
 @_inline
+def _sinh(x):
+    """sinh(x) from one exp where that is as accurate (a few ulp for |x| >= 1) and half
+    the cost; libm's sinh near 0 (where e - 1/e cancels) and near overflow."""
+    y = abs(x)
+    if 1.0 <= y <= 700.0:
+        e = math.exp(y)
+        r = 0.5 * (e - 1.0 / e)
+        return r if x > 0.0 else -r
+    return math.sinh(x)
+
+
+@_inline
 def _fill(out, value):
     for k in range(NOUT):
         out[k] = value
@@ -559,7 +574,7 @@ def lookup(query, out, policy, nodes, coords, cells, axes, constants, values, pr
         q0, q1, q2, qp = _interpolate((x0, x1, x2, x3, x4), nodes, coords, cells, axes,
                                       constants, values, pressure, dl > 0.0)
     scale = constants[FORCE_SCALE]
-    F = scale * math.sinh(q0)
+    F = scale * _sinh(q0)
     Fm = q1 * F
     xc = q2 * x0
     if dl > 0.0:
@@ -597,7 +612,8 @@ def lookup(query, out, policy, nodes, coords, cells, axes, constants, values, pr
     Lg = L if dl > 0.0 else x0
     half = math.radians(x2) / 2.0
     tg = x4 if not math.isnan(x4) else 0.0
-    centroid = 0.5 * (Lg * math.cos(half) - tg * math.sin(half))
+    # Thin plates skip the sine: 0 * sin(half) is +0, and subtracting it changes no bit.
+    centroid = 0.5 * (Lg * math.cos(half) - (tg * math.sin(half) if tg != 0.0 else 0.0))
     out[F_TOTAL] = F
     out[F_OSMOTIC] = F - Fm
     out[F_MAXWELL] = Fm
