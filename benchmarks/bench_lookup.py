@@ -142,9 +142,9 @@ def run_scipy(table, q, repeats, cubic_queries):
     # The same transformed coordinates as the pbgrid rule (the transform is outside
     # the timing, in scipy's favour).
     X = np.empty((q.shape[0], len(grid)))
-    from pbgrid._kernels.lookup import transform
+    from pbgrid._kernels.lookup import SCALES, transform
     for d, row in enumerate(arrays.axes):
-        kind, scale = int(row[2]), arrays.constants[7 + d]
+        kind, scale = int(row[2]), arrays.constants[SCALES + d]
         x = q[:, int(row[6])]
         X[:, d] = {0: x, 1: np.log(x), 2: 1 / np.maximum(x, 1e-300),
                    3: np.arcsinh(x / scale)}[kind]
