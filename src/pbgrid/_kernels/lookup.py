@@ -41,6 +41,9 @@ from ._config import njit
 # they can still be called from any @njit function). Same flags as `njit` otherwise.
 _inline = _numba_njit(cache=True, nogil=True, inline="always")
 _no_refcount = _numba_njit(cache=True, nogil=True, _nrt=False)
+# The unrolled sums of the 4-axis path are ordinary functions (LLVM inlines them):
+# inlining hundreds of terms at numba's IR level takes minutes of compile time.
+_unrolled = _numba_njit(cache=True, nogil=True, _nrt=False)
 
 # Parameters (query and fixed vectors).
 LENGTH, GAP, ANGLE, SURFACE, THICKNESS = 0, 1, 2, 3, 4
@@ -344,7 +347,7 @@ def _sum2(w, x0, x1):
     return _fma(w[1], x1, w[0] * x0)
 
 
-@_inline
+@_unrolled
 def _row(values, p, a, u):
     """q0 and q2 over one window of the last axis."""
     p0, p1, p2, p3 = p + a[0], p + a[1], p + a[2], p + a[3]
@@ -352,7 +355,7 @@ def _row(values, p, a, u):
             _sum4(u, values[p0, 2], values[p1, 2], values[p2, 2], values[p3, 2]))
 
 
-@_inline
+@_unrolled
 def _plane(values, p, b, v, a, u):
     x0, y0 = _row(values, p + b[0], a, u)
     x1, y1 = _row(values, p + b[1], a, u)
@@ -361,7 +364,7 @@ def _plane(values, p, b, v, a, u):
     return _sum4(v, x0, x1, x2, x3), _sum4(v, y0, y1, y2, y3)
 
 
-@_inline
+@_unrolled
 def _cube(values, p, c, w, b, v, a, u):
     x0, y0 = _plane(values, p + c[0], b, v, a, u)
     x1, y1 = _plane(values, p + c[1], b, v, a, u)
@@ -370,7 +373,7 @@ def _cube(values, p, c, w, b, v, a, u):
     return _sum4(w, x0, x1, x2, x3), _sum4(w, y0, y1, y2, y3)
 
 
-@_inline
+@_unrolled
 def _hermite4(values, o0, w0, o1, w1, o2, w2, o3, w3):
     """q0 and q2 over the 4^4 stencil."""
     x0, y0 = _cube(values, o0[0], o1, w1, o2, w2, o3, w3)
@@ -380,7 +383,7 @@ def _hermite4(values, o0, w0, o1, w1, o2, w2, o3, w3):
     return _sum4(w0, x0, x1, x2, x3), _sum4(w0, y0, y1, y2, y3)
 
 
-@_inline
+@_unrolled
 def _edge(values, p, e, l):
     """q0, q1, q2 along the last axis' cell (two corners)."""
     p0, p1 = p + e[0], p + e[1]
@@ -388,21 +391,21 @@ def _edge(values, p, e, l):
             _sum2(l, values[p0, 2], values[p1, 2]))
 
 
-@_inline
+@_unrolled
 def _square(values, p, f, m, e, l):
     a0, b0, c0 = _edge(values, p + f[0], e, l)
     a1, b1, c1 = _edge(values, p + f[1], e, l)
     return _sum2(m, a0, a1), _sum2(m, b0, b1), _sum2(m, c0, c1)
 
 
-@_inline
+@_unrolled
 def _box(values, p, g, k, f, m, e, l):
     a0, b0, c0 = _square(values, p + g[0], f, m, e, l)
     a1, b1, c1 = _square(values, p + g[1], f, m, e, l)
     return _sum2(k, a0, a1), _sum2(k, b0, b1), _sum2(k, c0, c1)
 
 
-@_inline
+@_unrolled
 def _multilinear4(values, e0, l0, e1, l1, e2, l2, e3, l3):
     """q0, q1, q2 multilinear over the 2^4 corners of the cell."""
     a0, b0, c0 = _box(values, e0[0], e1, l1, e2, l2, e3, l3)
