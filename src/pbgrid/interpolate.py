@@ -299,7 +299,9 @@ class ForceTable:
         dims = list(self.axes)
         nodes = np.concatenate([self.axes[d] for d in dims])
         coords = np.empty_like(nodes)
-        axes = np.zeros((len(dims), K.AXIS_COLUMNS), dtype=np.int64)
+        index = [K.buckets(self.axes[d]) for d in dims]
+        axes = np.zeros((len(dims), K.BUCKET + max(b.size for b, _ in index)),
+                        dtype=np.int64)
         shape = [self.axes[d].size for d in dims]
         strides = np.cumprod([1] + shape[::-1])[:-1][::-1]
         pressure_dims = [d for d in dims if d in ("gap", self.surface)]
@@ -319,11 +321,13 @@ class ForceTable:
             coords[start:start + n] = X
             polynomials = K.cell_polynomials(X, self.rule.orders[k])
             cells.append(polynomials)
-            axes[k] = (start, n, kind, self.rule.orders[k], strides[k], pstrides.get(d, 0),
-                       names.index(d), cell, K.window(n, self.rule.orders[k]))
+            axes[k, :K.BUCKET] = (start, n, kind, self.rule.orders[k], strides[k],
+                                  pstrides.get(d, 0), names.index(d), cell,
+                                  K.window(n, self.rule.orders[k]), index[k][0].size)
+            axes[k, K.BUCKET:K.BUCKET + index[k][0].size] = index[k][0]
             start += n
             cell += len(polynomials)
-        constants = np.empty(K.SCALES + len(dims))
+        constants = np.empty(K.SCALES + 2 * len(dims))
         constants[K.FORCE_SCALE] = self.rule.force_scale
         constants[K.DECAY_RATE] = self.rule.decay_rate
         for p, name in enumerate(names):
@@ -334,7 +338,8 @@ class ForceTable:
             else:
                 lo, hi = -np.inf, np.inf
             constants[K.LOW + p], constants[K.HIGH + p] = lo, hi
-        constants[K.SCALES:] = self.rule.scales
+        constants[K.SCALES:K.SCALES + len(dims)] = self.rule.scales
+        constants[K.SCALES + len(dims):] = [inverse for _, inverse in index]
         F = self.data["F_total"]
         with np.errstate(invalid="ignore", divide="ignore"):
             values = np.stack([np.arcsinh(F / self.rule.force_scale),

@@ -58,13 +58,21 @@ LINEAR, LOG, RECIPROCAL, ASINH = 0, 1, 2, 3
 # Columns of the integer `axes` array, one row per dimension: where its nodes start in
 # `nodes`/`coords`, how many, the transform, the order (1 or 3), the stride of the
 # dimension in `values` (rows) and in `pressure`, the parameter it holds, where its cells
-# start in `cells`, and the window of nodes a cell's weights span (1 to 4).
-START, SIZE, TRANSFORM, ORDER, STRIDE, PSTRIDE, PARAM, CELLS, WINDOW = range(9)
-AXIS_COLUMNS = 9
+# start in `cells`, and the window of nodes a cell's weights span (1 to 4); then the
+# number of buckets of its cell index and, from column BUCKET on, the index itself
+# (`buckets`): per bucket of equal width in x, the cell holding its left edge.
+START, SIZE, TRANSFORM, ORDER, STRIDE, PSTRIDE, PARAM, CELLS, WINDOW, NBUCKETS = range(10)
+BUCKET = 10
+AXIS_COLUMNS = BUCKET
+# At most this many buckets per axis: about one per narrowest cell, so a located bucket
+# is at most a step from the cell (an axis with a much narrower cell than the rest takes
+# a few steps instead).
+MAX_BUCKETS = 4096
 # Entries of the float `constants` array: the force scale of q0, the decay rate of the
 # force beyond the largest gap (per Debye length), each parameter's lowest and highest
 # value in the table (equal for a fixed parameter, -inf and inf for one the table does
-# not constrain), then one coordinate scale per dimension (used by ASINH).
+# not constrain), then one coordinate scale per dimension (used by ASINH), then per
+# dimension the reciprocal width of its buckets (at `SCALES + ndim + d`).
 FORCE_SCALE, DECAY_RATE, LOW = 0, 1, 2
 HIGH = LOW + NPARAM
 SCALES = HIGH + NPARAM
@@ -82,6 +90,9 @@ MAX_ALGEBRAIC = 0.5
 # Below this argument the strip integrals use their Taylor series (see `_strip`).
 _SERIES = 1e-3
 _ONE = (1.0, 0.0, 0.0, 0.0)
+# Column offsets of q1 and q2 in the flattened values, typed like the row offsets
+# (uint64 + int64 would be float64).
+_U1, _U2 = np.uint64(1), np.uint64(2)
 
 
 @_intrinsic
@@ -112,19 +123,33 @@ def transform(x, kind, scale):
 
 
 @_inline
-def _interval(nodes, start, n, x):
-    """Index i of the cell nodes[i] <= x <= nodes[i + 1], for n >= 2 and x in range.
+def _locate(d, x, nodes, axes, constants):
+    """Index i of the cell nodes[i] <= x <= nodes[i + 1] of dimension d (n >= 2, x in
+    range): the bisection's answer, from the bucket of x and a step or two."""
+    start = axes[d, START]
+    n = axes[d, SIZE]
+    m = axes[d, NBUCKETS]
+    k = int((x - nodes[start]) * constants[SCALES + axes.shape[0] + d])
+    i = axes[d, BUCKET + min(max(k, 0), m - 1)]
+    while i < n - 2 and nodes[start + i + 1] <= x:
+        i += 1
+    while i > 0 and nodes[start + i] > x:
+        i -= 1
+    return i
 
-    Branch-free bisection (the select compiles to a conditional move): random queries
-    would mispredict every branch of the textbook loop."""
-    lo = 0
-    size = n
-    while size > 1:
-        half = size >> 1
-        mid = lo + half
-        lo = mid if nodes[start + mid] <= x else lo
-        size -= half
-    return min(lo, n - 2)
+
+def buckets(nodes) -> tuple[np.ndarray, float]:
+    """Cell index of an axis for `_locate`: per bucket of width h over the nodes' range,
+    the cell of its left edge, and 1 / h (0 for fewer than two nodes)."""
+    nodes = np.asarray(nodes, dtype=float)
+    if nodes.size < 2:
+        return np.zeros(1, dtype=np.int64), 0.0
+    span = nodes[-1] - nodes[0]
+    count = int(min(MAX_BUCKETS, max(1, math.ceil(span / np.min(np.diff(nodes))))))
+    inverse = count / span
+    edges = nodes[0] + np.arange(count) / inverse
+    cells = np.searchsorted(nodes, edges, side="right") - 1
+    return np.clip(cells, 0, nodes.size - 2).astype(np.int64), inverse
 
 
 def window(n: int, order: int) -> int:
@@ -208,7 +233,7 @@ def _window(d, x, nodes, coords, cells, axes, constants):
     if n == 1:
         return 0, 1, _ONE, 0, 0.0
     start = axes[d, START]
-    i = _interval(nodes, start, n, x)
+    i = _locate(d, x, nodes, axes, constants)
     X0 = coords[start + i]
     t = (transform(x, axes[d, TRANSFORM], constants[SCALES + d]) - X0) / (
         coords[start + i + 1] - X0)
@@ -319,14 +344,15 @@ def _interpolate(xe, nodes, coords, cells, axes, constants, values, pressure, wi
 # The 4-axis fast path. A table's usual shape (length, gap, angle, surface value) gets
 # the same rule with every loop written out: each window padded to four slots (the
 # unused ones repeat the window's last node with weight zero) or, when no axis is cubic,
-# to two; row offsets in uint64, whose indices need no negative-index wraparound; and
-# each sum a chain of fused multiply-adds. The sums run in another order than
-# `_contract`'s, so the two paths agree to rounding (about 1e-15), not bit for bit.
+# to two; the values read as one flat array with uint64 offsets (an address is one add,
+# with no negative-index wraparound); each sum a chain of fused multiply-adds. The sums
+# run in another order than `_contract`'s, so the paths agree to rounding: q0 to about
+# 1e-15 absolute, F_total = a sinh(q0) to about 2e-14 relative.
 @_inline
 def _slots(d, x, nodes, coords, cells, axes, constants):
-    """Dimension d at x: row offsets and weights of its four window slots, then of the
-    two corners of its cell (for the multilinear sums)."""
-    s = np.uint64(axes[d, STRIDE])
+    """Dimension d at x: offsets (into the flattened values) and weights of its four
+    window slots, then of the two corners of its cell (for the multilinear sums)."""
+    s = np.uint64(axes[d, STRIDE] * NQUANT)
     if axes[d, SIZE] == 1:
         z = np.uint64(0)
         return (z, z, z, z), (1.0, 0.0, 0.0, 0.0), (z, z), (1.0, 0.0)
@@ -351,8 +377,8 @@ def _sum2(w, x0, x1):
 def _row(values, p, a, u):
     """q0 and q2 over one window of the last axis."""
     p0, p1, p2, p3 = p + a[0], p + a[1], p + a[2], p + a[3]
-    return (_sum4(u, values[p0, 0], values[p1, 0], values[p2, 0], values[p3, 0]),
-            _sum4(u, values[p0, 2], values[p1, 2], values[p2, 2], values[p3, 2]))
+    return (_sum4(u, values[p0], values[p1], values[p2], values[p3]),
+            _sum4(u, values[p0 + _U2], values[p1 + _U2], values[p2 + _U2], values[p3 + _U2]))
 
 
 @_unrolled
@@ -387,8 +413,8 @@ def _hermite4(values, o0, w0, o1, w1, o2, w2, o3, w3):
 def _edge(values, p, e, l):
     """q0, q1, q2 along the last axis' cell (two corners)."""
     p0, p1 = p + e[0], p + e[1]
-    return (_sum2(l, values[p0, 0], values[p1, 0]), _sum2(l, values[p0, 1], values[p1, 1]),
-            _sum2(l, values[p0, 2], values[p1, 2]))
+    return (_sum2(l, values[p0], values[p1]), _sum2(l, values[p0 + _U1], values[p1 + _U1]),
+            _sum2(l, values[p0 + _U2], values[p1 + _U2]))
 
 
 @_unrolled
@@ -420,10 +446,11 @@ def _interpolate4(xe, nodes, coords, cells, axes, constants, values):
     o1, w1, e1, l1 = _slots(1, xe[axes[1, PARAM]], nodes, coords, cells, axes, constants)
     o2, w2, e2, l2 = _slots(2, xe[axes[2, PARAM]], nodes, coords, cells, axes, constants)
     o3, w3, e3, l3 = _slots(3, xe[axes[3, PARAM]], nodes, coords, cells, axes, constants)
-    m0, q1, m2 = _multilinear4(values, e0, l0, e1, l1, e2, l2, e3, l3)
+    flat = values.reshape(values.size)
+    m0, q1, m2 = _multilinear4(flat, e0, l0, e1, l1, e2, l2, e3, l3)
     if max(axes[0, WINDOW], axes[1, WINDOW], axes[2, WINDOW], axes[3, WINDOW]) <= 2:
         return m0, q1, m2
-    q0, q2 = _hermite4(values, o0, w0, o1, w1, o2, w2, o3, w3)
+    q0, q2 = _hermite4(flat, o0, w0, o1, w1, o2, w2, o3, w3)
     return q0, q1, q2
 
 
