@@ -41,8 +41,9 @@ from ._config import njit
 # they can still be called from any @njit function). Same flags as `njit` otherwise.
 _inline = _numba_njit(cache=True, nogil=True, inline="always")
 _no_refcount = _numba_njit(cache=True, nogil=True, _nrt=False)
-# The unrolled sums of the 4-axis path are ordinary functions (LLVM inlines them):
-# inlining hundreds of terms at numba's IR level takes minutes of compile time.
+# Large helpers (the unrolled sums of the 4-axis path, the general interpolation that
+# three places call) are ordinary functions, also without reference counting: inlining
+# hundreds of terms at numba's IR level takes minutes of compile time.
 _unrolled = _numba_njit(cache=True, nogil=True, _nrt=False)
 
 # Parameters (query and fixed vectors).
@@ -311,7 +312,7 @@ def _slot(k, xe, nodes, coords, cells, axes, constants):
     return o, c, w, i, t, axes[d, STRIDE], axes[d, SIZE], axes[d, PSTRIDE]
 
 
-@_inline
+@_unrolled
 def _interpolate(xe, nodes, coords, cells, axes, constants, values, pressure, with_pressure):
     """(q0, q1, q2, q0 of the 1D pressure) at the parameters xe (inside the table)."""
     o0, c0, w0, i0, t0, s0, n0, ps0 = _slot(0, xe, nodes, coords, cells, axes, constants)
