@@ -114,6 +114,11 @@ def _fma(typingctx, a, b, c):
 @njit
 def transform(x, kind, scale):
     """The interpolation coordinate X of a parameter value x."""
+    return _transform(x, kind, scale)
+
+
+@_inline
+def _transform(x, kind, scale):
     if kind == LOG:
         return math.log(x)
     if kind == RECIPROCAL:
@@ -236,7 +241,7 @@ def _window(d, x, nodes, coords, cells, axes, constants):
     start = axes[d, START]
     i = _locate(d, x, nodes, axes, constants)
     X0 = coords[start + i]
-    t = (transform(x, axes[d, TRANSFORM], constants[SCALES + d]) - X0) / (
+    t = (_transform(x, axes[d, TRANSFORM], constants[SCALES + d]) - X0) / (
         coords[start + i + 1] - X0)
     width = axes[d, WINDOW]
     first = i if width == 2 else min(max(i - 1, 0), n - width)
