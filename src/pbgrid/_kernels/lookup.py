@@ -137,6 +137,10 @@ def _locate(d, x, nodes, axes, constants):
     m = axes[d, NBUCKETS]
     k = int((x - nodes[start]) * constants[SCALES + axes.shape[0] + d])
     i = axes[d, BUCKET + min(max(k, 0), m - 1)]
+    # The usual step as a select: a branch on it would mispredict about every other
+    # query, and a lookup is one long dependency chain that a flush exposes. The
+    # index's cells are <= n - 2, so node i + 1 exists.
+    i = min(i + (nodes[start + i + 1] <= x), n - 2)
     while i < n - 2 and nodes[start + i + 1] <= x:
         i += 1
     while i > 0 and nodes[start + i] > x:
