@@ -26,7 +26,11 @@ import math
 
 import numpy as np
 
+from llvmlite import ir as _ir
 from numba import njit as _numba_njit
+from numba import types as _types
+from numba.core import cgutils as _cgutils
+from numba.extending import intrinsic as _intrinsic
 
 from ._config import njit
 
@@ -37,6 +41,10 @@ from ._config import njit
 # they can still be called from any @njit function). Same flags as `njit` otherwise.
 _inline = _numba_njit(cache=True, nogil=True, inline="always")
 _no_refcount = _numba_njit(cache=True, nogil=True, _nrt=False)
+# Large helpers (the unrolled sums of the 4-axis path, the general interpolation that
+# three places call) are ordinary functions, also without reference counting: inlining
+# hundreds of terms at numba's IR level takes minutes of compile time.
+_unrolled = _numba_njit(cache=True, nogil=True, _nrt=False)
 
 # Parameters (query and fixed vectors).
 LENGTH, GAP, ANGLE, SURFACE, THICKNESS = 0, 1, 2, 3, 4
@@ -51,13 +59,21 @@ LINEAR, LOG, RECIPROCAL, ASINH = 0, 1, 2, 3
 # Columns of the integer `axes` array, one row per dimension: where its nodes start in
 # `nodes`/`coords`, how many, the transform, the order (1 or 3), the stride of the
 # dimension in `values` (rows) and in `pressure`, the parameter it holds, where its cells
-# start in `cells`, and the window of nodes a cell's weights span (1 to 4).
-START, SIZE, TRANSFORM, ORDER, STRIDE, PSTRIDE, PARAM, CELLS, WINDOW = range(9)
-AXIS_COLUMNS = 9
+# start in `cells`, and the window of nodes a cell's weights span (1 to 4); then the
+# number of buckets of its cell index and, from column BUCKET on, the index itself
+# (`buckets`): per bucket of equal width in x, the cell holding its left edge.
+START, SIZE, TRANSFORM, ORDER, STRIDE, PSTRIDE, PARAM, CELLS, WINDOW, NBUCKETS = range(10)
+BUCKET = 10
+AXIS_COLUMNS = BUCKET
+# At most this many buckets per axis: about one per narrowest cell, so a located bucket
+# is at most a step from the cell (an axis with a much narrower cell than the rest takes
+# a few steps instead).
+MAX_BUCKETS = 4096
 # Entries of the float `constants` array: the force scale of q0, the decay rate of the
 # force beyond the largest gap (per Debye length), each parameter's lowest and highest
 # value in the table (equal for a fixed parameter, -inf and inf for one the table does
-# not constrain), then one coordinate scale per dimension (used by ASINH).
+# not constrain), then one coordinate scale per dimension (used by ASINH), then per
+# dimension the reciprocal width of its buckets (at `SCALES + ndim + d`).
 FORCE_SCALE, DECAY_RATE, LOW = 0, 1, 2
 HIGH = LOW + NPARAM
 SCALES = HIGH + NPARAM
@@ -75,11 +91,34 @@ MAX_ALGEBRAIC = 0.5
 # Below this argument the strip integrals use their Taylor series (see `_strip`).
 _SERIES = 1e-3
 _ONE = (1.0, 0.0, 0.0, 0.0)
+# Column offsets of q1 and q2 in the flattened values, typed like the row offsets
+# (uint64 + int64 would be float64).
+_U1, _U2 = np.uint64(1), np.uint64(2)
+
+
+@_intrinsic
+def _fma(typingctx, a, b, c):
+    """a * b + c rounded once (llvm.fma). Explicit rather than a fastmath contraction,
+    which the compiler makes or not depending on the caller it is inlined into: a
+    user's loop and `lookup_many` must give the same bits."""
+    sig = _types.float64(_types.float64, _types.float64, _types.float64)
+
+    def codegen(context, builder, signature, args):
+        double = _ir.DoubleType()
+        fn = _cgutils.get_or_insert_function(
+            builder.module, _ir.FunctionType(double, [double] * 3), "llvm.fma.f64")
+        return builder.call(fn, args)
+    return sig, codegen
 
 
 @njit
 def transform(x, kind, scale):
     """The interpolation coordinate X of a parameter value x."""
+    return _transform(x, kind, scale)
+
+
+@_inline
+def _transform(x, kind, scale):
     if kind == LOG:
         return math.log(x)
     if kind == RECIPROCAL:
@@ -90,19 +129,37 @@ def transform(x, kind, scale):
 
 
 @_inline
-def _interval(nodes, start, n, x):
-    """Index i of the cell nodes[i] <= x <= nodes[i + 1], for n >= 2 and x in range.
+def _locate(d, x, nodes, axes, constants):
+    """Index i of the cell nodes[i] <= x <= nodes[i + 1] of dimension d (n >= 2, x in
+    range): the bisection's answer, from the bucket of x and a step or two."""
+    start = axes[d, START]
+    n = axes[d, SIZE]
+    m = axes[d, NBUCKETS]
+    k = int((x - nodes[start]) * constants[SCALES + axes.shape[0] + d])
+    i = axes[d, BUCKET + min(max(k, 0), m - 1)]
+    # The usual step as a select: a branch on it would mispredict about every other
+    # query, and a lookup is one long dependency chain that a flush exposes. The
+    # index's cells are <= n - 2, so node i + 1 exists.
+    i = min(i + (nodes[start + i + 1] <= x), n - 2)
+    while i < n - 2 and nodes[start + i + 1] <= x:
+        i += 1
+    while i > 0 and nodes[start + i] > x:
+        i -= 1
+    return i
 
-    Branch-free bisection (the select compiles to a conditional move): random queries
-    would mispredict every branch of the textbook loop."""
-    lo = 0
-    size = n
-    while size > 1:
-        half = size >> 1
-        mid = lo + half
-        lo = mid if nodes[start + mid] <= x else lo
-        size -= half
-    return min(lo, n - 2)
+
+def buckets(nodes) -> tuple[np.ndarray, float]:
+    """Cell index of an axis for `_locate`: per bucket of width h over the nodes' range,
+    the cell of its left edge, and 1 / h (0 for fewer than two nodes)."""
+    nodes = np.asarray(nodes, dtype=float)
+    if nodes.size < 2:
+        return np.zeros(1, dtype=np.int64), 0.0
+    span = nodes[-1] - nodes[0]
+    count = int(min(MAX_BUCKETS, max(1, math.ceil(span / np.min(np.diff(nodes))))))
+    inverse = count / span
+    edges = nodes[0] + np.arange(count) / inverse
+    cells = np.searchsorted(nodes, edges, side="right") - 1
+    return np.clip(cells, 0, nodes.size - 2).astype(np.int64), inverse
 
 
 def window(n: int, order: int) -> int:
@@ -186,9 +243,9 @@ def _window(d, x, nodes, coords, cells, axes, constants):
     if n == 1:
         return 0, 1, _ONE, 0, 0.0
     start = axes[d, START]
-    i = _interval(nodes, start, n, x)
+    i = _locate(d, x, nodes, axes, constants)
     X0 = coords[start + i]
-    t = (transform(x, axes[d, TRANSFORM], constants[SCALES + d]) - X0) / (
+    t = (_transform(x, axes[d, TRANSFORM], constants[SCALES + d]) - X0) / (
         coords[start + i + 1] - X0)
     width = axes[d, WINDOW]
     first = i if width == 2 else min(max(i - 1, 0), n - width)
@@ -264,7 +321,7 @@ def _slot(k, xe, nodes, coords, cells, axes, constants):
     return o, c, w, i, t, axes[d, STRIDE], axes[d, SIZE], axes[d, PSTRIDE]
 
 
-@_inline
+@_unrolled
 def _interpolate(xe, nodes, coords, cells, axes, constants, values, pressure, with_pressure):
     """(q0, q1, q2, q0 of the 1D pressure) at the parameters xe (inside the table)."""
     o0, c0, w0, i0, t0, s0, n0, ps0 = _slot(0, xe, nodes, coords, cells, axes, constants)
@@ -292,6 +349,119 @@ def _interpolate(xe, nodes, coords, cells, axes, constants, values, pressure, wi
                           o3 if ps3 else 0, c3 if ps3 else 1, w3 if ps3 else _ONE, ps3,
                           o4 if ps4 else 0, c4 if ps4 else 1, w4 if ps4 else _ONE, ps4)
     return q0, q1, q2, qp
+
+
+# The 4-axis fast path. A table's usual shape (length, gap, angle, surface value) gets
+# the same rule with every loop written out: each window padded to four slots (the
+# unused ones repeat the window's last node with weight zero) or, when no axis is cubic,
+# to two; the values read as one flat array with uint64 offsets (an address is one add,
+# with no negative-index wraparound); each sum a chain of fused multiply-adds. The sums
+# run in another order than `_contract`'s, so the paths agree to rounding: q0 to about
+# 1e-15 absolute, F_total = a sinh(q0) to about 2e-14 relative.
+@_inline
+def _slots(d, x, nodes, coords, cells, axes, constants):
+    """Dimension d at x: offsets (into the flattened values) and weights of its four
+    window slots, then of the two corners of its cell (for the multilinear sums)."""
+    s = np.uint64(axes[d, STRIDE] * NQUANT)
+    if axes[d, SIZE] == 1:
+        z = np.uint64(0)
+        return (z, z, z, z), (1.0, 0.0, 0.0, 0.0), (z, z), (1.0, 0.0)
+    o, c, w, i, t = _window(d, x, nodes, coords, cells, axes, constants)
+    last = o + c - 1
+    return ((np.uint64(o) * s, np.uint64(min(o + 1, last)) * s,
+             np.uint64(min(o + 2, last)) * s, np.uint64(min(o + 3, last)) * s), w,
+            (np.uint64(i) * s, np.uint64(i + 1) * s), (1.0 - t, t))
+
+
+@_inline
+def _sum4(w, x0, x1, x2, x3):
+    return _fma(w[3], x3, _fma(w[2], x2, _fma(w[1], x1, w[0] * x0)))
+
+
+@_inline
+def _sum2(w, x0, x1):
+    return _fma(w[1], x1, w[0] * x0)
+
+
+@_unrolled
+def _row(values, p, a, u):
+    """q0 and q2 over one window of the last axis."""
+    p0, p1, p2, p3 = p + a[0], p + a[1], p + a[2], p + a[3]
+    return (_sum4(u, values[p0], values[p1], values[p2], values[p3]),
+            _sum4(u, values[p0 + _U2], values[p1 + _U2], values[p2 + _U2], values[p3 + _U2]))
+
+
+@_unrolled
+def _plane(values, p, b, v, a, u):
+    x0, y0 = _row(values, p + b[0], a, u)
+    x1, y1 = _row(values, p + b[1], a, u)
+    x2, y2 = _row(values, p + b[2], a, u)
+    x3, y3 = _row(values, p + b[3], a, u)
+    return _sum4(v, x0, x1, x2, x3), _sum4(v, y0, y1, y2, y3)
+
+
+@_unrolled
+def _cube(values, p, c, w, b, v, a, u):
+    x0, y0 = _plane(values, p + c[0], b, v, a, u)
+    x1, y1 = _plane(values, p + c[1], b, v, a, u)
+    x2, y2 = _plane(values, p + c[2], b, v, a, u)
+    x3, y3 = _plane(values, p + c[3], b, v, a, u)
+    return _sum4(w, x0, x1, x2, x3), _sum4(w, y0, y1, y2, y3)
+
+
+@_unrolled
+def _hermite4(values, o0, w0, o1, w1, o2, w2, o3, w3):
+    """q0 and q2 over the 4^4 stencil."""
+    x0, y0 = _cube(values, o0[0], o1, w1, o2, w2, o3, w3)
+    x1, y1 = _cube(values, o0[1], o1, w1, o2, w2, o3, w3)
+    x2, y2 = _cube(values, o0[2], o1, w1, o2, w2, o3, w3)
+    x3, y3 = _cube(values, o0[3], o1, w1, o2, w2, o3, w3)
+    return _sum4(w0, x0, x1, x2, x3), _sum4(w0, y0, y1, y2, y3)
+
+
+@_unrolled
+def _edge(values, p, e, l):
+    """q0, q1, q2 along the last axis' cell (two corners)."""
+    p0, p1 = p + e[0], p + e[1]
+    return (_sum2(l, values[p0], values[p1]), _sum2(l, values[p0 + _U1], values[p1 + _U1]),
+            _sum2(l, values[p0 + _U2], values[p1 + _U2]))
+
+
+@_unrolled
+def _square(values, p, f, m, e, l):
+    a0, b0, c0 = _edge(values, p + f[0], e, l)
+    a1, b1, c1 = _edge(values, p + f[1], e, l)
+    return _sum2(m, a0, a1), _sum2(m, b0, b1), _sum2(m, c0, c1)
+
+
+@_unrolled
+def _box(values, p, g, k, f, m, e, l):
+    a0, b0, c0 = _square(values, p + g[0], f, m, e, l)
+    a1, b1, c1 = _square(values, p + g[1], f, m, e, l)
+    return _sum2(k, a0, a1), _sum2(k, b0, b1), _sum2(k, c0, c1)
+
+
+@_unrolled
+def _multilinear4(values, e0, l0, e1, l1, e2, l2, e3, l3):
+    """q0, q1, q2 multilinear over the 2^4 corners of the cell."""
+    a0, b0, c0 = _box(values, e0[0], e1, l1, e2, l2, e3, l3)
+    a1, b1, c1 = _box(values, e0[1], e1, l1, e2, l2, e3, l3)
+    return _sum2(l0, a0, a1), _sum2(l0, b0, b1), _sum2(l0, c0, c1)
+
+
+@_inline
+def _interpolate4(xe, nodes, coords, cells, axes, constants, values):
+    """(q0, q1, q2) at xe (inside the table) for a table of four dimensions."""
+    o0, w0, e0, l0 = _slots(0, xe[axes[0, PARAM]], nodes, coords, cells, axes, constants)
+    o1, w1, e1, l1 = _slots(1, xe[axes[1, PARAM]], nodes, coords, cells, axes, constants)
+    o2, w2, e2, l2 = _slots(2, xe[axes[2, PARAM]], nodes, coords, cells, axes, constants)
+    o3, w3, e3, l3 = _slots(3, xe[axes[3, PARAM]], nodes, coords, cells, axes, constants)
+    flat = values.reshape(values.size)
+    m0, q1, m2 = _multilinear4(flat, e0, l0, e1, l1, e2, l2, e3, l3)
+    if max(axes[0, WINDOW], axes[1, WINDOW], axes[2, WINDOW], axes[3, WINDOW]) <= 2:
+        return m0, q1, m2
+    q0, q2 = _hermite4(flat, o0, w0, o1, w1, o2, w2, o3, w3)
+    return q0, q1, q2
 
 
 @_inline
@@ -347,6 +517,18 @@ def _decay(q0, x0, x1, x2, x3, x4, dd, nodes, coords, cells, axes, constants, va
                 k = math.log(F_before / F_last) / (x1 - before)
                 c = min(max((k - rate) * 0.5 * (x1 + before), 0.0), MAX_ALGEBRAIC)
     return math.exp(-rate * dd) * (x1 / (x1 + dd)) ** c
+
+
+@_inline
+def _sinh(x):
+    """sinh(x) from one exp where that is as accurate (a few ulp for |x| >= 1) and half
+    the cost; libm's sinh near 0 (where e - 1/e cancels) and near overflow."""
+    y = abs(x)
+    if 1.0 <= y <= 700.0:
+        e = math.exp(y)
+        r = 0.5 * (e - 1.0 / e)
+        return r if x > 0.0 else -r
+    return math.sinh(x)
 
 
 @_inline
@@ -421,10 +603,18 @@ def lookup(query, out, policy, nodes, coords, cells, axes, constants, values, pr
     if status >= OUT_OF_RANGE:
         _fill(out, np.nan)
         return status
-    q0, q1, q2, qp = _interpolate((x0, x1, x2, x3, x4), nodes, coords, cells, axes,
-                                  constants, values, pressure, dl > 0.0)
+    if axes.shape[0] == 4:
+        q0, q1, q2 = _interpolate4((x0, x1, x2, x3, x4), nodes, coords, cells, axes,
+                                   constants, values)
+        qp = 0.0
+        if dl > 0.0:
+            _, _, _, qp = _interpolate((x0, x1, x2, x3, x4), nodes, coords, cells, axes,
+                                       constants, values, pressure, True)
+    else:
+        q0, q1, q2, qp = _interpolate((x0, x1, x2, x3, x4), nodes, coords, cells, axes,
+                                      constants, values, pressure, dl > 0.0)
     scale = constants[FORCE_SCALE]
-    F = scale * math.sinh(q0)
+    F = scale * _sinh(q0)
     Fm = q1 * F
     xc = q2 * x0
     if dl > 0.0:
@@ -462,7 +652,8 @@ def lookup(query, out, policy, nodes, coords, cells, axes, constants, values, pr
     Lg = L if dl > 0.0 else x0
     half = math.radians(x2) / 2.0
     tg = x4 if not math.isnan(x4) else 0.0
-    centroid = 0.5 * (Lg * math.cos(half) - tg * math.sin(half))
+    # Thin plates skip the sine: 0 * sin(half) is +0, and subtracting it changes no bit.
+    centroid = 0.5 * (Lg * math.cos(half) - (tg * math.sin(half) if tg != 0.0 else 0.0))
     out[F_TOTAL] = F
     out[F_OSMOTIC] = F - Fm
     out[F_MAXWELL] = Fm
