@@ -314,3 +314,33 @@ def test_constant_charge_in_physical_units(capsys):
                          "--spacing", "0.125", "--json")
     dimensionless = json.loads(out)
     assert physical["F_total"] == pytest.approx(dimensionless["F_total"], rel=1e-6)
+
+
+def test_zero_potential_reports_zero_moment(capsys):
+    code, out, err = run(capsys, "--length", "2", "--gap", "1", "--angle", "30",
+                         "--potential", "0", "--json")
+    assert code == 0 and err == ""
+    record = json.loads(out)
+    assert record["F_total"] == 0.0 and record["moment"] == 0.0
+    assert record["x_center"] is None          # the line of action of no force
+
+
+def test_plot_legend_shows_the_reported_force(capsys, tmp_path, monkeypatch):
+    """Without --spacing the figure draws one grid, but its legend carries the force the
+    command printed (extrapolated), not that grid's."""
+    pytest.importorskip("matplotlib")
+    from pbgrid import plot
+
+    seen = {}
+    real = plot.plot_force
+
+    def spy(solution, path, title=None, force=None):
+        seen["force"], seen["own"] = force, pbgrid.midplane_force(solution)
+        return real(solution, path, title=title, force=force)
+
+    monkeypatch.setattr(plot, "plot_force", spy)
+    code, out, err = run(capsys, *SMALL, "--plot", str(tmp_path / "f.png"), "--json")
+    assert code == 0, err
+    record = json.loads(out)
+    assert seen["force"].total == record["F_total"]
+    assert seen["own"].total != pytest.approx(record["F_total"], rel=1e-4)

@@ -114,3 +114,25 @@ def test_example_plots(example, tmp_path):
         assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 10_000
     with pytest.raises(ValueError, match="empty"):
         plot_comparison([], tmp_path / "none.png")
+
+
+def test_plot_force_legend_reports_the_given_force(tmp_path):
+    """With a force given (compute_force's, extrapolated) the legend shows its values and
+    the panel says the curves come from the one grid drawn; without, the grid's own."""
+    pytest.importorskip("matplotlib")
+    from pbgrid.plot import plot_force
+
+    sol = pbgrid.solve(pbgrid.PlatePair(2.0, 1.0), pbgrid.ConstantPotential(2.0), spacing=0.125)
+    own = pbgrid.midplane_force(sol)
+    reported = pbgrid.Force(total=9.87654, osmotic=8.5, maxwell=1.37654, x_center=1.0,
+                            moment=0.0)
+
+    def legend(fig):
+        ax = fig.axes[1]
+        return [t.get_text() for t in ax.get_legend().get_texts()], ax.get_title()
+
+    texts, title = legend(plot_force(sol, tmp_path / "own.png"))
+    assert texts[0] == f"total: $F$ = {own.total:.4g}" and "reported" not in title
+    texts, title = legend(plot_force(sol, tmp_path / "given.png", force=reported))
+    assert texts[0] == "total: $F$ = 9.877" and texts[1].endswith(": 8.5")
+    assert "one solve at spacing 0.125" in title and "reported force" in title

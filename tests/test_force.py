@@ -134,7 +134,7 @@ def test_compute_force_bad_input():
     pair, surface = pbgrid.PlatePair(2.0, 1.0), pbgrid.ConstantPotential(1.0)
     with pytest.raises(ValueError, match="accuracy = 0 must be > 0"):
         pbgrid.compute_force(pair, surface, accuracy=0.0)
-    with pytest.raises(ValueError, match="max_unknowns = 1000 is too small"):
+    with pytest.raises(ValueError, match="more than max_unknowns = 1e\\+03"):
         pbgrid.compute_force(pair, surface, max_unknowns=1000)
     with pytest.raises(TypeError, match="surface must be pbgrid.ConstantPotential"):
         pbgrid.compute_force(pair, 1.0)
@@ -220,3 +220,53 @@ def test_second_order_extrapolation_is_exact_for_a_quadratic_error():
     # Only the last two grids count.
     values[0] = 100.0
     assert extrapolate_second_order(hs, values) == pytest.approx(3.0, rel=1e-12)
+
+
+def test_osmotic_part_survives_weak_overlap():
+    """Plates 45 Debye lengths apart: the mid-plane potential is ~1e-9, where
+    2 (cosh u - 1) rounds to exactly 0; the osmotic part must still be u^2 (its
+    linearisation, exact to a relative u^2 / 12), not zero."""
+    sol = pbgrid.solve(pbgrid.PlatePair(4.0, 45.0), pbgrid.ConstantPotential(4.0),
+                       spacing=0.25)
+    u, x = sol.u[:, 0], sol.grid.x
+    assert 0 < u.max() < 1e-8
+    assert np.all(2.0 * (np.cosh(u) - 1.0) == 0.0)      # the cancelling form loses it all
+    f = pbgrid.midplane_force(sol)
+    assert f.osmotic == pytest.approx(np.trapezoid(u**2, x), rel=1e-10)
+    # Far apart the mid-plane profile is broad, so the osmotic part dominates.
+    assert 0 < f.maxwell < f.osmotic
+    xs, osmotic, _ = pbgrid.force.midplane_traction(sol)
+    np.testing.assert_allclose(osmotic, u**2, rtol=1e-10)
+
+
+@pytest.mark.parametrize("args, match", [
+    ((pbgrid.PlatePair(2.0, 1.0), 4.0), r"ConstantPotential\(4.0\)"),
+    ((pbgrid.PlatePair(2.0, 1.0), None), "surface must be pbgrid.ConstantPotential"),
+    ((pbgrid.ConstantPotential(4.0), pbgrid.PlatePair(2.0, 1.0)), "arguments are swapped"),
+    (("pair", pbgrid.ConstantPotential(4.0)), "pair must be a pbgrid.PlatePair, got str"),
+])
+def test_compute_force_type_errors_at_the_boundary(args, match):
+    """The same one-line TypeError as `solve`, before any work."""
+    for function in (pbgrid.compute_force, pbgrid.solve):
+        with pytest.raises(TypeError, match=match):
+            function(*args)
+
+
+@pytest.mark.parametrize("function, args", [
+    (pbgrid.midplane_force, ()),
+    (pbgrid.force.midplane_traction, ()),
+    (pbgrid.contour_force, ((0.0, 1.0, 0.0, 1.0),)),
+])
+def test_force_integrals_need_a_solution(function, args):
+    with pytest.raises(TypeError, match="solution must be a pbgrid.Solution .* got str"):
+        function("x", *args)
+
+
+def test_zero_force_has_zero_moment():
+    """u0 = 0: no force, so no moment; only the line of action is undefined."""
+    pair = pbgrid.PlatePair(2.0, 1.0, 30.0)
+    f = pbgrid.compute_force(pair, pbgrid.ConstantPotential(0.0))
+    assert f.total == 0.0 and f.moment == 0.0 and np.isnan(f.x_center)
+    assert isinstance(f.error_estimate, float) and f.unknowns == 0      # no grid needed
+    g = pbgrid.midplane_force(pbgrid.solve(pair, pbgrid.ConstantPotential(0.0), spacing=0.125))
+    assert g.total == 0.0 and g.moment == 0.0 and np.isnan(g.x_center)

@@ -172,3 +172,30 @@ def test_parse_quantity_errors(text, kind, match):
 def test_parse_quantity_needs_a_string():
     with pytest.raises(TypeError, match="string"):
         parse_quantity(20e-9, "length")
+
+
+def test_conversions_accept_unit_strings_like_the_command_line():
+    el = Electrolyte(1e-3)
+    assert el.to_length("200nm") == pytest.approx(el.to_length(200e-9), rel=1e-15)
+    assert el.to_length("0.2 um") == pytest.approx(200e-9 / el.debye_length, rel=1e-15)
+    assert el.to_potential("25mV") == pytest.approx(0.025 / el.thermal_voltage, rel=1e-15)
+    assert el.to_potential("-25 mV") == pytest.approx(-0.025 / el.thermal_voltage, rel=1e-15)
+    assert el.to_charge("0.1 C/m^2") == pytest.approx(0.1 / el.charge_scale, rel=1e-15)
+    with pytest.raises(ValueError, match="unknown length unit 'mV'"):
+        el.to_length("5mV")
+
+
+@pytest.mark.parametrize("value", [-1e-9, [1e-9, -2e-9], "-5nm"])
+def test_lengths_must_not_be_negative(value):
+    el = Electrolyte(1e-3)
+    with pytest.raises(ValueError, match="is negative; lengths must be >= 0"):
+        el.to_length(value)
+    if not isinstance(value, str):
+        with pytest.raises(ValueError, match="is negative"):
+            el.from_length(value)
+
+
+@pytest.mark.parametrize("value", [None, object(), {"a": 1}])
+def test_conversions_reject_non_numbers(value):
+    with pytest.raises(TypeError, match="must be a number"):
+        Electrolyte(1e-3).to_length(value)

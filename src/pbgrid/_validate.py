@@ -59,3 +59,21 @@ def integer(name: str, value, *, low: int = 0) -> int:
     if value < low:
         raise ValueError(f"{name} = {value} must be >= {low}")
     return int(value)
+
+
+def pair_and_surface(pair, surface) -> None:
+    """Check the two leading arguments of `solve` and `compute_force` (TypeError naming
+    what was given, with a hint when they look swapped)."""
+    from .geometry import ConstantCharge, ConstantPotential, PlatePair
+
+    surfaces = (ConstantPotential, ConstantCharge)
+    if isinstance(pair, surfaces) and isinstance(surface, PlatePair):
+        raise TypeError("the arguments are swapped: give the pbgrid.PlatePair first, then "
+                        f"the surface (got {type(pair).__name__}, {type(surface).__name__})")
+    if not isinstance(pair, PlatePair):
+        raise TypeError(f"pair must be a pbgrid.PlatePair, got {type(pair).__name__}")
+    if not isinstance(surface, surfaces):
+        hint = (f"; for a potential of {surface!r} give pbgrid.ConstantPotential({surface!r})"
+                if isinstance(surface, Real) and not isinstance(surface, bool) else "")
+        raise TypeError("surface must be pbgrid.ConstantPotential(u0) or "
+                        f"pbgrid.ConstantCharge(s), got {type(surface).__name__}{hint}")

@@ -84,7 +84,7 @@ def _build_parser() -> argparse.ArgumentParser:
                     "degrees. With --concentration,\n--length, --gap, --thickness, "
                     "--potential and --charge need units (e.g. 100nm, 25mV,\n0.1 C/m^2) "
                     "and the table shows SI values too; --json stays dimensionless.",
-        epilog="examples:\n"
+        epilog=_ranges_help() + "\n\nexamples:\n"
                "  pbgrid force --length 10 --gap 1 --potential 4\n"
                "  pbgrid force --length 2 --gap 1 --angle 30 --potential 2 --spacing 0.125 --json\n"
                "  pbgrid force --concentration 1e-3 --length 100nm --gap 5nm --potential 50mV")
@@ -113,6 +113,11 @@ def _build_parser() -> argparse.ArgumentParser:
                            "(default 1e-3)")
     grid.add_argument("--method", choices=("fas", "sor"), default="fas",
                       help="nonlinear solver: full multigrid (fas, default) or SOR")
+    grid.add_argument("--max-unknowns", metavar="N",
+                      help="largest grid (nodes) to use; inputs that need more are refused "
+                           "before any work, naming the input (default "
+                           f"{_default_budget():.3g}, about "
+                           f"{_default_budget() * _bytes_per_node() / 2**30:.0f} GiB)")
     salt = force.add_argument_group("physical units")
     salt.add_argument("--concentration", metavar="C",
                       help="salt concentration in mol/L (or e.g. '1mM'); switches to SI "
@@ -148,6 +153,25 @@ def _build_parser() -> argparse.ArgumentParser:
                     "(dimensionless inputs and outputs, as in the table)."))
     commands.choices["query"].set_defaults(run=_run_query)
     return parser
+
+
+def _ranges_help() -> str:
+    from .ranges import RANGES_TEXT
+
+    return ("valid ranges (dimensionless; where --accuracy 1e-3 is reached within the "
+            "node budget):\n  " + RANGES_TEXT.replace("; ", ";\n  "))
+
+
+def _default_budget() -> int:
+    from .budget import DEFAULT_MAX_UNKNOWNS
+
+    return DEFAULT_MAX_UNKNOWNS
+
+
+def _bytes_per_node() -> int:
+    from .budget import BYTES_PER_NODE
+
+    return BYTES_PER_NODE
 
 
 def _value_flags(parser: argparse.ArgumentParser) -> set[str]:
@@ -246,6 +270,17 @@ def _is_zero(text: str) -> bool:
         return False
 
 
+def _plain_integer(flag: str, text: str) -> int:
+    """A count such as 16000000, 1.6e7 or 16_000_000 (a whole number)."""
+    try:
+        value = float(text.replace("_", ""))
+    except ValueError:
+        raise UsageError(f"{flag} {text!r} is not a number; give e.g. {flag} 16e6") from None
+    if not math.isfinite(value) or value != int(value) or value < 1000:
+        raise UsageError(f"{flag} {text} must be a whole number >= 1000, e.g. {flag} 16e6")
+    return int(value)
+
+
 def _integer(flag: str, text: str) -> int:
     try:
         return int(text)
@@ -318,6 +353,8 @@ class _Inputs:
         self.accuracy = 1e-3 if args.accuracy is None else _plain(
             "--accuracy", args.accuracy, "(a relative error)", "1e-3")
         self.method = args.method
+        self.max_unknowns = (_default_budget() if args.max_unknowns is None
+                             else _plain_integer("--max-unknowns", args.max_unknowns))
         with self.library_errors():
             self.pair = pbgrid.PlatePair(length=length, gap=gap, angle=angle,
                                          thickness=thickness)
@@ -325,6 +362,14 @@ class _Inputs:
                 self.surface = pbgrid.ConstantPotential(value)
             else:
                 self.surface = pbgrid.ConstantCharge(value)
+            # The stated ranges hold for a single --spacing solve too (exit 2, not a
+            # number its grid cannot support); a gap beyond the far-field cut-off has
+            # force 0 whatever the potential.
+            from .farfield import ZERO_GAP
+            from .ranges import check_ranges
+
+            if self.pair.gap < ZERO_GAP:
+                check_ranges(self.pair, self.surface, remedy=None)
 
     @contextlib.contextmanager
     def library_errors(self):
@@ -405,7 +450,16 @@ def _table(inputs: _Inputs, force, record: dict) -> str:
         rows.append(("electrolyte", f"{el.concentration:g} mol/L, z = {el.valence}, "
                                     f"{el.temperature:g} K, eps_r = {el.relative_permittivity:g}"))
         rows.append(("Debye length", _si(el.debye_length, "m")))
-    if inputs.spacing is None:
+    from .farfield import ZERO_GAP, switch_gap
+
+    if inputs.spacing is None and pair.gap >= ZERO_GAP:
+        rows.append(("grid", f"none: from gap {ZERO_GAP:g} on the force is below the "
+                             "smallest float"))
+    elif inputs.spacing is None and pair.gap >= switch_gap(surface, inputs.accuracy):
+        rows.append(("grid", f"far-field asymptote to accuracy {inputs.accuracy:g}: one "
+                             "isolated plate, finest spacing "
+                             f"{_spacing(force.spacing)} ({inputs.method})"))
+    elif inputs.spacing is None:
         rows.append(("grid", f"refined to accuracy {inputs.accuracy:g} ({inputs.method}), "
                              f"finest spacing {_spacing(force.spacing)}"))
     else:
@@ -477,10 +531,14 @@ def _compute(inputs: _Inputs):
     """The force, and a solution for the figure when one was solved."""
     import pbgrid
 
+    from .budget import check_budget
+
     if inputs.spacing is None:
         force = pbgrid.compute_force(inputs.pair, inputs.surface, accuracy=inputs.accuracy,
-                                     method=inputs.method)
+                                     method=inputs.method, max_unknowns=inputs.max_unknowns)
         return force, None
+    # One grid: refused up front if it exceeds the budget (BudgetError is a ValueError).
+    check_budget(inputs.pair, inputs.surface, inputs.spacing, inputs.max_unknowns)
     solution = pbgrid.solve(inputs.pair, inputs.surface, spacing=inputs.spacing,
                             method=inputs.method)
     return pbgrid.midplane_force(solution), solution
@@ -504,11 +562,11 @@ def _run_force(args) -> int:
         print(_table(inputs, force, record))
     if plot_path is not None:
         with inputs.library_errors():
-            _plot(inputs, solution, plot_path)
+            _plot(inputs, solution, plot_path, force)
     return 0
 
 
-def _plot(inputs: _Inputs, solution, path: Path) -> None:
+def _plot(inputs: _Inputs, solution, path: Path, force) -> None:
     import pbgrid
     from . import plot
     from .solver import default_spacing
@@ -523,7 +581,8 @@ def _plot(inputs: _Inputs, solution, path: Path) -> None:
     title = (f"L = {pair.length:g}, D = {pair.gap:g}, angle = {pair.angle:g} deg, {value} "
              f"(spacing {_spacing(solution.spacing)})")
     try:
-        plot.plot_force(solution, path, title=title)
+        # The legend reports the force the table printed (extrapolated without --spacing).
+        plot.plot_force(solution, path, title=title, force=force)
     except ImportError:
         raise UsageError("--plot needs matplotlib, which is not installed: "
                          "pip install 'pbgrid[plot]'") from None

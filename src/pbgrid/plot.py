@@ -52,14 +52,14 @@ def _fit(lim, low, high):
     return [max(a, low), b]
 
 
-def plot_force(solution, path: str | os.PathLike, title: str | None = None) -> None:
+def plot_force(solution, path: str | os.PathLike, title: str | None = None, force=None):
     """Write a PNG of the potential around the plates and of the mid-plane traction.
 
     Top panel: u(x, y) on both sides of the mid-plane (the solved half domain mirrored),
     filled contours with a colour bar, the plates drawn as lines, zoomed to the plates
     plus three Debye lengths. Bottom panel: the traction on the mid-plane, total
     p = 2 (cosh u - 1) + (du/dx)^2 and its osmotic and Maxwell parts, with their
-    integrals from `pbgrid.midplane_force` in the legend and the line of action x_center.
+    integrals in the legend and the line of action x_center.
 
     Parameters
     ----------
@@ -68,6 +68,14 @@ def plot_force(solution, path: str | os.PathLike, title: str | None = None) -> N
         Output file (PNG).
     title : str, optional
         Figure title; default describes the pair and the surface potential.
+    force : pbgrid.Force, optional
+        The force the legend reports, e.g. `pbgrid.compute_force`'s extrapolated one;
+        the curves are still the traction on ``solution``'s grid, and the panel says so.
+        Default `pbgrid.midplane_force(solution)`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
 
     Examples
     --------
@@ -120,7 +128,8 @@ def plot_force(solution, path: str | os.PathLike, title: str | None = None) -> N
 
     # --- mid-plane traction ----------------------------------------------------------
     xp, osmotic, maxwell = midplane_traction(solution)
-    force = midplane_force(solution)
+    reported = force is not None
+    force = midplane_force(solution) if force is None else force
     ax_p.plot(xp, osmotic + maxwell, color="black", lw=2.0,
               label=f"total: $F$ = {force.total:.4g}")
     ax_p.plot(xp, osmotic, color="tab:blue", lw=1.4,
@@ -134,7 +143,9 @@ def plot_force(solution, path: str | os.PathLike, title: str | None = None) -> N
     ax_p.set_ylim(0.0, 1.45 * float(np.max(osmotic + maxwell)))
     ax_p.set_xlabel(r"$x\,/\,\lambda_D$")
     ax_p.set_ylabel(r"$p\,/\,n_0 kT$")
-    ax_p.set_title("traction on the mid-plane y = 0 (force per depth in $n_0 kT \\lambda_D$)")
+    ax_p.set_title("traction on the mid-plane y = 0 (force per depth in $n_0 kT \\lambda_D$)"
+                   + (f"\ncurves: one solve at spacing {solution.spacing:.4g}; legend: the "
+                      "reported force" if reported else ""), fontsize="medium")
     ax_p.legend(loc="upper right", fontsize="small")
     ax_p.grid(alpha=0.3)
     # Equal aspect by widening the zoom box to the panel's final shape (not with
@@ -154,6 +165,7 @@ def plot_force(solution, path: str | os.PathLike, title: str | None = None) -> N
     ax_u.set_ylim(ylim)
     ax_p.set_xlim(xlim)
     fig.savefig(os.fspath(path), dpi=120)
+    return fig
 
 
 def _column(rows, key):

@@ -31,6 +31,24 @@ def _scaled(value: ArrayLike, factor: float) -> float | np.ndarray:
     return float(out) if out.ndim == 0 else out
 
 
+def _si_value(value, kind: str, name: str, nonnegative: bool = False):
+    """A conversion's input as float(s): a string with a unit ("200nm", "25 mV") is read
+    with `parse_quantity`; a number or array is taken as given. Lengths must be >= 0."""
+    if isinstance(value, str):
+        value = parse_quantity(value, kind)
+    try:
+        if value is None:
+            raise TypeError
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a number, an array of numbers or a string with a "
+                        f"unit such as {_EXAMPLES[kind]!r}, got {value!r}") from None
+    if nonnegative and np.any(a < 0):
+        bad = float(a[a < 0].flat[0])
+        raise ValueError(f"{name} = {bad:g} is negative; lengths must be >= 0")
+    return value
+
+
 @dataclass(frozen=True)
 class Electrolyte:
     """A symmetric z:z electrolyte and the scales of the dimensionless problem.
@@ -128,19 +146,22 @@ class Electrolyte:
         return self.permittivity * self.thermal_voltage / self.debye_length
 
     # ------------------------------------------------------------- conversions
-    def to_length(self, value_m: ArrayLike) -> float | np.ndarray:
-        """Metres to Debye lengths.
+    def to_length(self, value_m: ArrayLike | str) -> float | np.ndarray:
+        """Metres (or a string with a unit, e.g. "200nm") to Debye lengths; >= 0.
 
         Examples
         --------
         >>> e = Electrolyte(1e-3)
         >>> round(e.to_length(e.debye_length), 12)
         1.0
+        >>> round(e.to_length("200nm"), 2)
+        20.79
         """
-        return _scaled(value_m, 1.0 / self.debye_length)
+        return _scaled(_si_value(value_m, "length", "length", nonnegative=True),
+                       1.0 / self.debye_length)
 
     def from_length(self, dimensionless: ArrayLike) -> float | np.ndarray:
-        """Debye lengths to metres.
+        """Debye lengths to metres; >= 0.
 
         Examples
         --------
@@ -148,17 +169,18 @@ class Electrolyte:
         >>> round(e.from_length(1.0) * 1e9, 3)
         0.962
         """
-        return _scaled(dimensionless, self.debye_length)
+        return _scaled(_si_value(dimensionless, "length", "length", nonnegative=True),
+                       self.debye_length)
 
-    def to_potential(self, volts: ArrayLike) -> float | np.ndarray:
-        """Volts to u = z e psi / kT.
+    def to_potential(self, volts: ArrayLike | str) -> float | np.ndarray:
+        """Volts (or a string with a unit, e.g. "25mV") to u = z e psi / kT.
 
         Examples
         --------
         >>> round(Electrolyte(1e-3, valence=2).to_potential(0.1), 3)
         7.784
         """
-        return _scaled(volts, 1.0 / self.thermal_voltage)
+        return _scaled(_si_value(volts, "potential", "potential"), 1.0 / self.thermal_voltage)
 
     def from_potential(self, dimensionless: ArrayLike) -> float | np.ndarray:
         """u = z e psi / kT to volts.
@@ -170,15 +192,16 @@ class Electrolyte:
         """
         return _scaled(dimensionless, self.thermal_voltage)
 
-    def to_charge(self, sigma_C_per_m2: ArrayLike) -> float | np.ndarray:
-        """Surface charge density in C/m^2 to s = z e sigma lambda_D / (eps kT).
+    def to_charge(self, sigma_C_per_m2: ArrayLike | str) -> float | np.ndarray:
+        """Surface charge density in C/m^2 (or a string with a unit, e.g. "0.1 C/m^2") to
+        s = z e sigma lambda_D / (eps kT).
 
         Examples
         --------
         >>> round(Electrolyte(1e-3).to_charge(0.1), 1)
         53.9
         """
-        return _scaled(sigma_C_per_m2, 1.0 / self.charge_scale)
+        return _scaled(_si_value(sigma_C_per_m2, "charge", "charge"), 1.0 / self.charge_scale)
 
     def from_charge(self, dimensionless: ArrayLike) -> float | np.ndarray:
         """s to surface charge density in C/m^2.
@@ -237,6 +260,7 @@ _UNITS: dict[str, dict[str, float]] = {
                # elementary charges per nm^2, the usual unit for clay faces
                "e/nm^2": C.e * 1e18},
 }
+_EXAMPLES = {"length": "200nm", "potential": "25mV", "charge": "0.1 C/m^2"}
 _NUMBER = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
 
 

@@ -217,3 +217,22 @@ def gram(r, past_r, slots):
 
 def combine(u, past_u, slots, beta):
     return u + sum(b * (past_u[s] - u) for b, s in zip(beta, slots))
+
+
+def midplane_field(rx, ry, ex, ey, px, py, nx, ny, w, phi, dphi_dn, rho_min):
+    """Twin of `farfield.midplane_field`, with scipy's Bessel functions."""
+    from scipy import special
+
+    dx = rx[:, None] - px[None, :]
+    dy = ry[:, None] - py[None, :]
+    rho = np.hypot(dx, dy)
+    scale = np.exp(rho_min - rho) / (2.0 * np.pi)
+    k0 = special.k0e(rho) * scale
+    k1 = special.k1e(rho) * scale
+    k2 = special.kve(2, rho) * scale
+    dn = dx * nx + dy * ny
+    de = dx * ex + dy * ey
+    en = nx * ex + ny * ey
+    g_phi = (k0 * dphi_dn - k1 * dn / rho * phi) @ w
+    g_dphi = (-k1 * de / rho * dphi_dn - (-k2 * de * dn / rho**2 + k1 * en / rho) * phi) @ w
+    return g_phi, g_dphi

@@ -1,0 +1,155 @@
+"""Honest ranges: where the default accuracy is reached within the budget, and the checks
+that keep a solve from returning a number its grid cannot support.
+
+Two checks on a solve:
+
+- The maximum principle. The discrete operator is monotone (an M-matrix plus the
+  increasing sinh), so at constant potential u0 the discrete solution lies between 0
+  and u0 at every node, and at constant charge it has the sign of s. An iterate outside
+  those bounds is not the discrete solution, whatever its residual says: a plate at
+  u0 = 100 on cells of 0.125 made FAS stop at a mid-plane potential of -48 (F_total
+  4.4e20), because its stopping test is relative to a truncation error that was itself
+  5.9e23. `check_bounds` turns that into a `ConvergenceError`.
+- The screening length next to the plate. Near a surface at potential u the potential
+  falls on the length 1 / cosh(u/2) (Gouy-Chapman: u'' / u' = cosh(u/2) at the wall;
+  one Debye length for small u, 2 exp(-u/2) for large). A grid whose cells at the plate
+  are much larger converges to a discrete solution that is far from the true one (L 10,
+  D 1, parallel, spacing 1/8: F_total 12 % high at u0 = 8, cells 3.4 screening lengths;
+  20 % at u0 = 10, 9 lengths; 48 % at u0 = 15). `resolution` measures that ratio;
+  `solve` warns above `RESOLUTION_LIMIT`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["screening_length", "resolution", "check_bounds", "check_ranges", "RangeError",
+           "RESOLUTION_LIMIT", "MAX_POTENTIAL", "MAX_CHARGE", "MIN_LENGTH", "RANGES_TEXT"]
+
+# Cells at the plate up to this many screening lengths count as resolving the layer:
+# compute_force's fine cells are twice the screening length at the surface.
+RESOLUTION_LIMIT = 2.0
+# Relative slack of the maximum-principle bounds (rounding, and the few couplings of
+# the constant-charge boundary fit that are not M-matrix entries).
+BOUND_SLACK = 1e-6
+CHARGE_BOUND_SLACK = 0.05
+
+
+def screening_length(potential: float) -> float:
+    """1 / cosh(u/2): the length on which the potential falls next to a surface at u
+    (in Debye lengths; computed without overflow up to u = 700)."""
+    a = 0.5 * abs(potential)
+    return 2.0 * math.exp(-a) / (1.0 + math.exp(-2.0 * a))
+
+
+def plate_cell(level) -> float:
+    """The largest grid cell with a corner on the plate or an edge cut by it."""
+    dx = np.diff(level.x)
+    dy = np.diff(level.y)
+    cells = []
+    on = level.on_plate
+    # Edges from a node on the plate (or cut by it) to the next node.
+    east = on[:-1, :] | on[1:, :] | (level.tE[:-1, :] < 1.0)
+    north = on[:, :-1] | on[:, 1:] | (level.tN[:, :-1] < 1.0)
+    if east.any():
+        cells.append(float(dx[np.nonzero(east)[0]].max()))
+    if north.any():
+        cells.append(float(dy[np.nonzero(north)[1]].max()))
+    return max(cells) if cells else 0.0
+
+
+def resolution(solution) -> float:
+    """Largest cell at the plate over the screening length at the highest surface
+    potential of the solution; above `RESOLUTION_LIMIT` the layer is not resolved."""
+    low, high = solution.surface_potential
+    u = max(abs(low), abs(high))
+    return plate_cell(solution.grid) / screening_length(u)
+
+
+def check_bounds(surface, u: np.ndarray, level) -> None:
+    """Raise `pbgrid.ConvergenceError` if the potential leaves the maximum principle's
+    bounds (0..u0 at constant potential; the sign of s at constant charge)."""
+    from .errors import ConvergenceError
+
+    active = level.active.astype(bool)
+    values = u[active]
+    if values.size == 0 or not np.all(np.isfinite(values)):
+        bad = "non-finite"
+    else:
+        if surface.kind == "constant_potential":
+            u0 = surface.u0
+            lo, hi = min(0.0, u0), max(0.0, u0)
+            slack = BOUND_SLACK * max(1.0, abs(u0))
+        else:
+            scale = float(np.abs(values).max())
+            lo, hi = ((-CHARGE_BOUND_SLACK * scale, math.inf) if surface.s >= 0
+                      else (-math.inf, CHARGE_BOUND_SLACK * scale))
+            slack = 0.0
+        vmin, vmax = float(values.min()), float(values.max())
+        if vmin >= lo - slack and vmax <= hi + slack:
+            return
+        bad = f"between {vmin:.4g} and {vmax:.4g}"
+    raise ConvergenceError(
+        f"the solve stopped at a potential {bad}, outside the bounds the exact and the "
+        f"discrete solution obey ({surface.kind.replace('_', ' ')} {surface.value:g}): the "
+        "iteration did not converge, most likely because the grid does not resolve the "
+        f"screening length {screening_length(surface.isolated_potential):.2g} next to the "
+        "plate", residual=math.nan, target=math.nan, iterations=0)
+
+
+# --------------------------------------------------------------------------- ranges
+# Where compute_force reaches its default accuracy (1e-3) within the default budget
+# (16 million nodes) in bounded time, measured at the corners (see the documentation's
+# table). Long plates and large or small gaps are bounded by the budget itself
+# (`pbgrid.budget` names the input when a grid would be too big); these bounds are the
+# ones the budget cannot see: above the potential and charge bounds the grids fit but
+# the screening layer along an inclined plate is not resolved and the ladder does not
+# reach the accuracy; below the length bound the grids fit but take minutes.
+MAX_POTENTIAL = 10.0
+MAX_CHARGE = 100.0
+# A short plate gets cells of length/16 over a box of 14 + length Debye lengths: length
+# 0.5 reached 1e-3 on 2.5 million nodes (and at gap 0.05, 90 degrees, on 4.4 million),
+# 0.25 needs about 10 million and minutes. Clay platelets are at least about one Debye
+# length long (50 nm at 30 nm).
+MIN_LENGTH = 0.5
+RANGES_TEXT = (f"|potential| <= {MAX_POTENTIAL:g}, |charge| <= {MAX_CHARGE:g}, length >= "
+               f"{MIN_LENGTH:g}; measured at the default accuracy within the budget: "
+               "length up to 1000 at gap 1 (to about "
+               "300 at gap 0.05, 90 degrees), gap from 0.02, and any gap from about 12 on "
+               "(far-field asymptote); larger grids are refused naming the input")
+
+
+class RangeError(ValueError):
+    """An input outside the range in which compute_force's accuracy is guaranteed."""
+
+
+_BEYOND = "pass check_ranges=False to compute_force to try anyway"
+
+
+def check_ranges(pair, surface, remedy: str | None = _BEYOND) -> None:
+    """Raise `RangeError` (one line: the value, the range, why, and ``remedy`` if given)
+    outside the ranges."""
+    tail = f"; {remedy}" if remedy else ""
+    if pair.length < MIN_LENGTH:
+        raise RangeError(
+            f"length = {pair.length:g} is below the range length >= {MIN_LENGTH:g} in which "
+            "compute_force reaches its accuracy in bounded time: a plate that short needs "
+            f"cells of length/16 over a box of {14 + pair.length:g} Debye lengths (about "
+            "10 million nodes at length 0.25){tail}")
+    if surface.kind == "constant_potential" and abs(surface.u0) > MAX_POTENTIAL:
+        u = abs(surface.u0)
+        raise RangeError(
+            f"potential u0 = {surface.u0:g} is outside the range |u0| <= {MAX_POTENTIAL:g} "
+            f"in which compute_force reaches its accuracy within the budget: the screening "
+            f"layer next to the plate, {screening_length(u):.2g} Debye lengths thick, "
+            "cannot be resolved along an inclined plate (the force saturates: "
+            "F(u0) / F(infinity) - 1 is about -(8 / gap + 4) exp(-u0 / 2) for parallel "
+            f"plates){tail}")
+    if surface.kind == "constant_charge" and abs(surface.s) > MAX_CHARGE:
+        raise RangeError(
+            f"charge s = {surface.s:g} is outside the range |s| <= {MAX_CHARGE:g} in which "
+            "compute_force reaches its accuracy within the budget (its isolated-plate "
+            f"potential {abs(surface.isolated_potential):.3g} makes a screening layer of "
+            f"{screening_length(surface.isolated_potential):.2g} Debye lengths){tail}")
