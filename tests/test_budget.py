@@ -24,8 +24,8 @@ def test_line_counts_match_the_grid(L, D, angle, t, h, fine, tips):
     """The estimate integrates the same cell sizes as make_coordinates, on a few thousand
     points; it is within one padding block of the true count on every axis."""
     pair = pbgrid.PlatePair(L, D, angle, t)
-    nx, ny = budget.count_lines(pair, h, fine=fine, grade_tips=tips)
-    grid = make_coordinates(pair, h, 7.0, fine, grade_tips=tips)
+    nx, ny = budget.count_lines(pair, h, fine=fine, neumann=tips)
+    grid = make_coordinates(pair, h, 7.0, fine, neumann=tips)
     assert 0.85 <= nx * ny / grid.nodes <= 1.1
     assert abs(nx - grid.x.size) <= 16 and abs(ny - grid.y.size) <= 16
 

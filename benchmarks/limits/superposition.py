@@ -46,7 +46,7 @@ def main():
     iso = pbgrid.PlatePair(args.length, args.isolation, 0.0, args.thickness)
     origin = iso.corners[0]
     corners = iso.corners - origin
-    coords = make_coordinates(iso, args.grids[0], 7.0, grade_tips=True)
+    coords = make_coordinates(iso, args.grids[0], 7.0, neumann=True)
     fields = []
     for k, h in enumerate(args.grids):
         if k:

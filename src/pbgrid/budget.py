@@ -4,7 +4,7 @@
 axis at about 64 samples per cell, so asking it about a plate a million Debye lengths long
 (or a screening length of 1e-9 across a whole gap) already exhausts the memory. Here the
 same integral is taken on a few thousand points placed geometrically around each focus
-of fine cells (`pbgrid.grid.line_foci`), which counts the lines of any input to about a
+of fine cells (`pbgrid.grid.coordinates.line_foci`), which counts the lines of any input to about a
 per cent in well under a second; the node count is the product of the two axes' counts.
 
 Memory is that count times the bytes per node of a solve's hierarchy (all levels, the
@@ -24,7 +24,8 @@ from .geometry import ConstantCharge, PlatePair
 from .settings import NUMERICS
 
 __all__ = ["BudgetError", "Estimate", "count_lines", "solve_estimate", "ladder_start",
-           "ladder_plan", "ladder_estimate", "check_budget", "DEFAULT_MAX_UNKNOWNS"]
+           "ladder_plan", "ladder_estimate", "check_budget", "check_ladder",
+           "DEFAULT_MAX_UNKNOWNS", "BYTES_PER_NODE"]
 
 # Largest finest grid (nodes) by default: about 4.5 GB for a solve's hierarchy.
 DEFAULT_MAX_UNKNOWNS = NUMERICS.max_unknowns
@@ -58,9 +59,9 @@ def _gb(nbytes: float) -> str:
 
 
 def _axis_count(lo: float, hi: float, h: float, foci, extent, far_factor: float) -> float:
-    """Cells on [lo, hi]: the integral of 1 / `pbgrid.grid._spacing` (what `_lines`
-    turns into lines), on points that step geometrically away from every focus."""
-    from .grid import FAR_START, _spacing
+    """Cells on [lo, hi]: the integral of 1 / `pbgrid.grid.coordinates._spacing` (what
+    `_lines` turns into lines), on points that step geometrically away from every focus."""
+    from .grid.coordinates import _spacing
 
     pts = [np.linspace(lo, hi, 1001)]
     span = hi - lo
@@ -72,7 +73,7 @@ def _axis_count(lo: float, hi: float, h: float, foci, extent, far_factor: float)
         pts.append(np.array([a, b]))
         pts.extend([a - d, b + d])
     for e in extent:
-        pts.append(np.array([e - FAR_START, e + FAR_START]))
+        pts.append(np.array([e - NUMERICS.far_start, e + NUMERICS.far_start]))
     t = np.unique(np.concatenate(pts))
     t = t[(t >= lo) & (t <= hi)]
     inv = 1.0 / _spacing(t, h, foci, extent, far_factor)
@@ -80,7 +81,7 @@ def _axis_count(lo: float, hi: float, h: float, foci, extent, far_factor: float)
 
 
 def count_lines(pair: PlatePair, spacing: float, margin: float | None = None,
-                fine: float | None = None, grade_tips: bool = False) -> tuple[float, float]:
+                fine: float | None = None, neumann: bool = False) -> tuple[float, float]:
     """Estimated numbers of grid lines (x, y) of `make_coordinates` with these arguments.
 
     Examples
@@ -93,35 +94,38 @@ def count_lines(pair: PlatePair, spacing: float, margin: float | None = None,
     >>> abs(nx / c.x.size - 1) < 0.05 and abs(ny / c.y.size - 1) < 0.05
     True
     """
-    from .grid import DEFAULT_MARGIN, FAR_FACTOR, coarsest_spacing_limit, line_foci
+    from .grid.coordinates import coarsest_spacing_limit, line_foci
 
-    margin = DEFAULT_MARGIN if margin is None else margin
-    f = line_foci(pair, spacing, fine, None, grade_tips)
+    margin = NUMERICS.margin if margin is None else margin
+    far_factor = NUMERICS.far_factor
+    f = line_foci(pair, spacing, fine, None, neumann)
     (x0, x1), (_, y1) = f.extent_x, f.extent_y
     # The cell counts are padded to a multiple of 2^k for k coarsenings, as
     # make_coordinates does (1.25: its allowance for aligned pieces).
     block = 2.0 ** max(0, math.floor(math.log2(1.25 * coarsest_spacing_limit(pair) / f.h)))
-    counts = (_axis_count(x0 - margin, x1 + margin, f.h, f.foci_x, f.extent_x, FAR_FACTOR),
-              _axis_count(0.0, y1 + margin, f.h, f.foci_y, f.extent_y, FAR_FACTOR))
+    counts = (_axis_count(x0 - margin, x1 + margin, f.h, f.foci_x, f.extent_x, far_factor),
+              _axis_count(0.0, y1 + margin, f.h, f.foci_y, f.extent_y, far_factor))
     nx, ny = (math.ceil(c / block) * block + 1.0 for c in counts)
     return nx, ny
 
 
-def _surface_fine(surface) -> float:
-    """2 / sqrt(cosh u), u the isolated plate's potential (at most about twice the
-    screening length at the surface): the cell that `compute_force` gives the gap and the
-    plate ends (cosh is finite: surfaces are validated to |u| <= 700)."""
-    return 2.0 / math.sqrt(math.cosh(surface.isolated_potential))
+def _ladder_fine(pair: PlatePair, surface, h: float) -> float:
+    """The cells that `compute_force`'s coarsest grid gives the gap and the plate ends:
+    1 / `Numerics.ladder_gap_cells` of the gap, and at most `Numerics.ladder_screening`
+    times 1 / sqrt(cosh u) (u the isolated plate's potential; cosh is finite, surfaces
+    are validated to |u| <= 700)."""
+    return min(h, pair.gap / NUMERICS.ladder_gap_cells,
+               NUMERICS.ladder_screening / math.sqrt(math.cosh(surface.isolated_potential)))
 
 
 def ladder_start(pair: PlatePair, surface) -> tuple[float, float]:
-    """(h, fine): the coarsest spacing of `compute_force`'s ladder (sixteen cells along the
-    plate, at most 1/4) and its cells across the gap and at the plate ends (an eighth of
-    the gap, and at most twice the screening length at the surface)."""
-    from .force import default_start_spacing
+    """(h, fine): the coarsest spacing of `compute_force`'s ladder
+    (`pbgrid.refine.default_start_spacing`) and its cells across the gap and at the
+    plate ends (`_ladder_fine`)."""
+    from .refine import default_start_spacing
 
     h = default_start_spacing(pair)
-    return h, min(h, pair.gap / 8.0, _surface_fine(surface))
+    return h, _ladder_fine(pair, surface, h)
 
 
 def solve_estimate(pair: PlatePair, surface, spacing: float | None = None,
@@ -137,27 +141,30 @@ def solve_estimate(pair: PlatePair, surface, spacing: float | None = None,
 
 
 def _ladder_at(pair, surface, h, fine, margin) -> Estimate:
-    nx, ny = count_lines(pair, h / 8.0, margin, fine / 8.0, isinstance(surface, ConstantCharge))
+    last = 2.0 ** (NUMERICS.ladder_grids - 1)
+    nx, ny = count_lines(pair, h / last, margin, fine / last,
+                         isinstance(surface, ConstantCharge))
     nodes = nx * ny
     return Estimate(nodes=nodes, bytes=nodes * BYTES_PER_NODE,
-                    what=f"compute_force's first ladder (spacing {h:g} .. {h / 8:g})")
+                    what=f"compute_force's first ladder (spacing {h:g} .. {h / last:g})")
 
 
 def ladder_plan(pair: PlatePair, surface, spacing: float | None = None,
                 max_unknowns: float = DEFAULT_MAX_UNKNOWNS, margin: float | None = None):
     """(h, fine, Estimate): where `compute_force` starts its ladder.
 
-    The first four grids (h .. h/8) are solved whatever the accuracy; if they exceed
-    ``max_unknowns`` the start is made coarser (h and its fine cells doubled) up to half
-    of `pbgrid.grid.coarsest_spacing_limit`. The Estimate is of the finest of the four
-    at the chosen start, or at the coarsest allowed one when none fits.
+    The first `Numerics.ladder_grids` grids (h .. h/8) are solved whatever the
+    accuracy; if they exceed ``max_unknowns`` the start is made coarser (h and its fine
+    cells doubled) up to half of `pbgrid.grid.coarsest_spacing_limit`. The Estimate is
+    of the finest of them at the chosen start, or at the coarsest allowed one when none
+    fits.
     """
     from .grid import coarsest_spacing_limit
 
     h, fine = ladder_start(pair, surface)
     if spacing is not None:
         h = spacing
-        fine = min(h, pair.gap / 8.0, _surface_fine(surface))
+        fine = _ladder_fine(pair, surface, h)
     hmax = coarsest_spacing_limit(pair) / 2.0
     est = _ladder_at(pair, surface, h, fine, margin)
     while est.nodes > max_unknowns and 2.0 * h <= hmax:
@@ -284,6 +291,24 @@ def check_budget(pair: PlatePair, surface, spacing: float | None = None,
     if est.nodes <= max_unknowns:
         return est
     raise BudgetError(refusal(estimate, inputs, est, max_unknowns, remedy))
+
+
+def check_ladder(pair: PlatePair, surface, spacing: float | None = None,
+                 max_unknowns: int = DEFAULT_MAX_UNKNOWNS,
+                 margin: float | None = None) -> Estimate:
+    """Refuse, before any grid is built, a `compute_force` ladder that cannot fit.
+
+    The ladder starts at ``spacing`` (default `pbgrid.refine.default_start_spacing`) and
+    is made coarser while its first grids exceed ``max_unknowns`` (`ladder_plan`); if
+    even the coarsest start does not fit, `BudgetError` names the input that makes the
+    grid big. Returns the `Estimate` of the first ladder's finest grid.
+    """
+    est = ladder_plan(pair, surface, spacing, max_unknowns, margin)[2]
+    if est.nodes <= max_unknowns:
+        return est
+    raise BudgetError(refusal(
+        lambda pair, surface, spacing: ladder_estimate(pair, surface, margin, max_unknowns),
+        {"pair": pair, "surface": surface, "spacing": None}, est, max_unknowns))
 
 
 def refusal(estimate, inputs: dict, est: Estimate, max_unknowns: int,

@@ -365,10 +365,10 @@ class _Inputs:
             # The stated ranges hold for a single --spacing solve too (exit 2, not a
             # number its grid cannot support); a gap beyond the far-field cut-off has
             # force 0 whatever the potential.
-            from .farfield import ZERO_GAP
             from .ranges import check_ranges
+            from .settings import NUMERICS
 
-            if self.pair.gap < ZERO_GAP:
+            if self.pair.gap < NUMERICS.zero_gap:
                 check_ranges(self.pair, self.surface, remedy=None)
 
     @contextlib.contextmanager
@@ -450,10 +450,11 @@ def _table(inputs: _Inputs, force, record: dict) -> str:
         rows.append(("electrolyte", f"{el.concentration:g} mol/L, z = {el.valence}, "
                                     f"{el.temperature:g} K, eps_r = {el.relative_permittivity:g}"))
         rows.append(("Debye length", _si(el.debye_length, "m")))
-    from .farfield import ZERO_GAP, switch_gap
+    from .farfield import switch_gap
+    from .settings import NUMERICS
 
-    if inputs.spacing is None and pair.gap >= ZERO_GAP:
-        rows.append(("grid", f"none: from gap {ZERO_GAP:g} on the force is below the "
+    if inputs.spacing is None and pair.gap >= NUMERICS.zero_gap:
+        rows.append(("grid", f"none: from gap {NUMERICS.zero_gap:g} on the force is below the "
                              "smallest float"))
     elif inputs.spacing is None and pair.gap >= switch_gap(surface, inputs.accuracy):
         rows.append(("grid", f"far-field asymptote to accuracy {inputs.accuracy:g}: one "

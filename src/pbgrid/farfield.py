@@ -22,7 +22,7 @@ so one solve of the isolated plate gives its mid-plane traction at every larger 
 every angle: rotate the mid-plane into the plate's frame and sum the kernel. Fields
 whose sources lie outside C (the mirror image of the solve's own symmetry plane, the
 correction from its outer boundary) contribute nothing to this integral, so the
-isolated plate is solved as an ordinary pair at a moderate gap (`ISOLATION_GAP`) on the
+isolated plate is solved as an ordinary pair at a moderate gap (`isolated_plate`) on the
 usual box. C is the curve at distance `contour_distance` from the plate, where phi is
 small enough that the linearisation beyond it costs a relative (4/3) (t exp(-c))^2 of
 the force (t = tanh(u0/4); the 1D Gouy-Chapman tail), and the grid values are
@@ -45,31 +45,18 @@ from scipy.optimize import brentq, minimize_scalar
 
 from . import _validate as V
 from .geometry import ConstantCharge, PlatePair
+from .settings import NUMERICS
 
 __all__ = ["superposition_error", "switch_gap", "contour_distance", "IsolatedPlate",
            "isolated_plate", "isolated_estimate", "far_force"]
 
-# Relative error of the superposition force against the exact 1D pressure: to leading
-# order (2 + t^2 (4 D - 10)) exp(-D), t = tanh(u0/4) (fitted to the gallery's exact
-# pressures, within 3 % at D 10-30 for u0 0.5-700). The 2 is each plate's reflection of
-# the other's field (exact in the linear limit: u0 / cosh(D/2) against 2 u0 exp(-D/2));
-# the t^2 terms are the nonlinearity across the gap, whose D exp(-D) part is secular.
-# (2 + 4 t^2 D) exp(-D) bounds it at every gap from 3 on, for constant potential
-# (u0 0.5-700) and constant charge (s 0.1-1000; u0 = 2 asinh(s/2)).
-SUPERPOSITION_REFLECTION = 2.0
-SUPERPOSITION_SECULAR = 4.0
-# How far below the requested accuracy each approximation's own error is kept.
-SAFETY = 10.0
-# Smallest distance of the contour from the plate, and the gap beyond the contour that
-# the mid-plane must keep (the kernel varies on the Debye length; one is plenty).
-MIN_CONTOUR = 4.0
-CONTOUR_CLEARANCE = 1.0
-# Beyond this gap the force is below the smallest float64 (5e-324) for any plate the
-# budget allows: exp(-800) = 3.6e-348, and the prefactor is far below 1e20.
-ZERO_GAP = 800.0
-# Mid-plane points farther than this beyond the nearest distance carry exp(-2 * TAIL) of
-# the peak traction.
-TAIL = 12.0
+# The constants (`Numerics.far_*`, `Numerics.zero_gap`) are in `pbgrid.settings`. The
+# superposition's relative error against the exact 1D pressure is, to leading order,
+# (2 + t^2 (4 D - 10)) exp(-D), t = tanh(u0/4) (fitted to the gallery's exact pressures,
+# within 3 % at D 10-30 for u0 0.5-700): the 2 is each plate's reflection of the other's
+# field (exact in the linear limit: u0 / cosh(D/2) against 2 u0 exp(-D/2)), the t^2 terms
+# the nonlinearity across the gap, whose D exp(-D) part is secular;
+# (far_reflection + far_secular t^2 D) exp(-D) bounds it at every gap from 3 on.
 _GAUSS = np.polynomial.legendre.leggauss(8)
 
 
@@ -80,34 +67,36 @@ def _tanh2(surface) -> float:
 def superposition_error(gap: float, surface) -> float:
     """Bound on the relative error of the superposition force at this gap:
     (2 + 4 tanh^2(u/4) gap) exp(-gap), u the isolated plate's surface potential."""
-    return (SUPERPOSITION_REFLECTION + SUPERPOSITION_SECULAR * _tanh2(surface) * gap) \
-        * math.exp(-gap)
+    return ((NUMERICS.far_reflection + NUMERICS.far_secular * _tanh2(surface) * gap)
+            * math.exp(-gap))
 
 
 def contour_distance(surface, accuracy: float) -> float:
     """Distance of the contour C from the plate: the linearisation beyond it costs a
-    relative (4/3) (t exp(-c))^2 of the force, kept `SAFETY` times below ``accuracy``."""
+    relative (4/3) (t exp(-c))^2 of the force, kept `Numerics.far_safety` times below
+    ``accuracy``."""
     t2 = _tanh2(surface)
     if t2 == 0.0:
-        return MIN_CONTOUR
-    return max(MIN_CONTOUR, 0.5 * math.log(4.0 / 3.0 * t2 * SAFETY / accuracy))
+        return NUMERICS.far_min_contour
+    return max(NUMERICS.far_min_contour,
+               0.5 * math.log(4.0 / 3.0 * t2 * NUMERICS.far_safety / accuracy))
 
 
 def switch_gap(surface, accuracy: float) -> float:
     """Smallest gap at which `far_force` is accurate to ``accuracy``: the superposition
-    error `SAFETY` times below it, and the mid-plane clear of the contour."""
-    # The gap at which superposition_error = accuracy / SAFETY (a fixed point of
-    # D = log((2 + 4 t^2 D) SAFETY / accuracy), reached in a few steps).
+    error `Numerics.far_safety` times below it, and the mid-plane clear of the contour."""
+    # The gap at which superposition_error = accuracy / far_safety (a fixed point of
+    # D = log((2 + 4 t^2 D) far_safety / accuracy), reached in a few steps).
     superposition = 0.0
     for _ in range(50):
         previous = superposition
-        superposition = math.log(max(1.0, (SUPERPOSITION_REFLECTION + SUPERPOSITION_SECULAR
+        superposition = math.log(max(1.0, (NUMERICS.far_reflection + NUMERICS.far_secular
                                            * _tanh2(surface) * superposition)
-                                     * SAFETY / accuracy))
+                                     * NUMERICS.far_safety / accuracy))
         if abs(superposition - previous) < 1e-9:
             break
     return max(superposition,
-               2.0 * (contour_distance(surface, accuracy) + CONTOUR_CLEARANCE))
+               2.0 * (contour_distance(surface, accuracy) + NUMERICS.far_contour_clearance))
 
 
 # --------------------------------------------------------------------------- contour
@@ -234,7 +223,7 @@ def _distance_to_plate(points: np.ndarray, corners: np.ndarray) -> np.ndarray:
 
 def _midplane_nodes(gap, angle, corners):
     """Gauss-Legendre nodes and weights along the mid-plane over the interval where the
-    traction is within exp(-2 TAIL) of its peak."""
+    traction is within exp(-2 `Numerics.far_tail`) of its peak."""
     e, offset = _frame(gap, angle)
 
     def dist(x):
@@ -244,10 +233,11 @@ def _midplane_nodes(gap, angle, corners):
     best = minimize_scalar(dist, bounds=(-span, span), method="bounded",
                            options={"xatol": 1e-10})
     x0, d0 = float(best.x), float(best.fun)
-    reach = d0 + TAIL
+    tail = NUMERICS.far_tail
+    reach = d0 + tail
 
     def edge(direction):
-        step = max(1.0, math.sqrt(2.0 * TAIL * d0))
+        step = max(1.0, math.sqrt(2.0 * tail * d0))
         far = x0 + direction * step
         while dist(far) < reach:
             step *= 2.0
@@ -307,20 +297,18 @@ def _midplane_moments(samples: ContourSamples, x, w, e, offset):
 
 
 # --------------------------------------------------------------------------- the ladder
-# Gap of the pair solved to stand in for an isolated plate, beyond twice the contour
-# distance: the contour must lie above the solve's mid-plane with a cell or two to spare.
-# What the mirror image adds inside the contour is a field regular there, which the
-# representation does not see, and its reflection on the plate is exp(-gap) smaller.
-ISOLATION_CLEARANCE = 1.0
-# The isolated plate's grids are graded at the tips (`make_coordinates(grade_tips=True)`)
+# The isolated plate is solved as a pair whose gap is twice the contour distance plus
+# `Numerics.far_isolation_clearance`: the contour must lie above the solve's mid-plane
+# with a cell or two to spare. What the mirror image adds inside the contour is a field
+# regular there, which the representation does not see, and its reflection on the plate
+# is exp(-gap) smaller. Its grids are graded at the tips (`make_coordinates(neumann=True)`)
 # whatever the surface: for constant potential the far field then converges at second
 # order (L 10, u0 4, h 1/8..1/64: successive changes 5.9e-4, 1.2e-4, 2.8e-5 of 4.0e-2)
 # instead of about 1.5 (2.1e-3, 6.8e-4, 2.3e-4, 8.4e-5), and meets 1e-3 one grid earlier.
-# At least four grids, as compute_force's ladder: the coarsest (h 1/4, tips not yet
-# graded) is outside the asymptotic range, and an estimate from the first three can
-# miss (L 4, u0 7, gap 10.6: 1.7e-3 estimated, 4.7e-3 true; from four: 4.3e-4, 4.0e-4).
-FIRST_GRIDS = 4
-MAX_GRIDS = 8
+# At least `Numerics.far_first_grids` grids, as compute_force's ladder: the coarsest
+# (h 1/4, tips not yet graded) is outside the asymptotic range, and an estimate from the
+# first three can miss (L 4, u0 7, gap 10.6: 1.7e-3 estimated, 4.7e-3 true; from four:
+# 4.3e-4, 4.0e-4).
 
 
 @dataclass
@@ -331,7 +319,7 @@ class IsolatedPlate:
     of each grid, coarsest first, in the plate's frame (origin at its near end).
     """
 
-    pair: PlatePair                 # the pair solved, at ISOLATION gap
+    pair: PlatePair                 # the pair solved in its place (`_isolation_pair`)
     surface: object
     contour: float
     method: str = "fas"
@@ -360,7 +348,7 @@ class IsolatedPlate:
         start = time.perf_counter()
         self.coordinates = (self.coordinates.refined() if self.samples else self.coordinates)
         sol = solve(self.pair, self.surface, spacing=self.coordinates, method=self.method,
-                    rtol=LADDER_RTOL)
+                    rtol=NUMERICS.ladder_rtol)
         self.samples.append(_samples(sol, self.contour))
         self.seconds += time.perf_counter() - start
 
@@ -373,28 +361,24 @@ class IsolatedPlate:
         return dataclasses.replace(self, samples=list(self.samples))
 
 
-# As compute_force: tight, because the extrapolation amplifies algebraic error.
-LADDER_RTOL = 1e-5
-
-
 def isolated_plate(length: float, thickness: float, surface, accuracy: float = 1e-3,
                    method: str = "fas", max_unknowns: int | None = None) -> IsolatedPlate:
     """The isolated plate's contour data on a ladder of grids from
-    `pbgrid.force.default_start_spacing` down: at least `FIRST_GRIDS`, then finer until
+    `pbgrid.refine.default_start_spacing` down: at least `Numerics.far_first_grids`, then finer until
     the far force at the switch gap, parallel and at 90 degrees, meets ``accuracy``.
 
     The ladder depends only on the plate, the surface and the accuracy, so every gap and
     angle evaluated on it (`far_force`) is reproducible whatever was computed before."""
-    from .force import default_start_spacing
     from .grid import make_coordinates
+    from .refine import default_start_spacing
 
     contour = contour_distance(surface, accuracy)
-    pair = PlatePair(length, 2.0 * (contour + ISOLATION_CLEARANCE), 0.0, thickness)
+    pair = _isolation_pair(length, thickness, contour)
     h = default_start_spacing(pair)
     plate = IsolatedPlate(pair=pair, surface=surface, contour=contour, method=method,
                           coordinates=make_coordinates(pair, h, _margin(contour),
-                                                       grade_tips=True))
-    for _ in range(FIRST_GRIDS):
+                                                       neumann=True))
+    for _ in range(NUMERICS.far_first_grids):
         plate.refine()
     gap = switch_gap(surface, accuracy)
     for angle in (0.0, 90.0):
@@ -412,18 +396,19 @@ def _model_error(gap: float, surface, contour: float) -> float:
 def _converge(plate: IsolatedPlate, gap: float, angle: float, accuracy: float,
               max_unknowns: int | None, atol: float = 0.0):
     """Refine ``plate`` until the far force at (gap, angle) meets ``accuracy``, or the
-    budget or `MAX_GRIDS` stops it (then with a warning). Returns the ladder's result:
+    budget or `Numerics.far_max_grids` stops it (then with a warning). Returns the ladder's result:
     (log_scale, total, osmotic, first, estimate), scaled as in `ladder_values`."""
-    from .force import DEFAULT_MAX_UNKNOWNS, extrapolate_second_order as limit
+    from .refine import extrapolate_second_order as limit
 
-    max_unknowns = DEFAULT_MAX_UNKNOWNS if max_unknowns is None else max_unknowns
+    max_unknowns = NUMERICS.max_unknowns if max_unknowns is None else max_unknowns
     model = _model_error(gap, plate.surface, plate.contour)
     charged = isinstance(plate.surface, ConstantCharge)
     while True:
         log_scale, totals, osmotics, firsts = plate.ladder_values(gap, angle)
         hs = [s.spacing for s in plate.samples]
         best = limit(hs, totals)
-        ladder = max(abs(best - limit(hs[:-1], totals[:-1])), 0.02 * abs(totals[-1] - best))
+        ladder = max(abs(best - limit(hs[:-1], totals[:-1])),
+                     NUMERICS.estimate_floor * abs(totals[-1] - best))
         if charged:
             ladder = max(ladder, abs(totals[-1] - totals[-2]))
         estimate = ladder + model * abs(best)
@@ -432,11 +417,12 @@ def _converge(plate: IsolatedPlate, gap: float, angle: float, accuracy: float,
         floor = atol * math.exp(min(700.0, -log_scale)) if atol else 0.0
         if estimate <= max(accuracy * abs(best), floor):
             return result
-        if len(hs) >= MAX_GRIDS or plate.next_nodes > max_unknowns:
+        if len(hs) >= NUMERICS.far_max_grids or plate.next_nodes > max_unknowns:
             warnings.warn(f"far_force: estimated relative error {estimate / abs(best):.2g} "
                           f"exceeds accuracy = {accuracy:g}; the next isolated-plate grid "
                           f"would need {plate.next_nodes:.3g} nodes (max_unknowns = "
-                          f"{max_unknowns}, at most {MAX_GRIDS} grids)", RuntimeWarning,
+                          f"{max_unknowns}, at most {NUMERICS.far_max_grids} grids)",
+                          RuntimeWarning,
                           stacklevel=3)
             return result
         plate.refine()
@@ -445,20 +431,20 @@ def _converge(plate: IsolatedPlate, gap: float, angle: float, accuracy: float,
 def isolated_estimate(pair: PlatePair, surface, accuracy: float = 1e-3):
     """`pbgrid.budget.Estimate` of the finest of the isolated plate's first grids."""
     from .budget import BYTES_PER_NODE, Estimate, count_lines
-    from .force import default_start_spacing
+    from .refine import default_start_spacing
 
     contour = contour_distance(surface, accuracy)
-    iso = PlatePair(pair.length, 2.0 * (contour + ISOLATION_CLEARANCE), 0.0, pair.thickness)
-    h = default_start_spacing(iso) / 2 ** (FIRST_GRIDS - 1)
-    nx, ny = count_lines(iso, h, _margin(contour), grade_tips=True)
+    iso = _isolation_pair(pair.length, pair.thickness, contour)
+    h = default_start_spacing(iso) / 2 ** (NUMERICS.far_first_grids - 1)
+    nx, ny = count_lines(iso, h, _margin(contour), neumann=True)
     return Estimate(nodes=nx * ny, bytes=nx * ny * BYTES_PER_NODE,
                     what=f"the isolated plate's first grids (down to spacing {h:g})")
 
 
 def _check_budget(pair, surface, accuracy, max_unknowns):
-    from .budget import DEFAULT_MAX_UNKNOWNS, BudgetError, refusal
+    from .budget import BudgetError, refusal
 
-    limit = DEFAULT_MAX_UNKNOWNS if max_unknowns is None else max_unknowns
+    limit = NUMERICS.max_unknowns if max_unknowns is None else max_unknowns
     est = isolated_estimate(pair, surface, accuracy)
     if est.nodes > limit:
         raise BudgetError(refusal(
@@ -467,10 +453,14 @@ def _check_budget(pair, surface, accuracy, max_unknowns):
 
 
 def _margin(contour: float) -> float:
-    from .grid import DEFAULT_MARGIN
-
     # The cubic interpolation onto C needs grid lines beyond it inside the box.
-    return max(DEFAULT_MARGIN, contour + 2.0)
+    return max(NUMERICS.margin, contour + 2.0)
+
+
+def _isolation_pair(length: float, thickness: float, contour: float) -> PlatePair:
+    """The pair solved to stand in for an isolated plate (see `isolated_plate`)."""
+    return PlatePair(length, 2.0 * (contour + NUMERICS.far_isolation_clearance), 0.0,
+                     thickness)
 
 
 _CACHE: dict = {}
@@ -490,7 +480,8 @@ def far_force(pair: PlatePair, surface, accuracy: float = 1e-3, method: str = "f
     One isolated-plate ladder per (length, thickness, surface, accuracy) serves every gap
     and angle (`isolated_plate`); with ``cache`` it is kept in memory. A gap or angle that
     needs finer grids gets them on a copy, so a result never depends on what was
-    computed before it. From `ZERO_GAP` on, and for an uncharged plate, the force is 0.
+    computed before it. From `Numerics.zero_gap` on, and for an uncharged plate, the
+    force is 0.
 
     Returns
     -------
@@ -512,14 +503,14 @@ def far_force(pair: PlatePair, surface, accuracy: float = 1e-3, method: str = "f
     accuracy = V.real("accuracy", accuracy, positive=True, high=1.0)
     atol = V.real("atol", atol, nonnegative=True)
     start = time.perf_counter()
-    if pair.gap >= ZERO_GAP or surface.value == 0.0:
+    if pair.gap >= NUMERICS.zero_gap or surface.value == 0.0:
         return Force(total=0.0, osmotic=0.0, maxwell=0.0, x_center=float("nan"), moment=0.0,
                      error_estimate=0.0, seconds=time.perf_counter() - start)
     contour = contour_distance(surface, accuracy)
-    if pair.gap < 2.0 * (contour + CONTOUR_CLEARANCE):
+    least = 2.0 * (contour + NUMERICS.far_contour_clearance)
+    if pair.gap < least:
         raise ValueError(f"gap = {pair.gap:g} is too small for the far-field force at "
-                         f"accuracy {accuracy:g}: it needs gap >= "
-                         f"{2.0 * (contour + CONTOUR_CLEARANCE):g}")
+                         f"accuracy {accuracy:g}: it needs gap >= {least:g}")
     key = (pair.length, pair.thickness, surface, accuracy, method, max_unknowns)
     plate = _CACHE.get(key) if cache else None
     if plate is None:

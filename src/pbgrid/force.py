@@ -19,7 +19,23 @@ import numpy as np
 
 from .solver import Solution
 
-__all__ = ["Force", "ContourForce", "midplane_force", "midplane_traction", "contour_force"]
+__all__ = ["Force", "ContourForce", "midplane_force", "midplane_traction", "contour_force",
+           "osmotic_pressure"]
+
+
+def osmotic_pressure(u):
+    """The excess osmotic pressure 2 (cosh u - 1), evaluated as 4 sinh^2(u/2).
+
+    Both are equal, but the first form cancels: below |u| ~ 1e-8 it rounds to exactly 0,
+    while the pressure is u^2 (plates a few tens of Debye lengths apart have mid-plane
+    potentials far below that, and their force would lose its osmotic part).
+
+    Examples
+    --------
+    >>> float(osmotic_pressure(1e-9))
+    1e-18
+    """
+    return 4.0 * np.sinh(0.5 * np.asarray(u, dtype=float)) ** 2
 
 
 @dataclass(frozen=True)
@@ -64,15 +80,23 @@ class Force:
         return asdict(self)
 
 
+def _check_solution(solution) -> None:
+    if not isinstance(solution, Solution):
+        raise TypeError("solution must be a pbgrid.Solution (from pbgrid.solve), got "
+                        f"{type(solution).__name__}")
+
+
 def midplane_traction(solution: Solution):
     """The mid-plane traction split into its parts, on the grid.
 
-    Returns (x, osmotic, maxwell): osmotic = 2 (cosh u - 1) at the nodes x, and
-    maxwell = (du/dx)^2 from central differences at the same nodes.
+    Returns (x, osmotic, maxwell): osmotic = 2 (cosh u - 1) at the nodes x (as
+    `osmotic_pressure`, without cancellation), and maxwell = (du/dx)^2 from central
+    differences at the same nodes.
     """
+    _check_solution(solution)
     u = solution.u[:, 0]
     x = solution.grid.x
-    osmotic = 2.0 * (np.cosh(u) - 1.0)
+    osmotic = osmotic_pressure(u)
     return x, osmotic, np.gradient(u, x) ** 2
 
 
@@ -93,10 +117,11 @@ def midplane_force(solution: Solution) -> Force:
     >>> round(force.x_center, 6)
     2.0
     """
+    _check_solution(solution)
     u = solution.u[:, 0]
     x = solution.grid.x
     dx = np.diff(x)
-    osm = 2.0 * (np.cosh(u) - 1.0)
+    osm = osmotic_pressure(u)
     w = np.zeros(u.size)
     w[:-1] += 0.5 * dx
     w[1:] += 0.5 * dx
@@ -140,6 +165,7 @@ def contour_force(solution: Solution, rectangle) -> ContourForce:
         fy should equal `midplane_force(solution).total` and fx vanish, both up to the
         discretisation error.
     """
+    _check_solution(solution)
     lev = solution.grid
     x, y = lev.x, lev.y
     try:
@@ -165,7 +191,7 @@ def contour_force(solution: Solution, rectangle) -> ContourForce:
     ux = np.gradient(u, x, axis=0)
     uy = np.gradient(u, y, axis=1)
     uy[:, 0] = 0.0
-    osm = 2.0 * (np.cosh(u) - 1.0)
+    osm = osmotic_pressure(u)
     txx = -osm + ux**2 - uy**2
     tyy = -osm + uy**2 - ux**2
     txy = 2.0 * ux * uy

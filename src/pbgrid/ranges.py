@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-__all__ = ["screening_length", "resolution", "check_bounds", "check_ranges", "RangeError",
+__all__ = ["screening_length", "resolution", "warn_unresolved", "check_bounds", "check_ranges", "RangeError",
            "RESOLUTION_LIMIT", "MAX_POTENTIAL", "MAX_CHARGE", "MIN_LENGTH", "RANGES_TEXT"]
 
 # Cells at the plate up to this many screening lengths count as resolving the layer:
@@ -66,6 +66,24 @@ def resolution(solution) -> float:
     low, high = solution.surface_potential
     u = max(abs(low), abs(high))
     return plate_cell(solution.grid) / screening_length(u)
+
+
+def warn_unresolved(solution) -> None:
+    """A RuntimeWarning when the solution's cells at the plate exceed `RESOLUTION_LIMIT`
+    screening lengths (the force can then be off by tens of per cent)."""
+    import warnings
+
+    ratio = resolution(solution)
+    if ratio <= RESOLUTION_LIMIT:
+        return
+    low, high = solution.surface_potential
+    u = max(abs(low), abs(high))
+    warnings.warn(
+        f"solve: the cells next to the plate are {ratio:.3g} screening lengths "
+        f"({plate_cell(solution.grid):.3g} against {screening_length(u):.3g} at surface "
+        f"potential {u:.3g}): the layer is not resolved and the force can be off by tens "
+        "of per cent; use compute_force, or a spacing below "
+        f"{RESOLUTION_LIMIT / ratio * solution.spacing:.2g}", RuntimeWarning, stacklevel=3)
 
 
 def check_bounds(surface, u: np.ndarray, level) -> None:

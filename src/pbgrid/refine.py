@@ -18,6 +18,7 @@ from . import _validate as V
 from .force import Force, midplane_force
 from .geometry import ConstantCharge, PlatePair
 from .grid import coarsest_spacing_limit
+from .regimes import before_ladder
 from .settings import NUMERICS
 from .solver import check_inputs, ladder_coordinates, solve, solve_ladder
 
@@ -131,7 +132,8 @@ class _Ladder:
 def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None = None,
                   method: str = "fas", max_unknowns: int = NUMERICS.max_unknowns,
                   rtol: float = NUMERICS.ladder_rtol, margin: float | None = None,
-                  atol: float = 0.0) -> Force:
+                  atol: float = 0.0, far_field: bool = True,
+                  check_ranges: bool = True) -> Force:
     """Solve on a ladder of grids and return the extrapolated force with its error.
 
     Solves on grids h0, h0/2, h0/4, h0/8 (one nested multigrid solve; each grid bisects
@@ -164,6 +166,21 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
     atol : float
         Absolute floor of the target, in n0 kT lambda_D: the ladder stops once the
         estimate is below ``max(accuracy * |total|, atol)`` (default 0: relative only).
+    far_field : bool
+        From `pbgrid.farfield.switch_gap` on (about 12 Debye lengths at the default
+        accuracy) the force comes from `pbgrid.farfield.far_force`, the superposed fields
+        of isolated plates, instead of a grid spanning the gap; False always solves the
+        pair (as does a given ``spacing`` or ``margin``).
+    check_ranges : bool
+        Refuse (`pbgrid.ranges.RangeError`) inputs outside the ranges in which the
+        accuracy is reached within the default budget (`pbgrid.ranges.RANGES_TEXT`);
+        False tries anyway (the budget and the solver's own checks still apply).
+
+    Raises
+    ------
+    pbgrid.ranges.RangeError, pbgrid.budget.BudgetError
+        Before any grid is built: an input outside the ranges, or a ladder whose coarsest
+        start exceeds ``max_unknowns`` (one line naming the input; both are ValueErrors).
 
     Returns
     -------
@@ -186,6 +203,10 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
                   hint="an absolute force in n0 kT lambda_D per unit depth")
     h = default_start_spacing(pair) if spacing is None else V.real("spacing", spacing,
                                                                       positive=True)
+    quick = before_ladder(pair, surface, accuracy, spacing, margin, method, max_unknowns, atol,
+                          far_field, check_ranges)
+    if quick is not None:
+        return quick
     margin = NUMERICS.margin if margin is None else margin
     start = time.perf_counter()
     charged = isinstance(surface, ConstantCharge)
@@ -218,6 +239,7 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
     x_center = ladder.limit(ladder.spacings, ladder.firsts) / total if total else float("nan")
     xg = pair.centroid[0]
     return Force(total=total, osmotic=osmotic, maxwell=total - osmotic, x_center=x_center,
-                 moment=(x_center - xg) * total, error_estimate=float(estimate),
+                 moment=(x_center - xg) * total if total else 0.0,
+                 error_estimate=float(estimate),
                  spacing=ladder.spacings[-1], unknowns=sol.unknowns,
                  seconds=time.perf_counter() - start)

@@ -20,7 +20,7 @@ __all__ = ["Numerics", "NUMERICS"]
 class Numerics:
     """Constants of the grids, the solver and the force ladder (dimensionless units)."""
 
-    version: str = "1"
+    version: str = "2"
 
     # --- grid lines (`pbgrid.grid.coordinates`) ---------------------------------------
     margin: float = 7.0
@@ -131,6 +131,34 @@ class Numerics:
     thickness_cells: int = 4
     """`pbgrid.solver.default_spacing`: solve_cells cells along the plate (at most 1 /
     solve_cells), thickness_cells across a thick plate."""
+
+    # --- weak overlap (`pbgrid.farfield`) --------------------------------------------
+    far_reflection: float = 2.0
+    far_secular: float = 4.0
+    """The superposition force's relative error against the exact 1D pressure is bounded
+    by (far_reflection + far_secular tanh^2(u/4) gap) exp(-gap) at every gap from 3 on
+    (constant potential u0 0.5-700, constant charge s 0.1-1000): far_reflection is each
+    plate's reflection of the other's field, the tanh^2 term the nonlinearity across
+    the gap."""
+    far_safety: float = 10.0
+    """How far below the requested accuracy each far-field approximation's own error
+    is kept; it sets the switch gap (`pbgrid.farfield.switch_gap`)."""
+    far_min_contour: float = 4.0
+    far_contour_clearance: float = 1.0
+    far_isolation_clearance: float = 1.0
+    """The contour around the isolated plate lies at least far_min_contour Debye lengths
+    out; the mid-plane keeps far_contour_clearance beyond it, and the isolated plate is
+    solved as a pair whose mid-plane is far_isolation_clearance beyond the contour."""
+    far_first_grids: int = 4
+    far_max_grids: int = 8
+    """Grids of the isolated plate's ladder: at least far_first_grids (an estimate from
+    three missed a 4.7e-3 error at accuracy 1e-2), at most far_max_grids."""
+    far_tail: float = 12.0
+    """The mid-plane is integrated out to far_tail Debye lengths beyond its nearest
+    distance from the plate (exp(-2 far_tail) of the peak traction)."""
+    zero_gap: float = 800.0
+    """From this gap on the force is below the smallest float64 for any plate the budget
+    allows (exp(-800) = 3.6e-348) and is 0 without a solve."""
 
     def as_dict(self) -> dict:
         """The record as plain JSON-serialisable values."""

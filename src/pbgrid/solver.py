@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -16,7 +17,8 @@ import numpy as np
 import xarray as xr
 
 from . import _validate as V
-from .geometry import ConstantCharge, ConstantPotential, PlatePair, Surface
+from . import budget, ranges
+from .geometry import ConstantCharge, PlatePair, Surface
 from .grid import Coordinates, Level, build_levels, coarsest_spacing_limit, make_coordinates
 from .multigrid import solve_fas
 from .settings import NUMERICS
@@ -161,12 +163,9 @@ def ladder_coordinates(pair: PlatePair, surface: Surface, spacing: float, count:
 
 
 def check_inputs(pair, surface) -> None:
-    """TypeError unless ``pair`` is a `PlatePair` and ``surface`` a surface condition."""
-    if not isinstance(pair, PlatePair):
-        raise TypeError(f"pair must be a pbgrid.PlatePair, got {type(pair).__name__}")
-    if not isinstance(surface, (ConstantPotential, ConstantCharge)):
-        raise TypeError("surface must be pbgrid.ConstantPotential(u0) or "
-                        f"pbgrid.ConstantCharge(s), got {type(surface).__name__}")
+    """TypeError unless ``pair`` is a `PlatePair` and ``surface`` a surface condition
+    (with a hint when the two look swapped or the surface is a bare number)."""
+    V.pair_and_surface(pair, surface)
 
 
 def _check_options(pair, surface, spacing, method, rtol, atol, maxiter, margin):
@@ -187,15 +186,14 @@ def _check_options(pair, surface, spacing, method, rtol, atol, maxiter, margin):
                     hint="the distance from the plates to the outer boundary in Debye lengths")
     if maxiter is not None:
         maxiter = V.integer("maxiter", maxiter, low=1)
-    xmin, xmax, _, ymax = pair.bounds
     if isinstance(spacing, Coordinates):
-        nodes, h = spacing.nodes, spacing.h
+        if spacing.nodes > MAX_NODES:
+            raise budget.BudgetError(f"the grid has {spacing.nodes:.3g} nodes, more than the "
+                                     f"{MAX_NODES:.3g} a solve allows")
     else:
-        h = spacing
-        nodes = ((xmax - xmin + 2 * margin + 2) / h) * ((ymax + margin + 1) / h)
-    if nodes > MAX_NODES:
-        raise ValueError(f"spacing = {h:g} needs about {nodes:.3g} grid nodes, more than "
-                         f"the {MAX_NODES:.0e} allowed; use a larger spacing")
+        # Counted from the geometry before any line is built (pbgrid.budget).
+        budget.check_budget(pair, surface, spacing, MAX_NODES, margin,
+                            remedy=f"a single solve allows at most {MAX_NODES:.3g} nodes")
     return spacing, margin, maxiter
 
 
@@ -255,19 +253,28 @@ def solve(pair: PlatePair, surface: Surface, spacing: float | None = None, metho
     spacing, margin, maxiter = _check_options(pair, surface, spacing, method, rtol, atol,
                                               maxiter, margin)
     start = time.perf_counter()
-    if not isinstance(spacing, Coordinates):
+    given = isinstance(spacing, Coordinates)
+    if not given:
         spacing = coordinates(pair, surface, spacing, margin)
     levels = _levels(pair, surface, spacing, margin)
     u, history, iterations, tau = solve_levels(levels, method=method, rtol=rtol, atol=atol,
                                                maxiter=maxiter, presmooth=presmooth,
                                                postsmooth=postsmooth, callback=callback)
-    return _solution(pair, surface, levels, method, u, history, iterations, tau,
-                     time.perf_counter() - start)
+    solution = _solution(pair, surface, levels, method, u, history, iterations, tau,
+                         time.perf_counter() - start)
+    if not given:
+        # A grid chosen by its spacing alone: say so when its cells at the plate do not
+        # resolve the screening layer (compute_force's grids do, and extrapolate).
+        ranges.warn_unresolved(solution)
+    return solution
 
 
 def _solution(pair, surface, levels, method, u, history, iterations, tau, seconds):
-    """The `Solution` of the finest of ``levels``, its plate nodes filled in."""
+    """The `Solution` of the finest of ``levels``, its plate nodes filled in; a
+    `ConvergenceError` if ``u`` leaves the maximum principle's bounds
+    (`pbgrid.ranges.check_bounds`)."""
     fine = levels[0]
+    ranges.check_bounds(surface, u, fine)
     _fill_plate(fine, u)
     potential = xr.DataArray(
         u, coords={"x": fine.x, "y": fine.y}, dims=("x", "y"), name="potential",

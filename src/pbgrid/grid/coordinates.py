@@ -18,7 +18,8 @@ import numpy as np
 from ..geometry import PlatePair
 from ..settings import NUMERICS
 
-__all__ = ["Coordinates", "make_coordinates", "coarsest_spacing_limit", "corner_graded"]
+__all__ = ["Coordinates", "LineFoci", "make_coordinates", "line_foci", "coarsest_spacing_limit",
+           "corner_graded"]
 
 
 @dataclass(frozen=True)
@@ -184,6 +185,57 @@ def _padded(lines, at_least, both_ends):
     return np.concatenate([lines, lines[-1] + step * np.arange(1, extra + 1)])
 
 
+@dataclass(frozen=True)
+class LineFoci:
+    """Where `make_coordinates` puts fine cells, for nominal spacing ``h``.
+
+    ``bx``, ``by`` must be grid lines (the plate's corners, and the mid-plane); each focus
+    (lo, hi, cell, rate) in ``foci_x``, ``foci_y`` asks for cells ``cell`` on [lo, hi],
+    growing by rate * h per Debye length away from it (`_spacing`), within the plate's
+    ``extent_x``, ``extent_y``. ``graded`` is True for corner-graded grids. Shared with
+    `pbgrid.budget`, which counts the lines without building them.
+    """
+
+    h: float
+    fine: float
+    corner_fine: float
+    graded: bool
+    bx: list
+    by: list
+    foci_x: list
+    foci_y: list
+    extent_x: tuple
+    extent_y: tuple
+
+
+def line_foci(pair: PlatePair, spacing: float, fine: float | None = None,
+              corner_fine: float | None = None, neumann: bool = False) -> LineFoci:
+    """The cell sizes and foci of `make_coordinates` (same arguments)."""
+    h = float(spacing)
+    fine = h * min(1.0, 2.0 * pair.gap) if fine is None else min(h, float(fine))
+    graded = corner_fine is None and corner_graded(pair, neumann)
+    if graded:
+        corner_fine = fine * min(1.0, h / NUMERICS.corner_length)
+    elif corner_fine is None:
+        corner_fine = fine
+    corner_fine = min(fine, float(corner_fine))
+    corners = pair.corners
+    half = 0.5 * corner_fine
+    bx = _breaks(corners[:, 0], half)
+    # The mid-plane and the near end's height always; higher corners if not too close.
+    by = [0.0] + _breaks(corners[:, 1], half)
+    grading = NUMERICS.grading
+    rate = NUMERICS.corner_grading if corner_fine < fine else grading
+    ends_x = [(v, v, fine, grading) for v in corners[:, 0]]
+    ends_y = [(v, v, fine, grading) for v in corners[:, 1]]
+    foci_x = ends_x + [(v, v, corner_fine, rate) for v in corners[:, 0]]
+    foci_y = ([(0.0, pair.gap / 2.0, fine, grading)] + ends_y
+              + [(v, v, corner_fine, rate) for v in corners[:, 1]])
+    return LineFoci(h=h, fine=fine, corner_fine=corner_fine, graded=graded, bx=bx, by=by,
+                    foci_x=foci_x, foci_y=foci_y, extent_x=(bx[0], bx[-1]),
+                    extent_y=(0.0, by[-1]))
+
+
 def make_coordinates(pair: PlatePair, spacing: float, margin: float = NUMERICS.margin,
                      fine: float | None = None, far_factor: float = NUMERICS.far_factor,
                      corner_fine: float | None = None, neumann: bool = False) -> Coordinates:
@@ -215,30 +267,13 @@ def make_coordinates(pair: PlatePair, spacing: float, margin: float = NUMERICS.m
     >>> c.nested, c.coarsenings, bool(abs(c.y - 0.5).min() == 0.0)
     (True, 3, True)
     """
-    h = float(spacing)
-    fine = h * min(1.0, 2.0 * pair.gap) if fine is None else min(h, float(fine))
-    graded = corner_fine is None and corner_graded(pair, neumann)
-    if graded:
-        corner_fine = fine * min(1.0, h / NUMERICS.corner_length)
-    elif corner_fine is None:
-        corner_fine = fine
-    corner_fine = min(fine, float(corner_fine))
+    foci = line_foci(pair, spacing, fine, corner_fine, neumann)
+    h, fine, graded = foci.h, foci.fine, foci.graded
     hmax = coarsest_spacing_limit(pair)
     # Aligned pieces may have cells a little larger than h, hence 1.25.
     k = max(0, int(math.floor(math.log2(1.25 * hmax / h))))
-    corners = pair.corners
-    half = 0.5 * corner_fine
-    bx = _breaks(corners[:, 0], half)
-    # The mid-plane and the near end's height always; higher corners if not too close.
-    by = [0.0] + _breaks(corners[:, 1], half)
-    grading = NUMERICS.grading
-    rate = NUMERICS.corner_grading if corner_fine < fine else grading
-    ends_x = [(v, v, fine, grading) for v in corners[:, 0]]
-    ends_y = [(v, v, fine, grading) for v in corners[:, 1]]
-    foci_x = ends_x + [(v, v, corner_fine, rate) for v in corners[:, 0]]
-    foci_y = ([(0.0, pair.gap / 2.0, fine, grading)] + ends_y
-              + [(v, v, corner_fine, rate) for v in corners[:, 1]])
-    extent_x, extent_y = (bx[0], bx[-1]), (0.0, by[-1])
+    bx, by, foci_x, foci_y = foci.bx, foci.by, foci.foci_x, foci.foci_y
+    extent_x, extent_y = foci.extent_x, foci.extent_y
     inner_x = _lines(bx, h, foci_x, extent_x, far_factor)
     inner_y = _lines(by, h, foci_y, extent_y, far_factor)
     block = 2 ** k
