@@ -15,6 +15,7 @@ from pbgrid import farfield as FF
 from pbgrid import gallery
 from pbgrid._kernels import _reference as R
 from pbgrid._kernels.farfield import midplane_field
+from pbgrid.settings import NUMERICS
 
 
 def source_field(src, q):
@@ -117,8 +118,8 @@ def test_switch_gap_grows_with_the_accuracy_asked():
     gaps = [FF.switch_gap(u, a) for a in (1e-2, 1e-3, 1e-4, 1e-6)]
     assert gaps == sorted(gaps) and 11.0 < gaps[1] < 13.0
     for a, gap in zip((1e-2, 1e-3, 1e-4, 1e-6), gaps):
-        assert FF.superposition_error(gap, u) <= a / FF.SAFETY * (1 + 1e-9)
-        assert gap >= 2 * (FF.contour_distance(u, a) + FF.CONTOUR_CLEARANCE)
+        assert FF.superposition_error(gap, u) <= a / NUMERICS.far_safety * (1 + 1e-9)
+        assert gap >= 2 * (FF.contour_distance(u, a) + NUMERICS.far_contour_clearance)
 
 
 def test_far_apart_is_zero_at_once():

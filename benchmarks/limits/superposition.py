@@ -23,7 +23,7 @@ import numpy as np
 
 import pbgrid
 from pbgrid import farfield as FF
-from pbgrid.force import extrapolate_second_order
+from pbgrid.refine import extrapolate_second_order
 from pbgrid.grid import make_coordinates
 from pbgrid.solver import solve
 

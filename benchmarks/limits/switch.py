@@ -16,6 +16,7 @@ import warnings
 
 import pbgrid
 from pbgrid import farfield as FF
+from pbgrid.settings import NUMERICS
 
 CONFIGS = [  # length, angle, thickness, surface
     (10.0, 0.0, 0.0, ("u", 4.0)),
@@ -37,7 +38,7 @@ def surface_of(spec):
 
 
 def full(pair, surface, accuracy):
-    from pbgrid.force import compute_force
+    from pbgrid.refine import compute_force
     kwargs = {"far_field": False} if "far_field" in compute_force.__code__.co_varnames else {}
     return compute_force(pair, surface, accuracy=accuracy, **kwargs)
 
@@ -62,7 +63,7 @@ def main():
                 row["full"] = [f.total, f.error_estimate, f.x_center, f.unknowns,
                                round(time.perf_counter() - start, 2)]
                 for acc in args.far_accuracy:
-                    if gap < 2 * (FF.contour_distance(surface, acc) + FF.CONTOUR_CLEARANCE):
+                    if gap < 2 * (FF.contour_distance(surface, acc) + NUMERICS.far_contour_clearance):
                         continue
                     start = time.perf_counter()
                     g = FF.far_force(pair, surface, accuracy=acc)
