@@ -190,9 +190,12 @@ def test_lengths_must_not_be_negative(value):
     el = Electrolyte(1e-3)
     with pytest.raises(ValueError, match="is negative; lengths must be >= 0"):
         el.to_length(value)
-    if not isinstance(value, str):
-        with pytest.raises(ValueError, match="is negative"):
-            el.from_length(value)
+
+
+def test_from_length_converts_positions_of_either_sign():
+    # Lines of action and contact points (pbgrid.dem) are positions, not sizes.
+    el = Electrolyte(1e-3)
+    assert el.from_length(-2.0) == pytest.approx(-2.0 * el.debye_length, rel=1e-15)
 
 
 @pytest.mark.parametrize("value", [None, object(), {"a": 1}])

@@ -161,7 +161,9 @@ class Electrolyte:
                        1.0 / self.debye_length)
 
     def from_length(self, dimensionless: ArrayLike) -> float | np.ndarray:
-        """Debye lengths to metres; >= 0.
+        """Debye lengths to metres (any sign: positions such as a line of action or a
+        contact point are converted too; `to_length` takes the inputs and refuses
+        negative ones).
 
         Examples
         --------
@@ -169,8 +171,7 @@ class Electrolyte:
         >>> round(e.from_length(1.0) * 1e9, 3)
         0.962
         """
-        return _scaled(_si_value(dimensionless, "length", "length", nonnegative=True),
-                       self.debye_length)
+        return _scaled(dimensionless, self.debye_length)
 
     def to_potential(self, volts: ArrayLike | str) -> float | np.ndarray:
         """Volts (or a string with a unit, e.g. "25mV") to u = z e psi / kT.
