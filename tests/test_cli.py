@@ -245,29 +245,32 @@ def test_help_exits_0(capsys):
     assert code == 0 and "--concentration" in out
 
 
-def test_bench_missing_script(capsys, monkeypatch, tmp_path):
-    monkeypatch.setattr(cli, "_bench_script", lambda: tmp_path / "bench_solver.py")
-    code, out, err = run(capsys, "bench")
-    assert code == 2 and err.count("\n") == 1 and "source tree" in err
+def test_bench_writes_into_the_current_directory_without_the_source_tree(
+        capsys, monkeypatch, tmp_path):
+    # pbgrid.bench ships with the package: nothing from the source tree's benchmarks/.
+    from pbgrid import bench
+
+    monkeypatch.setattr(bench, "QUICK_SPACINGS", (0.25,))
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, "bench", "--quick")
+    assert code == 0 and err == ""
+    record = json.loads((tmp_path / "bench_solver.json").read_text())
+    [row] = record["rows"]
+    assert row["spacing"] == 0.25 and row["unknowns"] > 0 and record["quick"] is True
+    assert row["fas_seconds"] > 0 and row["sor_seconds"] > 0 and row["newton_seconds"] > 0
+    assert "newton/fas" in out
 
 
-@pytest.mark.parametrize("status", [0, 3])
-def test_bench_runs_script_with_same_python(capfd, monkeypatch, tmp_path, status):
-    script = tmp_path / "bench_solver.py"
-    script.write_text("import sys\nprint('ARGS', sys.executable, sys.argv[1:])\n"
-                      f"sys.exit({status})\n")
-    monkeypatch.setattr(cli, "_bench_script", lambda: script)
-    code = main(["bench", "--quick"])
-    out, err = capfd.readouterr()
-    assert f"ARGS {sys.executable} ['--quick']" in out
-    assert code == (0 if status == 0 else 1)
-    if status:
-        assert "status 3" in err
+def test_bench_writes_where_it_is_told(capsys, monkeypatch, tmp_path):
+    from pbgrid import bench
 
-
-def test_bench_script_location():
-    assert cli._bench_script() == Path(cli.__file__).resolve().parents[2] / "benchmarks" / \
-        "bench_solver.py"
+    monkeypatch.setattr(bench, "QUICK_SPACINGS", (0.25,))
+    target = tmp_path / "results"
+    target.mkdir()
+    code, _, _ = run(capsys, "bench", "--quick", "--out", str(target))
+    assert code == 0 and (target / "bench_solver.json").is_file()
+    code, _, err = run(capsys, "bench", "--out", str(tmp_path / "missing"))
+    assert code == 2 and err.count("\n") == 1 and "not an existing directory" in err
 
 
 def test_python_dash_m(capsys, monkeypatch):

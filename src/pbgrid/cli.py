@@ -20,7 +20,6 @@ import json
 import math
 import os
 import re
-import subprocess
 import sys
 import warnings
 from importlib.metadata import PackageNotFoundError, version as _version
@@ -138,9 +137,17 @@ def _build_parser() -> argparse.ArgumentParser:
     force.set_defaults(run=_run_force)
 
     bench = commands.add_parser(
-        "bench", allow_abbrev=False, help="run the solver benchmarks (source tree only)",
-        description="Run benchmarks/bench_solver.py of the source tree with this Python.")
-    bench.add_argument("--quick", action="store_true", help="small sizes only (< 1 minute)")
+        "bench", allow_abbrev=False, help="time the solvers (FAS, SOR, Newton) on a few grids",
+        description="Time pbgrid.solve with FAS and SOR and Newton + SuperLU on the parallel "
+                    "pair L 10, D 1, u0 4 (pbgrid.bench; the source tree's "
+                    "benchmarks/bench_solver.py is the full benchmark) and write "
+                    "bench_solver.json into --out.")
+    bench.add_argument("--quick", action="store_true",
+                       help="spacings 1/8 and 1/16 only (about 20 s on two busy cores; "
+                            "without: about a minute)")
+    bench.add_argument("--out", metavar="DIR", default=".",
+                       help="existing directory for bench_solver.json (default: the "
+                            "current directory)")
     bench.set_defaults(run=_run_bench)
 
     from .table.cli import add_table_commands
@@ -603,19 +610,13 @@ def _report_warnings(caught) -> None:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
 
-def _bench_script() -> Path:
-    return Path(__file__).resolve().parents[2] / "benchmarks" / "bench_solver.py"
-
-
 def _run_bench(args) -> int:
-    script = _bench_script()
-    if not script.is_file():
-        raise UsageError(f"benchmarks not found at {str(script)!r}: they ship with the source "
-                         "tree (git clone the repository, pip install -e ., run there)")
-    command = [sys.executable, str(script)] + (["--quick"] if args.quick else [])
-    status = subprocess.run(command).returncode
-    if status != 0:
-        raise _Failure(f"benchmark {script.name} exited with status {status}")
+    from .bench import run_bench
+
+    out = Path(args.out)
+    if not out.is_dir():
+        raise UsageError(f"--out {args.out!r} is not an existing directory")
+    run_bench(out, quick=args.quick)
     return 0
 
 
