@@ -1,7 +1,7 @@
 """Run compute_force (or solve) once per case in its own process; print time, peak
 memory and the answer as JSON lines.
 
-    python dev/edges/measure_cases.py --cases "L=10,D=5,a=0,u=4" "L=2,D=20,a=90,s=3" \
+    python benchmarks/limits/measure_cases.py --cases "L=10,D=5,a=0,u=4" "L=2,D=20,a=90,s=3" \
         [--accuracy 1e-3] [--spacing H] [--timeout 120]
 
 Each case runs in a fresh interpreter (so the peak RSS is the case's own); numba's

@@ -3,7 +3,7 @@
 Each case runs in its own process: tracemalloc's peak (numpy registers its buffers with
 it) over the call, divided by the finest grid's node count, and the process's peak RSS.
 
-    python dev/edges/memory.py
+    python benchmarks/limits/memory.py
 """
 
 from __future__ import annotations

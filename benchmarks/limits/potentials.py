@@ -1,7 +1,7 @@
 """compute_force at large potentials, today's grids against a screening focus at the plate
 only (the gap's cells gap/8 instead of the screening length across the whole gap).
 
-    python dev/edges/potentials.py --potentials 8 10 12 15 20 --cases "10,1,0" "10,1,30" \
+    python benchmarks/limits/potentials.py --potentials 8 10 12 15 20 --cases "10,1,0" "10,1,30" \
         [--focus] [--timeout 300] [--memory-gb 6]
 
 One process per case, with its address space limited to --memory-gb.
@@ -16,23 +16,24 @@ import sys
 
 CHILD = r"""
 import json, math, resource, sys, time, warnings
-import pbgrid, pbgrid.grid as G
+import pbgrid
+import pbgrid.solver as S
+from pbgrid.settings import NUMERICS
 spec = json.loads(sys.argv[1])
 if spec["focus"]:
     # compute_force passes fine = min(h, gap/8, 2/sqrt(cosh u0)) as the cells across the
     # whole gap and at the ends; keep gap/8 there and put the screening cells only on the
     # plate's lines (corner_fine: the ends in x, the plate's height in y).
-    original = G.make_coordinates
-    def patched(pair, spacing, margin=G.DEFAULT_MARGIN, fine=None, **kw):
-        if fine is not None and kw.get("corner_fine") is None and not kw.get("grade_tips") \
+    original = S.make_coordinates
+    def patched(pair, spacing, margin=NUMERICS.margin, fine=None, **kw):
+        if fine is not None and kw.get("corner_fine") is None and not kw.get("neumann") \
                 and pair.thickness == 0.0:
             gap_fine = min(spacing, pair.gap / 8.0)
             if fine < gap_fine:
                 kw["corner_fine"] = fine
                 fine = gap_fine
         return original(pair, spacing, margin, fine, **kw)
-    import pbgrid.solver as S
-    G.make_coordinates = S.make_coordinates = patched
+    S.make_coordinates = patched
 pair = pbgrid.PlatePair(spec["L"], spec["D"], spec["a"])
 surface = (pbgrid.ConstantCharge(spec["s"]) if "s" in spec else pbgrid.ConstantPotential(spec["u"]))
 start = time.perf_counter()
@@ -40,7 +41,8 @@ out = dict(spec)
 with warnings.catch_warnings(record=True) as caught:
     warnings.simplefilter("always")
     try:
-        f = pbgrid.compute_force(pair, surface)
+        # Beyond the stated range on purpose: this is the measurement behind it.
+        f = pbgrid.compute_force(pair, surface, check_ranges=False)
         out.update(F=f.total, rel_err=f.error_estimate / f.total, h=f.spacing, nodes=f.unknowns)
     except BaseException as exc:
         out["error"] = f"{type(exc).__name__}: {exc}"[:200]

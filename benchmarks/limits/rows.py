@@ -1,7 +1,7 @@
 """The inputs that went wrong at the edges, rerun on the command line: exit status, the
 first line of output, wall time and peak memory of each, in its own process.
 
-    python dev/edges/rows.py
+    python benchmarks/limits/rows.py
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ the mid-plane of the target pair at each gap and angle, and F_sup = integral of
 compute_force on the pair itself. The mirror image's own field on the target mid-plane
 is exp(-(isolation - gap)) of phi1 there.
 
-    python dev/edges/superposition.py --length 10 --potential 4 --gaps 5 6 8 10 12 \
+    python benchmarks/limits/superposition.py --length 10 --potential 4 --gaps 5 6 8 10 12 \
         --angles 0 90 [--isolation 36] [--full-accuracy 1e-4]
 """
 
@@ -73,9 +73,8 @@ def main():
             start = time.perf_counter()
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
-                kwargs = ({"far_field": False} if "far_field" in
-                          pbgrid.compute_force.__code__.co_varnames else {})
-                f = pbgrid.compute_force(pair, surface, accuracy=args.full_accuracy, **kwargs)
+                f = pbgrid.compute_force(pair, surface, accuracy=args.full_accuracy,
+                                         far_field=False)
             u_iso = surface.isolated_potential
             estimate = 32 * math.tanh(u_iso / 4) ** 2 * math.exp(-gap)
             print(json.dumps({

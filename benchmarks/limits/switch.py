@@ -1,6 +1,6 @@
 """The far-field force against full solves across the switch: one JSON line per case.
 
-    python dev/edges/switch.py [--gaps 12 13 15 20] [--full-accuracy 3e-4] [--quick]
+    python benchmarks/limits/switch.py [--gaps 12 13 15 20] [--full-accuracy 3e-4] [--quick]
 
 For each configuration, compute_force(far_field=False) at --full-accuracy and
 farfield.far_force at 1e-3 (and 1e-4), with their error estimates; the relative
@@ -39,8 +39,7 @@ def surface_of(spec):
 
 def full(pair, surface, accuracy):
     from pbgrid.refine import compute_force
-    kwargs = {"far_field": False} if "far_field" in compute_force.__code__.co_varnames else {}
-    return compute_force(pair, surface, accuracy=accuracy, **kwargs)
+    return compute_force(pair, surface, accuracy=accuracy, far_field=False)
 
 
 def main():
