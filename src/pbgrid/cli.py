@@ -376,7 +376,9 @@ class _Inputs:
             from .settings import NUMERICS
 
             if self.pair.gap < NUMERICS.zero_gap:
-                check_ranges(self.pair, self.surface, remedy=None)
+                check_ranges(self.pair, self.surface, remedy=None,
+                             options={"length": "--length", "potential": "--potential",
+                                      "charge": "--charge"})
 
     @contextlib.contextmanager
     def library_errors(self):

@@ -146,20 +146,28 @@ class RangeError(ValueError):
 _BEYOND = "pass check_ranges=False to compute_force to try anyway"
 
 
-def check_ranges(pair, surface, remedy: str | None = _BEYOND) -> None:
+def check_ranges(pair, surface, remedy: str | None = _BEYOND,
+                 options: dict | None = None) -> None:
     """Raise `RangeError` (one line: the value, the range, why, and ``remedy`` if given)
-    outside the ranges."""
+    outside the ranges. ``options`` maps "length", "potential" and "charge" to the name
+    the caller gave the input (e.g. the command line's ``--potential``), shown with it."""
     tail = f"; {remedy}" if remedy else ""
+    given = {} if options is None else options
+
+    def named(kind):
+        return f" ({given[kind]})" if kind in given else ""
+
     if pair.length < MIN_LENGTH:
         raise RangeError(
-            f"length = {pair.length:g} is below the range length >= {MIN_LENGTH:g} in which "
-            "compute_force reaches its accuracy in bounded time: a plate that short needs "
-            f"cells of length/16 over a box of {14 + pair.length:g} Debye lengths (about "
-            "10 million nodes at length 0.25){tail}")
+            f"length = {pair.length:g}{named('length')} is below the range length >= "
+            f"{MIN_LENGTH:g} in which compute_force reaches its accuracy in bounded time: a "
+            f"plate that short needs cells of length/16 over a box of {14 + pair.length:g} "
+            f"Debye lengths (about 10 million nodes at length 0.25){tail}")
     if surface.kind == "constant_potential" and abs(surface.u0) > MAX_POTENTIAL:
         u = abs(surface.u0)
         raise RangeError(
-            f"potential u0 = {surface.u0:g} is outside the range |u0| <= {MAX_POTENTIAL:g} "
+            f"potential u0 = {surface.u0:g}{named('potential')} is outside the range "
+            f"|u0| <= {MAX_POTENTIAL:g} "
             f"in which compute_force reaches its accuracy within the budget: the screening "
             f"layer next to the plate, {screening_length(u):.2g} Debye lengths thick, "
             "cannot be resolved along an inclined plate (the force saturates: "
@@ -167,7 +175,8 @@ def check_ranges(pair, surface, remedy: str | None = _BEYOND) -> None:
             f"plates){tail}")
     if surface.kind == "constant_charge" and abs(surface.s) > MAX_CHARGE:
         raise RangeError(
-            f"charge s = {surface.s:g} is outside the range |s| <= {MAX_CHARGE:g} in which "
+            f"charge s = {surface.s:g}{named('charge')} is outside the range "
+            f"|s| <= {MAX_CHARGE:g} in which "
             "compute_force reaches its accuracy within the budget (its isolated-plate "
             f"potential {abs(surface.isolated_potential):.3g} makes a screening layer of "
             f"{screening_length(surface.isolated_potential):.2g} Debye lengths){tail}")
