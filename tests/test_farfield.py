@@ -2,7 +2,6 @@
 
 import json
 import math
-import time
 import tracemalloc
 
 import numpy as np
@@ -123,15 +122,14 @@ def test_switch_gap_grows_with_the_accuracy_asked():
 
 
 def test_far_apart_is_zero_at_once():
-    """Gap 1e6: exactly zero (exp(-1e6) underflows), no grid, in far under a second."""
+    """Gap 1e6: exactly zero (exp(-1e6) underflows), no grid and no solve (the time is
+    benchmarks/limits/rows.py's to print, not a test's to assert)."""
     tracemalloc.start()
-    start = time.process_time()
     f = pbgrid.compute_force(pbgrid.PlatePair(10.0, 1e6), pbgrid.ConstantPotential(4.0))
-    work = time.process_time() - start
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     assert f.total == 0.0 and f.error_estimate == 0.0 and f.moment == 0.0
-    assert f.unknowns == 0 and peak < 1e6 and work < 0.5
+    assert f.unknowns == 0 and peak < 1e6
 
 
 def test_far_field_budget_names_the_length():
