@@ -163,7 +163,9 @@ def test_compute_entry_records_failures_and_missed_accuracy():
     pair, surface = pbgrid.PlatePair(2.0, 2.0), pbgrid.ConstantPotential(2.0)
     failed = compute_entry(pair, surface, {"accuracy": 1e-2, "max_unknowns": 1000})
     assert failed["status"] == STATUS["failed"] and failed["unknowns"] == 0
-    assert failed["message"].startswith("ValueError: max_unknowns = 1000")
+    # Refused before any grid is built (pbgrid.budget.BudgetError, a ValueError).
+    assert failed["message"].startswith("BudgetError: ")
+    assert "more than max_unknowns = 1e+03" in failed["message"]
     # The four-grid ladder fits 20000 nodes; a fifth grid for 1e-6 would not.
     missed = compute_entry(pair, surface, {"accuracy": 1e-6, "max_unknowns": 20000})
     assert missed["status"] == STATUS["accuracy_not_met"]

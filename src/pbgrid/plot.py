@@ -83,7 +83,9 @@ def plot_force(solution, path: str | os.PathLike, title: str | None = None, forc
     >>> sol = pbgrid.solve(pbgrid.PlatePair(2.0, 1.0, angle=30.0),
     ...                    pbgrid.ConstantPotential(4.0), spacing=0.125)
     >>> with tempfile.TemporaryDirectory() as d:
-    ...     pbgrid.plot.plot_force(sol, os.path.join(d, "force.png"))
+    ...     figure = pbgrid.plot.plot_force(sol, os.path.join(d, "force.png"))
+    >>> figure.axes[1].get_ylabel().startswith("$p")     # the traction panel
+    True
     """
     from .force import midplane_force, midplane_traction
 
