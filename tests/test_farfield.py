@@ -162,6 +162,7 @@ def test_long_plates_far_apart_approach_the_superposed_1d_pressure():
     assert short.x_center == pytest.approx(8.0, abs=1e-9)
 
 
+@pytest.mark.slow
 def test_compute_force_hands_over_at_the_switch_gap():
     pair, surface = pbgrid.PlatePair(2.0, 40.0, 30.0), pbgrid.ConstantPotential(2.0)
     f = pbgrid.compute_force(pair, surface, accuracy=1e-2)

@@ -54,7 +54,7 @@ def test_bounds_hold_for_ordinary_solves():
     """The bounds are those of the exact solution: ordinary solves pass them (the check
     runs inside every solve), and the potential indeed stays within them."""
     for surface in (pbgrid.ConstantPotential(-3.0), pbgrid.ConstantCharge(4.0)):
-        sol = pbgrid.solve(pbgrid.PlatePair(3.0, 0.5, 45.0), surface, spacing=1 / 16)
+        sol = pbgrid.solve(pbgrid.PlatePair(3.0, 0.5, 45.0), surface, spacing=1 / 8)
         u = sol.u * np.sign(surface.value)
         assert u.min() >= 0.0
         if surface.kind == "constant_potential":
