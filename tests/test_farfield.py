@@ -191,6 +191,24 @@ def test_switch_is_seamless(L, angle, surface):
     assert far.error_estimate <= 1e-3 * far.total
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("gap", [11.0, 13.0, 16.0, 20.0])
+def test_far_field_agrees_with_full_solves_from_gap_11_to_20(gap):
+    """Below, at and beyond the switch gap (12.7 here) the far field and the full solve of
+    the pair agree within the sum of their estimates; the far field's includes the
+    superposition's own error, which is what makes it honest below the switch. (Below
+    gap 10 the mid-plane would cross the contour: there only the pair is solved, and
+    benchmarks/limits/superposition.py measures how far superposition is off.) The pair's
+    box grows with the gap so that it does not cut the mid-plane profile."""
+    pair, surface = pbgrid.PlatePair(4.0, gap), pbgrid.ConstantPotential(4.0)
+    far = FF.far_force(pair, surface)
+    full = pbgrid.compute_force(pair, surface, far_field=False, margin=7.0 + gap / 4.0)
+    assert abs(far.total - full.total) <= far.error_estimate + full.error_estimate
+    assert full.error_estimate <= 1e-3 * full.total
+    if gap >= FF.switch_gap(surface, 1e-3):
+        assert far.error_estimate <= 1e-3 * far.total
+
+
 def test_command_line_far_apart(capsys):
     from pbgrid.cli import main
     assert main(["force", "--length", "10", "--gap", "1e6", "--potential", "4"]) == 0
