@@ -27,7 +27,7 @@ SETTINGS = settings(max_examples=12, deadline=None, derandomize=True,
 lengths = st.floats(1.0, 12.0)
 gaps = st.floats(0.2, 6.0)
 angles = st.floats(0.0, 90.0)
-potentials = st.floats(0.5, 8.0)
+potentials = st.floats(0.5, 10.0)     # the stated range |u0| <= 10
 
 
 def force(length, gap, angle, u0, **kw):
@@ -48,7 +48,7 @@ def test_force_falls_with_the_gap(length, gap, factor, angle, u0):
 
 
 @SETTINGS
-@given(lengths, gaps, angles, st.floats(0.5, 5.0), st.floats(1.2, 2.0))
+@given(lengths, gaps, angles, st.floats(0.5, 8.0), st.floats(1.2, 1.25))
 def test_force_grows_with_the_potential(length, gap, angle, u0, factor):
     low, high = force(length, gap, angle, u0), force(length, gap, angle, u0 * factor)
     assert apart(high, low) > 0
@@ -98,3 +98,21 @@ def test_far_field_falls_with_the_gap(length, angle, u0, factor):
                                accuracy=ACCURACY)
     assert apart(near, far) > 0
     assert 0.0 <= far.x_center <= length * math.cos(math.radians(angle) / 2)
+
+
+@settings(max_examples=4, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(st.floats(1.0, 4.0), st.floats(0.5, 4.0), angles, st.floats(0.5, 80.0),
+       st.floats(1.2, 1.25))
+def test_constant_charge_force_grows_with_the_charge_and_is_even(length, gap, angle, s,
+                                                                 factor):
+    """Constant charge over the stated range |s| <= 100: more charge, more force, and the
+    sign of the charge does not matter."""
+    pair = pbgrid.PlatePair(length, gap, angle)
+
+    def charged(value):
+        return pbgrid.compute_force(pair, pbgrid.ConstantCharge(value), accuracy=ACCURACY)
+
+    low, high, minus = charged(s), charged(s * factor), charged(-s)
+    assert apart(high, low) > 0
+    assert minus.total == pytest.approx(low.total, rel=1e-9)
