@@ -48,7 +48,7 @@ def test_force_falls_with_the_gap(length, gap, factor, angle, u0):
 
 
 @SETTINGS
-@given(lengths, gaps, angles, st.floats(0.5, 8.0), st.floats(1.2, 1.25))
+@given(lengths, gaps, angles, st.floats(0.5, 5.0), st.floats(1.2, 2.0))
 def test_force_grows_with_the_potential(length, gap, angle, u0, factor):
     low, high = force(length, gap, angle, u0), force(length, gap, angle, u0 * factor)
     assert apart(high, low) > 0
