@@ -143,8 +143,9 @@ def _build_parser() -> argparse.ArgumentParser:
                     "benchmarks/bench_solver.py is the full benchmark) and write "
                     "bench_solver.json into --out.")
     bench.add_argument("--quick", action="store_true",
-                       help="spacings 1/8 and 1/16 only (about 20 s on two busy cores; "
-                            "without: about a minute)")
+                       help="spacings 1/8 and 1/16 only (measured: 59 s including "
+                            "start-up, on two cores shared with other work); without it "
+                            "three FAS solves at 1/32 are added")
     bench.add_argument("--out", metavar="DIR", default=".",
                        help="existing directory for bench_solver.json (default: the "
                             "current directory)")
