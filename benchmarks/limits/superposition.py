@@ -19,7 +19,6 @@ import math
 import time
 import warnings
 
-import numpy as np
 
 import pbgrid
 from pbgrid import farfield as FF
