@@ -19,7 +19,6 @@ import math
 import time
 import warnings
 
-
 import pbgrid
 from pbgrid import farfield as FF
 from pbgrid.refine import extrapolate_second_order
