@@ -83,8 +83,8 @@ def test_far_apart_is_zero_whatever_the_potential():
 
 
 @pytest.mark.parametrize("args, needle", [
-    (["--potential", "100", "--spacing", "0.125"], "potential u0 = 100 is outside the range"),
-    (["--charge", "1000"], "charge s = 1000 is outside the range"),
+    (["--potential", "100", "--spacing", "0.125"], "potential u0 = 100 (--potential) is outside the range"),
+    (["--charge", "1000"], "charge s = 1000 (--charge) is outside the range"),
 ])
 def test_command_line_states_and_enforces_the_ranges(capsys, args, needle):
     code = main(["force", "--length", "10", "--gap", "1", *args])
@@ -103,4 +103,4 @@ def test_short_plates_are_refused_by_name(capsys):
             pbgrid.compute_force(pbgrid.PlatePair(length, 1.0), pbgrid.ConstantPotential(4.0))
     code = main(["force", "--length", "0.1", "--gap", "1", "--potential", "4"])
     err = capsys.readouterr().err
-    assert code == 2 and "length = 0.1 is below the range length >= 0.5" in err
+    assert code == 2 and "length = 0.1 (--length) is below the range length >= 0.5" in err
