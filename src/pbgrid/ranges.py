@@ -122,9 +122,12 @@ def check_bounds(surface, u: np.ndarray, level) -> None:
 # (16 million nodes) in bounded time, measured at the corners (see the documentation's
 # table). Long plates and large or small gaps are bounded by the budget itself
 # (`pbgrid.budget` names the input when a grid would be too big); these bounds are the
-# ones the budget cannot see: above the potential and charge bounds the grids fit but
-# the screening layer along an inclined plate is not resolved and the ladder does not
-# reach the accuracy; below the length bound the grids fit but take minutes.
+# ones the budget cannot see. Above the potential and charge bounds the screening layer
+# must be resolved along the whole of an inclined plate, and the ladder's grids double
+# about every 2 kT/e (L 10, D 1, 30 degrees at 1e-3: 2.0 million nodes at u0 10, 4.2
+# million and 1.4 GB at u0 12, benchmarks/limits/potentials.py; u0 20 had taken 3.3 GB
+# and missed 1e-3): they fit the budget for a while, but not the time and memory one
+# force should take. Below the length bound the grids fit but take minutes.
 MAX_POTENTIAL = 10.0
 MAX_CHARGE = 100.0
 # A short plate gets cells of length/16 over a box of 14 + length Debye lengths: length
@@ -168,11 +171,12 @@ def check_ranges(pair, surface, remedy: str | None = _BEYOND,
         raise RangeError(
             f"potential u0 = {surface.u0:g}{named('potential')} is outside the range "
             f"|u0| <= {MAX_POTENTIAL:g} "
-            f"in which compute_force reaches its accuracy within the budget: the screening "
-            f"layer next to the plate, {screening_length(u):.2g} Debye lengths thick, "
-            "cannot be resolved along an inclined plate (the force saturates: "
-            "F(u0) / F(infinity) - 1 is about -(8 / gap + 4) exp(-u0 / 2) for parallel "
-            f"plates){tail}")
+            f"in which compute_force reaches its accuracy in bounded time and memory: the "
+            f"screening layer next to the plate, {screening_length(u):.2g} Debye lengths "
+            "thick, must be resolved along the whole plate, and an inclined plate's grids "
+            "double about every 2 kT/e above 10 (while the force saturates: F(u0) / "
+            "F(infinity) - 1 is about -(8 / gap + 4) exp(-u0 / 2) for parallel plates)"
+            f"{tail}")
     if surface.kind == "constant_charge" and abs(surface.s) > MAX_CHARGE:
         raise RangeError(
             f"charge s = {surface.s:g}{named('charge')} is outside the range "
