@@ -64,6 +64,20 @@ def test_json_extrapolated_matches_compute_force(capsys):
     assert 0 < record["error_estimate"] <= 0.05 * record["F_total"]
 
 
+def test_atol_and_no_crop_reach_compute_force(capsys):
+    """--atol stops the refinement at the absolute floor (here long before the relative
+    target of 1e-4), as compute_force(atol=...) does; --no-crop is crop=False."""
+    argv = [*SMALL, "--angle", "60", "--accuracy", "1e-4", "--json"]
+    code, out, _ = run(capsys, *argv, "--atol", "0.05", "--no-crop")
+    assert code == 0
+    record = json.loads(out)
+    force = pbgrid.compute_force(pbgrid.PlatePair(2.0, 1.0, angle=60.0),
+                                 pbgrid.ConstantPotential(2.0), accuracy=1e-4, atol=0.05,
+                                 crop=False)
+    assert record["F_total"] == pytest.approx(force.total, rel=1e-10)
+    assert 1e-4 * record["F_total"] < record["error_estimate"] <= 0.05
+
+
 def test_table(capsys):
     code, out, err = run(capsys, *FAST)
     assert code == 0 and err == ""
@@ -167,6 +181,8 @@ BAD = [
     (SMALL + ["--spacing", "1e-5"], "spacing = 1e-05"),
     (SMALL + ["--accuracy", "2"], "accuracy = 2"),
     (SMALL + ["--accuracy", "1e-3", "--spacing", "0.125"], "--accuracy"),
+    (SMALL + ["--atol", "-1"], "atol = -1"),
+    (SMALL + ["--atol", "1e-4", "--spacing", "0.125"], "--atol"),
     (SMALL + ["--method", "newton"], "newton"),
     (FAST + ["--plot", "figure.gif"], "figure.gif"),
     (FAST + ["--plot", "/no/such/dir/f.png"], "/no/such/dir"),

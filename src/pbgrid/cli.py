@@ -25,6 +25,8 @@ import warnings
 from importlib.metadata import PackageNotFoundError, version as _version
 from pathlib import Path
 
+from .settings import NUMERICS
+
 __all__ = ["main"]
 
 PROG = "pbgrid"
@@ -110,6 +112,13 @@ def _build_parser() -> argparse.ArgumentParser:
     grid.add_argument("--accuracy", metavar="A",
                       help="target relative error of F_total without --spacing "
                            "(default 1e-3)")
+    grid.add_argument("--atol", metavar="F",
+                      help="absolute floor of the target: refinement stops once the error "
+                           "estimate is below max(accuracy |F_total|, atol), in n0 kT lambda_D "
+                           f"(default {NUMERICS.force_atol:g}; 0 for a relative target only)")
+    grid.add_argument("--no-crop", action="store_true",
+                      help="keep the whole plate in the box (by default parts of inclined "
+                           "plates far above the gap are cropped; see docs/numerics.md)")
     grid.add_argument("--method", choices=("fas", "sor"), default="fas",
                       help="nonlinear solver: full multigrid (fas, default) or SOR")
     grid.add_argument("--max-unknowns", metavar="N",
@@ -353,6 +362,12 @@ class _Inputs:
                              "--accuracy refines automatically")
         self.accuracy = 1e-3 if args.accuracy is None else _plain(
             "--accuracy", args.accuracy, "(a relative error)", "1e-3")
+        if args.atol is not None and args.spacing is not None:
+            raise UsageError(f"--atol {args.atol} and --spacing {args.spacing} exclude each "
+                             "other: --atol is part of the automatic refinement's target")
+        self.atol = NUMERICS.force_atol if args.atol is None else _plain(
+            "--atol", args.atol, "n0 kT lambda_D", "1e-4")
+        self.crop = not args.no_crop
         self.method = args.method
         self.max_unknowns = (_default_budget() if args.max_unknowns is None
                              else _plain_integer("--max-unknowns", args.max_unknowns))
@@ -367,7 +382,6 @@ class _Inputs:
             # number its grid cannot support); a gap beyond the far-field cut-off has
             # force 0 whatever the potential.
             from .ranges import check_ranges
-            from .settings import NUMERICS
 
             if self.pair.gap < NUMERICS.zero_gap:
                 check_ranges(self.pair, self.surface, remedy=None,
@@ -454,7 +468,6 @@ def _table(inputs: _Inputs, force, record: dict) -> str:
                                     f"{el.temperature:g} K, eps_r = {el.relative_permittivity:g}"))
         rows.append(("Debye length", _si(el.debye_length, "m")))
     from .farfield import switch_gap
-    from .settings import NUMERICS
 
     if inputs.spacing is None and pair.gap >= NUMERICS.zero_gap:
         rows.append(("grid", f"none: from gap {NUMERICS.zero_gap:g} on the force is below the "
@@ -539,7 +552,8 @@ def _compute(inputs: _Inputs):
 
     if inputs.spacing is None:
         force = pbgrid.compute_force(inputs.pair, inputs.surface, accuracy=inputs.accuracy,
-                                     method=inputs.method, max_unknowns=inputs.max_unknowns)
+                                     atol=inputs.atol, crop=inputs.crop, method=inputs.method,
+                                     max_unknowns=inputs.max_unknowns)
         return force, None
     # One grid: refused up front if it exceeds the budget (BudgetError is a ValueError).
     check_budget(inputs.pair, inputs.surface, inputs.spacing, inputs.max_unknowns)
