@@ -21,6 +21,7 @@ def bench_out(tmp_path_factory):
 
 
 @pytest.mark.parametrize("suite", SUITES)
+@pytest.mark.slow
 def test_suite_json_follows_the_schema(bench_out, suite):
     path = bench_out / f"{suite}.json"
     data = json.loads(path.read_text())
@@ -30,6 +31,7 @@ def test_suite_json_follows_the_schema(bench_out, suite):
     assert check_file(path) == []
 
 
+@pytest.mark.slow
 def test_summary_and_plots_written(bench_out):
     text = (bench_out / "summary.md").read_text()
     for title in ("Solvers", "compute_force", "Table builds", "Lookups"):
@@ -39,6 +41,7 @@ def test_summary_and_plots_written(bench_out):
         assert (bench_out / name).stat().st_size > 0
 
 
+@pytest.mark.slow
 def test_solver_methods_agree_on_each_grid(bench_out):
     """Every method that ran solved the same discrete equations as FAS."""
     sizes = json.loads((bench_out / "solver.json").read_text())["results"]["sizes"]
@@ -49,6 +52,7 @@ def test_solver_methods_agree_on_each_grid(bench_out):
                 assert rec["max_diff_vs_fas"] < 1e-3, (name, size["spacing"])
 
 
+@pytest.mark.slow
 def test_checker_finds_departures(bench_out):
     """The checker is not a rubber stamp: each kind of damage is named."""
     good = json.loads((bench_out / "solver.json").read_text())

@@ -83,6 +83,7 @@ def test_ladder_plan_starts_coarser_within_the_budget():
     assert fine <= h
 
 
+@pytest.mark.slow
 def test_memory_estimate_bounds_a_measured_solve():
     """BYTES_PER_NODE (the budget's memory figure) is at least what a solve's hierarchy
     takes per finest node, measured with tracemalloc."""

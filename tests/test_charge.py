@@ -95,7 +95,7 @@ def test_isolated_long_plate_obeys_grahame(s, order):
         s, rel=1e-3)
 
 
-@pytest.mark.parametrize("s, gap", [(2.0, 1.0), (10.0, 0.5)])
+@pytest.mark.parametrize("s, gap", [(2.0, 1.0), pytest.param(10.0, 0.5, marks=pytest.mark.slow)])
 def test_long_parallel_plates_match_exact_charge_solution(s, gap):
     """Between long plates the mid-plane and gap-side surface potentials approach the
     exact constant-charge solution (first integral with s^2 = 2 (cosh u0 - cosh um)).

@@ -341,6 +341,7 @@ def test_zero_potential_reports_zero_moment(capsys):
     assert record["x_center"] is None          # the line of action of no force
 
 
+@pytest.mark.slow
 def test_plot_legend_shows_the_reported_force(capsys, tmp_path, monkeypatch):
     """Without --spacing the figure draws one grid, but its legend carries the force the
     command printed (extrapolated), not that grid's."""

@@ -104,6 +104,7 @@ def test_plot_force_writes_png(tmp_path):
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_example_plots(example, tmp_path):
     pytest.importorskip("matplotlib")
     from pbgrid.plot import plot_comparison
@@ -116,6 +117,7 @@ def test_example_plots(example, tmp_path):
         plot_comparison([], tmp_path / "none.png")
 
 
+@pytest.mark.slow
 def test_plot_force_legend_reports_the_given_force(tmp_path):
     """With a force given (compute_force's, extrapolated) the legend shows its values and
     the panel says the curves come from the one grid drawn; without, the grid's own."""

@@ -46,6 +46,7 @@ def test_offset_contour_has_the_right_length(thickness):
 @pytest.mark.parametrize("gap, angle", [(14.0, 0.0), (14.0, 60.0), (30.0, 90.0),
                                         (200.0, 30.0)])
 @pytest.mark.parametrize("thickness", [0.0, 0.6])
+@pytest.mark.slow
 def test_representation_reproduces_an_exterior_solution(gap, angle, thickness):
     """A field with its source inside the contour is reproduced on the mid-plane (the
     osmotic and Maxwell integrals to 1e-10); one with its source outside contributes

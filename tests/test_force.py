@@ -160,6 +160,7 @@ def test_absolute_floor_stops_the_ladder_early():
         pbgrid.compute_force(pair, surface, atol=-1.0)
 
 
+@pytest.mark.slow
 def test_compute_force_warns_when_budget_runs_out():
     with pytest.warns(RuntimeWarning, match="exceeds accuracy"):
         f = pbgrid.compute_force(pbgrid.PlatePair(2.0, 1.0, 30.0), pbgrid.ConstantPotential(4.0),
@@ -168,6 +169,7 @@ def test_compute_force_warns_when_budget_runs_out():
 
 
 @pytest.mark.parametrize("config", [(10.0, 0.1, 0.0, 4.0), (4.0, 0.2, 60.0, 8.0)])
+@pytest.mark.slow
 def test_default_accuracy_met_for_small_gaps(config):
     L, D, angle, u0 = config
     with warnings.catch_warnings():
@@ -198,7 +200,8 @@ def test_default_accuracy_met_across_the_range(config):
     assert abs(f.total - finer.total) <= 2.0 * f.error_estimate + finer.error_estimate
 
 
-@pytest.mark.parametrize("angle", [0.0, pytest.param(30.0, marks=pytest.mark.slow)])
+@pytest.mark.slow
+@pytest.mark.parametrize("angle", [0.0, 30.0])
 def test_thick_plates(angle):
     """Thick constant-potential plates: the contour force agrees with the mid-plane force,
     the force grows with thickness, and tends to the thin plate's as thickness -> 0."""

@@ -199,6 +199,7 @@ def test_linear_rule_matches_scipy():
     np.testing.assert_allclose(got, want, rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_user_njit_loop_equals_table_force():
     from numba import njit
 

@@ -44,6 +44,7 @@ def richardson_check(h_values, solve_at, exact):
 
 
 @pytest.mark.parametrize("u0", [1.0, 4.0])
+@pytest.mark.slow
 def test_single_long_plate_is_gouy_chapman(u0):
     """Far from its ends and from its mirror image, a plate's field is 1D Gouy-Chapman."""
     pair = pbgrid.PlatePair(length=30.0, gap=24.0)
@@ -63,7 +64,8 @@ def test_single_long_plate_is_gouy_chapman(u0):
     assert fitted_order(hs, errors) == pytest.approx(2.0, abs=0.25)
 
 
-@pytest.mark.parametrize("u0,gap", [(4.0, 1.0), (2.0, 1.0), (4.0, 2.0)])
+@pytest.mark.parametrize("u0,gap", [(4.0, 1.0)] + [pytest.param(*c, marks=pytest.mark.slow)
+                                                 for c in ((2.0, 1.0), (4.0, 2.0))])
 def test_long_parallel_plates_midplane_potential(u0, gap):
     pair = pbgrid.PlatePair(length=30.0, gap=gap)
 

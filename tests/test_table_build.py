@@ -139,6 +139,7 @@ def test_file_records_provenance_and_reads_back(built):
     assert ":pbgrid_table_format = 1" in header
 
 
+@pytest.mark.slow
 def test_interrupted_build_writes_a_partial_file_and_one_worker_resumes(
         built, spec_file, tmp_path, monkeypatch, capsys):
     """Stopped after 6 entries (Ctrl-C), the file says it is incomplete; the same command
