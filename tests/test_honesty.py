@@ -37,6 +37,7 @@ def test_reference_entries_are_the_benchmarks_ten():
 
 
 @pytest.mark.slow
+@pytest.mark.reference
 @pytest.mark.parametrize("index", range(0, 60, 6))
 def test_estimate_is_honest_against_tighter_solves(index):
     b = bench()

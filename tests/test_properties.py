@@ -16,7 +16,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E
 import pbgrid  # noqa: E402
 from pbgrid import farfield  # noqa: E402
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.reference]
 
 # Each sample solves a few ladders; keep the accuracy loose so that a few dozen samples
 # take minutes, and the plates short.
