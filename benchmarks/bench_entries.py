@@ -48,6 +48,7 @@ import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
 import pbgrid  # noqa: E402
+from pbgrid.settings import NUMERICS  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
@@ -238,8 +239,8 @@ def main(argv=None) -> int:
     t_start = time.perf_counter()
     whole = OtherLoad().__enter__()
     env = environment()
-    # The package actually imported (the script can time another checkout's code).
-    env["pbgrid_path"] = str(Path(pbgrid.__file__).resolve().parent)
+    # Which code was timed (the script can time another checkout's): its numerics version.
+    env["numerics_version"] = NUMERICS.version
     # Compile (or load from the cache) every kernel before anything is timed.
     t0 = time.perf_counter()
     for pair, surface in WARMUP:
