@@ -37,7 +37,6 @@ if __name__ == "__main__":
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
-import math  # noqa: E402
 import statistics  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
@@ -48,6 +47,7 @@ import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
 import pbgrid  # noqa: E402
+from pbgrid.bench.sample import SEED, inputs, label, sample  # noqa: E402,F401
 from pbgrid.settings import NUMERICS  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
@@ -56,16 +56,6 @@ from _common import (RESULTS, OtherLoad, environment, error, fmt,  # noqa: E402
                      load_average, threading_layer, write_json)
 
 DEFAULT_OUT = RESULTS / "bench_entries.json"
-SEED = 20261216
-POTENTIAL_ENTRIES = 40
-CHARGE_ENTRIES = 20
-THIN_CHARGE_ENTRIES = 10
-LENGTH = (2.0, 50.0)
-GAP = (0.1, 10.0)
-ANGLE = (0.0, 180.0)
-POTENTIAL = (1.0, 8.0)
-CHARGE = (0.5, 100.0)
-THICKNESS = (0.1, 1.0)
 # Every sixth entry gets a reference: 7 constant potential, 2 thin and 1 thick charged.
 REFERENCE_EVERY = 6
 # The reference is compute_force with accuracy and atol at this share of the entry's own
@@ -81,50 +71,6 @@ PROBE = dict(length=10.0, gap=1.0, angle=30.0, potential=4.0)
 WARMUP = ((pbgrid.PlatePair(2.0, 1.0, 30.0), pbgrid.ConstantPotential(2.0)),
           (pbgrid.PlatePair(2.0, 1.0, 30.0), pbgrid.ConstantCharge(2.0)),
           (pbgrid.PlatePair(2.0, 1.0, 30.0, 0.2), pbgrid.ConstantCharge(2.0)))
-
-
-def _round(value: float, digits: int = 3) -> float:
-    """``value`` to ``digits`` significant digits, so the sample prints exactly."""
-    if value == 0.0:
-        return 0.0
-    return float(round(value, digits - 1 - int(math.floor(math.log10(abs(value))))))
-
-
-def sample() -> list[dict]:
-    """The fixed sample: 40 constant-potential entries, then 20 constant-charge ones."""
-    rng = np.random.default_rng(SEED)
-
-    def log_uniform(lo, hi):
-        return _round(math.exp(rng.uniform(math.log(lo), math.log(hi))))
-
-    entries = []
-    for k in range(POTENTIAL_ENTRIES + CHARGE_ENTRIES):
-        charged = k >= POTENTIAL_ENTRIES
-        e = {"index": k, "length": log_uniform(*LENGTH), "gap": log_uniform(*GAP),
-             "angle": _round(rng.uniform(*ANGLE)), "thickness": 0.0}
-        if charged:
-            e["kind"] = "charge"
-            e["charge"] = log_uniform(*CHARGE)
-            if k - POTENTIAL_ENTRIES >= THIN_CHARGE_ENTRIES:
-                e["thickness"] = log_uniform(*THICKNESS)
-        else:
-            e["kind"] = "potential"
-            e["potential"] = _round(rng.uniform(*POTENTIAL))
-        entries.append(e)
-    return entries
-
-
-def label(e: dict) -> str:
-    value = (f"u0 {e['potential']:g}" if e["kind"] == "potential" else f"s {e['charge']:g}")
-    thick = f" t {e['thickness']:g}" if e["thickness"] else ""
-    return f"L {e['length']:g} D {e['gap']:g} {e['angle']:g} deg {value}{thick}"
-
-
-def inputs(e: dict):
-    pair = pbgrid.PlatePair(e["length"], e["gap"], e["angle"], e["thickness"])
-    surface = (pbgrid.ConstantPotential(e["potential"]) if e["kind"] == "potential"
-               else pbgrid.ConstantCharge(e["charge"]))
-    return pair, surface
 
 
 def run_entry(e: dict, **options) -> dict:
