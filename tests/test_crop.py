@@ -54,6 +54,7 @@ def test_crop_of_a_large_gap_decays_like_exp_minus_two_y():
     (pbgrid.PlatePair(23.2, 1.48, 89.8), pbgrid.ConstantCharge(9.15)),
     (pbgrid.PlatePair(14.1, 0.108, 162.0, 0.63), pbgrid.ConstantCharge(0.85)),
 ])
+@pytest.mark.reference
 def test_crop_moves_the_force_less_than_the_accuracy(pair, surface):
     """Cropping 5 Debye lengths above the near end moves F by less than a tenth of the
     default accuracy (1e-4), and 3 and 5 lengths differ by the expected decay (the error

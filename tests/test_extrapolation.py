@@ -7,7 +7,7 @@ import pytest
 import pbgrid
 from pbgrid.interpolate import ForceTable
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.reference]
 
 
 def solve(length, gap, angle, u0=4.0):

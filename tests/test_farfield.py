@@ -47,6 +47,7 @@ def test_offset_contour_has_the_right_length(thickness):
                                         (200.0, 30.0)])
 @pytest.mark.parametrize("thickness", [0.0, 0.6])
 @pytest.mark.slow
+@pytest.mark.reference
 def test_representation_reproduces_an_exterior_solution(gap, angle, thickness):
     """A field with its source inside the contour is reproduced on the mid-plane (the
     osmotic and Maxwell integrals to 1e-10); one with its source outside contributes
@@ -194,6 +195,7 @@ def test_switch_is_seamless(L, angle, surface):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("gap", [11.0, 13.0, 16.0, 20.0])
+@pytest.mark.reference
 def test_far_field_agrees_with_full_solves_from_gap_11_to_20(gap):
     """Below, at and beyond the switch gap (12.7 here) the far field and the full solve of
     the pair agree within the sum of their estimates; the far field's includes the

@@ -184,6 +184,7 @@ def test_default_accuracy_met_for_small_gaps(config):
     (50.0, 0.1, 90.0, 4.0), (50.0, 10.0, 45.0, 0.5), (20.0, 1.0, 30.0, 10.0),
     (50.0, 1.0, 45.0, 10.0),
 ])
+@pytest.mark.reference
 def test_default_accuracy_met_across_the_range(config):
     """Corners of the usual range (lengths 1-50, gaps 0.1-10, angles 0-90, u0 0.5-10):
     the 0.1 % target is met and the estimate is honest against a finer computation."""

@@ -87,7 +87,7 @@ def test_long_parallel_plates_profile_across_gap():
 
 # --- multigrid ----------------------------------------------------------------------
 @pytest.mark.parametrize("u0, angle, finest", [(4.0, 30.0, 1 / 16)] + [
-    pytest.param(u0, angle, 1 / 32, marks=pytest.mark.slow)
+    pytest.param(u0, angle, 1 / 32, marks=[pytest.mark.slow, pytest.mark.reference])
     for u0 in (1.0, 4.0, 10.0) for angle in (0.0, 30.0, 90.0)])
 def test_multigrid_factor_bounded_and_h_independent(u0, angle, finest):
     pair = pbgrid.PlatePair(4.0, 1.0, angle)
