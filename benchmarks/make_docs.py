@@ -459,8 +459,9 @@ def performance_page(records, uniform, charge) -> str:
            "default) from an installed package and writes into DIR (default `./pbgrid-bench`): "
            "one `SUITE.json` per suite, `summary.md` (the tables below) and, with matplotlib, "
            "`solver_time.png` (seconds against unknowns, log axes), `lookup_throughput.png` "
-           "and `entry_cost.png`. `--quick` uses small sizes and a few entries (under two "
-           "minutes on two cores); the full run takes under twenty. Every timing is the best "
+           "and `entry_cost.png`. `--quick` uses small sizes and a few entries (aimed at two "
+           "minutes on two idle cores, the full run at twenty; the last runs, on a loaded "
+           "machine, took longer). Every timing is the best "
            "and median of several runs after a warm-up whose time (numba compilation or cache "
            "loading) is reported apart, and records how many CPUs other processes kept busy "
            "meanwhile (`other_cores`; above 0.2 a figure is marked disturbed).", "",

@@ -31,7 +31,7 @@ def add_arguments(parser) -> None:
     import argparse
 
     parser.add_argument("--quick", action="store_true",
-                        help="small sizes, a few entries (under two minutes on two cores)")
+                        help="small sizes, a few entries (aimed at two minutes on two idle cores)")
     parser.add_argument("--out", type=Path, default=Path(DEFAULT_OUT), metavar="DIR",
                         help=f"folder for the JSON, summary.md and plots (default "
                              f"./{DEFAULT_OUT})")
