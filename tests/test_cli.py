@@ -51,6 +51,7 @@ def test_json_single_solve_matches_library(capsys):
     assert record["seconds"] >= 0
 
 
+@pytest.mark.slow
 def test_json_extrapolated_matches_compute_force(capsys):
     code, out, _ = run(capsys, *SMALL, "--angle", "10", "--accuracy", "0.05", "--json")
     assert code == 0
@@ -212,6 +213,7 @@ def test_plot_without_matplotlib(capsys, monkeypatch):
     assert err.count("\n") == 1 and "pip install 'pbgrid[plot]'" in err
 
 
+@pytest.mark.slow
 def test_plot_writes_png(capsys, tmp_path):
     pytest.importorskip("matplotlib")
     path = tmp_path / "force.png"

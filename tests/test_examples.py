@@ -93,6 +93,7 @@ def test_bad_input_is_one_line_and_nonzero(example, capsys):
     assert err.startswith("error: ") and "length" in err and err.count("\n") == 1
 
 
+@pytest.mark.slow
 def test_plot_force_writes_png(tmp_path):
     pytest.importorskip("matplotlib")
     from pbgrid.plot import plot_force

@@ -29,8 +29,8 @@ def rectangles(pair, h):
     yield (xmin - 3 * h, xmax + 3 * h, max(0.0, ymin - 3 * h), ymax + 3 * h), 0.10
 
 
-@pytest.mark.parametrize("config", CONFIGS[:2] + [pytest.param(c, marks=pytest.mark.slow)
-                                                  for c in CONFIGS[2:]])
+@pytest.mark.parametrize("config", CONFIGS[:1] + [pytest.param(c, marks=pytest.mark.slow)
+                                                  for c in CONFIGS[1:]])
 def test_midplane_force_equals_contour_force(config):
     """Both integrals of the divergence-free stress agree within their discretisation error."""
     L, D, angle, u0 = config
