@@ -67,7 +67,6 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{message} (see '{self.prog} --help')")
 
 
-# ------------------------------------------------------------------ parser
 def _build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog=PROG, allow_abbrev=False,
                      description="Poisson-Boltzmann double-layer forces between finite "
@@ -112,13 +111,9 @@ def _build_parser() -> argparse.ArgumentParser:
     grid.add_argument("--accuracy", metavar="A",
                       help="target relative error of F_total without --spacing "
                            "(default 1e-3)")
-    grid.add_argument("--atol", metavar="F",
-                      help="absolute floor of the target: refinement stops once the error "
-                           "estimate is below max(accuracy |F_total|, atol), in n0 kT lambda_D "
-                           f"(default {NUMERICS.force_atol:g}; 0 for a relative target only)")
-    grid.add_argument("--no-crop", action="store_true",
-                      help="keep the whole plate in the box (by default parts of inclined "
-                           "plates far above the gap are cropped; see docs/numerics.md)")
+    grid.add_argument("--atol", metavar="F", help="absolute floor of the target in n0 kT "
+                      f"lambda_D (default {NUMERICS.force_atol:g}; 0: relative only)")
+    grid.add_argument("--no-crop", action="store_true", help="keep the whole plate in the box")
     grid.add_argument("--method", choices=("fas", "sor"), default="fas",
                       help="nonlinear solver: full multigrid (fas, default) or SOR")
     grid.add_argument("--max-unknowns", metavar="N",
@@ -167,20 +162,17 @@ def _build_parser() -> argparse.ArgumentParser:
 
 def _ranges_help() -> str:
     from .ranges import RANGES_TEXT
-
     return ("valid ranges (dimensionless; where --accuracy 1e-3 is reached within the "
             "node budget):\n  " + RANGES_TEXT.replace("; ", ";\n  "))
 
 
 def _default_budget() -> int:
     from .budget import DEFAULT_MAX_UNKNOWNS
-
     return DEFAULT_MAX_UNKNOWNS
 
 
 def _bytes_per_node() -> int:
     from .budget import BYTES_PER_NODE
-
     return BYTES_PER_NODE
 
 
@@ -363,8 +355,7 @@ class _Inputs:
         self.accuracy = 1e-3 if args.accuracy is None else _plain(
             "--accuracy", args.accuracy, "(a relative error)", "1e-3")
         if args.atol is not None and args.spacing is not None:
-            raise UsageError(f"--atol {args.atol} and --spacing {args.spacing} exclude each "
-                             "other: --atol is part of the automatic refinement's target")
+            raise UsageError(f"--atol {args.atol} and --spacing exclude each other")
         self.atol = NUMERICS.force_atol if args.atol is None else _plain(
             "--atol", args.atol, "n0 kT lambda_D", "1e-4")
         self.crop = not args.no_crop
@@ -622,7 +613,6 @@ def _report_warnings(caught) -> None:
 
 def _run_bench(args) -> int:
     from .bench.runner import main as run_bench
-
     if args.out.exists() and not args.out.is_dir():
         raise UsageError(f"--out {str(args.out)!r} is a file; give a folder")
     if run_bench(args) != 0:
