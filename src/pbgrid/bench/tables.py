@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import contextlib
 import importlib.util
-import os
 import tempfile
 import time
 from pathlib import Path
@@ -80,15 +79,9 @@ def _kept_environment(names=("NUMBA_NUM_THREADS", "OMP_NUM_THREADS")):
     """Restore these environment variables afterwards: a dask LocalCluster's nannies run
     in this process and leave the workers' values behind, and numba refuses to compile
     once NUMBA_NUM_THREADS differs from the size of its running thread pool."""
-    old = {k: os.environ.get(k) for k in names}
-    try:
+    from ..table.executor import kept_environment
+    with kept_environment(names):
         yield
-    finally:
-        for k, v in old.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
 
 
 def run_mode(spec, label: str, options: dict, directory: Path):

@@ -221,10 +221,9 @@ def _backend(workers, scheduler, cluster, log):
 
 
 @contextlib.contextmanager
-def _environment(values: dict):
-    """Set environment variables for the processes started meanwhile, then restore."""
-    old = {k: os.environ.get(k) for k in values}
-    os.environ.update(values)
+def kept_environment(names):
+    """Restore these environment variables (or their absence) afterwards."""
+    old = {k: os.environ.get(k) for k in names}
     try:
         yield
     finally:
@@ -233,6 +232,14 @@ def _environment(values: dict):
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
+
+
+@contextlib.contextmanager
+def _environment(values: dict):
+    """Set environment variables for the processes started meanwhile, then restore."""
+    with kept_environment(values):
+        os.environ.update(values)
+        yield
 
 
 def _init_worker() -> None:
