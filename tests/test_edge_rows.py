@@ -2,9 +2,10 @@
 
 Every row gives the right answer or a one-line refusal (exit status 2) that names the
 input, the valid range or what fits, and the option; each test measures the memory the
-row takes (tracemalloc: numpy registers its buffers with it) and bounds the work by the
-grid it builds (the wall times are printed by benchmarks/limits/rows.py, not asserted:
-the machine's load decides them). Other rows of the same table are tested where their
+row takes (tracemalloc: numpy registers its buffers with it) and the processor time it
+uses, against the bounds of 3 GB and 30 s (processor time rather than wall time, which
+the machine's load decides; the wall times of a quiet machine are printed by
+benchmarks/limits/rows.py). Other rows of the same table are tested where their
 code lives: the Python API's type errors (tests/test_force.py), the plot's legend
 (tests/test_cli.py::test_plot_legend_shows_the_reported_force), the unit conversions
 (tests/test_units.py) and ``pbgrid bench`` (tests/test_cli.py::test_bench_*).
@@ -12,6 +13,7 @@ code lives: the Python API's type errors (tests/test_force.py), the plot's legen
 
 import json
 import math
+import time
 import tracemalloc
 
 import pytest
@@ -21,16 +23,29 @@ from pbgrid.cli import main
 
 # What a refusal may allocate: estimates on a few thousand points, never a grid.
 REFUSAL_BYTES = 20e6
+# Every row's bounds: 30 s of processor time (all threads) and 3 GB.
+ROW_SECONDS = 30.0
+ROW_BYTES = 3e9
+
+
+@pytest.fixture(scope="module", autouse=True)
+def compiled():
+    """One small solve first, so that no row's time includes loading numba's kernels."""
+    pbgrid.solve(pbgrid.PlatePair(2.0, 1.0), pbgrid.ConstantPotential(2.0), spacing=0.5)
 
 
 def measured(capsys, args):
-    """(exit status, stdout, stderr, peak traced bytes) of ``pbgrid force ARGS``."""
+    """(exit status, stdout, stderr, peak traced bytes) of ``pbgrid force ARGS``, which
+    must stay within the rows' bounds of processor time and memory."""
     tracemalloc.start()
+    start = time.process_time()
     try:
         code = main(["force", *args.split()])
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
+    used = time.process_time() - start
+    assert used < ROW_SECONDS and peak < ROW_BYTES, (args, used, peak)
     out, err = capsys.readouterr()
     return code, out, err, peak
 
@@ -94,14 +109,9 @@ def test_gap_50_keeps_its_osmotic_part(capsys):
     """Gap 50 gave F_osmotic exactly 0 ("100 % Maxwell"), 60x too small under a claimed
     1e-4: 2 (cosh u - 1) cancels below u ~ 1e-8. Now the far field (no grid across the
     gap): a positive osmotic part, and two accuracies agree within their estimates."""
-    tracemalloc.start()
-    try:
-        code = main(["force", "--length", "10", "--gap", "50", "--potential", "4", "--json"])
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
-    record = json.loads(capsys.readouterr().out)
-    assert code == 0 and peak < 3 * 2**30
+    code, out, _, _ = measured(capsys, "--length 10 --gap 50 --potential 4 --json")
+    record = json.loads(out)
+    assert code == 0
     total, osmotic = record["F_total"], record["F_osmotic"]
     assert 0.0 < osmotic < total < 1e-18
     # The superposed mid-plane traction 4 phi^2 + 4 phi'^2 of a plate 25 Debye lengths
@@ -111,3 +121,18 @@ def test_gap_50_keeps_its_osmotic_part(capsys):
     finer = pbgrid.compute_force(pbgrid.PlatePair(10.0, 50.0), pbgrid.ConstantPotential(4.0),
                                  accuracy=1e-4)
     assert abs(finer.total - total) <= finer.error_estimate + record["error_estimate"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("args", [
+    # The largest potential at an angle (the screening layer across inclined grid lines)
+    # and the shortest plate (cells of length/16 over the whole box): the costliest
+    # corners of the stated ranges, once 165 s and 169 s on a loaded machine.
+    "--length 10 --gap 1 --angle 30 --potential 10 --json",
+    "--length 0.5 --gap 1 --potential 4 --json",
+])
+def test_corners_of_the_ranges_meet_the_accuracy_in_bounds(capsys, args):
+    code, out, err, _ = measured(capsys, args)
+    record = json.loads(out)
+    assert code == 0 and err == ""
+    assert 0.0 < record["error_estimate"] <= 1e-3 * record["F_total"]

@@ -1,6 +1,7 @@
 """Property tests over the valid range: invariants that a silently wrong number breaks.
 
-Slow (compute_force on every sample); a few dozen samples per property, drawn by
+Slow (compute_force on every sample; the seven take about three minutes on two idle
+cores, so CI's slow step runs them); a few dozen samples per property, drawn by
 hypothesis inside the ranges the documentation states. Comparisons allow for both
 results' error estimates, so a property fails only when an answer is wrong by more
 than it claims.
@@ -15,8 +16,10 @@ from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E
 
 import pbgrid  # noqa: E402
 from pbgrid import farfield  # noqa: E402
+from pbgrid.grid import crop_height  # noqa: E402
+from pbgrid.refine import crop_distance  # noqa: E402
 
-pytestmark = [pytest.mark.slow, pytest.mark.reference]
+pytestmark = pytest.mark.slow
 
 # Each sample solves a few ladders; keep the accuracy loose so that a few dozen samples
 # take minutes, and the plates short.
@@ -116,3 +119,15 @@ def test_constant_charge_force_grows_with_the_charge_and_is_even(length, gap, an
     low, high, minus = charged(s), charged(s * factor), charged(-s)
     assert apart(high, low) > 0
     assert minus.total == pytest.approx(low.total, rel=1e-9)
+
+
+@settings(max_examples=6, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(st.floats(11.0, 25.0), st.floats(0.3, 4.0), st.floats(60.0, 150.0), potentials)
+def test_continuous_across_the_crop(length, gap, angle, u0):
+    """Inclined plates long enough to reach above the crop height (L sin(angle / 2) > 5):
+    the cropped box and the whole box give the same force within their estimates."""
+    pair = pbgrid.PlatePair(length, gap, angle)
+    assert crop_height(pair, crop_distance(ACCURACY)) is not None
+    cropped, whole = force(length, gap, angle, u0), force(length, gap, angle, u0, crop=False)
+    assert abs(cropped.total - whole.total) <= cropped.error_estimate + whole.error_estimate
