@@ -7,7 +7,7 @@ import pytest
 import pbgrid
 from pbgrid.interpolate import ForceTable
 
-pytestmark = [pytest.mark.slow, pytest.mark.reference]
+pytestmark = pytest.mark.slow
 
 
 def solve(length, gap, angle, u0=4.0):
@@ -36,18 +36,17 @@ def test_beyond_the_largest_gap(angle):
     assert abs(got.x_center - want.x_center) < 0.01 * 2.0
 
 
-@pytest.mark.parametrize("angle,rel", [(0.0, 1e-4), (30.0, 1e-3), pytest.param(
-    5.0, 5e-3, marks=pytest.mark.xfail(strict=True, reason="known bug: the strip model gives "
-                                       "138.65 at L 30 from the node at L 20 (122.27), the "
-                                       "direct solve 135.74 +- 0.13"))])
+@pytest.mark.parametrize("angle,rel", [(0.0, 1e-4), (2.0, 1e-3), (5.0, 1e-3), (10.0, 2e-3),
+                                       (30.0, 1e-3)])
 def test_beyond_the_longest_plate(angle, rel):
     """Parallel plates: F(L) = F(Lmax) + (L - Lmax) P(D), measured to a few 1e-6;
-    inclined plates saturate; in between the strip model (measured 6e-4 at 5 deg,
-    L 50 -> 100)."""
+    inclined plates saturate; in between the strip under the 1D pressure of its local
+    gap (the pressure of the near end decaying like exp(-(local gap - D)) had given
+    138.65 at 5 deg against the direct solve's 135.74 +- 0.13)."""
     fixed = {"gap": 1.0, "angle": angle}
     table = line_table("length", [20.0], fixed)
     want = solve(length=30.0, **fixed)
     got = table.force(length=30.0, out_of_range="extrapolate")
     assert got.total == pytest.approx(want.total, rel=rel)
     assert abs(got.x_center - want.x_center) < 0.01 * 30.0
-    assert got.maxwell == pytest.approx(want.maxwell, rel=0.05)
+    assert got.maxwell == pytest.approx(want.maxwell, rel=0.01)

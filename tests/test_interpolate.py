@@ -312,8 +312,9 @@ def test_extrapolation_beyond_gap_is_screened_decay(c):
 
 
 def test_extrapolation_beyond_length_is_the_parallel_plate_limit():
-    """At angle 0 the added length carries the exact 1D pressure, the Maxwell part stays
-    at its end value, and a centred line of action stays centred."""
+    """At angle 0 the added length carries the exact 1D pressure (from the table's
+    pressure grid, within 1e-6 of it below gap 5), the Maxwell part stays at its end
+    value, and a centred line of action stays centred."""
     axes = dict(AXES)
     data = smooth_data(axes)
     L = np.meshgrid(*axes.values(), indexing="ij")[0]
@@ -324,7 +325,7 @@ def test_extrapolation_beyond_length_is_the_parallel_plate_limit():
         P = gallery.parallel_plates_pressure(D, u)
         for L in (80.0, 500.0):
             got = t.force(length=L, gap=D, angle=0.0, potential=u, out_of_range="extrapolate")
-            assert got.total == pytest.approx(edge.total + (L - 50.0) * P, rel=1e-9)
+            assert got.total == pytest.approx(edge.total + (L - 50.0) * P, rel=1e-6)
             assert got.maxwell == pytest.approx(edge.maxwell, rel=1e-12)
             assert got.x_center == pytest.approx(L / 2, rel=1e-9)
             assert got.moment == pytest.approx(0.0, abs=1e-9 * got.total * L)

@@ -58,6 +58,11 @@ DEFAULT_TRANSFORMS = {"length": "log", "gap": "linear", "angle": "asinh", "poten
 # interpolated in asinh(angle / 1 degree), linear below a degree and logarithmic above
 # (docs/lookup.md, measured with tables/node_study.py).
 DEFAULT_SCALES = {"angle": 1.0}
+# The 1D pressure grid of the strips beyond the longest plate: columns in equal steps of
+# ln gap up to this gap, where the pressure has long reached its exp(-gap) law; the
+# cubics in ln gap are within 1e-7 of the exact pressure below gap 1 and 2e-6 at 40.
+PRESSURE_COLUMNS = 160
+PRESSURE_TOP_GAP = 40.0
 DEFAULT_ORDERS = {"length": 3, "gap": 3, "angle": 3, "potential": 3, "charge": 3,
                   "thickness": 3}
 
@@ -304,9 +309,6 @@ class ForceTable:
                         dtype=np.int64)
         shape = [self.axes[d].size for d in dims]
         strides = np.cumprod([1] + shape[::-1])[:-1][::-1]
-        pressure_dims = [d for d in dims if d in ("gap", self.surface)]
-        pshape = [self.axes[d].size for d in pressure_dims]
-        pstrides = dict(zip(pressure_dims, np.cumprod([1] + pshape[::-1])[:-1][::-1]))
         cells = []
         start = cell = 0
         for k, d in enumerate(dims):
@@ -322,12 +324,12 @@ class ForceTable:
             polynomials = K.cell_polynomials(X, self.rule.orders[k])
             cells.append(polynomials)
             axes[k, :K.BUCKET] = (start, n, kind, self.rule.orders[k], strides[k],
-                                  pstrides.get(d, 0), names.index(d), cell,
+                                  names.index(d), cell,
                                   K.window(n, self.rule.orders[k]), index[k][0].size)
             axes[k, K.BUCKET:K.BUCKET + index[k][0].size] = index[k][0]
             start += n
             cell += len(polynomials)
-        constants = np.empty(K.SCALES + 2 * len(dims))
+        constants = np.empty(K.SCALES + 2 * len(dims) + 3)
         constants[K.FORCE_SCALE] = self.rule.force_scale
         constants[K.DECAY_RATE] = self.rule.decay_rate
         for p, name in enumerate(names):
@@ -339,14 +341,16 @@ class ForceTable:
                 lo, hi = -np.inf, np.inf
             constants[K.LOW + p], constants[K.HIGH + p] = lo, hi
         constants[K.SCALES:K.SCALES + len(dims)] = self.rule.scales
-        constants[K.SCALES + len(dims):] = [inverse for _, inverse in index]
+        constants[K.SCALES + len(dims):K.SCALES + 2 * len(dims)] = [
+            inverse for _, inverse in index]
+        pressure, grid = self._pressure_grid()
+        constants[K.SCALES + 2 * len(dims):] = grid
         F = self.data["F_total"]
         with np.errstate(invalid="ignore", divide="ignore"):
             values = np.stack([np.arcsinh(F / self.rule.force_scale),
                                self.data["F_maxwell"] / F,
                                self.data["x_center"] / self._length_grid()], axis=-1)
         values = np.ascontiguousarray(values.reshape(-1, K.NQUANT))
-        pressure = self._pressure_nodes(pressure_dims)
         return LookupArrays(nodes, coords, np.ascontiguousarray(np.concatenate(cells)), axes,
                             constants, values, pressure)
 
@@ -362,20 +366,30 @@ class ForceTable:
             raise ValueError("the table has no length axis and no fixed length")
         return np.full(shape, self.fixed["length"])
 
-    def _pressure_nodes(self, dims) -> np.ndarray:
-        """asinh(P / a) of the exact 1D pressure on the (gap, surface) nodes, as a column."""
+    def _pressure_grid(self) -> tuple[np.ndarray, tuple[float, float, float]]:
+        """ln of the exact 1D pressure on the table's surface nodes (rows) and on
+        `PRESSURE_COLUMNS` gaps in equal steps of ln gap from the table's smallest gap to
+        `PRESSURE_TOP_GAP` (columns, one more at each end for the cubic), with the grid's
+        constants for the kernel (`pbgrid._kernels.lookup._ln_pressure`). The strips
+        beyond the longest plate integrate it at their local gaps."""
         from . import gallery
 
         gaps = self.axes.get("gap", np.array([self.fixed.get("gap", np.nan)]))
         values = self.axes.get(self.surface,
                                np.array([self.fixed.get(self.surface, np.nan)]))
+        n = PRESSURE_COLUMNS
         if not (np.all(np.isfinite(gaps)) and np.all(np.isfinite(values))):
-            return np.full((1, 1), np.nan)
-        G, S = np.meshgrid(gaps, values, indexing="ij")
+            return np.full((1, n + 2), np.nan), (0.0, 1.0, 1.0)
+        low = float(gaps[0])
+        high = max(PRESSURE_TOP_GAP, 2.0 * low)
+        step = math.log(high / low) / (n - 1)
+        ln_gaps = math.log(low) + step * np.arange(-1, n + 1)
+        G, S = np.meshgrid(np.exp(ln_gaps), values, indexing="ij")
         oracle = (gallery.parallel_plates_pressure if self.surface == "potential"
                   else gallery.parallel_plates_pressure_charge)
-        P = np.asarray(oracle(G, S), dtype=float)
-        return np.ascontiguousarray(np.arcsinh(P / self.rule.force_scale).reshape(-1, 1))
+        with np.errstate(divide="ignore"):
+            P = np.log(np.asarray(oracle(G, S), dtype=float)).T
+        return np.ascontiguousarray(P), (float(ln_gaps[0]), 1.0 / step, high)
 
     # --------------------------------------------------------------- lookups
     def policy_codes(self, out_of_range="raise") -> np.ndarray:

@@ -48,25 +48,48 @@ def _weights(x, nodes, X, kind, scale, order):
     return w
 
 
-def _interpolate(arrays, xe, pressure=False, linear=False):
-    """The quantities at xe (q0, q1, q2 with each axis' order, or all linear), or the
-    pressure's q0."""
-    nodes, coords, cells, axes, constants, values, pvalues = arrays
+def _interpolate(arrays, xe, linear=False):
+    """The quantities at xe (q0, q1, q2 with each axis' order, or all linear)."""
+    nodes, coords, cells, axes, constants, values, _ = arrays
     vectors, shape = [], []
     for d, row in enumerate(axes):
-        start, n, kind, order, stride, pstride, param = (int(v) for v in row[:7])
+        start, n, kind, order, stride, param = (int(v) for v in row[:6])
         sl = slice(start, start + n)
-        w = _weights(xe[param], nodes[sl], coords[sl], kind, constants[K.SCALES + d],
-                     1 if linear else order)
-        if pressure and pstride == 0:
-            continue
-        vectors.append(w)
+        vectors.append(_weights(xe[param], nodes[sl], coords[sl], kind,
+                                constants[K.SCALES + d], 1 if linear else order))
         shape.append(n)
-    data = (pvalues if pressure else values).reshape(*shape, -1)
-    out = data
+    out = values.reshape(*shape, -1)
     for w in vectors:
         out = np.tensordot(w, out, axes=(0, 0))
     return out
+
+
+def _pressure(arrays, value):
+    """The 1D pressure as a function of the gap at surface value ``value``: the pressure
+    grid's rows combined with the surface axis' dense weights, and in ln gap the cubic
+    fitted through the four nearest columns; the exp(-gap) law beyond its last real
+    column."""
+    nodes, coords, cells, axes, constants, values, grid = arrays
+    base = K.SCALES + 2 * len(axes)
+    x0, inverse, top_gap = constants[base:base + 3]
+    rows = [r for r in axes if r[K.PARAM] == K.SURFACE and r[K.SIZE] > 1]
+    if rows:
+        r = rows[0]
+        d = list(axes[:, K.PARAM]).index(K.SURFACE)
+        sl = slice(r[K.START], r[K.START] + r[K.SIZE])
+        row = _weights(value, nodes[sl], coords[sl], r[K.TRANSFORM], constants[K.SCALES + d],
+                       r[K.ORDER]) @ grid
+    else:
+        row = grid[0]
+    x = x0 + np.arange(row.size) / inverse
+
+    def ln_p(gap):
+        xq = math.log(min(gap, top_gap))
+        k = int(np.clip(np.searchsorted(x, xq, side="right") - 1, 1, row.size - 3))
+        fit = npoly.polyfit(x[k - 1:k + 3] - x[k], row[k - 1:k + 3], 3)
+        return float(npoly.polyval(xq - x[k], fit)) - max(gap - top_gap, 0.0)
+
+    return lambda gap: math.exp(ln_p(gap))
 
 
 def lookup(query, policy, arrays):
@@ -122,18 +145,26 @@ def lookup(query, policy, arrays):
     xc = q2 * Lmax
     alpha = math.radians(xe[K.ANGLE]) / 2
     if dl > 0:
-        P = a * np.sinh(_interpolate(arrays, xe, pressure=True)[0])
+        P = _pressure(arrays, xe[K.SURFACE])
         beta = 2 * math.sin(alpha)
+        gap = xe[K.GAP]
 
-        def density(s):  # added force per unit arc length at arc s
-            return P * math.cos(alpha) * math.exp(-beta * s)
+        def density(s):  # added force per unit arc length at arc s: the local gap's P
+            return P(gap + beta * s) * math.cos(alpha)
 
-        strip_before = quad(density, 0, Lmax)[0]
-        added = quad(density, Lmax, L)[0]
-        moment = quad(lambda s: s * math.cos(alpha) * density(s), Lmax, L)[0]
-        far = 0.5 * math.exp(-beta * Lmax) * (F - strip_before)
-        M1 = xc * F + moment + far * dl * math.cos(alpha)
-        F = F + added
+        strip_before = quad(density, 0, Lmax, limit=200)[0]
+        added = quad(density, Lmax, L, limit=200)[0]
+        moment = quad(lambda s: s * math.cos(alpha) * density(s), Lmax, L, limit=200)[0]
+        # Each end's share of the end corrections and of the Maxwell part in proportion
+        # to the pressure at its local gap; the far end's share moves with it.
+        rho0 = P(gap + beta * Lmax) / P(gap)
+        rho1 = P(gap + beta * L) / P(gap)
+        ends = F - strip_before
+        far0, far1 = ends * rho0 / (1 + rho0), ends * rho1 / (1 + rho0)
+        M1 = (xc * F + moment
+              + math.cos(alpha) * (far1 * L - far0 * Lmax))
+        F = F + added + far1 - far0
+        Fm = Fm * (1 + rho1) / (1 + rho0)
         xc = M1 / F
     if dd > 0:
         rate = constants[K.DECAY_RATE]

@@ -58,12 +58,12 @@ NQUANT = 3
 LINEAR, LOG, RECIPROCAL, ASINH = 0, 1, 2, 3
 # Columns of the integer `axes` array, one row per dimension: where its nodes start in
 # `nodes`/`coords`, how many, the transform, the order (1 or 3), the stride of the
-# dimension in `values` (rows) and in `pressure`, the parameter it holds, where its cells
+# dimension in `values` (rows), the parameter it holds, where its cells
 # start in `cells`, and the window of nodes a cell's weights span (1 to 4); then the
 # number of buckets of its cell index and, from column BUCKET on, the index itself
 # (`buckets`): per bucket of equal width in x, the cell holding its left edge.
-START, SIZE, TRANSFORM, ORDER, STRIDE, PSTRIDE, PARAM, CELLS, WINDOW, NBUCKETS = range(10)
-BUCKET = 10
+START, SIZE, TRANSFORM, ORDER, STRIDE, PARAM, CELLS, WINDOW, NBUCKETS = range(9)
+BUCKET = 9
 AXIS_COLUMNS = BUCKET
 # At most this many buckets per axis: about one per narrowest cell, so a located bucket
 # is at most a step from the cell (an axis with a much narrower cell than the rest takes
@@ -73,7 +73,9 @@ MAX_BUCKETS = 4096
 # force beyond the largest gap (per Debye length), each parameter's lowest and highest
 # value in the table (equal for a fixed parameter, -inf and inf for one the table does
 # not constrain), then one coordinate scale per dimension (used by ASINH), then per
-# dimension the reciprocal width of its buckets (at `SCALES + ndim + d`).
+# dimension the reciprocal width of its buckets (at `SCALES + ndim + d`), then the grid
+# of the 1D pressure (at `SCALES + 2 ndim`: ln of the gap of its first column, the
+# reciprocal of its step in ln gap, the gap of its last column but one).
 FORCE_SCALE, DECAY_RATE, LOW = 0, 1, 2
 HIGH = LOW + NPARAM
 SCALES = HIGH + NPARAM
@@ -91,6 +93,9 @@ MAX_ALGEBRAIC = 0.5
 # Below this argument the strip integrals use their Taylor series (see `_strip`).
 _SERIES = 1e-3
 _ONE = (1.0, 0.0, 0.0, 0.0)
+# Gauss-Legendre rule of the strip integrals beyond the longest plate (`_strip_pressure`).
+_GL_X = tuple(float(x) for x in np.polynomial.legendre.leggauss(16)[0])
+_GL_W = tuple(float(w) for w in np.polynomial.legendre.leggauss(16)[1])
 # Column offsets of q1 and q2 in the flattened values, typed like the row offsets
 # (uint64 + int64 would be float64).
 _U1, _U2 = np.uint64(1), np.uint64(2)
@@ -316,19 +321,19 @@ def _slot(k, xe, nodes, coords, cells, axes, constants):
     slots (so slot 4 is always real); an empty slot is one node of weight one."""
     d = k - (NPARAM - axes.shape[0])
     if d < 0:
-        return 0, 1, _ONE, 0, 0.0, 0, 1, 0
+        return 0, 1, _ONE, 0, 0.0, 0, 1
     o, c, w, i, t = _window(d, xe[axes[d, PARAM]], nodes, coords, cells, axes, constants)
-    return o, c, w, i, t, axes[d, STRIDE], axes[d, SIZE], axes[d, PSTRIDE]
+    return o, c, w, i, t, axes[d, STRIDE], axes[d, SIZE]
 
 
 @_unrolled
-def _interpolate(xe, nodes, coords, cells, axes, constants, values, pressure, with_pressure):
-    """(q0, q1, q2, q0 of the 1D pressure) at the parameters xe (inside the table)."""
-    o0, c0, w0, i0, t0, s0, n0, ps0 = _slot(0, xe, nodes, coords, cells, axes, constants)
-    o1, c1, w1, i1, t1, s1, n1, ps1 = _slot(1, xe, nodes, coords, cells, axes, constants)
-    o2, c2, w2, i2, t2, s2, n2, ps2 = _slot(2, xe, nodes, coords, cells, axes, constants)
-    o3, c3, w3, i3, t3, s3, n3, ps3 = _slot(3, xe, nodes, coords, cells, axes, constants)
-    o4, c4, w4, i4, t4, s4, n4, ps4 = _slot(4, xe, nodes, coords, cells, axes, constants)
+def _interpolate(xe, nodes, coords, cells, axes, constants, values):
+    """(q0, q1, q2) at the parameters xe (inside the table)."""
+    o0, c0, w0, i0, t0, s0, n0 = _slot(0, xe, nodes, coords, cells, axes, constants)
+    o1, c1, w1, i1, t1, s1, n1 = _slot(1, xe, nodes, coords, cells, axes, constants)
+    o2, c2, w2, i2, t2, s2, n2 = _slot(2, xe, nodes, coords, cells, axes, constants)
+    o3, c3, w3, i3, t3, s3, n3 = _slot(3, xe, nodes, coords, cells, axes, constants)
+    o4, c4, w4, i4, t4, s4, n4 = _slot(4, xe, nodes, coords, cells, axes, constants)
     q0, q2 = _contract(values, 0, 2, o0, c0, w0, s0, o1, c1, w1, s1, o2, c2, w2, s2,
                        o3, c3, w3, s3, o4, c4, w4, s4)
     l0, k0, v0 = _linear(n0, i0, t0)
@@ -338,17 +343,7 @@ def _interpolate(xe, nodes, coords, cells, axes, constants, values, pressure, wi
     l4, k4, v4 = _linear(n4, i4, t4)
     q1, _ = _contract(values, 1, 1, l0, k0, v0, s0, l1, k1, v1, s1, l2, k2, v2, s2,
                       l3, k3, v3, s3, l4, k4, v4, s4)
-    qp = 0.0
-    if with_pressure:
-        # The 1D pressure depends on the gap and the surface value only: the other
-        # dimensions have pressure stride 0, so one node of weight one each.
-        qp, _ = _contract(pressure, 0, 0,
-                          o0 if ps0 else 0, c0 if ps0 else 1, w0 if ps0 else _ONE, ps0,
-                          o1 if ps1 else 0, c1 if ps1 else 1, w1 if ps1 else _ONE, ps1,
-                          o2 if ps2 else 0, c2 if ps2 else 1, w2 if ps2 else _ONE, ps2,
-                          o3 if ps3 else 0, c3 if ps3 else 1, w3 if ps3 else _ONE, ps3,
-                          o4 if ps4 else 0, c4 if ps4 else 1, w4 if ps4 else _ONE, ps4)
-    return q0, q1, q2, qp
+    return q0, q1, q2
 
 
 # The 4-axis fast path. A table's usual shape (length, gap, angle, surface value) gets
@@ -497,8 +492,7 @@ def _strip(beta, dl):
 
 
 @_inline
-def _decay(q0, x0, x1, x2, x3, x4, dd, nodes, coords, cells, axes, constants, values,
-           pressure):
+def _decay(q0, x0, x1, x2, x3, x4, dd, nodes, coords, cells, axes, constants, values):
     """Factor (Dmax / D)^c exp(-rate (D - Dmax)) of the force beyond the largest gap
     Dmax = x1, with c = (k - rate) D_mid from the decay rate k of the table's last gap
     cell at the query's other parameters, clipped to [0, 1/2]."""
@@ -508,8 +502,8 @@ def _decay(q0, x0, x1, x2, x3, x4, dd, nodes, coords, cells, axes, constants, va
         n = axes[d, SIZE]
         if axes[d, PARAM] == GAP and n >= 2:
             before = nodes[axes[d, START] + n - 2]
-            p0, _, _, _ = _interpolate((x0, before, x2, x3, x4), nodes, coords, cells, axes,
-                                       constants, values, pressure, False)
+            p0, _, _ = _interpolate((x0, before, x2, x3, x4), nodes, coords, cells, axes,
+                                    constants, values)
             scale = constants[FORCE_SCALE]
             F_before = scale * math.sinh(p0)
             F_last = scale * math.sinh(q0)
@@ -517,6 +511,67 @@ def _decay(q0, x0, x1, x2, x3, x4, dd, nodes, coords, cells, axes, constants, va
                 k = math.log(F_before / F_last) / (x1 - before)
                 c = min(max((k - rate) * 0.5 * (x1 + before), 0.0), MAX_ALGEBRAIC)
     return math.exp(-rate * dd) * (x1 / (x1 + dd)) ** c
+
+
+@_inline
+def _surface_window(x3, nodes, coords, cells, axes, constants):
+    """First node, count and weights of the surface value's window (one node of weight
+    one when the table has no surface axis): the rows of the pressure grid to combine."""
+    for d in range(axes.shape[0]):
+        if axes[d, PARAM] == SURFACE and axes[d, SIZE] > 1:
+            o, c, w, _, _ = _window(d, x3, nodes, coords, cells, axes, constants)
+            return o, c, w
+    return 0, 1, _ONE
+
+
+@_inline
+def _ln_pressure(g, so, sc, sw, pressure, constants, base):
+    """ln of the exact 1D pressure at gap g, from the table's pressure grid: rows are the
+    surface nodes, columns equal steps in ln gap (the cubic through the four nearest
+    columns, the surface window's weights across rows); beyond the grid's last real
+    column it decays like exp(-gap), the 1D law of weak overlap."""
+    columns = pressure.shape[1]
+    top = columns - 2
+    u = (math.log(g) - constants[base]) * constants[base + 1]
+    extra = 0.0
+    if u >= top:
+        extra = constants[base + 2] - g
+        u = float(top)
+    k = min(max(int(u), 1), top - 1)
+    t = u - k
+    # Lagrange weights of columns k - 1 .. k + 2 at k + t.
+    a = -t * (t - 1.0) * (t - 2.0) / 6.0
+    b = (t + 1.0) * (t - 1.0) * (t - 2.0) / 2.0
+    c = -(t + 1.0) * t * (t - 2.0) / 2.0
+    d = (t + 1.0) * t * (t - 1.0) / 6.0
+    total = 0.0
+    for j in range(sc):
+        r = so + j
+        total += sw[j] * (a * pressure[r, k - 1] + b * pressure[r, k]
+                          + c * pressure[r, k + 1] + d * pressure[r, k + 2])
+    return total + extra
+
+
+@_inline
+def _strip_pressure(a, dr, D, beta, so, sc, sw, pressure, constants, ndim):
+    """(G, G1): the integrals of P(D + beta r) and r P(D + beta r) over a <= r <= a + dr,
+    P the 1D pressure. Gauss-Legendre in z = exp(-beta (r - a)), in which the integrand
+    P / z tends to a constant as the local gap grows; exact (P(D) dr) for beta = 0."""
+    base = SCALES + 2 * ndim
+    h, _ = _strip(beta, dr)         # (1 - exp(-beta dr)) / beta, dr at beta = 0
+    G = 0.0
+    G1 = 0.0
+    for i in range(16):
+        y = beta * h * (1.0 - _GL_X[i]) * 0.5          # 1 - z
+        # r - a = -ln(z) / beta, without 0/0 as beta -> 0
+        ratio = 1.0 if y < 1e-12 else -math.log1p(-y) / y
+        r = h * (1.0 - _GL_X[i]) * 0.5 * ratio
+        f = (0.5 * h * _GL_W[i] / (1.0 - y)
+             * math.exp(_ln_pressure(D + beta * (a + r), so, sc, sw, pressure, constants,
+                                     base)))
+        G += f
+        G1 += f * (a + r)
+    return G, G1
 
 
 @_inline
@@ -606,33 +661,39 @@ def lookup(query, out, policy, nodes, coords, cells, axes, constants, values, pr
     if axes.shape[0] == 4:
         q0, q1, q2 = _interpolate4((x0, x1, x2, x3, x4), nodes, coords, cells, axes,
                                    constants, values)
-        qp = 0.0
-        if dl > 0.0:
-            _, _, _, qp = _interpolate((x0, x1, x2, x3, x4), nodes, coords, cells, axes,
-                                       constants, values, pressure, True)
     else:
-        q0, q1, q2, qp = _interpolate((x0, x1, x2, x3, x4), nodes, coords, cells, axes,
-                                      constants, values, pressure, dl > 0.0)
+        q0, q1, q2 = _interpolate((x0, x1, x2, x3, x4), nodes, coords, cells, axes,
+                                  constants, values)
     scale = constants[FORCE_SCALE]
     F = scale * _sinh(q0)
     Fm = q1 * F
     xc = q2 * x0
     if dl > 0.0:
         # Beyond the longest plate (see docs/lookup.md): the added length is a strip
-        # whose local gap opens as D + 2 s sin(theta/2) and whose pressure decays from the
-        # 1D pressure P(D) like exp(-(local gap - D)); it adds osmotic force only, and
-        # the far end's share of the end corrections moves with the far end.
-        P = scale * math.sinh(qp)
+        # whose local gap opens as D + 2 s sin(theta/2), under the exact 1D pressure of
+        # that local gap. The end corrections (F minus the strip integral from the near
+        # end) and the Maxwell part are split between the two ends in proportion to the
+        # pressure at each end's local gap, and the far end's part follows the far end.
         half = math.radians(x2) / 2.0
         ca = math.cos(half)
         beta = 2.0 * math.sin(half)
-        q = math.exp(-beta * x0)
-        g, g2 = _strip(beta, dl)
-        gL, _ = _strip(beta, x0)
-        dF = P * ca * q * g
-        far = 0.5 * q * (F - P * ca * gL)
-        first_moment = xc * F + P * ca * ca * q * (x0 * g + g2) + far * dl * ca
-        F = F + dF
+        so, sc, sw = _surface_window(x3, nodes, coords, cells, axes, constants)
+        G0, _ = _strip_pressure(0.0, x0, x1, beta, so, sc, sw, pressure, constants,
+                                axes.shape[0])
+        dG, dG1 = _strip_pressure(x0, dl, x1, beta, so, sc, sw, pressure, constants,
+                                  axes.shape[0])
+        base = SCALES + 2 * axes.shape[0]
+        near = _ln_pressure(x1, so, sc, sw, pressure, constants, base)
+        rho0 = math.exp(_ln_pressure(x1 + beta * x0, so, sc, sw, pressure, constants, base)
+                        - near)
+        rho1 = math.exp(_ln_pressure(x1 + beta * (x0 + dl), so, sc, sw, pressure, constants,
+                                     base) - near)
+        ends = F - ca * G0
+        far0 = ends * rho0 / (1.0 + rho0)
+        far1 = ends * rho1 / (1.0 + rho0)
+        first_moment = xc * F + ca * ca * dG1 + ca * (far1 * (x0 + dl) - far0 * x0)
+        F = F + ca * dG + (far1 - far0)
+        Fm = Fm * (1.0 + rho1) / (1.0 + rho0)
         xc = first_moment / F
     if dd > 0.0:
         # Beyond the largest gap the double layers overlap weakly and the force decays
@@ -641,7 +702,7 @@ def lookup(query, out, policy, nodes, coords, cells, axes, constants, values, pr
         # fields decay like K0). c comes from the table's last gap cell; the shape
         # (Maxwell share, line of action) is held.
         decay = _decay(q0, x0, x1, x2, x3, x4, dd, nodes, coords, cells, axes, constants,
-                       values, pressure)
+                       values)
         F *= decay
         Fm *= decay
     if math.isnan(F) or math.isnan(xc):
