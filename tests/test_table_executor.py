@@ -2,6 +2,7 @@
 whose worker keeps dying fail alone, results of another pbgrid are refused, the number
 of chunks in flight stays bounded. (The real pools are exercised in test_table_build.)"""
 
+import os
 from collections import deque
 from concurrent.futures import Future
 from concurrent.futures.process import BrokenProcessPool
@@ -171,3 +172,30 @@ def test_compute_entry_records_failures_and_missed_accuracy():
     assert missed["status"] == STATUS["accuracy_not_met"]
     assert missed["error_estimate"] > 1e-6 * missed["F_total"] > 0
     assert "compute_force" in missed["message"]
+
+
+def test_local_workers_get_one_thread_without_changing_this_process():
+    """The workers start with NUMBA_NUM_THREADS=1, and this process's environment is
+    left alone meanwhile: numba here rereads it when it compiles, and refuses once it
+    differs from its running thread pool (a build followed by a compile had failed so)."""
+    before = os.environ.get("NUMBA_NUM_THREADS")
+    pool = executor._LocalPool(1)
+    try:
+        seen = pool._pool.submit(os.getenv, "NUMBA_NUM_THREADS").result(timeout=300)
+        during = os.environ.get("NUMBA_NUM_THREADS")
+    finally:
+        pool.close(cancel=False)
+    assert seen == "1" and during == before
+
+
+@pytest.mark.slow
+def test_local_dask_workers_get_one_thread_without_changing_this_process():
+    pytest.importorskip("distributed")
+    before = {k: os.environ.get(k) for k in executor.WORKER_ENVIRONMENT}
+    backend = executor._Dask(None, 1, print)
+    try:
+        seen = backend.client.run(os.getenv, "NUMBA_NUM_THREADS")
+        during = {k: os.environ.get(k) for k in executor.WORKER_ENVIRONMENT}
+    finally:
+        backend.close(cancel=False)
+    assert list(seen.values()) == ["1"] and during == before

@@ -11,7 +11,6 @@ give identical values (recorded).
 
 from __future__ import annotations
 
-import contextlib
 import importlib.util
 import tempfile
 import time
@@ -74,16 +73,6 @@ def _warm_up(spec) -> float:
     return time.perf_counter() - start
 
 
-@contextlib.contextmanager
-def _kept_environment(names=("NUMBA_NUM_THREADS", "OMP_NUM_THREADS")):
-    """Restore these environment variables afterwards: a dask LocalCluster's nannies run
-    in this process and leave the workers' values behind, and numba refuses to compile
-    once NUMBA_NUM_THREADS differs from the size of its running thread pool."""
-    from ..table.executor import kept_environment
-    with kept_environment(names):
-        yield
-
-
 def run_mode(spec, label: str, options: dict, directory: Path):
     from ..table.build import build_table
     from ..table.schema import open_table
@@ -124,8 +113,7 @@ def run(level: str) -> dict:
                                         "skipped": "not at the tiny level (worker start-up)"})
                 continue
             try:
-                with _kept_environment():
-                    row, ds = run_mode(spec, label, options, Path(tmp))
+                row, ds = run_mode(spec, label, options, Path(tmp))
                 values[label] = ds
             except Exception as exc:  # noqa: BLE001 - a failed mode is reported, not fatal
                 row = {"label": label, **options, **error_record(exc)}

@@ -242,6 +242,21 @@ def _environment(values: dict):
         yield
 
 
+class _SpawnProcess(multiprocessing.context.SpawnProcess):
+    """A spawned process that starts with `WORKER_ENVIRONMENT`. The variables are set
+    only while the child is being started: numba in this process rereads them when it
+    compiles, and refuses once NUMBA_NUM_THREADS differs from its running thread pool."""
+
+    @staticmethod
+    def _Popen(process_obj):
+        with _environment(WORKER_ENVIRONMENT):
+            return multiprocessing.context.SpawnProcess._Popen(process_obj)
+
+
+class _SpawnContext(multiprocessing.context.SpawnContext):
+    Process = _SpawnProcess
+
+
 def _init_worker() -> None:
     # Ctrl-C reaches the whole process group; the parent stops the build, so the workers
     # leave it to the parent instead of each printing a traceback.
@@ -258,11 +273,7 @@ class _LocalPool:
         self.capacity = workers
         # After a worker died every future of the pool fails: wait for them, then restart.
         self.broken = False
-        self._context = multiprocessing.get_context("spawn")
-        # The pool starts its processes as tasks arrive (and replaces none), so the
-        # environment they inherit is set for as long as the pool lives.
-        self._env = _environment(WORKER_ENVIRONMENT)
-        self._env.__enter__()
+        self._context = _SpawnContext()
         self._pool = self._new_pool()
 
     def _new_pool(self):
@@ -295,7 +306,6 @@ class _LocalPool:
                     process.kill()
         else:
             self._pool.shutdown(wait=True)
-        self._env.__exit__(None, None, None)
 
 
 class _Dask:
@@ -317,9 +327,17 @@ class _Dask:
         if scheduler is None:
             import logging
 
-            environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}))
-            environ.update(WORKER_ENVIRONMENT)
-            with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+            # The nannies run in this process and set their pre-spawn variables here
+            # too, without restoring them: NUMBA_NUM_THREADS goes to the variables the
+            # worker sets in itself (before it imports numba), and what the nannies
+            # leave behind is restored (see `_SpawnProcess`).
+            before = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}))
+            inside = dict(dask.config.get("distributed.nanny.environ", {}))
+            for name, value in WORKER_ENVIRONMENT.items():
+                (inside if name == "NUMBA_NUM_THREADS" else before)[name] = value
+            with kept_environment(list(WORKER_ENVIRONMENT) + ["PYTHONHASHSEED"]), \
+                    dask.config.set({"distributed.nanny.pre-spawn-environ": before,
+                                     "distributed.nanny.environ": inside}):
                 self._cluster = distributed.LocalCluster(
                     n_workers=workers, threads_per_worker=1, processes=True,
                     host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR)
