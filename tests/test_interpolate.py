@@ -224,6 +224,36 @@ def test_user_njit_loop_equals_table_force():
         np.testing.assert_array_equal(got[:, k], getattr(want, name))
 
 
+def test_threaded_lookups_equal_the_serial_kernel():
+    """Blocks of queries on numba's threads give each query's bits of the serial kernel,
+    whatever the number of blocks; ``table.force`` takes that path for many queries."""
+    from pbgrid import interpolate
+
+    rng = np.random.default_rng(11)
+    t = table()
+    n = 2 * interpolate.THREADED_QUERIES + 7
+    points = random_points(AXES, n, rng)
+    points["gap"][:50] *= 3.0          # some beyond the largest gap, extrapolated
+    columns = [points[p] if p in points else np.zeros(1) for p in PARAMS]
+    policy = t.policy_codes("extrapolate")
+    outs = []
+    for blocks in (1, 3):
+        out, status = np.empty((n, K.NOUT)), np.empty(n, dtype=np.int8)
+        if blocks == 1:
+            K.lookup_many(*columns, out, status, np.empty(K.NPARAM), np.empty(K.NOUT),
+                          policy, *t.arrays)
+        else:
+            K.lookup_many_threaded(*columns, out, status, np.empty((3, K.NPARAM)),
+                                   np.empty((3, K.NOUT)), policy, *t.arrays)
+        outs.append((out, status))
+    np.testing.assert_array_equal(outs[0][0], outs[1][0])
+    np.testing.assert_array_equal(outs[0][1], outs[1][1])
+    assert (outs[0][1] == K.EXTRAPOLATED).sum() >= 1
+    got = t.force(**points, out_of_range="extrapolate")
+    np.testing.assert_array_equal(got.total, outs[0][0][:, K.F_TOTAL])
+    np.testing.assert_array_equal(got.status, outs[0][1])
+
+
 # ---------------------------------------------------------------- out of range
 def inside(axes):
     """A point in the middle of every axis."""

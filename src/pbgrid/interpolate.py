@@ -20,6 +20,7 @@ The numbers come from one numba kernel (`pbgrid._kernels.lookup`), which a user'
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -65,6 +66,29 @@ PRESSURE_COLUMNS = 160
 PRESSURE_TOP_GAP = 40.0
 DEFAULT_ORDERS = {"length": 3, "gap": 3, "angle": 3, "potential": 3, "charge": 3,
                   "thickness": 3}
+
+
+# From this many queries on, `ForceTable.force` runs them on numba's threads, in blocks
+# of at least this many (fewer would cost more in starting the threads than they save).
+THREADED_QUERIES = 20_000
+_THREADED = threading.Lock()
+
+
+def _lookup_many(flat, out, status, policy, arrays) -> None:
+    """Fill out and status for the queries ``flat``: on numba's threads when there are
+    many and no other thread of this process is in the threaded kernel at the moment
+    (numba's workqueue layer is not re-entrant), else in this thread."""
+    import numba
+
+    blocks = min(numba.get_num_threads(), out.shape[0] // THREADED_QUERIES)
+    if blocks > 1 and _THREADED.acquire(blocking=False):
+        try:
+            K.lookup_many_threaded(*flat, out, status, np.empty((blocks, K.NPARAM)),
+                                   np.empty((blocks, K.NOUT)), policy, *arrays)
+        finally:
+            _THREADED.release()
+        return
+    K.lookup_many(*flat, out, status, np.empty(K.NPARAM), np.empty(K.NOUT), policy, *arrays)
 
 
 class LookupArrays(NamedTuple):
@@ -487,8 +511,7 @@ class ForceTable:
                 else c.reshape(1) for c in columns]
         out = np.empty((n, K.NOUT))
         status = np.empty(n, dtype=np.int8)
-        K.lookup_many(*flat, out, status, np.empty(K.NPARAM), np.empty(K.NOUT), policy,
-                      *self.arrays)
+        _lookup_many(flat, out, status, policy, self.arrays)
         parts = [out[:, k].reshape(shape) for k in range(K.NOUT)]
         if shape == ():
             return TableForce(*(float(p) for p in parts), int(status[0]))

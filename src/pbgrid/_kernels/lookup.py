@@ -28,6 +28,7 @@ import numpy as np
 
 from llvmlite import ir as _ir
 from numba import njit as _numba_njit
+from numba import prange
 from numba import types as _types
 from numba.core import cgutils as _cgutils
 from numba.extending import intrinsic as _intrinsic
@@ -45,6 +46,8 @@ _no_refcount = _numba_njit(cache=True, nogil=True, _nrt=False)
 # three places call) are ordinary functions, also without reference counting: inlining
 # hundreds of terms at numba's IR level takes minutes of compile time.
 _unrolled = _numba_njit(cache=True, nogil=True, _nrt=False)
+# `lookup_many` runs contiguous blocks of queries on numba's threads.
+_no_refcount_parallel = _numba_njit(cache=True, nogil=True, parallel=True, _nrt=False)
 
 # Parameters (query and fixed vectors).
 LENGTH, GAP, ANGLE, SURFACE, THICKNESS = 0, 1, 2, 3, 4
@@ -184,10 +187,12 @@ def first_node(i: int, n: int, width: int) -> int:
 
 
 def cell_polynomials(X, order: int) -> np.ndarray:
-    """Per cell, the weights of its window's nodes as cubics in t: (cells, 4, 4).
+    """Per cell, the weights of its window's nodes as cubics in X - X_i, and the
+    reciprocal width of the cell: (cells, 5, 4).
 
-    Entry [i, j, p] is the coefficient of t^p in the weight of node first + j on cell i,
-    with t = (X - X_i) / (X_i+1 - X_i). Linear: 1 - t and t. Cubic Hermite: h00 f_i +
+    Entry [i, j, p] (j < 4) is the coefficient of (X - X_i)^p in the weight of node
+    first + j on cell i, and [i, 4, 0] is 1 / (X_i+1 - X_i); `_window` thus evaluates the
+    weights without a division. In t = (X - X_i) / (X_i+1 - X_i): linear, 1 - t and t. Cubic Hermite: h00 f_i +
     h01 f_i+1 + H (h10 m_i + h11 m_i+1) with H = X_i+1 - X_i and the slope m_k from the
     quadratic through nodes k0, k0 + 1, k0 + 2, k0 = clip(k - 1, 0, n - 3) (`slope_weights`):
     C1, exact at the nodes and on quadratics in X; a 3-node axis uses the one quadratic.
@@ -195,19 +200,20 @@ def cell_polynomials(X, order: int) -> np.ndarray:
     X = np.asarray(X, dtype=float)
     n = X.size
     if n == 1:
-        out = np.zeros((1, 4, 4))
+        out = np.zeros((1, 5, 4))
         out[0, 0, 0] = 1.0
         return out
     width = window(n, order)
     slopes = slope_weights(X)
-    out = np.zeros((n - 1, 4, 4))
+    out = np.zeros((n - 1, 5, 4))
     for i in range(n - 1):
         first = first_node(i, n, width)
-        if width == 2:
-            out[i, 0, :2] = (1.0, -1.0)
-            out[i, 1, :2] = (0.0, 1.0)
-            continue
         H = X[i + 1] - X[i]
+        out[i, 4, 0] = 1.0 / H
+        if width == 2:
+            out[i, 0, :2] = (1.0, -1.0 / H)
+            out[i, 1, :2] = (0.0, 1.0 / H)
+            continue
         # Hermite basis in powers of t: h00 = 1 - 3t^2 + 2t^3, h01 = 3t^2 - 2t^3,
         # h10 = t - 2t^2 + t^3, h11 = -t^2 + t^3.
         out[i, i - first] += (1.0, 0.0, -3.0, 2.0)
@@ -216,6 +222,7 @@ def cell_polynomials(X, order: int) -> np.ndarray:
             k0 = min(max(k - 1, 0), n - 3) - first
             for m in range(3):
                 out[i, k0 + m] += H * slopes[k, m] * np.asarray(basis)
+        out[i, :4] /= H ** np.arange(4)
     return out
 
 
@@ -249,17 +256,16 @@ def _window(d, x, nodes, coords, cells, axes, constants):
         return 0, 1, _ONE, 0, 0.0
     start = axes[d, START]
     i = _locate(d, x, nodes, axes, constants)
-    X0 = coords[start + i]
-    t = (_transform(x, axes[d, TRANSFORM], constants[SCALES + d]) - X0) / (
-        coords[start + i + 1] - X0)
+    # The weights are cubics in X - X_i, so no division waits on the transform.
+    e = _transform(x, axes[d, TRANSFORM], constants[SCALES + d]) - coords[start + i]
     width = axes[d, WINDOW]
     first = i if width == 2 else min(max(i - 1, 0), n - width)
     c = axes[d, CELLS] + i
-    w = (cells[c, 0, 0] + t * (cells[c, 0, 1] + t * (cells[c, 0, 2] + t * cells[c, 0, 3])),
-         cells[c, 1, 0] + t * (cells[c, 1, 1] + t * (cells[c, 1, 2] + t * cells[c, 1, 3])),
-         cells[c, 2, 0] + t * (cells[c, 2, 1] + t * (cells[c, 2, 2] + t * cells[c, 2, 3])),
-         cells[c, 3, 0] + t * (cells[c, 3, 1] + t * (cells[c, 3, 2] + t * cells[c, 3, 3])))
-    return first, width, w, i, t
+    w = (cells[c, 0, 0] + e * (cells[c, 0, 1] + e * (cells[c, 0, 2] + e * cells[c, 0, 3])),
+         cells[c, 1, 0] + e * (cells[c, 1, 1] + e * (cells[c, 1, 2] + e * cells[c, 1, 3])),
+         cells[c, 2, 0] + e * (cells[c, 2, 1] + e * (cells[c, 2, 2] + e * cells[c, 2, 3])),
+         cells[c, 3, 0] + e * (cells[c, 3, 1] + e * (cells[c, 3, 2] + e * cells[c, 3, 3])))
+    return first, width, w, i, e * cells[c, 4, 0]
 
 
 @_inline
@@ -723,17 +729,11 @@ def lookup(query, out, policy, nodes, coords, cells, axes, constants, values, pr
     return status
 
 
-@_no_refcount
-def lookup_many(length, gap, angle, surface, thickness, out, status, query, row, policy,
-                nodes, coords, cells, axes, constants, values, pressure):
-    """`lookup` over arrays of queries; each input has length n or 1 (broadcast).
-
-    ``out`` is (n, 5), ``status`` (n,) int8; ``query`` and ``row`` are scratch float64
-    arrays of 5 (this function allocates nothing). Returns the worst status.
-    """
-    n = out.shape[0]
-    worst = OK
-    for i in range(n):
+@_inline
+def _lookup_range(lo, hi, length, gap, angle, surface, thickness, out, status, query, row,
+                  policy, nodes, coords, cells, axes, constants, values, pressure):
+    """`lookup` of queries lo .. hi - 1 into out and status, with scratch query, row."""
+    for i in range(lo, hi):
         query[0] = length[i if length.size > 1 else 0]
         query[1] = gap[i if gap.size > 1 else 0]
         query[2] = angle[i if angle.size > 1 else 0]
@@ -744,5 +744,42 @@ def lookup_many(length, gap, angle, surface, thickness, out, status, query, row,
         for k in range(NOUT):
             out[i, k] = row[k]
         status[i] = code
-        worst = max(worst, code)
+
+
+@_inline
+def _worst(status):
+    worst = OK
+    for i in range(status.size):
+        worst = max(worst, status[i])
     return worst
+
+
+@_no_refcount
+def lookup_many(length, gap, angle, surface, thickness, out, status, query, row, policy,
+                nodes, coords, cells, axes, constants, values, pressure):
+    """`lookup` over arrays of queries; each input has length n or 1 (broadcast).
+
+    ``out`` is (n, 5), ``status`` (n,) int8; ``query`` and ``row`` are scratch float64
+    arrays of 5 (this function allocates nothing). Returns the worst status.
+    """
+    n = out.shape[0]
+    _lookup_range(0, n, length, gap, angle, surface, thickness, out, status, query, row,
+                  policy, nodes, coords, cells, axes, constants, values, pressure)
+    return _worst(status)
+
+
+@_no_refcount_parallel
+def lookup_many_threaded(length, gap, angle, surface, thickness, out, status, query, row,
+                         policy, nodes, coords, cells, axes, constants, values, pressure):
+    """`lookup_many` on numba's threads: ``query`` and ``row`` are scratch arrays of
+    (blocks, 5), and block b takes the b-th of that many contiguous runs of queries.
+    Each query's outputs are those of `lookup` alone, bit for bit, whatever the blocks.
+    numba's workqueue layer must not be entered from two threads at once (callers hold a
+    lock, `pbgrid.interpolate`)."""
+    n = out.shape[0]
+    blocks = query.shape[0]
+    for b in prange(blocks):
+        _lookup_range(b * n // blocks, (b + 1) * n // blocks, length, gap, angle, surface,
+                      thickness, out, status, query[b], row[b], policy, nodes, coords, cells,
+                      axes, constants, values, pressure)
+    return _worst(status)
