@@ -325,3 +325,25 @@ def test_acceleration_kernels_match_reference():
         A.combine(u, past_u, slots, beta, out)
         np.testing.assert_allclose(out, R.combine(u, past_u, slots, beta), rtol=1e-12,
                                    atol=1e-14)
+
+
+def test_compiled_kernels_are_keyed_on_every_kernel_module(tmp_path):
+    """numba keys a cached function on its own file only; pbgrid's functions are keyed on
+    the kernel modules as well, so that a kernel holding a compiled copy of one in another
+    module (pairs.py holds lookup) is recompiled when that module changes."""
+    import os
+
+    from pbgrid._kernels import _config, lookup, pairs
+
+    for function in (lookup.lookup, pairs.pair_forces):
+        locator = function._cache._impl.locator
+        assert isinstance(locator, _config.STAMPED_LOCATORS)
+        assert locator.get_source_stamp()[1] == _config.kernel_stamps()
+    # Not pbgrid's: numba's own locators.
+    assert all(cls.from_function(lookup.lookup.py_func, str(tmp_path / "user.py")) is None
+               for cls in _config.STAMPED_LOCATORS)
+    (tmp_path / "a.py").write_text("x = 1\n")
+    (tmp_path / "b.py").write_text("y = 2\n")
+    before = _config.kernel_stamps(tmp_path)
+    os.utime(tmp_path / "b.py", ns=(0, 10**9))
+    assert _config.kernel_stamps(tmp_path) != before and len(before) == 2
