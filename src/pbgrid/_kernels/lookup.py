@@ -450,6 +450,62 @@ def _multilinear4(values, e0, l0, e1, l1, e2, l2, e3, l3):
     return _sum2(l0, a0, a1), _sum2(l0, b0, b1), _sum2(l0, c0, c1)
 
 
+@_intrinsic
+def _hermite4_vector(typingctx, values, o0, w0, o1, w1, o2, w2, p3, w3):
+    """q0 and q2 over the 4^4 stencil when the last axis' window is four consecutive
+    nodes: each of the 64 rows of the first three axes is twelve consecutive stored
+    values (q0, q1, q2 of four nodes), read as three 4-wide vectors and accumulated with
+    vector fused multiply-adds (four sets of accumulators, one per node of the third
+    axis, to shorten the chains); the last axis' weights then pick q0 and q2. numba does
+    not vectorise the written-out scalar sums (`_hermite4`) itself."""
+    sig = _types.UniTuple(_types.float64, 2)(values, o0, w0, o1, w1, o2, w2, p3, w3)
+
+    def codegen(context, builder, signature, args):
+        data = context.make_array(signature.args[0])(context, builder, args[0]).data
+        O0, W0, O1, W1, O2, W2 = [_cgutils.unpack_tuple(builder, a, 4) for a in args[1:7]]
+        W3 = _cgutils.unpack_tuple(builder, args[8], 4)
+        double = _ir.DoubleType()
+        vector = _ir.VectorType(double, 4)
+        vfma = _cgutils.get_or_insert_function(
+            builder.module, _ir.FunctionType(vector, [vector] * 3), "llvm.fma.v4f64")
+        sfma = _cgutils.get_or_insert_function(
+            builder.module, _ir.FunctionType(double, [double] * 3), "llvm.fma.f64")
+        i32 = _ir.IntType(32)
+        undef = _ir.Constant(vector, _ir.Undefined)
+        zeros = _ir.Constant(_ir.VectorType(i32, 4), [0, 0, 0, 0])
+
+        def splat(x):
+            return builder.shuffle_vector(builder.insert_element(undef, x, i32(0)), undef,
+                                          zeros)
+
+        sets = []
+        for j2 in range(4):
+            acc = [None, None, None]
+            for j0 in range(4):
+                for j1 in range(4):
+                    c = splat(builder.fmul(builder.fmul(W0[j0], W1[j1]), W2[j2]))
+                    base = builder.gep(data, [builder.add(
+                        builder.add(builder.add(O0[j0], O1[j1]), O2[j2]), args[7])])
+                    for k in range(3):
+                        x = builder.load(builder.bitcast(
+                            builder.gep(base, [_ir.IntType(64)(4 * k)]), vector.as_pointer()),
+                            align=8)
+                        acc[k] = (builder.fmul(c, x) if acc[k] is None
+                                  else builder.call(vfma, [c, x, acc[k]]))
+            sets.append(acc)
+        total = [builder.fadd(builder.fadd(sets[0][k], sets[1][k]),
+                              builder.fadd(sets[2][k], sets[3][k])) for k in range(3)]
+        lane = [builder.extract_element(total[m // 4], i32(m % 4)) for m in range(12)]
+
+        def pick(first):   # sum over the last axis' nodes of weight times lane
+            r = builder.fmul(W3[0], lane[first])
+            for m in range(1, 4):
+                r = builder.call(sfma, [W3[m], lane[first + 3 * m], r])
+            return r
+        return context.make_tuple(builder, signature.return_type, [pick(0), pick(2)])
+    return sig, codegen
+
+
 @_inline
 def _interpolate4(xe, nodes, coords, cells, axes, constants, values):
     """(q0, q1, q2) at xe (inside the table) for a table of four dimensions."""
@@ -461,7 +517,10 @@ def _interpolate4(xe, nodes, coords, cells, axes, constants, values):
     m0, q1, m2 = _multilinear4(flat, e0, l0, e1, l1, e2, l2, e3, l3)
     if max(axes[0, WINDOW], axes[1, WINDOW], axes[2, WINDOW], axes[3, WINDOW]) <= 2:
         return m0, q1, m2
-    q0, q2 = _hermite4(flat, o0, w0, o1, w1, o2, w2, o3, w3)
+    if axes[3, WINDOW] == 4:
+        q0, q2 = _hermite4_vector(flat, o0, w0, o1, w1, o2, w2, o3[0], w3)
+    else:
+        q0, q2 = _hermite4(flat, o0, w0, o1, w1, o2, w2, o3, w3)
     return q0, q1, q2
 
 
