@@ -192,8 +192,8 @@ def cell_polynomials(X, order: int) -> np.ndarray:
 
     Entry [i, j, p] (j < 4) is the coefficient of (X - X_i)^p in the weight of node
     first + j on cell i, and [i, 4, 0] is 1 / (X_i+1 - X_i); `_window` thus evaluates the
-    weights without a division. In t = (X - X_i) / (X_i+1 - X_i): linear, 1 - t and t. Cubic Hermite: h00 f_i +
-    h01 f_i+1 + H (h10 m_i + h11 m_i+1) with H = X_i+1 - X_i and the slope m_k from the
+    weights without a division. In t = (X - X_i) / (X_i+1 - X_i): linear, 1 - t and t;
+    cubic Hermite, h00 f_i + h01 f_i+1 + H (h10 m_i + h11 m_i+1) with H = X_i+1 - X_i and the slope m_k from the
     quadratic through nodes k0, k0 + 1, k0 + 2, k0 = clip(k - 1, 0, n - 3) (`slope_weights`):
     C1, exact at the nodes and on quadratics in X; a 3-node axis uses the one quadratic.
     """
@@ -618,11 +618,10 @@ def _ln_pressure(g, so, sc, sw, pressure, constants, base):
 
 
 @_inline
-def _strip_pressure(a, dr, D, beta, so, sc, sw, pressure, constants, ndim):
+def _strip_pressure(a, dr, D, beta, so, sc, sw, pressure, constants, base):
     """(G, G1): the integrals of P(D + beta r) and r P(D + beta r) over a <= r <= a + dr,
     P the 1D pressure. Gauss-Legendre in z = exp(-beta (r - a)), in which the integrand
     P / z tends to a constant as the local gap grows; exact (P(D) dr) for beta = 0."""
-    base = SCALES + 2 * ndim
     h, _ = _strip(beta, dr)         # (1 - exp(-beta dr)) / beta, dr at beta = 0
     G = 0.0
     G1 = 0.0
@@ -743,11 +742,9 @@ def lookup(query, out, policy, nodes, coords, cells, axes, constants, values, pr
         ca = math.cos(half)
         beta = 2.0 * math.sin(half)
         so, sc, sw = _surface_window(x3, nodes, coords, cells, axes, constants)
-        G0, _ = _strip_pressure(0.0, x0, x1, beta, so, sc, sw, pressure, constants,
-                                axes.shape[0])
-        dG, dG1 = _strip_pressure(x0, dl, x1, beta, so, sc, sw, pressure, constants,
-                                  axes.shape[0])
         base = SCALES + 2 * axes.shape[0]
+        G0, _ = _strip_pressure(0.0, x0, x1, beta, so, sc, sw, pressure, constants, base)
+        dG, dG1 = _strip_pressure(x0, dl, x1, beta, so, sc, sw, pressure, constants, base)
         near = _ln_pressure(x1, so, sc, sw, pressure, constants, base)
         rho0 = math.exp(_ln_pressure(x1 + beta * x0, so, sc, sw, pressure, constants, base)
                         - near)
