@@ -205,8 +205,8 @@ def test_serial_and_parallel_drivers_agree(case):
     K.smooth(b, f, *stencil, 3, 1.3, 0.5, 0, 10**9, 0, 10**9)
     np.testing.assert_array_equal(a, b)
     a, b = u.copy(), u.copy()
-    K.smooth_lines(a, f, *stencil, 2, 0.5, *[np.empty_like(u) for _ in range(4)])
-    K.smooth_lines_serial(b, f, *stencil, 2, 0.5, *[np.empty_like(u) for _ in range(4)])
+    K.smooth_lines(a, f, *stencil, 2, 0.5, *[np.empty_like(u) for _ in range(2)])
+    K.smooth_lines_serial(b, f, *stencil, 2, 0.5, *[np.empty_like(u) for _ in range(2)])
     np.testing.assert_array_equal(a, b)
     assert not np.array_equal(a, u)
     cE, cW, cN, cS, _, _, active = stencil
@@ -228,7 +228,7 @@ def test_line_smoother(case):
     st, u, f, _ = make(case)
     expected = R.smooth_lines(u, f, *args(st), 2, 0.5)
     got = u.copy()
-    scratch = [np.empty_like(u) for _ in range(4)]
+    scratch = [np.empty_like(u) for _ in range(2)]
     K.smooth_lines(got, f, *args(st), 2, 0.5, *scratch)
     np.testing.assert_allclose(got, expected, rtol=1e-11, atol=1e-11)
     assert not np.array_equal(got, u)

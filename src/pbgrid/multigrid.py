@@ -29,7 +29,7 @@ def smooth(lev: Level, u, f, sweeps: int, omega: float = 1.0, maxstep: float | N
     """Nonlinear smoothing sweeps on a level (the method is picked from the grid).
 
     Point red-black Gauss-Seidel/SOR on nearly isotropic grids; with omega = 1 on a
-    stretched grid, alternating zebra line relaxation (`pbgrid._kernels.stencil`, four
+    stretched grid, alternating zebra line relaxation (`pbgrid._kernels.stencil`, two
     arrays of ``scratch``; allocated when not given). Rows with extra couplings (constant
     charge) see them frozen during the sweeps and are then relaxed on their full
     equations (`Numerics.extra_sweeps`).
@@ -64,7 +64,7 @@ def _stencil(lev: Level):
 
 def _smooth(lev, u, f, sweeps, omega, maxstep, window, scratch):
     if window is None and omega == 1.0 and lev.anisotropy > NUMERICS.line_anisotropy:
-        scratch = scratch or [np.empty(u.shape) for _ in range(4)]
+        scratch = scratch or [np.empty(u.shape) for _ in range(2)]
         # Point sweeps barely smooth along elongated cells (the small gap's rows: see
         # test_multigrid_on_graded_grid_for_small_gap); one alternating line sweep
         # smooths about as well as two point sweeps.
@@ -174,7 +174,7 @@ class Workspace:
         self.r = [np.zeros(lev.shape) for lev in levels]
         self.u_start = [np.zeros(lev.shape) for lev in levels]
         self.tmp = [np.zeros(lev.shape) for lev in levels]
-        self.lines = [[np.empty(lev.shape) for _ in range(4)]
+        self.lines = [[np.empty(lev.shape) for _ in range(2)]
                       if lev.anisotropy > NUMERICS.line_anisotropy else None for lev in levels]
 
 

@@ -61,6 +61,11 @@ if _impl is not None and isinstance(getattr(_impl, "_locator_classes", None), li
 # solves). No fastmath: overflow of exp/sinh must stay visible as inf.
 njit = _numba_njit(cache=True, nogil=True)
 
+# Small helpers evaluated per node (one stencil expression, sinh and cosh): inlined into
+# their callers by numba itself, since a compiled call that takes arrays increfs and
+# decrefs each of them, which cost a line smoother five times its arithmetic.
+inline = _numba_njit(cache=True, nogil=True, inline="always")
+
 # Kernels whose outer loop is a prange over rows: red-black ordering (or plain
 # independence) makes the rows of one pass independent, so threads give the same result.
 pjit = _numba_njit(cache=True, nogil=True, parallel=True)

@@ -14,8 +14,8 @@ error in the long direction. Relaxing whole lines at once cures that: each line 
 Newton step, (cC + cosh u) du - cN du_N - cS du_S = r along a column (or the x analogue
 along a row), solved exactly by the Thomas algorithm with the other lines held fixed.
 Lines of one parity do not touch each other, so they are relaxed in parallel; the x and y
-passes together are robust for stretching in either direction. Scratch arrays lo, di, up,
-rhs of the grid's shape hold the tridiagonal systems; column i uses [i, :] and row j uses
+passes together are robust for stretching in either direction. Two scratch arrays of the
+grid's shape hold the eliminated tridiagonal systems; column i uses [i, :] and row j uses
 [:, j], so parallel lines never share memory.
 
 Each threaded driver has a serial twin (small grids: starting threads costs more than
@@ -34,13 +34,14 @@ import numpy as np
 
 from numba import prange
 
-from ._config import njit, pjit
+from ._config import inline, njit, pjit
 
-# Rows relaxed together by one thread (see `_rows`): even so several share cache lines.
-ROW_BLOCK = 16
+# Rows relaxed together by one thread (see `_rows`), each parity using half of every cache
+# line it loads: 32 was 1.5-2x faster than 16 on a 609 x 289 grid, and wider no faster.
+ROW_BLOCK = 32
 
 
-@njit
+@inline
 def _sinh_cosh(u):
     # One exp for both; |u| <= ~700 is validated before any kernel runs.
     e = math.exp(u)
@@ -48,7 +49,7 @@ def _sinh_cosh(u):
     return 0.5 * (e - ie), 0.5 * (e + ie)
 
 
-@njit
+@inline
 def _linear(u, cE, cW, cN, cS, cC, i, j):
     """cC u_P - (cE u_E + cW u_W + cN u_N + cS u_S) at node (i, j). Active nodes are
     interior, so every neighbour index exists (on the mid-plane row j - 1 wraps to the
@@ -57,7 +58,7 @@ def _linear(u, cE, cW, cN, cS, cC, i, j):
                                  + cN[i, j] * u[i, j + 1] + cS[i, j] * u[i, j - 1])
 
 
-@njit
+@inline
 def _apply_row(u, cE, cW, cN, cS, cC, b, active, out, i):
     for j in range(u.shape[1]):
         if active[i, j] == 0:
@@ -89,7 +90,7 @@ def apply_linear(u, cE, cW, cN, cS, cC, active, out):
             out[i, j] = _linear(u, cE, cW, cN, cS, cC, i, j) if active[i, j] != 0 else 0.0
 
 
-@njit
+@inline
 def _residual_row(u, f, cE, cW, cN, cS, cC, b, active, r, i):
     _apply_row(u, cE, cW, cN, cS, cC, b, active, r, i)
     for j in range(u.shape[1]):
@@ -111,7 +112,7 @@ def residual_serial(u, f, cE, cW, cN, cS, cC, b, active, r):
         _residual_row(u, f, cE, cW, cN, cS, cC, b, active, r, i)
 
 
-@njit
+@inline
 def _relax_row(u, f, cE, cW, cN, cS, cC, b, active, omega, maxstep, i, ja, jb, colour):
     """Newton-relax the nodes of one colour in row i, ja <= j < jb; returns max |du|."""
     big = 0.0
@@ -173,7 +174,7 @@ def smooth_parallel(u, f, cE, cW, cN, cS, cC, b, active, sweeps, omega, maxstep)
     return rows.max()
 
 
-@njit
+@inline
 def _residual_diag(u, f, cE, cW, cN, cS, cC, b, i, j):
     sh, ch = _sinh_cosh(u[i, j])
     r = f[i, j] - (_linear(u, cE, cW, cN, cS, cC, i, j) - b[i, j] + sh)
@@ -181,36 +182,39 @@ def _residual_diag(u, f, cE, cW, cN, cS, cC, b, i, j):
 
 
 @njit
-def _column(u, f, cE, cW, cN, cS, cC, b, active, maxstep, i, lo, di, up, rhs):
+def _column(u, f, cE, cW, cN, cS, cC, b, active, maxstep, i, cp, dp):
+    """Newton-relax column i: the tridiagonal system of its corrections is solved by the
+    Thomas algorithm as it is assembled (the matrix is diagonally dominant: cC >= cN + cS,
+    cosh >= 1). The forward pass keeps c'_j = up_j / d_j and d'_j = rhs_j / d_j of the
+    eliminated rows in cp, dp [i, :]: one division per node."""
     ny = u.shape[1]
+    c = 0.0
+    d = 0.0
     for j in range(ny):
         if active[i, j] == 0:
-            lo[i, j] = 0.0; di[i, j] = 1.0; up[i, j] = 0.0; rhs[i, j] = 0.0
-            continue
-        r, dg = _residual_diag(u, f, cE, cW, cN, cS, cC, b, i, j)
-        lo[i, j] = -cS[i, j]
-        di[i, j] = dg
-        up[i, j] = -cN[i, j]
-        rhs[i, j] = r
-    # Thomas algorithm (the matrix is diagonally dominant: cC >= cN + cS, cosh >= 1).
-    for j in range(1, ny):
-        m = lo[i, j] / di[i, j - 1]
-        di[i, j] -= m * up[i, j - 1]
-        rhs[i, j] -= m * rhs[i, j - 1]
-    rhs[i, ny - 1] /= di[i, ny - 1]
-    for j in range(ny - 2, -1, -1):
-        rhs[i, j] = (rhs[i, j] - up[i, j] * rhs[i, j + 1]) / di[i, j]
-    for j in range(ny):
+            c = 0.0
+            d = 0.0
+        else:
+            r, dg = _residual_diag(u, f, cE, cW, cN, cS, cC, b, i, j)
+            lo = -cS[i, j]
+            inv = 1.0 / (dg - lo * c)
+            c = -cN[i, j] * inv
+            d = (r - lo * d) * inv
+        cp[i, j] = c
+        dp[i, j] = d
+    x = 0.0
+    for j in range(ny - 1, -1, -1):
+        x = dp[i, j] - cp[i, j] * x
         if active[i, j] != 0:
-            du = min(max(rhs[i, j], -maxstep), maxstep)
-            u[i, j] += du
+            u[i, j] += min(max(x, -maxstep), maxstep)
 
 
 @njit
-def _rows(u, f, cE, cW, cN, cS, cC, b, active, maxstep, j0, j1, parity, lo, di, up, rhs):
-    """Relax the rows j0 <= j < j1 of the given parity, all together.
+def _rows(u, f, cE, cW, cN, cS, cC, b, active, maxstep, j0, j1, parity, cp, dp):
+    """Relax the rows j0 <= j < j1 of the given parity, all together (the Thomas
+    algorithm of `_column` along x).
 
-    Row elements are ny apart in memory, so the Thomas sweeps run along x with the rows
+    Row elements are ny apart in memory, so the sweeps run along x with the rows
     innermost: each cache line then serves several rows.
     """
     nx = u.shape[0]
@@ -218,31 +222,27 @@ def _rows(u, f, cE, cW, cN, cS, cC, b, active, maxstep, j0, j1, parity, lo, di, 
     for i in range(nx):
         for j in range(js, j1, 2):
             if active[i, j] == 0:
-                lo[i, j] = 0.0; di[i, j] = 1.0; up[i, j] = 0.0; rhs[i, j] = 0.0
+                cp[i, j] = 0.0
+                dp[i, j] = 0.0
                 continue
+            c = cp[i - 1, j] if i > 0 else 0.0
+            d = dp[i - 1, j] if i > 0 else 0.0
             r, dg = _residual_diag(u, f, cE, cW, cN, cS, cC, b, i, j)
-            lo[i, j] = -cW[i, j]
-            di[i, j] = dg
-            up[i, j] = -cE[i, j]
-            rhs[i, j] = r
-    for i in range(1, nx):
-        for j in range(js, j1, 2):
-            m = lo[i, j] / di[i - 1, j]
-            di[i, j] -= m * up[i - 1, j]
-            rhs[i, j] -= m * rhs[i - 1, j]
-    for j in range(js, j1, 2):
-        rhs[nx - 1, j] /= di[nx - 1, j]
+            lo = -cW[i, j]
+            inv = 1.0 / (dg - lo * c)
+            cp[i, j] = -cE[i, j] * inv
+            dp[i, j] = (r - lo * d) * inv
     for i in range(nx - 2, -1, -1):
         for j in range(js, j1, 2):
-            rhs[i, j] = (rhs[i, j] - up[i, j] * rhs[i + 1, j]) / di[i, j]
+            dp[i, j] -= cp[i, j] * dp[i + 1, j]
     for i in range(nx):
         for j in range(js, j1, 2):
             if active[i, j] != 0:
-                u[i, j] += min(max(rhs[i, j], -maxstep), maxstep)
+                u[i, j] += min(max(dp[i, j], -maxstep), maxstep)
 
 
 @pjit
-def smooth_lines(u, f, cE, cW, cN, cS, cC, b, active, sweeps, maxstep, lo, di, up, rhs):
+def smooth_lines(u, f, cE, cW, cN, cS, cC, b, active, sweeps, maxstep, cp, dp):
     """``sweeps`` alternating zebra sweeps: even then odd columns, even then odd rows."""
     nx, ny = u.shape
     for _ in range(sweeps):
@@ -250,7 +250,7 @@ def smooth_lines(u, f, cE, cW, cN, cS, cC, b, active, sweeps, maxstep, lo, di, u
             for k in prange((nx - parity + 1) // 2):
                 i = 2 * k + parity
                 if 0 < i < nx - 1:
-                    _column(u, f, cE, cW, cN, cS, cC, b, active, maxstep, i, lo, di, up, rhs)
+                    _column(u, f, cE, cW, cN, cS, cC, b, active, maxstep, i, cp, dp)
         # Rows in blocks of ROW_BLOCK (the last row, the box edge, is not solved).
         nblocks = (ny - 1 + ROW_BLOCK - 1) // ROW_BLOCK
         for parity in range(2):
@@ -258,14 +258,14 @@ def smooth_lines(u, f, cE, cW, cN, cS, cC, b, active, sweeps, maxstep, lo, di, u
                 j0 = k * ROW_BLOCK
                 j1 = min(j0 + ROW_BLOCK, ny - 1)
                 _rows(u, f, cE, cW, cN, cS, cC, b, active, maxstep, j0, j1, parity,
-                      lo, di, up, rhs)
+                      cp, dp)
 
 
 # The serial twin of `smooth_lines`, written out again rather than compiled from the same
 # function without parallel=True: numba's cache keys compiled code by the function and its
 # argument types, not by its options, so the second compilation would load the first's.
 @njit
-def smooth_lines_serial(u, f, cE, cW, cN, cS, cC, b, active, sweeps, maxstep, lo, di, up, rhs):
+def smooth_lines_serial(u, f, cE, cW, cN, cS, cC, b, active, sweeps, maxstep, cp, dp):
     """`smooth_lines` on one thread (small grids)."""
     nx, ny = u.shape
     for _ in range(sweeps):
@@ -273,7 +273,7 @@ def smooth_lines_serial(u, f, cE, cW, cN, cS, cC, b, active, sweeps, maxstep, lo
             for k in range((nx - parity + 1) // 2):
                 i = 2 * k + parity
                 if 0 < i < nx - 1:
-                    _column(u, f, cE, cW, cN, cS, cC, b, active, maxstep, i, lo, di, up, rhs)
+                    _column(u, f, cE, cW, cN, cS, cC, b, active, maxstep, i, cp, dp)
         # Rows in blocks of ROW_BLOCK (the last row, the box edge, is not solved).
         nblocks = (ny - 1 + ROW_BLOCK - 1) // ROW_BLOCK
         for parity in range(2):
@@ -281,7 +281,7 @@ def smooth_lines_serial(u, f, cE, cW, cN, cS, cC, b, active, sweeps, maxstep, lo
                 j0 = k * ROW_BLOCK
                 j1 = min(j0 + ROW_BLOCK, ny - 1)
                 _rows(u, f, cE, cW, cN, cS, cC, b, active, maxstep, j0, j1, parity,
-                      lo, di, up, rhs)
+                      cp, dp)
 
 
 @njit

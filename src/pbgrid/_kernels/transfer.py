@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numba import prange
 
-from ._config import njit, pjit
+from ._config import inline, njit, pjit
 
 
 @njit
@@ -64,7 +64,7 @@ def _weights(i, j, cE, cW, cN, cS, active, wx, wy, I, J, w):
     return n
 
 
-@njit
+@inline
 def _prolong_row(ec, cE, cW, cN, cS, active, wx, wy, uf, i):
     ny = uf.shape[1]
     I = i >> 1
@@ -123,7 +123,7 @@ def prolong_add_serial(ec, cE, cW, cN, cS, active, wx, wy, uf):
         _prolong_row(ec, cE, cW, cN, cS, active, wx, wy, uf, i)
 
 
-@njit
+@inline
 def _restrict_row(rf, cE, cW, cN, cS, active, wx, wy, vx, vy, vxc, vyc, rc, I):
     nyc = rc.shape[1]
     nx, ny = rf.shape
