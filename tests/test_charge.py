@@ -223,6 +223,30 @@ def test_compute_force_meets_accuracy_honestly(config):
     assert abs(f.total - ref.total) <= 2.0 * f.error_estimate + ref.error_estimate
 
 
+# Charged entries of the cost benchmark's sample (`pbgrid.bench.sample`) whose ladder
+# stops a grid earlier with a third of the finest change as the estimate's floor than
+# with the whole change (benchmarks/calibrate_charge.py), apart from those checked by
+# tests/test_honesty.py and the thick ones that take minutes.
+EARLY_STOPS = (40, 41, 43, 51, 59)
+
+
+@pytest.mark.slow
+@pytest.mark.filterwarnings("ignore:compute_force:RuntimeWarning")   # the reference's budget
+@pytest.mark.parametrize("index", EARLY_STOPS)
+def test_estimate_is_honest_where_the_calibrated_floor_saves_a_grid(index):
+    """True error at most twice the estimate, against compute_force at a fifth of the
+    entry's estimate (relative and absolute), whose own estimate is well below it."""
+    from pbgrid.bench.sample import inputs, sample
+
+    pair, surface = inputs(sample()[index])
+    f = pbgrid.compute_force(pair, surface)
+    share = f.error_estimate / 5.0
+    ref = pbgrid.compute_force(pair, surface, accuracy=share / abs(f.total), atol=share)
+    assert f.error_estimate <= max(1e-3 * abs(f.total), 1e-4)
+    assert ref.error_estimate <= 0.5 * f.error_estimate
+    assert abs(f.total - ref.total) <= 2.0 * f.error_estimate
+
+
 @pytest.mark.slow
 def test_compute_force_estimate_covers_a_tightly_solved_finer_grid():
     """Graded grids are not bisections of each other and their force is not

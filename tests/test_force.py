@@ -146,18 +146,30 @@ def test_absolute_floor_stops_the_ladder_early():
     """A weak force (gap 6) whose first estimate is within the absolute floor stops on
     the first ladder, where the relative target alone goes on refining."""
     pair, surface = pbgrid.PlatePair(2.0, 6.0), pbgrid.ConstantPotential(2.0)
-    first = pbgrid.compute_force(pair, surface, spacing=0.5, accuracy=1.0)
+    # One solver tolerance for all three: by default it follows the accuracy.
+    first = pbgrid.compute_force(pair, surface, spacing=0.5, accuracy=1.0, rtol=1e-5)
     floored = pbgrid.compute_force(pair, surface, spacing=0.5, accuracy=1e-6,
-                                   atol=1.01 * first.error_estimate)
+                                   atol=1.01 * first.error_estimate, rtol=1e-5)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)    # stops at the grid budget
         relative = pbgrid.compute_force(pair, surface, spacing=0.5, accuracy=1e-6, atol=0.0,
-                                        max_unknowns=300_000)
+                                        max_unknowns=300_000, rtol=1e-5)
     assert floored.spacing == first.spacing > relative.spacing
     assert floored.error_estimate <= 1.01 * first.error_estimate
     assert abs(floored.total - relative.total) <= 2.0 * floored.error_estimate
     with pytest.raises(ValueError, match="atol = -1 must be >= 0"):
         pbgrid.compute_force(pair, surface, atol=-1.0)
+
+
+def test_ladder_tolerance_follows_the_accuracy():
+    """On bisected grids the ladder solves to the accuracy (1e-3), not to 1e-5: the force
+    and its estimate stay those of tightly solved grids, to 2e-5 and 10 %."""
+    pair, surface = pbgrid.PlatePair(4.0, 0.5, 30.0), pbgrid.ConstantPotential(4.0)
+    loose = pbgrid.compute_force(pair, surface)
+    tight = pbgrid.compute_force(pair, surface, rtol=1e-7)
+    assert loose.spacing == tight.spacing
+    assert abs(loose.total - tight.total) <= 2e-5 * tight.total
+    assert abs(loose.error_estimate - tight.error_estimate) <= 0.1 * tight.error_estimate
 
 
 @pytest.mark.slow

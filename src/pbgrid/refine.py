@@ -23,7 +23,7 @@ from .settings import NUMERICS
 from .solver import check_inputs, ladder_coordinates, refinements
 
 __all__ = ["compute_force", "extrapolate", "extrapolate_second_order", "default_start_spacing",
-           "crop_distance"]
+           "crop_distance", "ladder_rtol"]
 
 
 def extrapolate(spacings, values) -> float:
@@ -94,6 +94,24 @@ def crop_distance(accuracy: float) -> float:
     return NUMERICS.crop_distance + 0.5 * max(0.0, math.log(1e-3 / accuracy))
 
 
+def ladder_rtol(accuracy: float, nested: bool = True) -> float:
+    """The solver tolerance of compute_force's ladder at this accuracy: on nested
+    (bisected) grids the accuracy itself, within `Numerics.ladder_rtol` (1e-5) and
+    `Numerics.ladder_rtol_max` (1e-3); on corner-graded grids `Numerics.ladder_rtol`,
+    since there the truncation estimate is dominated by the tiny corner cells and a
+    looser tolerance can leave the force as far from converged as the discretisation
+    change.
+
+    Examples
+    --------
+    >>> ladder_rtol(1e-3), ladder_rtol(0.1), ladder_rtol(1e-7), ladder_rtol(1e-3, False)
+    (0.001, 0.001, 1e-05, 1e-05)
+    """
+    if not nested:
+        return NUMERICS.ladder_rtol
+    return min(NUMERICS.ladder_rtol_max, max(NUMERICS.ladder_rtol, accuracy))
+
+
 def _plan(pair, surface, h, max_unknowns, margin, top=None):
     """The first ladder's coarsest spacing and its cells at the gap and the plate ends:
     an eighth of the gap (`Numerics.ladder_gap_cells`) and at most twice the local
@@ -145,9 +163,11 @@ class _Ladder:
         if charged:
             # Constant charge does not always converge monotonically (the cut pattern of
             # an inclined face changes from grid to grid), so the extrapolation is not
-            # trusted beyond the last grid's own change
-            # (tests/test_charge.py::test_compute_force_meets_accuracy_honestly).
-            estimate = max(estimate, abs(totals[-1] - totals[-2]))
+            # trusted beyond the finest grid's own error, a third of its change from the
+            # grid before under second-order convergence (`Numerics.charge_change_share`;
+            # tests/test_charge.py::test_compute_force_meets_accuracy_honestly).
+            estimate = max(estimate,
+                           NUMERICS.charge_change_share * abs(totals[-1] - totals[-2]))
         return best, estimate
 
 
@@ -174,7 +194,7 @@ def _climb(ladder: _Ladder, solutions, charged, accuracy, atol, max_unknowns):
 
 def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None = None,
                   method: str = "fas", max_unknowns: int = NUMERICS.max_unknowns,
-                  rtol: float = NUMERICS.ladder_rtol, margin: float | None = None,
+                  rtol: float | None = None, margin: float | None = None,
                   atol: float = NUMERICS.force_atol, crop: bool = True,
                   far_field: bool = True, check_ranges: bool = True) -> Force:
     """Solve on a ladder of grids and return the extrapolated force with its error.
@@ -187,10 +207,10 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
     corner-graded grids).
     The error estimate of the extrapolated total is the larger of its change from the
     previous grids and 2 % of the distance between the finest grid and the
-    extrapolation; for constant charge also at least the change between the two finest
-    grids. It stops when the estimate is below ``max(accuracy * |total|, atol)``, or
-    warns and returns (with the honest estimate) when the next grid would exceed
-    ``max_unknowns``.
+    extrapolation; for constant charge also at least a third of the change between the
+    two finest grids (`Numerics.charge_change_share`). It stops when the estimate is
+    below ``max(accuracy * |total|, atol)``, or warns and returns (with the honest
+    estimate) when the next grid would exceed ``max_unknowns``.
 
     With ``crop`` (the default) a plate that rises more than `crop_distance` above its
     lowest point is cut off there: the box ends at that height, with the cut part's
@@ -209,9 +229,10 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
     method : {"fas", "sor"}
     max_unknowns : int
         Largest finest grid (nodes) to use.
-    rtol : float
-        Solver tolerance relative to the truncation error; tight, because the
-        extrapolation weights amplify algebraic error.
+    rtol : float, optional
+        Solver tolerance relative to the truncation error; default `ladder_rtol`: the
+        accuracy itself within 1e-5 and 1e-3 on bisected grids, 1e-5 on corner-graded
+        ones.
     margin : float, optional
         Distance from the plates to the outer boundary; default `Numerics.margin`.
     atol : float
@@ -267,6 +288,7 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
     top = crop_height(pair, crop_distance(accuracy)) if crop else None
     coords = _plan(pair, surface, h, max_unknowns, margin, top)
     ladder = _Ladder(extrapolate if coords.nested else extrapolate_second_order)
+    rtol = ladder_rtol(accuracy, coords.nested) if rtol is None else rtol  # checked below
     best, estimate, sol = _climb(ladder, refinements(pair, surface, coords, method, rtol, margin),
                                  charged, accuracy, atol, max_unknowns)
     total = best

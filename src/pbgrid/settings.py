@@ -20,7 +20,7 @@ __all__ = ["Numerics", "NUMERICS"]
 class Numerics:
     """Constants of the grids, the solver and the force ladder (dimensionless units)."""
 
-    version: str = "3"
+    version: str = "4"
 
     # --- grid lines (`pbgrid.grid.coordinates`) ---------------------------------------
     margin: float = 7.0
@@ -113,11 +113,27 @@ class Numerics:
 
     # --- the force ladder (`pbgrid.refine.compute_force`) ------------------------------
     ladder_rtol: float = 1e-5
-    """Solver tolerance on the ladder's grids: tight, because the extrapolation weights
-    amplify algebraic error."""
+    ladder_rtol_max: float = 1e-3
+    """Solver tolerance on the ladder's grids (relative to the truncation-error estimate):
+    on bisected grids the requested accuracy, within ``ladder_rtol`` and
+    ``ladder_rtol_max``; ``ladder_rtol`` on corner-graded grids (their truncation
+    estimate is dominated by the tiny corner cells) and for the isolated plates of the far
+    field. The extrapolation weights amplify algebraic error, but at accuracy 1e-3 a
+    tolerance of 1e-3 moved the force by at most 5e-6 relative on five thin
+    constant-potential cases across the entry sample's range, for one or two V-cycles
+    fewer per grid than 1e-5 (`pbgrid.refine.ladder_rtol`)."""
     estimate_floor: float = 0.02
     """Least error estimate, as a fraction of the distance between the finest grid and
     the extrapolation."""
+    charge_change_share: float = 1.0 / 3.0
+    """Constant charge: least error estimate, as a fraction of the change between the two
+    finest grids. A third is the finest grid's own error under second-order convergence
+    at ratio 2 (the Richardson correction), so the extrapolation is not trusted beyond the
+    finest grid. Calibrated on the entry benchmark's 20 charged entries
+    (benchmarks/calibrate_charge.py): it saves a grid on 8 of them, where the true error
+    against solves to a fifth of the estimate is at most 0.48 of it (the six that can be
+    solved so, tests/test_charge.py and tests/test_honesty.py); the whole change, the rule
+    before, was 10-16x the true error on thick plates."""
     max_unknowns: int = 16_000_000
     ladder_spacing: float = 0.25
     ladder_cells: int = 16
