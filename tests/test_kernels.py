@@ -205,9 +205,11 @@ def test_serial_and_parallel_drivers_agree(case):
     K.smooth(b, f, *stencil, 3, 1.3, 0.5, 0, 10**9, 0, 10**9)
     np.testing.assert_array_equal(a, b)
     a, b = u.copy(), u.copy()
-    K.smooth_lines(a, f, *stencil, 2, 0.5, *[np.empty_like(u) for _ in range(2)])
     K.smooth_lines_serial(b, f, *stencil, 2, 0.5, *[np.empty_like(u) for _ in range(2)])
-    np.testing.assert_array_equal(a, b)
+    for threads in (1, 2, 3, 8):     # blocks of rows, one per thread
+        a = u.copy()
+        K.smooth_lines(a, f, *stencil, 2, 0.5, *[np.empty_like(u) for _ in range(2)], threads)
+        np.testing.assert_array_equal(a, b)
     assert not np.array_equal(a, u)
     cE, cW, cN, cS, _, _, active = stencil
     wx, wy, vx, vy, vxc, vyc = transfer_arrays(st)
@@ -229,7 +231,7 @@ def test_line_smoother(case):
     expected = R.smooth_lines(u, f, *args(st), 2, 0.5)
     got = u.copy()
     scratch = [np.empty_like(u) for _ in range(2)]
-    K.smooth_lines(got, f, *args(st), 2, 0.5, *scratch)
+    K.smooth_lines(got, f, *args(st), 2, 0.5, *scratch, 2)
     np.testing.assert_allclose(got, expected, rtol=1e-11, atol=1e-11)
     assert not np.array_equal(got, u)
 

@@ -7,6 +7,7 @@ V-cycles until the nonlinear residual is a small fraction of the truncation erro
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from . import operator as OP
@@ -68,8 +69,11 @@ def _smooth(lev, u, f, sweeps, omega, maxstep, window, scratch):
         # Point sweeps barely smooth along elongated cells (the small gap's rows: see
         # test_multigrid_on_graded_grid_for_small_gap); one alternating line sweep
         # smooths about as well as two point sweeps.
-        kernel = K.smooth_lines if u.size >= PARALLEL_NODES else K.smooth_lines_serial
-        kernel(u, f, *_stencil(lev), max(1, sweeps // 2), maxstep, *scratch)
+        if u.size >= PARALLEL_NODES:
+            K.smooth_lines(u, f, *_stencil(lev), max(1, sweeps // 2), maxstep, *scratch,
+                           numba.get_num_threads())
+        else:
+            K.smooth_lines_serial(u, f, *_stencil(lev), max(1, sweeps // 2), maxstep, *scratch)
         return 0.0
     if window is None and u.size >= PARALLEL_NODES:
         return K.smooth_parallel(u, f, *_stencil(lev), sweeps, omega, maxstep)

@@ -36,11 +36,6 @@ from numba import prange
 
 from ._config import inline, njit, pjit
 
-# Rows relaxed together by one thread (see `_rows`), each parity using half of every cache
-# line it loads: 32 was 1.5-2x faster than 16 on a 609 x 289 grid, and wider no faster.
-ROW_BLOCK = 32
-
-
 @inline
 def _sinh_cosh(u):
     # One exp for both; |u| <= ~700 is validated before any kernel runs.
@@ -215,7 +210,8 @@ def _rows(u, f, cE, cW, cN, cS, cC, b, active, maxstep, j0, j1, parity, cp, dp):
     algorithm of `_column` along x).
 
     Row elements are ny apart in memory, so the sweeps run along x with the rows
-    innermost: each cache line then serves several rows.
+    innermost, each pass reading whole lines of memory; the corrections are applied as
+    the backward pass computes them.
     """
     nx = u.shape[0]
     js = j0 + (j0 + parity) % 2
@@ -232,18 +228,30 @@ def _rows(u, f, cE, cW, cN, cS, cC, b, active, maxstep, j0, j1, parity, cp, dp):
             inv = 1.0 / (dg - lo * c)
             cp[i, j] = -cE[i, j] * inv
             dp[i, j] = (r - lo * d) * inv
+    for j in range(js, j1, 2):
+        if active[nx - 1, j] != 0:
+            u[nx - 1, j] += min(max(dp[nx - 1, j], -maxstep), maxstep)
     for i in range(nx - 2, -1, -1):
         for j in range(js, j1, 2):
-            dp[i, j] -= cp[i, j] * dp[i + 1, j]
-    for i in range(nx):
-        for j in range(js, j1, 2):
+            x = dp[i, j] - cp[i, j] * dp[i + 1, j]
+            dp[i, j] = x
             if active[i, j] != 0:
-                u[i, j] += min(max(dp[i, j], -maxstep), maxstep)
+                u[i, j] += min(max(x, -maxstep), maxstep)
+
+
+@inline
+def _row_block(ny, blocks):
+    """Rows per block when the ny - 1 solved rows are shared among ``blocks``: even, so
+    that both parities split alike."""
+    size = (ny - 1 + blocks - 1) // blocks
+    return size + size % 2
 
 
 @pjit
-def smooth_lines(u, f, cE, cW, cN, cS, cC, b, active, sweeps, maxstep, cp, dp):
-    """``sweeps`` alternating zebra sweeps: even then odd columns, even then odd rows."""
+def smooth_lines(u, f, cE, cW, cN, cS, cC, b, active, sweeps, maxstep, cp, dp, threads):
+    """``sweeps`` alternating zebra sweeps: even then odd columns, even then odd rows, the
+    rows in one block per thread (``threads``: numba's thread count, given by the caller
+    because a compiled function that asks for it cannot be cached)."""
     nx, ny = u.shape
     for _ in range(sweeps):
         for parity in range(2):
@@ -251,12 +259,13 @@ def smooth_lines(u, f, cE, cW, cN, cS, cC, b, active, sweeps, maxstep, cp, dp):
                 i = 2 * k + parity
                 if 0 < i < nx - 1:
                     _column(u, f, cE, cW, cN, cS, cC, b, active, maxstep, i, cp, dp)
-        # Rows in blocks of ROW_BLOCK (the last row, the box edge, is not solved).
-        nblocks = (ny - 1 + ROW_BLOCK - 1) // ROW_BLOCK
+        # One block of rows per thread (the last row, the box edge, is not solved).
+        size = _row_block(ny, max(1, threads))
+        nblocks = (ny - 1 + size - 1) // size
         for parity in range(2):
             for k in prange(nblocks):
-                j0 = k * ROW_BLOCK
-                j1 = min(j0 + ROW_BLOCK, ny - 1)
+                j0 = k * size
+                j1 = min(j0 + size, ny - 1)
                 _rows(u, f, cE, cW, cN, cS, cC, b, active, maxstep, j0, j1, parity,
                       cp, dp)
 
@@ -274,14 +283,9 @@ def smooth_lines_serial(u, f, cE, cW, cN, cS, cC, b, active, sweeps, maxstep, cp
                 i = 2 * k + parity
                 if 0 < i < nx - 1:
                     _column(u, f, cE, cW, cN, cS, cC, b, active, maxstep, i, cp, dp)
-        # Rows in blocks of ROW_BLOCK (the last row, the box edge, is not solved).
-        nblocks = (ny - 1 + ROW_BLOCK - 1) // ROW_BLOCK
+        # All rows in one block (the last row, the box edge, is not solved).
         for parity in range(2):
-            for k in range(nblocks):
-                j0 = k * ROW_BLOCK
-                j1 = min(j0 + ROW_BLOCK, ny - 1)
-                _rows(u, f, cE, cW, cN, cS, cC, b, active, maxstep, j0, j1, parity,
-                      cp, dp)
+            _rows(u, f, cE, cW, cN, cS, cC, b, active, maxstep, 0, ny - 1, parity, cp, dp)
 
 
 @njit
