@@ -1,0 +1,50 @@
+"""The shipped force tables: complete, validated, and within the interpolation targets.
+
+`pbgrid table build` validates every table it writes: it solves random off-node points
+again with `compute_force` and stores them beside the table's own lookups. Here the
+stored solves are looked up again with the current interpolation code, so the errors are
+recomputed rather than read back, and held to the targets of docs/lookup.md: |F_total|
+relative error at most 1 % above the absolute floor and 0.1 % at the median, x_center
+within 1 % of the plate length.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import pbgrid
+from pbgrid.table.schema import open_table
+from pbgrid.table.validate import TARGETS, validation_summary
+
+TABLES = Path(__file__).resolve().parents[1] / "tables"
+SHIPPED = sorted(TABLES.glob("*.nc"))
+
+
+@pytest.mark.xfail(not (TABLES / "default.nc").exists(), strict=True,
+                   reason="the default table's build is under way (tables/default.nc.journal)")
+def test_the_default_table_is_shipped():
+    assert TABLES / "default.nc" in SHIPPED
+    assert (TABLES / "default.nc").stat().st_size <= 10 * 2**20
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.name)
+def test_shipped_table_meets_the_interpolation_targets(path):
+    table = pbgrid.load_table(path)          # refuses a partial table
+    ds = open_table(path)
+    summary = validation_summary(ds)
+    assert summary["samples"] >= 100 and summary["solved"] == summary["samples"]
+    assert summary["met"]
+    query = {name: ds[f"validation_{name}"].values
+             for name in ("length", "gap", "angle", table.surface, "thickness")
+             if f"validation_{name}" in ds}
+    looked = table.force(**query)
+    solved = ds["validation_F_total"].values
+    floor = summary["floor"]
+    above = np.abs(solved) > floor
+    rel = np.abs(looked.total[above] / solved[above] - 1.0)
+    assert rel.max() <= TARGETS["max_relative"]
+    assert np.median(rel) <= TARGETS["median_relative"]
+    assert np.all(np.abs(looked.total[~above] - solved[~above]) <= floor)
+    x_error = np.abs(looked.x_center - ds["validation_x_center"].values) / query["length"]
+    assert x_error.max() <= TARGETS["x_center"]
