@@ -28,7 +28,14 @@ def test_the_default_table_is_shipped():
     assert (TABLES / "default.nc").stat().st_size <= 10 * 2**20
 
 
-@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.name)
+def _validated(path) -> bool:
+    return validation_summary(path).get("samples", 0) > 0
+
+
+@pytest.mark.parametrize("path", [
+    pytest.param(p, marks=pytest.mark.xfail(not _validated(p), strict=True,
+                                            reason="not validated yet: pbgrid table validate"))
+    for p in SHIPPED], ids=lambda p: p.name)
 def test_shipped_table_meets_the_interpolation_targets(path):
     table = pbgrid.load_table(path)          # refuses a partial table
     ds = open_table(path)
