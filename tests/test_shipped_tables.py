@@ -22,7 +22,7 @@ SHIPPED = sorted(TABLES.glob("*.nc"))
 
 
 @pytest.mark.xfail(not (TABLES / "default.nc").exists(), strict=True,
-                   reason="the default table's build is under way (tables/default.nc.journal)")
+                   reason="tables/default.nc is not built (tables/default.toml)")
 def test_the_default_table_is_shipped():
     assert TABLES / "default.nc" in SHIPPED
     assert (TABLES / "default.nc").stat().st_size <= 10 * 2**20
