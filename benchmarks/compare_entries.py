@@ -3,7 +3,7 @@
     python benchmarks/compare_entries.py --before SRC [--after SRC] [--quick] [--out PATH]
 
 SRC is the ``src`` directory of a checkout (for example one made with
-``git worktree add /tmp/before COMMIT``); --after defaults to this checkout's. Each
+``git worktree add ../before COMMIT``); --after defaults to this checkout's. Each
 version runs in a process of its own, one numba thread, and the two take every entry of
 `pbgrid.bench.sample` in turn, the order alternating from entry to entry, so that a
 machine whose speed drifts (a shared one: the same code measured an hour apart here
