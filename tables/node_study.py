@@ -38,6 +38,13 @@ SWEEPS = {
               [float(v) for v in np.linspace(0.0, 180.0, 25)], {"gap": [0.3, 3.0]}),
     "potential": ({"length": 10.0, "gap": 1.0}, "potential",
                   [float(v) for v in np.linspace(1.0, 8.0, 15)], {"angle": [0.0, 45.0]}),
+    # ln F is nearly linear in u0 at small gaps (the mid-plane potential follows u0) and
+    # saturates with u0 at large ones (the far field goes as tanh(u0 / 4)).
+    "potential_gap": ({"length": 10.0}, "potential",
+                      [float(v) for v in np.linspace(1.0, 8.0, 15)],
+                      {"gap": [0.1, 0.3, 3.0, 8.0], "angle": [0.0, 30.0]}),
+    "potential_fine": ({"length": 10.0, "angle": 0.0}, "potential",
+                       [float(v) for v in np.linspace(1.0, 8.0, 29)], {"gap": [0.1, 0.15, 0.5]}),
     "angle_small": ({"gap": 1.0, "potential": 4.0}, "angle",
                     [0.0, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0,
                      25.0, 30.0, 37.5, 45.0], {"length": [2.0, 10.0, 50.0]}),

@@ -221,6 +221,73 @@ def test_validate_command_without_the_module_exits_1(built, monkeypatch, capsys)
     assert err.count("\n") == 1 and "validation is not available" in err
 
 
+def test_reuse_copies_the_entries_at_old_nodes_and_equals_a_fresh_build(built, tmp_path):
+    _, old, old_ds = built
+    finer = TINY.replace("gap = [1, 2]", "gap = [1, 1.5, 2]")
+    spec = parse_spec(finer)
+    report = build_table(spec, tmp_path / "finer.nc", workers=1, checkpoint=None,
+                         reuse=[old])
+    ds = open_table(tmp_path / "finer.nc")
+    finished = int(np.count_nonzero(np.isin(old_ds["status"].values,
+                                            [STATUS["ok"], STATUS["accuracy_not_met"]])))
+    assert finished > 0 and report.copied == {str(old): finished}
+    assert report.computed == spec.size - finished
+    assert f"{finished} entries taken from tiny.nc" in ds.attrs["history"]
+    # What a build computes from scratch, bit for bit.
+    assert_same_entries(ds, direct_values(spec))
+    # The copies carry the old file's timings: they were not computed again.
+    kept = ds.sel(gap=[1.0, 2.0])
+    ok = old_ds["status"].values == STATUS["ok"]
+    np.testing.assert_array_equal(kept["seconds"].values[ok], old_ds["seconds"].values[ok])
+    assert not journal_path(tmp_path / "finer.nc").exists()
+
+
+def test_reuse_maps_a_fixed_parameter_onto_an_axis(built, tmp_path):
+    _, old, old_ds = built
+    spec = parse_spec(TINY.replace("[axes]", "[axes]\nthickness = [0, 0.5]").replace(
+        "gap = [1, 2]", "gap = [1]").replace("angle = [0, 30]", "angle = [0]"))
+    from pbgrid.table.reuse import reusable_entries
+    copies = reusable_entries(spec, [old])
+    # thickness 0 of the old table is the first node of the new axis; 0.5 it lacks.
+    wanted = {i for i in range(spec.size) if spec.parameters(i)["thickness"] == 0.0}
+    assert set(copies) == wanted
+    for i, (name, record) in copies.items():
+        p = spec.parameters(i)
+        here = old_ds.sel(gap=p["gap"], angle=p["angle"], potential=p["potential"],
+                          length=p["length"])
+        assert name == str(old) and record["F_total"] == float(here["F_total"])
+
+
+@pytest.mark.parametrize("change, words", [
+    (("accuracy = 1e-2", "accuracy = 2e-2"), "built with accuracy 0.01, this build 0.02"),
+    (("max_unknowns = 20000", "max_unknowns = 30000"), "max_unknowns 20000, this build 30000"),
+    (("surface = \"potential\"", "surface = \"charge\""), "built with surface potential"),
+    ("numerics", "built with numerics_fingerprint"),
+])
+def test_reuse_of_a_table_built_otherwise_is_refused(built, tmp_path, capsys, change, words):
+    old = built[1]
+    text = TINY
+    if change == "numerics":
+        import netCDF4
+        copy = tmp_path / "other.nc"
+        shutil.copy(old, copy)
+        with netCDF4.Dataset(copy, "a") as nc:
+            nc.numerics_fingerprint = "0123456789abcdef"
+        old = copy
+    else:
+        text = TINY.replace(*change)
+        if "charge" in change[1]:
+            text = text.replace("potential = [1, 2]", "charge = [1, 2]")
+    spec = tmp_path / "s.toml"
+    spec.write_text(text)
+    out = tmp_path / "t.nc"
+    code = main(["table", "build", str(spec), "--out", str(out), "--no-validate",
+                 "--reuse", str(old)])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and words in err, err
+    assert "--reuse" in err and not out.exists() and not journal_path(out).exists()
+
+
 def test_journal_of_another_spec_is_refused(spec_file, tmp_path, capsys):
     out = tmp_path / "t.nc"
     other = tmp_path / "other.toml"

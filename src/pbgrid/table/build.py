@@ -21,6 +21,7 @@ import numpy as np
 
 from .errors import TableInputError
 from .journal import Journal
+from .reuse import reusable_entries
 from .schema import FORMULA, STATUS, VARIABLES, status_counts, table_dataset, write_table
 from .spec import TableSpec, load_spec
 
@@ -41,6 +42,9 @@ class BuildReport:
         The table file.
     entries, reused, computed : int
         All entries, those taken from the journal, those computed now.
+    copied : dict
+        Table file -> entries taken from it (``reuse``); they are in the journal too, so
+        a resumed build counts them as reused.
     counts : dict
         Entries per status name (see `schema.STATUS`).
     failures, missed : list of dict
@@ -57,11 +61,14 @@ class BuildReport:
     failures: list = field(default_factory=list)
     missed: list = field(default_factory=list)
     seconds: float = 0.0
+    copied: dict = field(default_factory=dict)
 
     def summary(self) -> str:
         counts = ", ".join(f"{n} {name.replace('_', ' ')}" for name, n in self.counts.items()
                            if n and name != "not_computed")
         reused = f", {self.reused} reused from the journal" if self.reused else ""
+        reused += "".join(f", {n} taken from {Path(name).name}"
+                          for name, n in self.copied.items())
         return (f"{self.path}: {self.entries} entries ({counts}){reused}; "
                 f"{self.computed} computed in {self.seconds:.1f} s")
 
@@ -75,7 +82,7 @@ def journal_path(out) -> Path:
 def build_table(spec, out, *, workers: int | None = None, scheduler: str | None = None,
                 cluster: str | None = None, journal=None, fresh: bool = False,
                 checkpoint: float | None = DEFAULT_CHECKPOINT, progress: bool | None = None,
-                log=None) -> BuildReport:
+                log=None, reuse=()) -> BuildReport:
     """Compute every entry of a spec and write the table file.
 
     Parameters
@@ -98,6 +105,11 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
         Progress bar on stderr (default: when it is a terminal).
     log : callable, optional
         Called with one-line progress messages.
+    reuse : sequence of str or Path
+        Existing table files built with the same numerics, surface, accuracy, atol and
+        max_unknowns (anything else is refused, `TableInputError`): entries at their
+        nodes are copied instead of computed (`pbgrid.table.reuse`), so refining an axis
+        or extending a range computes only the new entries.
 
     Returns
     -------
@@ -123,18 +135,28 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
     header = {"spec": spec.fingerprint, "numerics_version": NUMERICS.version,
               "numerics": NUMERICS.fingerprint, "pbgrid_version": pbgrid.__version__}
     values = _empty(spec.shape)
+    copies = reusable_entries(spec, reuse) if reuse else {}
     with Journal(journal or journal_path(out), header, fresh=fresh) as book:
         reused = [i for i, record in book.entries.items() if record["status"] in REUSED]
         for i in reused:
             _store(values, i, book.entries[i])
         taken = set(reused)
+        # Copies go into the journal as well, so that a resumed build needs no file.
+        copied = {str(name): 0 for name in reuse}
+        new = {i: record for i, (_, record) in copies.items() if i not in taken}
+        book.extend(new)
+        for i, record in new.items():
+            _store(values, i, record)
+            copied[copies[i][0]] += 1
+        taken.update(new)
         todo = [i for i in range(spec.size) if i not in taken]
-        if reused:
-            log(f"resuming from {book.path}: reusing {len(reused)} of {spec.size} entries, "
-                f"{len(todo)} to compute")
+        said = [f"resuming from {book.path}: reusing {len(reused)}"] if reused else []
+        said += [f"taking {count} from {name}" for name, count in copied.items()]
+        if said:
+            log(f"{', '.join(said)} of {spec.size} entries, {len(todo)} to compute")
 
         def write(complete: bool):
-            attrs = _attributes(spec, values, book.entries, complete, len(reused))
+            attrs = _attributes(spec, values, book.entries, complete, len(reused), copied)
             write_table(table_dataset(spec.axes, spec.fixed, values, attrs), out)
 
         jobs = [spec.job(i) for i in todo]
@@ -166,7 +188,7 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
     book.close(remove=True)
     return BuildReport(path=out, entries=spec.size, reused=len(reused), computed=len(todo),
                        counts=status_counts(values["status"]), failures=failures,
-                       missed=missed, seconds=time.perf_counter() - start)
+                       missed=missed, seconds=time.perf_counter() - start, copied=copied)
 
 
 def _check_out(out: Path) -> None:
@@ -203,7 +225,7 @@ def _describe(parameters: dict) -> str:
 
 
 def _attributes(spec: TableSpec, values: dict, entries: dict, complete: bool,
-                reused: int) -> dict:
+                reused: int, copied: dict) -> dict:
     import pbgrid
     from pbgrid.settings import NUMERICS
 
@@ -211,6 +233,8 @@ def _attributes(spec: TableSpec, values: dict, entries: dict, complete: bool,
     history = f"{now} pbgrid {pbgrid.__version__}: table build {spec.source}"
     if reused:
         history += f", resumed with {reused} entries from its journal"
+    for name, count in copied.items():
+        history += f", {count} entries taken from {Path(name).name}"
     return {
         "title": spec.title or f"pbgrid force table (constant {spec.surface})",
         "source": f"pbgrid {pbgrid.__version__} (pbgrid.compute_force)",

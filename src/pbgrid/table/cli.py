@@ -40,7 +40,8 @@ def add_table_commands(commands) -> argparse.ArgumentParser:
         epilog="examples:\n"
                "  pbgrid table build tables/quick.toml --out quick.nc\n"
                "  pbgrid table build big.toml --out big.nc --cluster local --workers 8\n"
-               "  pbgrid table build big.toml --out big.nc --scheduler tcp://10.0.0.5:8786")
+               "  pbgrid table build big.toml --out big.nc --scheduler tcp://10.0.0.5:8786\n"
+               "  pbgrid table build finer.toml --out finer.nc --reuse old.nc")
     build.add_argument("spec", metavar="SPEC.toml", help="the build spec")
     build.add_argument("--out", required=True, metavar="FILE.nc", help="the table file")
     build.add_argument("--workers", metavar="N",
@@ -54,6 +55,9 @@ def add_table_commands(commands) -> argparse.ArgumentParser:
                        help="run on a dask LocalCluster started for this build")
     build.add_argument("--fresh", action="store_true",
                        help="discard an existing journal instead of resuming from it")
+    build.add_argument("--reuse", nargs="+", default=[], metavar="FILE.nc",
+                       help="copy the entries at these tables' nodes instead of computing "
+                            "them (tables built with the same numerics and solver settings)")
     build.add_argument("--checkpoint", metavar="SECONDS", default="600",
                        help="also write the file, marked incomplete, every SECONDS "
                             "(default 600; 0: only at the end)")
@@ -134,7 +138,8 @@ def _build(args) -> int:
     report = build_table(args.spec, args.out, workers=workers, scheduler=args.scheduler,
                          cluster=args.cluster, fresh=args.fresh,
                          checkpoint=checkpoint or None,
-                         progress=False if args.no_progress else None, log=_say)
+                         progress=False if args.no_progress else None, log=_say,
+                         reuse=args.reuse)
     print(report.summary())
     if report.missed:
         print(f"{len(report.missed)} entries missed the accuracy within max_unknowns (status "

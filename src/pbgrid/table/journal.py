@@ -114,6 +114,14 @@ class Journal:
         self._write({"index": int(index), **record})
         self.entries[int(index)] = dict(record)
 
+    def extend(self, records: dict) -> None:
+        """Journal many finished entries (flat index -> record) with one sync."""
+        lines = [json.dumps({"index": int(i), **r}).encode() + b"\n" for i, r in records.items()]
+        self._file.write(b"".join(lines))
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        self.entries.update({int(i): dict(r) for i, r in records.items()})
+
     def close(self, remove: bool = False) -> None:
         """Close the journal; ``remove`` deletes it (the table file now holds everything)."""
         if not self._file.closed:
