@@ -1,5 +1,7 @@
-"""examples/c/lookup.c reproduces ForceTable.force to 1e-12 (where nc-config exists)."""
+"""examples/c/lookup.c reproduces ForceTable.force to 1e-12 (where nc-config exists), for
+rule versions 2 (cubic spline) and 1 (cubic Hermite)."""
 
+import dataclasses
 import shutil
 import subprocess
 from pathlib import Path
@@ -28,11 +30,14 @@ def program(tmp_path_factory):
     return out
 
 
+@pytest.mark.parametrize("cubic", ["spline", "hermite"])
 @pytest.mark.parametrize("axes", [AXES, THICK], ids=["4 axes", "5 axes"])
-def test_c_reproduces_five_lookups(program, tmp_path, axes):
+def test_c_reproduces_five_lookups(program, tmp_path, axes, cubic):
     fixed = {} if "thickness" in axes else {"thickness": 0.0}
+    rule = dataclasses.replace(default_rule(tuple(axes), nodes=axes), cubic=cubic)
     path = write_table(tmp_path / "t.nc", axes, smooth_data(axes), fixed=fixed,
-                       attrs=default_rule(tuple(axes), nodes=axes).attributes())
+                       attrs=rule.attributes())
+    assert load_table(path).rule.cubic == cubic
     table = load_table(path)
     rng = np.random.default_rng(7)
     queries = []

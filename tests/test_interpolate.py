@@ -1,5 +1,6 @@
 """Force-table lookups: exactness, the numpy twin, scipy, out-of-range policies, files."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -91,22 +92,24 @@ def coordinate(x, kind, scale=1.0):
 
 
 def quadratic_table(axes, rule, rng, quadratic):
-    """Data whose three quantities are sums of products of (at most) quadratics in the
-    interpolation coordinates, a polynomial each rule must reproduce everywhere."""
+    """Data whose three quantities are sums of products of polynomials in the
+    interpolation coordinates, a polynomial each rule must reproduce everywhere: per
+    axis ``quadratic[k]`` 0 linear, 1 quadratic, 2 cubic."""
     X = {}
     for name, kind, width in zip(axes, rule.transforms, rule.scales):
         X[name] = coordinate(axes[name], kind, width)
     # Coefficients on the scale of each coordinate, so that sinh(q0) stays finite.
     size = np.array([np.abs(Xk).max() for Xk in X.values()])
-    coef = rng.uniform(-0.5, 0.5, size=(3, len(axes), 3)) / size[None, :, None] ** np.arange(3)
+    coef = rng.uniform(-0.5, 0.5, size=(3, len(axes), 4)) / size[None, :, None] ** np.arange(4)
     pair = rng.uniform(-0.2, 0.2, size=3) / (size[0] * size[1])
 
     def quantity(q, grid):
         total = 0.2 + pair[q] * grid[0] * grid[1]
         for k, Xk in enumerate(grid):
             # The Maxwell share q1 is multilinear whatever the orders.
-            square = quadratic[k] and q != 1
-            total = total + coef[q, k, 1] * Xk + (coef[q, k, 2] * Xk ** 2 if square else 0.0)
+            degree = 1 if q == 1 else 1 + quadratic[k]
+            for power in range(1, degree + 1):
+                total = total + coef[q, k, power] * Xk ** power
         return total
 
     grids = np.meshgrid(*X.values(), indexing="ij")
@@ -127,13 +130,18 @@ def quadratic_table(axes, rule, rng, quadratic):
     return data, exact
 
 
-@pytest.mark.parametrize("orders,quadratic", [((1, 1, 1, 1), (0, 0, 0, 0)),
-                                              ((3, 3, 3, 3), (1, 1, 1, 1)),
-                                              ((3, 1, 3, 1), (1, 0, 1, 0))])
-def test_exact_on_data_polynomial_in_the_interpolation_variables(orders, quadratic):
+@pytest.mark.parametrize("orders,quadratic,cubic", [
+    ((1, 1, 1, 1), (0, 0, 0, 0), "spline"),
+    # The spline is exact on cubics (on quadratics along the 3-node potential axis).
+    ((3, 3, 3, 3), (2, 2, 2, 1), "spline"),
+    ((3, 1, 3, 1), (2, 0, 2, 0), "spline"),
+    ((3, 3, 3, 3), (1, 1, 1, 1), "hermite"),    # the Hermite rule on quadratics
+    ((3, 1, 3, 1), (1, 0, 1, 0), "hermite")])
+def test_exact_on_data_polynomial_in_the_interpolation_variables(orders, quadratic, cubic):
     rng = np.random.default_rng(1)
     rule = InterpolationRule(tuple(AXES), ("log", "linear", "asinh", "reciprocal"),
-                             orders, scales=(1.0, 1.0, 3.0, 1.0), force_scale=1e-3)
+                             orders, scales=(1.0, 1.0, 3.0, 1.0), force_scale=1e-3,
+                             cubic=cubic)
     data, exact = quadratic_table(AXES, rule, rng, quadratic)
     t = table(AXES, data, rule)
     points = random_points(AXES, 200, rng)
@@ -144,15 +152,18 @@ def test_exact_on_data_polynomial_in_the_interpolation_variables(orders, quadrat
     np.testing.assert_allclose(got.x_center, xc, rtol=1e-10, atol=1e-10)
 
 
-def test_cubic_beats_linear_on_smooth_data():
-    """Hermite weights converge at third order, linear at second: halving the cells of a
-    smooth 1D function cuts the error by about 8 and 4 (a check of the weights' order)."""
+@pytest.mark.parametrize("cubic, want", [("spline", 4.0), ("hermite", 3.0)])
+def test_cubic_beats_linear_on_smooth_data(cubic, want):
+    """The spline converges at fourth order, the Hermite weights of rule version 1 at
+    third and linear at second: halving the cells of a smooth 1D function cuts the error
+    by about 16, 8 and 4 (a check of the weights' order)."""
     rng = np.random.default_rng(2)
     errors = {1: [], 3: []}
     for n in (9, 17, 33):
         nodes = np.linspace(1.0, 3.0, n)
         for order in (1, 3):
-            rule = InterpolationRule(("gap",), ("linear",), (order,), force_scale=1.0)
+            rule = InterpolationRule(("gap",), ("linear",), (order,), force_scale=1.0,
+                                     cubic=cubic)
             F = np.sinh(np.cos(nodes) + 2.0)
             t = ForceTable({"gap": nodes}, {"F_total": F, "F_maxwell": 0 * F,
                                             "x_center": 0 * F + 1.0},
@@ -161,16 +172,18 @@ def test_cubic_beats_linear_on_smooth_data():
             x = rng.uniform(1.0, 3.0, 400)
             got = t.force(gap=x).total
             errors[order].append(np.max(np.abs(np.arcsinh(got) - (np.cos(x) + 2.0))))
-    for order, want in ((1, 2.0), (3, 3.0)):
+    for order, slope in ((1, 2.0), (3, want)):
         slopes = np.log2(np.array(errors[order][:-1]) / np.array(errors[order][1:]))
-        assert slopes == pytest.approx([want, want], abs=0.3), (order, errors[order])
+        assert slopes == pytest.approx([slope, slope], abs=0.3), (order, errors[order])
 
 
 # ---------------------------------------------------------------- twins
+@pytest.mark.parametrize("cubic", ["spline", "hermite"])
 @pytest.mark.parametrize("policy", ["clip", "nan", "extrapolate"])
-def test_kernel_matches_numpy_twin(policy):
+def test_kernel_matches_numpy_twin(policy, cubic):
     rng = np.random.default_rng(3)
-    t = table(THICK)
+    rule = dataclasses.replace(default_rule(tuple(THICK), nodes=THICK), cubic=cubic)
+    t = table(THICK, rule=rule)
     points = random_points(THICK, 60, rng, margin=0.15)
     codes = t.policy_codes(policy)
     out = np.empty(K.NOUT)
@@ -413,11 +426,15 @@ def test_load_table_round_trip(tmp_path):
     np.testing.assert_allclose(got.total, data["F_total"], rtol=1e-12)
 
 
-def test_rule_attributes_round_trip():
+@pytest.mark.parametrize("cubic, version", [("spline", 2), ("hermite", 1)])
+def test_rule_attributes_round_trip(cubic, version):
     rule = InterpolationRule(tuple(AXES), ("log", "linear", "asinh", "reciprocal"),
                              (3, 3, 1, 1), scales=(1.0, 1.0, 2.5, 1.0), force_scale=1e-4,
-                             decay_rate=0.9)
-    assert InterpolationRule.from_attributes(rule.attributes(), tuple(AXES)) == rule
+                             decay_rate=0.9, cubic=cubic)
+    attrs = rule.attributes()
+    assert attrs["interpolation_version"] == version
+    assert cubic in attrs["interpolation_method"].lower()
+    assert InterpolationRule.from_attributes(attrs, tuple(AXES)) == rule
     with pytest.raises(ValueError, match="do not match"):
         InterpolationRule.from_attributes(rule.attributes(), ("gap", "length"))
 

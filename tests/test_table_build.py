@@ -194,8 +194,9 @@ def fake_validation(monkeypatch):
     import types
     calls = []
 
-    def validate_table(path, samples=None, seed=0):
-        calls.append((str(path), samples, seed, int(open_table(path).attrs["complete"])))
+    def validate_table(path, samples=None, seed=0, **options):
+        calls.append((str(path), samples, seed, int(open_table(path).attrs["complete"]),
+                      *options.values()))
         return f"validated {path}"
 
     module = types.ModuleType("pbgrid.table.validate")
@@ -209,7 +210,7 @@ def test_validate_command_calls_validate_table(built, monkeypatch, capsys):
     calls = fake_validation(monkeypatch)
     out = built[1]
     assert main(["table", "validate", str(out), "--samples", "5", "--seed", "3"]) == 0
-    assert calls == [(str(out), 5, 3, 1)]
+    assert calls == [(str(out), 5, 3, 1, "file", False)]
     assert capsys.readouterr().out.strip() == f"validated {out}"
 
 

@@ -103,6 +103,62 @@ def test_validation_is_stored_in_the_file(tmp_path, fake_solver):
     assert open_table(path).sizes["sample"] == 12
 
 
+def test_stored_samples_are_looked_up_again_under_another_rule(tmp_path, fake_solver,
+                                                                monkeypatch):
+    import dataclasses
+
+    import netCDF4
+
+    from pbgrid.interpolate import default_rule
+    from pbgrid.table import entry
+
+    path = small_table(tmp_path / "t.nc")
+    VAL.validate_table(path, samples=30, seed=5, workers=1)
+    first = open_table(path)
+    assert first.attrs["interpolation_version"] == 2
+    # The file names the Hermite rule of version 1, as tables validated before the
+    # spline did.
+    hermite = dataclasses.replace(default_rule(tuple(AXES), 1e-3, AXES), cubic="hermite")
+    with netCDF4.Dataset(path, "a") as nc:
+        for key, value in hermite.attributes().items():
+            nc.setncattr(key, value)
+
+    def no_solves(*args):
+        raise AssertionError("a stored validation must not solve")
+    monkeypatch.setattr(entry, "compute_entry", no_solves)
+    points = {k: first[f"validation_{k}"].values for k in AXES}
+    for rule, version in (("file", 1), ("default", 2)):
+        report = VAL.validate_table(path, rule=rule, stored=True)
+        ds = open_table(path)
+        assert ds.attrs["interpolation_version"] == version
+        assert load_table(path).rule.version == version
+        assert ds.sizes["sample"] == 30 and ds.attrs["validation_seed"] == 5
+        for name in ("F_total", "F_osmotic", "x_center", "status", "length", "angle"):
+            np.testing.assert_array_equal(ds[f"validation_{name}"].values,
+                                          first[f"validation_{name}"].values)
+        np.testing.assert_array_equal(ds["validation_F_total_table"].values,
+                                      load_table(path).force(**points).total)
+        assert repr(report.summary) == repr(VAL.validation_summary(path))
+    assert "looked up again, interpolation rule version 2" in ds.attrs["history"]
+    # Back under the rule of the first validation, its lookups come back bit for bit.
+    np.testing.assert_array_equal(ds["validation_F_total_table"].values,
+                                  first["validation_F_total_table"].values)
+
+
+def test_stored_validation_input_errors(tmp_path, capsys):
+    path = small_table(tmp_path / "t.nc")
+    with pytest.raises(ValueError, match="no stored validation samples"):
+        VAL.validate_table(path, stored=True)
+    with pytest.raises(ValueError, match="leave samples and seed out"):
+        VAL.validate_table(path, samples=3, stored=True)
+    with pytest.raises(ValueError, match="rule = 'newest' must be one of file, default"):
+        VAL.validate_table(path, rule="newest")
+    from pbgrid.cli import main
+    assert main(["table", "validate", str(path), "--stored", "--samples", "4"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--stored" in err and "--samples" in err
+
+
 def test_summary_targets(tmp_path):
     path = small_table(tmp_path / "t.nc")
     assert VAL.validation_summary(path) == {"samples": 0}

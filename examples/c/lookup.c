@@ -7,8 +7,9 @@
  * Reads queries from standard input, one per line (dimensionless: Debye lengths, degrees,
  * the surface potential or charge), and prints for each the five outputs of
  * pbgrid's ForceTable.force: F_total F_osmotic F_maxwell x_center moment. Queries must
- * lie inside the table (this example does not extrapolate). A C++ DEM code (LIGGGHTS,
- * YADE, MercuryDPM) can take `table_load` and `table_lookup` as they are.
+ * lie inside the table (this example does not extrapolate) and the table must be
+ * complete (a missing entry changes the slopes of rule version 2 near it). A C++ DEM code
+ * (LIGGGHTS, YADE, MercuryDPM) can take `table_load` and `table_lookup` as they are.
  */
 #include <math.h>
 #include <netcdf.h>
@@ -29,7 +30,9 @@ typedef struct {
     double *nodes[MAXDIM];
     int transform[MAXDIM];
     double scale[MAXDIM];  /* of an asinh coordinate */
-    int order[MAXDIM];     /* 1 linear, 3 cubic Hermite */
+    int order[MAXDIM];     /* 1 linear, 3 cubic */
+    int version;           /* of the rule: order 3 is the cubic Hermite (1) or spline (2) */
+    double *slopes[MAXDIM];  /* n x n: nodal slopes of the axis' cubic, m = S f */
     double fixed[NPARAM];  /* value of a parameter that is not a dimension (NAN: none) */
     double force_scale;
     double *q0, *q1, *q2;  /* asinh(F/a), F_maxwell/F, x_center/length at the nodes */
@@ -70,13 +73,17 @@ static double coordinate(double x, int kind, double scale) {
     }
 }
 
+static void axis_slopes(Table *t, int d);
+
 static void table_load(const char *path, Table *t) {
     int nc, status, varid;
     if ((status = nc_open(path, NC_NOWRITE, &nc))) fail(path, status);
     int version;
-    if (nc_get_att_int(nc, NC_GLOBAL, "interpolation_version", &version) || version != 1)
-        fail("no interpolation rule of version 1 in the file (interpolation_* attributes; "
-             "'pbgrid table validate' writes them)", 0);
+    if (nc_get_att_int(nc, NC_GLOBAL, "interpolation_version", &version)
+        || (version != 1 && version != 2))
+        fail("no interpolation rule of version 1 or 2 in the file (interpolation_* "
+             "attributes; 'pbgrid table validate' writes them)", 0);
+    t->version = version;
     char *surface = text_attribute(nc, "surface");
     char *axes = text_attribute(nc, "interpolation_axes");
     char *transforms = text_attribute(nc, "interpolation_transforms");
@@ -116,6 +123,7 @@ static void table_load(const char *path, Table *t) {
                           ? RECIPROCAL : !strcmp(kind, "asinh") ? ASINH : LINEAR;
         t->order[d] = orders[d];
         t->scale[d] = scales[d];
+        axis_slopes(t, d);
         total *= t->size[d];
         axis = strtok_r(NULL, " ", &axes_at);
         kind = strtok_r(NULL, " ", &kinds_at);
@@ -158,6 +166,67 @@ static double slope_weight(const double *X, size_t n, size_t k, size_t j) {
     return ((x - a) + (x - b)) / ((c - a) * (c - b));
 }
 
+/* S (n x n, row k: the weights of the nodes in the slope at node k) of the not-a-knot
+ * cubic spline through n >= 4 nodes at coordinates X: in Hermite form, continuity of the
+ * second derivative at the interior nodes and of the third at nodes 1 and n-2 give
+ * M m = R f, solved here by Gaussian elimination with partial pivoting. */
+static void spline_slopes(const double *X, size_t n, double *S) {
+    double M[MAXNODES][MAXNODES], R[MAXNODES][MAXNODES], H[MAXNODES];
+    for (size_t k = 0; k + 1 < n; k++) H[k] = X[k + 1] - X[k];
+    for (size_t i = 0; i < n; i++)
+        for (size_t j = 0; j < n; j++) M[i][j] = R[i][j] = 0.0;
+    for (size_t k = 1; k + 1 < n; k++) {   /* 3 (a delta_k-1 + b delta_k) */
+        double a = 1.0 / H[k - 1], b = 1.0 / H[k];
+        M[k][k - 1] = a; M[k][k] = 2.0 * (a + b); M[k][k + 1] = b;
+        R[k][k - 1] -= 3.0 * a / H[k - 1]; R[k][k] += 3.0 * a / H[k - 1];
+        R[k][k] -= 3.0 * b / H[k]; R[k][k + 1] += 3.0 * b / H[k];
+    }
+    size_t rows[2] = {0, n - 1}, left[2] = {0, n - 3}, right[2] = {1, n - 2};
+    for (int e = 0; e < 2; e++) {   /* (m_k + m_k+1 - 2 delta_k) / H_k^2 on both cells */
+        size_t r = rows[e], k = left[e], j = right[e];
+        double a = 1.0 / (H[k] * H[k]), b = 1.0 / (H[j] * H[j]);
+        M[r][k] += a; M[r][k + 1] += a; M[r][j] -= b; M[r][j + 1] -= b;
+        R[r][k] -= 2.0 * a / H[k]; R[r][k + 1] += 2.0 * a / H[k];
+        R[r][j] += 2.0 * b / H[j]; R[r][j + 1] -= 2.0 * b / H[j];
+    }
+    for (size_t c = 0; c < n; c++) {
+        size_t p = c;
+        for (size_t i = c + 1; i < n; i++)
+            if (fabs(M[i][c]) > fabs(M[p][c])) p = i;
+        for (size_t j = 0; j < n; j++) {
+            double x = M[c][j]; M[c][j] = M[p][j]; M[p][j] = x;
+            x = R[c][j]; R[c][j] = R[p][j]; R[p][j] = x;
+        }
+        for (size_t i = c + 1; i < n; i++) {
+            double f = M[i][c] / M[c][c];
+            for (size_t j = c; j < n; j++) M[i][j] -= f * M[c][j];
+            for (size_t j = 0; j < n; j++) R[i][j] -= f * R[c][j];
+        }
+    }
+    for (size_t i = n; i-- > 0;)
+        for (size_t j = 0; j < n; j++) {
+            double x = R[i][j];
+            for (size_t k = i + 1; k < n; k++) x -= M[i][k] * S[k * n + j];
+            S[i * n + j] = x / M[i][i];
+        }
+}
+
+/* The nodal slope matrix of dimension d: the spline's (version 2, four nodes or more),
+ * else the three-point slopes. */
+static void axis_slopes(Table *t, int d) {
+    size_t n = t->size[d];
+    double X[MAXNODES];
+    for (size_t j = 0; j < n; j++) X[j] = coordinate(t->nodes[d][j], t->transform[d], t->scale[d]);
+    t->slopes[d] = calloc(n * n, sizeof(double));
+    if (n < 3) return;   /* linear */
+    if (t->version == 2 && n >= 4) {
+        spline_slopes(X, n, t->slopes[d]);
+        return;
+    }
+    for (size_t k = 0; k < n; k++)
+        for (size_t j = 0; j < n; j++) t->slopes[d][k * n + j] = slope_weight(X, n, k, j);
+}
+
 /* Weights w[0..n-1] of the nodes of one dimension at x (dense, for clarity). */
 static void weights(const Table *t, int d, double x, int order, double *w) {
     size_t n = t->size[d];
@@ -166,17 +235,17 @@ static void weights(const Table *t, int d, double x, int order, double *w) {
     if (n == 1) { w[0] = 1.0; return; }
     size_t i = 0;
     while (i + 2 < n && nodes[i + 1] <= x) i++;   /* cell: nodes[i] <= x <= nodes[i+1] */
-    double X[MAXNODES];
-    for (size_t j = 0; j < n; j++) X[j] = coordinate(nodes[j], t->transform[d], t->scale[d]);
-    double H = X[i + 1] - X[i];
-    double s = (coordinate(x, t->transform[d], t->scale[d]) - X[i]) / H;
+    double Xi = coordinate(nodes[i], t->transform[d], t->scale[d]);
+    double H = coordinate(nodes[i + 1], t->transform[d], t->scale[d]) - Xi;
+    double s = (coordinate(x, t->transform[d], t->scale[d]) - Xi) / H;
     if (order == 1 || n == 2) { w[i] = 1.0 - s; w[i + 1] = s; return; }
     double h00 = (1 + 2 * s) * (1 - s) * (1 - s), h01 = s * s * (3 - 2 * s);
     double h10 = s * (1 - s) * (1 - s), h11 = s * s * (s - 1);
+    const double *S = t->slopes[d];
     w[i] += h00;
     w[i + 1] += h01;
     for (size_t j = 0; j < n; j++)
-        w[j] += H * (h10 * slope_weight(X, n, i, j) + h11 * slope_weight(X, n, i + 1, j));
+        w[j] += H * (h10 * S[i * n + j] + h11 * S[(i + 1) * n + j]);
 }
 
 /* The tensor product of the dimensions' weights applied to q (nodes in C order). */

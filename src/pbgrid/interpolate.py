@@ -5,8 +5,9 @@ dimensionless parameters; this module interpolates them (docs/lookup.md). The ru
 written in the file as ``interpolation_*`` attributes, so that a reader in another
 language reproduces a lookup:
 
-* along each axis, a coordinate X = x, log x or 1/x and an order, 1 (linear) or 3
-  (cubic Hermite with three-point slopes: C1, exact on quadratics in X);
+* along each axis, a coordinate X = x, log x, 1/x or asinh(x / scale) and an order, 1
+  (linear) or 3 (the not-a-knot cubic spline through the axis' nodes: C2, exact on
+  cubics in X; files of rule version 1 use the cubic Hermite with three-point slopes);
 * the tensor product of the axes' weights applied to three quantities per node:
   asinh(F_total / force_scale), F_maxwell / F_total and x_center / length;
 * outside the table, a policy per call and per axis: raise, clip, nan or extrapolate
@@ -42,7 +43,11 @@ SURFACES = ("potential", "charge")
 # Parameter names in the kernel's order; index 3 is the table's surface ("potential" or
 # "charge").
 PARAMETERS = ("length", "gap", "angle", "surface", "thickness")
-RULE_VERSION = 1
+# Version 1: order 3 is the cubic Hermite with three-point slopes; version 2: the
+# not-a-knot cubic spline (at the same nodes 3-5x smaller errors on the default table).
+RULE_VERSION = 2
+RULE_VERSIONS = (1, 2)
+CUBICS = {1: "hermite", 2: "spline"}
 QUANTITIES = ("asinh(F_total / interpolation_force_scale)", "F_maxwell / F_total",
               "x_center / length")
 # Beyond the largest gap the force decays like exp(-gap): the screening of the
@@ -140,7 +145,7 @@ class InterpolationRule:
         Per axis "linear" (X = x), "log" (X = ln x), "reciprocal" (X = 1/x) or "asinh"
         (X = asinh(x / scale)).
     orders : tuple of int
-        Per axis 1 (linear) or 3 (cubic Hermite, three-point slopes).
+        Per axis 1 (linear) or 3 (cubic).
     scales : tuple of float
         Per axis the scale of an "asinh" coordinate (> 0; ignored by the others).
     force_scale : float
@@ -148,6 +153,10 @@ class InterpolationRule:
     decay_rate : float
         Rate of the exponential decay of the force beyond the largest gap, per Debye
         length, > 0.
+    cubic : {"spline", "hermite"}
+        What order 3 means: the not-a-knot cubic spline through all the nodes of the
+        axis (rule version 2), or the cubic Hermite with slopes from the quadratic
+        through three neighbouring nodes (version 1).
     """
 
     axes: tuple[str, ...]
@@ -156,6 +165,7 @@ class InterpolationRule:
     scales: tuple[float, ...] | None = None
     force_scale: float = DEFAULT_FORCE_SCALE
     decay_rate: float = DEFAULT_DECAY_RATE
+    cubic: str = "spline"
 
     def __post_init__(self):
         if self.scales is None:
@@ -170,7 +180,10 @@ class InterpolationRule:
                                  f"one of {', '.join(TRANSFORMS)}")
             if order not in (1, 3):
                 raise ValueError(f"interpolation order {order!r} of axis {axis!r} must be 1 "
-                                 "(linear) or 3 (cubic Hermite)")
+                                 "(linear) or 3 (cubic)")
+        if self.cubic not in CUBICS.values():
+            raise ValueError(f"interpolation cubic {self.cubic!r} must be one of "
+                             f"{', '.join(CUBICS.values())}")
         for axis, scale in zip(self.axes, self.scales):
             if not (math.isfinite(scale) and scale > 0):
                 raise ValueError(f"interpolation scale {scale!r} of axis {axis!r} must be a "
@@ -180,10 +193,23 @@ class InterpolationRule:
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"interpolation {name} = {value!r} must be a finite number > 0")
 
+    @property
+    def version(self) -> int:
+        """The rule version that describes this rule in a file."""
+        return {cubic: v for v, cubic in CUBICS.items()}[self.cubic]
+
     def attributes(self) -> dict:
         """The rule as netCDF global attributes (docs/lookup.md, "In the file")."""
+        if self.cubic == "spline":
+            cubic = ("order 3: on each cell the cubic with the nodal values and slopes "
+                     "of the not-a-knot cubic spline through all the nodes of the axis "
+                     "(an axis of three nodes: the quadratic through them); the tensor "
+                     "product of these 1D splines")
+        else:
+            cubic = ("order 3: cubic Hermite on the cell with nodal slopes from the "
+                     "quadratic through nodes k-1, k, k+1 (the three end nodes at the ends)")
         return {
-            "interpolation_version": RULE_VERSION,
+            "interpolation_version": np.int32(self.version),
             "interpolation_axes": " ".join(self.axes),
             "interpolation_transforms": " ".join(self.transforms),
             "interpolation_orders": np.asarray(self.orders, dtype=np.int32),
@@ -195,8 +221,7 @@ class InterpolationRule:
                 "tensor product over the axes of 1D weights in the coordinate X of each "
                 "axis (linear: x, log: ln x, reciprocal: 1/x, asinh: asinh(x / scale) with "
                 "the axis' coordinate scale); order 1: linear on the cell; "
-                "order 3: cubic Hermite on the cell with nodal slopes from the quadratic "
-                "through nodes k-1, k, k+1 (the three end nodes at the ends); outputs "
+                f"{cubic}; F_maxwell / F_total is multilinear; outputs "
                 "F_total = force_scale sinh(q0), F_maxwell = q1 F_total, F_osmotic = "
                 "F_total - F_maxwell, x_center = q2 length, moment = (x_center - x_centroid) "
                 "F_total with x_centroid = (length cos(angle/2) - thickness sin(angle/2)) / 2"),
@@ -210,9 +235,10 @@ class InterpolationRule:
         if "interpolation_version" not in attrs:
             return default_rule(axes, float(attrs.get("atol", 0.0) or 0.0), nodes)
         version = int(np.asarray(attrs["interpolation_version"]).item())
-        if version != RULE_VERSION:
+        if version not in RULE_VERSIONS:
             raise ValueError(f"interpolation_version = {version} is not supported by this "
-                             f"pbgrid (it reads version {RULE_VERSION}); upgrade pbgrid")
+                             f"pbgrid (it reads versions "
+                             f"{', '.join(map(str, RULE_VERSIONS))}); upgrade pbgrid")
         named = tuple(str(attrs["interpolation_axes"]).split())
         if named != tuple(axes):
             raise ValueError(f"interpolation_axes {' '.join(named)!r} do not match the "
@@ -223,7 +249,8 @@ class InterpolationRule:
                    scales=tuple(float(v) for v in
                                 np.atleast_1d(attrs["interpolation_coordinate_scales"])),
                    force_scale=float(attrs["interpolation_force_scale"]),
-                   decay_rate=float(attrs["interpolation_decay_rate"]))
+                   decay_rate=float(attrs["interpolation_decay_rate"]),
+                   cubic=CUBICS[version])
 
 
 def default_rule(axes, atol: float = 0.0, nodes: Mapping | None = None) -> InterpolationRule:
@@ -332,8 +359,13 @@ class ForceTable:
         axes = np.zeros((len(dims), K.BUCKET + max(b.size for b, _ in index)),
                         dtype=np.int64)
         shape = [self.axes[d].size for d in dims]
-        strides = np.cumprod([1] + shape[::-1])[:-1][::-1]
+        spline = self.rule.cubic == "spline"
+        spans = [K.span(n, order, spline) for n, order in zip(shape, self.rule.orders)]
+        # Strides in slots: a spline axis holds a value and a slope per node.
+        slots = [n * h for n, h in zip(shape, spans)]
+        strides = np.cumprod([1] + slots[::-1])[:-1][::-1]
         cells = []
+        coordinates = []
         start = cell = 0
         for k, d in enumerate(dims):
             n = self.axes[d].size
@@ -345,11 +377,13 @@ class ForceTable:
             X = np.array([K.transform(float(x), kind, self.rule.scales[k])
                           for x in self.axes[d]])
             coords[start:start + n] = X
-            polynomials = K.cell_polynomials(X, self.rule.orders[k])
+            coordinates.append(X)
+            polynomials = K.cell_polynomials(X, self.rule.orders[k], spline)
             cells.append(polynomials)
             axes[k, :K.BUCKET] = (start, n, kind, self.rule.orders[k], strides[k],
                                   names.index(d), cell,
-                                  K.window(n, self.rule.orders[k]), index[k][0].size)
+                                  K.window(n, self.rule.orders[k], spline), spans[k],
+                                  index[k][0].size)
             axes[k, K.BUCKET:K.BUCKET + index[k][0].size] = index[k][0]
             start += n
             cell += len(polynomials)
@@ -374,6 +408,15 @@ class ForceTable:
             values = np.stack([np.arcsinh(F / self.rule.force_scale),
                                self.data["F_maxwell"] / F,
                                self.data["x_center"] / self._length_grid()], axis=-1)
+        for k, d in enumerate(dims):
+            if spans[k] == 2:
+                values = K.with_slopes(values, k, coordinates[k])
+                if d == self.surface:
+                    # The pressure grid's rows follow the surface axis' rule (a grid of
+                    # NaN, for a table without gaps, keeps a row per slot).
+                    pressure = (K.with_slopes(pressure, 0, coordinates[k])
+                                if pressure.shape[0] == shape[k]
+                                else np.full((2 * shape[k], pressure.shape[1]), np.nan))
         values = np.ascontiguousarray(values.reshape(-1, K.NQUANT))
         return LookupArrays(nodes, coords, np.ascontiguousarray(np.concatenate(cells)), axes,
                             constants, values, pressure)

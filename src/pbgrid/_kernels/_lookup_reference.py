@@ -1,8 +1,9 @@
 """Slow, obviously-correct numpy twin of `pbgrid._kernels.lookup.lookup`, for tests.
 
-Dense weight vectors per axis (slopes from `numpy.polynomial` fits of unit vectors), an
-einsum over the table, and the extrapolation integrals by quadrature: the same rule as
-the kernel, computed another way.
+Dense weight vectors per axis (slopes from `numpy.polynomial` fits of unit vectors, or
+from scipy's not-a-knot splines of unit vectors), tensor contractions over the table's
+node values, and the extrapolation integrals by quadrature: the same rule as the kernel,
+computed another way.
 """
 
 from __future__ import annotations
@@ -12,11 +13,12 @@ import math
 import numpy as np
 from numpy.polynomial import polynomial as npoly
 from scipy.integrate import quad
+from scipy.interpolate import make_interp_spline
 
 from . import lookup as K
 
 
-def _weights(x, nodes, X, kind, scale, order):
+def _weights(x, nodes, X, kind, scale, order, spline=False):
     """Dense weights over the axis' nodes of the 1D interpolant at x."""
     n = nodes.size
     w = np.zeros(n)
@@ -33,6 +35,10 @@ def _weights(x, nodes, X, kind, scale, order):
     H = X[i + 1] - X[i]
 
     def slope(k):
+        if spline and n >= 4:
+            units = np.eye(n)
+            return np.array([make_interp_spline(X, units[j], k=3).derivative()(X[k])
+                             for j in range(n)])
         k0 = min(max(k - 1, 0), n - 3)
         out = np.zeros(n)
         for j in range(k0, k0 + 3):
@@ -51,14 +57,17 @@ def _weights(x, nodes, X, kind, scale, order):
 def _interpolate(arrays, xe, linear=False):
     """The quantities at xe (q0, q1, q2 with each axis' order, or all linear)."""
     nodes, coords, cells, axes, constants, values, _ = arrays
-    vectors, shape = [], []
+    vectors, shape, spans = [], [], []
     for d, row in enumerate(axes):
         start, n, kind, order, stride, param = (int(v) for v in row[:6])
+        span = int(row[K.SPAN])
         sl = slice(start, start + n)
         vectors.append(_weights(xe[param], nodes[sl], coords[sl], kind,
-                                constants[K.SCALES + d], 1 if linear else order))
-        shape.append(n)
-    out = values.reshape(*shape, -1)
+                                constants[K.SCALES + d], 1 if linear else order, span == 2))
+        shape.append(n * span)
+        spans.append(span)
+    # The node values only: a spline axis' slope slots are the kernel's business.
+    out = values.reshape(*shape, -1)[tuple(slice(None, None, h) for h in spans)]
     for w in vectors:
         out = np.tensordot(w, out, axes=(0, 0))
     return out
@@ -78,7 +87,7 @@ def _pressure(arrays, value):
         d = list(axes[:, K.PARAM]).index(K.SURFACE)
         sl = slice(r[K.START], r[K.START] + r[K.SIZE])
         row = _weights(value, nodes[sl], coords[sl], r[K.TRANSFORM], constants[K.SCALES + d],
-                       r[K.ORDER]) @ grid
+                       r[K.ORDER], r[K.SPAN] == 2) @ grid[::r[K.SPAN]]
     else:
         row = grid[0]
     x = x0 + np.arange(row.size) / inverse

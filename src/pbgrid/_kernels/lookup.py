@@ -62,11 +62,13 @@ LINEAR, LOG, RECIPROCAL, ASINH = 0, 1, 2, 3
 # Columns of the integer `axes` array, one row per dimension: where its nodes start in
 # `nodes`/`coords`, how many, the transform, the order (1 or 3), the stride of the
 # dimension in `values` (rows), the parameter it holds, where its cells
-# start in `cells`, and the window of nodes a cell's weights span (1 to 4); then the
-# number of buckets of its cell index and, from column BUCKET on, the index itself
-# (`buckets`): per bucket of equal width in x, the cell holding its left edge.
-START, SIZE, TRANSFORM, ORDER, STRIDE, PARAM, CELLS, WINDOW, NBUCKETS = range(9)
-BUCKET = 9
+# start in `cells`, the window of slots a cell's weights span (1 to 4), and the span:
+# 1 when `values` holds one slot per node, 2 when it holds the value and the spline slope
+# of each node, (f_k, m_k) at slots 2k and 2k + 1 (a cubic-spline axis, `spline_slopes`);
+# then the number of buckets of its cell index and, from column BUCKET on, the index
+# itself (`buckets`): per bucket of equal width in x, the cell holding its left edge.
+START, SIZE, TRANSFORM, ORDER, STRIDE, PARAM, CELLS, WINDOW, SPAN, NBUCKETS = range(10)
+BUCKET = 10
 AXIS_COLUMNS = BUCKET
 # At most this many buckets per axis: about one per narrowest cell, so a located bucket
 # is at most a step from the cell (an axis with a much narrower cell than the rest takes
@@ -170,8 +172,17 @@ def buckets(nodes) -> tuple[np.ndarray, float]:
     return np.clip(cells, 0, nodes.size - 2).astype(np.int64), inverse
 
 
-def window(n: int, order: int) -> int:
-    """Nodes a cell's weights span: 1 for one node, 2 linear, up to 4 cubic."""
+def span(n: int, order: int, spline: bool) -> int:
+    """Slots per node of an axis: 2 (value and slope) for a cubic spline of three or more
+    nodes, else 1."""
+    return 2 if spline and order == 3 and n >= 3 else 1
+
+
+def window(n: int, order: int, spline: bool = False) -> int:
+    """Slots a cell's weights span: 1 for one node, 2 linear, up to 4 cubic (always 4 for
+    a spline axis: the value and slope of both ends of the cell)."""
+    if span(n, order, spline) == 2:
+        return 4
     if n == 1:
         return 1
     if order == 1 or n == 2:
@@ -179,14 +190,89 @@ def window(n: int, order: int) -> int:
     return min(4, n)
 
 
-def first_node(i: int, n: int, width: int) -> int:
-    """First node of cell i's window (the kernel computes the same inline)."""
+def first_node(i: int, n: int, width: int, span: int = 1) -> int:
+    """First slot of cell i's window (the kernel computes the same inline)."""
+    if span == 2:
+        return 2 * i
     if width <= 2:
         return i if width == 2 else 0
     return min(max(i - 1, 0), n - width)
 
 
-def cell_polynomials(X, order: int) -> np.ndarray:
+def spline_slopes(X) -> np.ndarray:
+    """Slopes at the nodes of the not-a-knot cubic spline through values at coordinates
+    X, as a matrix S: m = S f (n >= 4; the quadratic's three-point slopes for n = 3).
+
+    In Hermite form the spline on cell k is fixed by f_k, f_k+1, m_k, m_k+1; continuity
+    of the second derivative at each interior node and of the third at the second and
+    the last but one (not-a-knot) give n linear equations M m = R f."""
+    X = np.asarray(X, dtype=float)
+    n = X.size
+    if n < 4:
+        return slope_matrix(X)
+    H = np.diff(X)
+    M = np.zeros((n, n))
+    R = np.zeros((n, n))
+
+    def delta(k):    # the weights of (f_k+1 - f_k) / H_k
+        row = np.zeros(n)
+        row[k], row[k + 1] = -1.0 / H[k], 1.0 / H[k]
+        return row
+    for k in range(1, n - 1):
+        a, b = 1.0 / H[k - 1], 1.0 / H[k]
+        M[k, k - 1], M[k, k], M[k, k + 1] = a, 2.0 * (a + b), b
+        R[k] = 3.0 * (a * delta(k - 1) + b * delta(k))
+    # Third derivative 6 (m_k + m_k+1 - 2 delta_k) / H_k^2 equal on the two cells at node
+    # 1 and at node n - 2.
+    for row, (k, j) in ((0, (0, 1)), (n - 1, (n - 3, n - 2))):
+        a, b = 1.0 / H[k] ** 2, 1.0 / H[j] ** 2
+        M[row, k] += a
+        M[row, k + 1] += a
+        M[row, j] -= b
+        M[row, j + 1] -= b
+        R[row] = 2.0 * (a * delta(k) - b * delta(j))
+    return np.linalg.solve(M, R)
+
+
+def slope_matrix(X) -> np.ndarray:
+    """`slope_weights` as a dense n x n matrix: m = S f."""
+    X = np.asarray(X, dtype=float)
+    n = X.size
+    S = np.zeros((n, n))
+    if n < 3:
+        if n == 2:
+            S[:, 0], S[:, 1] = -1.0 / (X[1] - X[0]), 1.0 / (X[1] - X[0])
+        return S
+    weights = slope_weights(X)
+    for k in range(n):
+        k0 = min(max(k - 1, 0), n - 3)
+        S[k, k0:k0 + 3] = weights[k]
+    return S
+
+
+def with_slopes(q, axis: int, X) -> np.ndarray:
+    """q with ``axis`` doubled: slots 2k and 2k + 1 hold q at node k and the slope there
+    of the cubic spline along that axis (`spline_slopes`). A line of q with a non-finite
+    value takes three-point slopes instead, so that a missing entry spoils only the slots
+    within two nodes of it, as in the Hermite rule."""
+    q = np.moveaxis(np.asarray(q, dtype=float), axis, -1)
+    slopes = q @ spline_slopes(X).T
+    bad = ~np.all(np.isfinite(q), axis=-1)
+    if bad.any():
+        local = slope_matrix(X)
+        lines = q[bad]
+        finite = np.isfinite(lines)
+        local_slopes = np.where(finite, lines, 0.0) @ local.T
+        touched = (~finite).astype(float) @ (local != 0).T.astype(float) > 0
+        local_slopes[touched] = np.nan
+        slopes[bad] = local_slopes
+    out = np.empty(q.shape[:-1] + (2 * q.shape[-1],))
+    out[..., 0::2] = q
+    out[..., 1::2] = slopes
+    return np.moveaxis(out, -1, axis)
+
+
+def cell_polynomials(X, order: int, spline: bool = False) -> np.ndarray:
     """Per cell, the weights of its window's nodes as cubics in X - X_i, and the
     reciprocal width of the cell: (cells, 5, 4).
 
@@ -196,12 +282,25 @@ def cell_polynomials(X, order: int) -> np.ndarray:
     cubic Hermite, h00 f_i + h01 f_i+1 + H (h10 m_i + h11 m_i+1) with H = X_i+1 - X_i and the slope m_k from the
     quadratic through nodes k0, k0 + 1, k0 + 2, k0 = clip(k - 1, 0, n - 3) (`slope_weights`):
     C1, exact at the nodes and on quadratics in X; a 3-node axis uses the one quadratic.
+    With ``spline`` (and order 3, n >= 3) the window is the cell's slots (f_i, m_i, f_i+1,
+    m_i+1) and the weights are h00, H h10, h01, H h11: the cubic spline, C2 and exact on
+    cubics in X (n >= 4).
     """
     X = np.asarray(X, dtype=float)
     n = X.size
     if n == 1:
         out = np.zeros((1, 5, 4))
         out[0, 0, 0] = 1.0
+        return out
+    if span(n, order, spline) == 2:
+        out = np.zeros((n - 1, 5, 4))
+        for i in range(n - 1):
+            H = X[i + 1] - X[i]
+            out[i, 4, 0] = 1.0 / H
+            out[i, 0] = (1.0, 0.0, -3.0 / H ** 2, 2.0 / H ** 3)
+            out[i, 1] = (0.0, 1.0, -2.0 / H, 1.0 / H ** 2)
+            out[i, 2] = (0.0, 0.0, 3.0 / H ** 2, -2.0 / H ** 3)
+            out[i, 3] = (0.0, 0.0, -1.0 / H, 1.0 / H ** 2)
         return out
     width = window(n, order)
     slopes = slope_weights(X)
@@ -259,7 +358,10 @@ def _window(d, x, nodes, coords, cells, axes, constants):
     # The weights are cubics in X - X_i, so no division waits on the transform.
     e = _transform(x, axes[d, TRANSFORM], constants[SCALES + d]) - coords[start + i]
     width = axes[d, WINDOW]
-    first = i if width == 2 else min(max(i - 1, 0), n - width)
+    if axes[d, SPAN] == 2:
+        first = 2 * i
+    else:
+        first = i if width == 2 else min(max(i - 1, 0), n - width)
     c = axes[d, CELLS] + i
     w = (cells[c, 0, 0] + e * (cells[c, 0, 1] + e * (cells[c, 0, 2] + e * cells[c, 0, 3])),
          cells[c, 1, 0] + e * (cells[c, 1, 1] + e * (cells[c, 1, 2] + e * cells[c, 1, 3])),
@@ -314,10 +416,13 @@ def _contract(values, a, b, o0, c0, w0, s0, o1, c1, w1, s1, o2, c2, w2, s2, o3, 
 
 
 @_inline
-def _linear(n, i, t):
-    """Cell node, count and weights of the multilinear interpolant of q1."""
+def _linear(n, i, t, span):
+    """Cell slot, count and weights of the multilinear interpolant of q1 (on a spline
+    axis the slope slot between the corners has weight zero)."""
     if n == 1:
         return 0, 1, _ONE
+    if span == 2:
+        return 2 * i, 3, (1.0 - t, 0.0, t, 0.0)
     return i, 2, (1.0 - t, t, 0.0, 0.0)
 
 
@@ -327,26 +432,26 @@ def _slot(k, xe, nodes, coords, cells, axes, constants):
     slots (so slot 4 is always real); an empty slot is one node of weight one."""
     d = k - (NPARAM - axes.shape[0])
     if d < 0:
-        return 0, 1, _ONE, 0, 0.0, 0, 1
+        return 0, 1, _ONE, 0, 0.0, 0, 1, 1
     o, c, w, i, t = _window(d, xe[axes[d, PARAM]], nodes, coords, cells, axes, constants)
-    return o, c, w, i, t, axes[d, STRIDE], axes[d, SIZE]
+    return o, c, w, i, t, axes[d, STRIDE], axes[d, SIZE], axes[d, SPAN]
 
 
 @_unrolled
 def _interpolate(xe, nodes, coords, cells, axes, constants, values):
     """(q0, q1, q2) at the parameters xe (inside the table)."""
-    o0, c0, w0, i0, t0, s0, n0 = _slot(0, xe, nodes, coords, cells, axes, constants)
-    o1, c1, w1, i1, t1, s1, n1 = _slot(1, xe, nodes, coords, cells, axes, constants)
-    o2, c2, w2, i2, t2, s2, n2 = _slot(2, xe, nodes, coords, cells, axes, constants)
-    o3, c3, w3, i3, t3, s3, n3 = _slot(3, xe, nodes, coords, cells, axes, constants)
-    o4, c4, w4, i4, t4, s4, n4 = _slot(4, xe, nodes, coords, cells, axes, constants)
+    o0, c0, w0, i0, t0, s0, n0, h0 = _slot(0, xe, nodes, coords, cells, axes, constants)
+    o1, c1, w1, i1, t1, s1, n1, h1 = _slot(1, xe, nodes, coords, cells, axes, constants)
+    o2, c2, w2, i2, t2, s2, n2, h2 = _slot(2, xe, nodes, coords, cells, axes, constants)
+    o3, c3, w3, i3, t3, s3, n3, h3 = _slot(3, xe, nodes, coords, cells, axes, constants)
+    o4, c4, w4, i4, t4, s4, n4, h4 = _slot(4, xe, nodes, coords, cells, axes, constants)
     q0, q2 = _contract(values, 0, 2, o0, c0, w0, s0, o1, c1, w1, s1, o2, c2, w2, s2,
                        o3, c3, w3, s3, o4, c4, w4, s4)
-    l0, k0, v0 = _linear(n0, i0, t0)
-    l1, k1, v1 = _linear(n1, i1, t1)
-    l2, k2, v2 = _linear(n2, i2, t2)
-    l3, k3, v3 = _linear(n3, i3, t3)
-    l4, k4, v4 = _linear(n4, i4, t4)
+    l0, k0, v0 = _linear(n0, i0, t0, h0)
+    l1, k1, v1 = _linear(n1, i1, t1, h1)
+    l2, k2, v2 = _linear(n2, i2, t2, h2)
+    l3, k3, v3 = _linear(n3, i3, t3, h3)
+    l4, k4, v4 = _linear(n4, i4, t4, h4)
     q1, _ = _contract(values, 1, 1, l0, k0, v0, s0, l1, k1, v1, s1, l2, k2, v2, s2,
                       l3, k3, v3, s3, l4, k4, v4, s4)
     return q0, q1, q2
@@ -369,9 +474,10 @@ def _slots(d, x, nodes, coords, cells, axes, constants):
         return (z, z, z, z), (1.0, 0.0, 0.0, 0.0), (z, z), (1.0, 0.0)
     o, c, w, i, t = _window(d, x, nodes, coords, cells, axes, constants)
     last = o + c - 1
+    h = axes[d, SPAN]
     return ((np.uint64(o) * s, np.uint64(min(o + 1, last)) * s,
              np.uint64(min(o + 2, last)) * s, np.uint64(min(o + 3, last)) * s), w,
-            (np.uint64(i) * s, np.uint64(i + 1) * s), (1.0 - t, t))
+            (np.uint64(h * i) * s, np.uint64(h * (i + 1)) * s), (1.0 - t, t))
 
 
 @_inline

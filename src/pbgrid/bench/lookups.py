@@ -12,7 +12,7 @@ model force; the same random queries inside it for every method:
 - ``scipy RGI``: `scipy.interpolate.RegularGridInterpolator` on the same values and
   transformed coordinates, ``linear`` (its fastest) and ``cubic`` (fewer queries).
 
-Both pbgrid methods run with the default rule (cubic Hermite on every axis) and with a
+Both pbgrid methods run with the default rule (cubic spline on every axis) and with a
 linear rule (the work of RGI linear). Ratios are between methods of this run.
 
 Accuracy: the stored off-node validation of a shipped table (``tables/*.nc`` of the

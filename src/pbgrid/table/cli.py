@@ -88,6 +88,12 @@ def add_table_commands(commands) -> argparse.ArgumentParser:
     validate.add_argument("file", metavar="FILE.nc")
     validate.add_argument("--samples", metavar="N", help="number of off-node points")
     validate.add_argument("--seed", metavar="S", default="0", help="random seed (default 0)")
+    validate.add_argument("--rule", choices=("file", "default"), default="file",
+                          help="interpolate with the file's rule (default) or with this "
+                               "pbgrid's default rule, which then replaces it")
+    validate.add_argument("--stored", action="store_true",
+                          help="look up the stored samples again instead of solving new "
+                               "ones (after --rule default, say)")
     return table
 
 
@@ -188,15 +194,18 @@ def _plot(args) -> int:
 def _validate(args) -> int:
     if importlib.util.find_spec(VALIDATE_MODULE) is None:
         raise TableFailure("table validation is not available in this version of pbgrid")
+    if args.stored and (args.samples is not None or args.seed != "0"):
+        raise TableInputError("--stored looks up the stored samples again; it takes no "
+                              "--samples or --seed")
     _run_validation(args.file, _integer("--samples", args.samples, 1),
-                    _integer("--seed", args.seed, 0))
+                    _integer("--seed", args.seed, 0), rule=args.rule, stored=args.stored)
     return 0
 
 
-def _run_validation(path, samples: int | None, seed: int) -> None:
+def _run_validation(path, samples: int | None, seed: int, **options) -> None:
     import importlib
 
     validate_table = importlib.import_module(VALIDATE_MODULE).validate_table
-    result = validate_table(path, samples=samples, seed=seed)
+    result = validate_table(path, samples=samples, seed=seed, **options)
     if result is not None:
         print(result)

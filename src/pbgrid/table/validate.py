@@ -33,6 +33,7 @@ PARAMETERS = ("length", "gap", "angle", "potential", "charge", "thickness")
 # Per sample: the point, the solve, the lookup, and the errors.
 _SOLVED = ("F_total", "F_osmotic", "x_center", "error_estimate", "seconds")
 _LOOKED_UP = ("F_total", "F_osmotic", "x_center")
+RULES = ("file", "default")
 
 
 def default_samples(entries: int) -> int:
@@ -87,7 +88,7 @@ class ValidationReport:
 
 def validate_table(path, samples: int | None = None, seed: int = 0, *,
                    workers: int | None = None, progress: bool | None = None,
-                   log=None) -> ValidationReport:
+                   log=None, rule: str = "file", stored: bool = False) -> ValidationReport:
     """Solve random off-node points, compare with the lookup, store the errors in the file.
 
     Parameters
@@ -106,6 +107,14 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
         Progress bar on stderr (default: when it is a terminal).
     log : callable, optional
         Called with one-line messages.
+    rule : {"file", "default"}
+        Interpolate with the rule the file names ("file", its ``interpolation_*``
+        attributes, or the default rule when it has none), or with this pbgrid's default
+        rule ("default"), which then replaces the file's.
+    stored : bool
+        Look up the file's stored samples again instead of drawing and solving new ones
+        (after a change of the rule: the solves do not depend on it). ``samples`` and
+        ``seed`` must then be left out.
 
     Returns
     -------
@@ -117,31 +126,50 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
     TableFileError
         If ``path`` is not a readable pbgrid table.
     ValueError
-        For a bad ``samples`` or ``seed``.
+        For a bad ``samples``, ``seed`` or ``rule``, or ``stored`` without stored samples.
     """
     import pbgrid
 
     from ..interpolate import table_from_dataset
     from .. import _validate as V
 
+    if rule not in RULES:
+        raise ValueError(f"rule = {rule!r} must be one of {', '.join(RULES)}")
     ds = open_table(path)
+    if rule == "default":
+        # Without the file's rule the table is read with this pbgrid's default one.
+        ds.attrs = {k: v for k, v in ds.attrs.items() if not k.startswith("interpolation_")}
     table = table_from_dataset(ds, allow_partial=True, path=path)
-    count = default_samples(int(ds["status"].size)) if samples is None else V.integer(
-        "samples", samples, low=1)
-    seed = V.integer("seed", seed, low=0)
-    points = sample_points(table, count, seed)
     surface_name = table.surface
     options = {"accuracy": float(ds.attrs["accuracy"]), "atol": float(ds.attrs["atol"]),
                "max_unknowns": int(ds.attrs["max_unknowns"])}
-    jobs = []
-    for i in range(count):
-        pair = pbgrid.PlatePair(points["length"][i], points["gap"][i], points["angle"][i],
-                                points["thickness"][i])
-        value = points[surface_name][i]
-        surface = (pbgrid.ConstantPotential(value) if surface_name == "potential"
-                   else pbgrid.ConstantCharge(value))
-        jobs.append((pair, surface, options))
-    records = _solve(jobs, workers, progress, log)
+    if stored:
+        if samples is not None or seed != 0:
+            raise ValueError("stored = True looks up the stored samples again: leave "
+                             "samples and seed out")
+        if "validation_F_total" not in ds:
+            raise ValueError(f"{path}: no stored validation samples to look up again; "
+                             "validate it without --stored first")
+        count = int(ds.sizes["sample"])
+        seed = int(ds.attrs.get("validation_seed", 0))
+        points = {name: ds[f"validation_{name}"].values for name in PARAMETERS
+                  if f"validation_{name}" in ds}
+        records = [{**{name: float(ds[f"validation_{name}"].values[i]) for name in _SOLVED},
+                    "status": int(ds["validation_status"].values[i])} for i in range(count)]
+    else:
+        count = default_samples(int(ds["status"].size)) if samples is None else V.integer(
+            "samples", samples, low=1)
+        seed = V.integer("seed", seed, low=0)
+        points = sample_points(table, count, seed)
+        jobs = []
+        for i in range(count):
+            pair = pbgrid.PlatePair(points["length"][i], points["gap"][i],
+                                    points["angle"][i], points["thickness"][i])
+            value = points[surface_name][i]
+            surface = (pbgrid.ConstantPotential(value) if surface_name == "potential"
+                       else pbgrid.ConstantCharge(value))
+            jobs.append((pair, surface, options))
+        records = _solve(jobs, workers, progress, log)
     looked = table.force(**{name: points[name] for name in
                             ("length", "gap", "angle", surface_name, "thickness")})
     for name in [v for v in ds.variables if str(v).startswith("validation_")]:
@@ -181,8 +209,11 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
                                f"|x_center error| / length <= {TARGETS['x_center']:g}"),
         "validation_targets_met": np.int8(summary["met"]),
     })
+    how = "the stored samples looked up again" if stored else f"{count} samples, seed {seed}"
+    if rule == "default":
+        how += f", interpolation rule version {table.rule.version}"
     ds.attrs["history"] = f"{ds.attrs.get('history', '')}\n{now} pbgrid " \
-                          f"{pbgrid.__version__}: table validate, {count} samples, seed {seed}"
+                          f"{pbgrid.__version__}: table validate, {how}"
     write_table(ds, path)
     return ValidationReport(str(path), summary)
 
