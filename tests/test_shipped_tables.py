@@ -30,8 +30,7 @@ def test_the_default_table_is_shipped():
 
 # Known shortfalls, each with its measured figures: strict, so that a table rebuilt
 # within the targets fails here until its entry is removed.
-SHORT = {"default.nc": "largest F_total error 1.35 % of 479 validation samples, above the "
-                       "1 % target (median 0.076 %, x_center within 0.21 % of L)"}
+SHORT: dict[str, str] = {}
 
 
 @pytest.mark.parametrize("path", [
