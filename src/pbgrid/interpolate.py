@@ -403,11 +403,7 @@ class ForceTable:
             inverse for _, inverse in index]
         pressure, grid = self._pressure_grid()
         constants[K.SCALES + 2 * len(dims):] = grid
-        F = self.data["F_total"]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            values = np.stack([np.arcsinh(F / self.rule.force_scale),
-                               self.data["F_maxwell"] / F,
-                               self.data["x_center"] / self._length_grid()], axis=-1)
+        values = self.node_quantities()
         for k, d in enumerate(dims):
             if spans[k] == 2:
                 values = K.with_slopes(values, k, coordinates[k])
@@ -420,6 +416,14 @@ class ForceTable:
         values = np.ascontiguousarray(values.reshape(-1, K.NQUANT))
         return LookupArrays(nodes, coords, np.ascontiguousarray(np.concatenate(cells)), axes,
                             constants, values, pressure)
+
+    def node_quantities(self) -> np.ndarray:
+        """The interpolated quantities (q0, q1, q2) at the nodes: (*shape, 3)."""
+        F = self.data["F_total"]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.stack([np.arcsinh(F / self.rule.force_scale),
+                             self.data["F_maxwell"] / F,
+                             self.data["x_center"] / self._length_grid()], axis=-1)
 
     def _length_grid(self) -> np.ndarray:
         """Plate length at every node, broadcast to the table's shape."""

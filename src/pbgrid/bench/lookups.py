@@ -172,7 +172,7 @@ def time_scipy(table, q, repeats, cubic_queries) -> list[dict]:
         n = int(row[K.SIZE])
         grid.append(arrays.coords[start:start + n])
         start += n
-    values = arrays.values.reshape(*(len(g) for g in grid), 3)
+    values = table.node_quantities()
     # The pbgrid rule's transformed coordinates, computed outside the timing (in scipy's
     # favour).
     X = np.empty((q.shape[0], len(grid)))
