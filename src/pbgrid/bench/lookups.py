@@ -12,8 +12,9 @@ model force; the same random queries inside it for every method:
 - ``scipy RGI``: `scipy.interpolate.RegularGridInterpolator` on the same values and
   transformed coordinates, ``linear`` (its fastest) and ``cubic`` (fewer queries).
 
-Both pbgrid methods run with the default rule (cubic spline on every axis) and with a
-linear rule (the work of RGI linear). Ratios are between methods of this run.
+Both pbgrid methods run with the default rule (cubic spline on every axis), with a
+linear rule (the work of RGI linear), and with rule version 1's cubic Hermite (the same
+stencil without the spline's slope slots). Ratios are between methods of this run.
 
 Accuracy: the stored off-node validation of a shipped table (``tables/*.nc`` of the
 source tree or the working directory, the first one that carries ``validation_*``
@@ -84,8 +85,11 @@ accuracy = 1e-3
 }
 
 
-def model_table(linear: bool = False):
-    """A `ForceTable` on the default table's nodes holding a smooth model of the force."""
+def model_table(linear: bool = False, cubic: str = "spline"):
+    """A `ForceTable` on the default table's nodes holding a smooth model of the force
+    (``cubic``: what order 3 means, the spline or rule version 1's Hermite)."""
+    import dataclasses
+
     from ..interpolate import ForceTable, InterpolationRule, default_rule
 
     axes = {k: np.asarray(v, dtype=float) for k, v in AXES.items()}
@@ -94,7 +98,7 @@ def model_table(linear: bool = False):
     F = 64 * np.tanh(u / 4) ** 2 * np.exp(-D) * L / (1 + 2 * L * np.sin(alpha))
     data = {"F_total": F, "F_maxwell": 0.05 * F * (1 + np.sin(alpha)),
             "x_center": L * (0.5 - 0.4 * np.sin(alpha))}
-    rule = default_rule(tuple(axes))
+    rule = dataclasses.replace(default_rule(tuple(axes)), cubic=cubic)
     if linear:
         rule = InterpolationRule(rule.axes, rule.transforms, (1,) * len(rule.axes),
                                  rule.scales, rule.force_scale, rule.decay_rate)
@@ -271,6 +275,8 @@ def run(level: str) -> dict:
         compile_seconds = time.perf_counter() - start
     rows = time_pbgrid(table, q, repeats, "default")
     rows += time_pbgrid(linear, q, repeats, "linear")
+    # Rule version 1: the same stencil over a 16 times smaller array (no slope slots).
+    rows += time_pbgrid(model_table(cubic="hermite"), q, repeats, "Hermite")
     rows += time_scipy(table, q, repeats, cubic)
     shape = {k: len(v) for k, v in AXES.items()}
     return {"table": {"source": "model force on the default table's nodes", "shape": shape,
