@@ -413,7 +413,8 @@ class ForceTable:
                     pressure = (K.with_slopes(pressure, 0, coordinates[k])
                                 if pressure.shape[0] == shape[k]
                                 else np.full((2 * shape[k], pressure.shape[1]), np.nan))
-        values = np.ascontiguousarray(values.reshape(-1, K.NQUANT))
+        # One row per quantity, so that a window's four slots of q0 (or q2) are adjacent.
+        values = np.ascontiguousarray(values.reshape(-1, K.NQUANT).T)
         return LookupArrays(nodes, coords, np.ascontiguousarray(np.concatenate(cells)), axes,
                             constants, values, pressure)
 

@@ -67,7 +67,8 @@ def _interpolate(arrays, xe, linear=False):
         shape.append(n * span)
         spans.append(span)
     # The node values only: a spline axis' slope slots are the kernel's business.
-    out = values.reshape(*shape, -1)[tuple(slice(None, None, h) for h in spans)]
+    out = np.moveaxis(values.reshape(-1, *shape), 0, -1)[
+        tuple(slice(None, None, h) for h in spans)]
     for w in vectors:
         out = np.tensordot(w, out, axes=(0, 0))
     return out

@@ -61,8 +61,8 @@ NQUANT = 3
 LINEAR, LOG, RECIPROCAL, ASINH = 0, 1, 2, 3
 # Columns of the integer `axes` array, one row per dimension: where its nodes start in
 # `nodes`/`coords`, how many, the transform, the order (1 or 3), the stride of the
-# dimension in `values` (rows), the parameter it holds, where its cells
-# start in `cells`, the window of slots a cell's weights span (1 to 4), and the span:
+# dimension in `values` (in slots: `values` holds one row of slots per quantity), the
+# parameter it holds, where its cells start in `cells`, the window of slots a cell's weights span (1 to 4), and the span:
 # 1 when `values` holds one slot per node, 2 when it holds the value and the spline slope
 # of each node, (f_k, m_k) at slots 2k and 2k + 1 (a cubic-spline axis, `spline_slopes`);
 # then the number of buckets of its cell index and, from column BUCKET on, the index
@@ -101,9 +101,6 @@ _ONE = (1.0, 0.0, 0.0, 0.0)
 # Gauss-Legendre rule of the strip integrals beyond the longest plate (`_strip_pressure`).
 _GL_X = tuple(float(x) for x in np.polynomial.legendre.leggauss(16)[0])
 _GL_W = tuple(float(w) for w in np.polynomial.legendre.leggauss(16)[1])
-# Column offsets of q1 and q2 in the flattened values, typed like the row offsets
-# (uint64 + int64 would be float64).
-_U1, _U2 = np.uint64(1), np.uint64(2)
 
 
 @_intrinsic
@@ -400,10 +397,10 @@ def _contract(values, a, b, o0, c0, w0, s0, o1, c1, w1, s1, o2, c2, w2, s2, o3, 
                 b3 = 0.0
                 for j3 in range(c3):
                     p3 = p2 + (o3 + j3) * s3
-                    a4 = ((u0 * values[p3 + r1, a] + u1 * values[p3 + r2, a])
-                          + (u2 * values[p3 + r3, a] + u3 * values[p3 + r4, a]))
-                    b4 = ((u0 * values[p3 + r1, b] + u1 * values[p3 + r2, b])
-                          + (u2 * values[p3 + r3, b] + u3 * values[p3 + r4, b]))
+                    a4 = ((u0 * values[a, p3 + r1] + u1 * values[a, p3 + r2])
+                          + (u2 * values[a, p3 + r3] + u3 * values[a, p3 + r4]))
+                    b4 = ((u0 * values[b, p3 + r1] + u1 * values[b, p3 + r2])
+                          + (u2 * values[b, p3 + r3] + u3 * values[b, p3 + r4]))
                     a3 += w3[j3] * a4
                     b3 += w3[j3] * b4
                 a2 += w2[j2] * a3
@@ -468,7 +465,7 @@ def _interpolate(xe, nodes, coords, cells, axes, constants, values):
 def _slots(d, x, nodes, coords, cells, axes, constants):
     """Dimension d at x: offsets (into the flattened values) and weights of its four
     window slots, then of the two corners of its cell (for the multilinear sums)."""
-    s = np.uint64(axes[d, STRIDE] * NQUANT)
+    s = np.uint64(axes[d, STRIDE])
     if axes[d, SIZE] == 1:
         z = np.uint64(0)
         return (z, z, z, z), (1.0, 0.0, 0.0, 0.0), (z, z), (1.0, 0.0)
@@ -491,80 +488,80 @@ def _sum2(w, x0, x1):
 
 
 @_unrolled
-def _row(values, p, a, u):
-    """q0 and q2 over one window of the last axis."""
+def _row(values, p, a, u, q2):
+    """q0 and q2 over one window of the last axis (q2 ``q2`` slots after q0)."""
     p0, p1, p2, p3 = p + a[0], p + a[1], p + a[2], p + a[3]
     return (_sum4(u, values[p0], values[p1], values[p2], values[p3]),
-            _sum4(u, values[p0 + _U2], values[p1 + _U2], values[p2 + _U2], values[p3 + _U2]))
+            _sum4(u, values[p0 + q2], values[p1 + q2], values[p2 + q2], values[p3 + q2]))
 
 
 @_unrolled
-def _plane(values, p, b, v, a, u):
-    x0, y0 = _row(values, p + b[0], a, u)
-    x1, y1 = _row(values, p + b[1], a, u)
-    x2, y2 = _row(values, p + b[2], a, u)
-    x3, y3 = _row(values, p + b[3], a, u)
+def _plane(values, p, b, v, a, u, q2):
+    x0, y0 = _row(values, p + b[0], a, u, q2)
+    x1, y1 = _row(values, p + b[1], a, u, q2)
+    x2, y2 = _row(values, p + b[2], a, u, q2)
+    x3, y3 = _row(values, p + b[3], a, u, q2)
     return _sum4(v, x0, x1, x2, x3), _sum4(v, y0, y1, y2, y3)
 
 
 @_unrolled
-def _cube(values, p, c, w, b, v, a, u):
-    x0, y0 = _plane(values, p + c[0], b, v, a, u)
-    x1, y1 = _plane(values, p + c[1], b, v, a, u)
-    x2, y2 = _plane(values, p + c[2], b, v, a, u)
-    x3, y3 = _plane(values, p + c[3], b, v, a, u)
+def _cube(values, p, c, w, b, v, a, u, q2):
+    x0, y0 = _plane(values, p + c[0], b, v, a, u, q2)
+    x1, y1 = _plane(values, p + c[1], b, v, a, u, q2)
+    x2, y2 = _plane(values, p + c[2], b, v, a, u, q2)
+    x3, y3 = _plane(values, p + c[3], b, v, a, u, q2)
     return _sum4(w, x0, x1, x2, x3), _sum4(w, y0, y1, y2, y3)
 
 
 @_unrolled
-def _hermite4(values, o0, w0, o1, w1, o2, w2, o3, w3):
+def _hermite4(values, o0, w0, o1, w1, o2, w2, o3, w3, q2):
     """q0 and q2 over the 4^4 stencil."""
-    x0, y0 = _cube(values, o0[0], o1, w1, o2, w2, o3, w3)
-    x1, y1 = _cube(values, o0[1], o1, w1, o2, w2, o3, w3)
-    x2, y2 = _cube(values, o0[2], o1, w1, o2, w2, o3, w3)
-    x3, y3 = _cube(values, o0[3], o1, w1, o2, w2, o3, w3)
+    x0, y0 = _cube(values, o0[0], o1, w1, o2, w2, o3, w3, q2)
+    x1, y1 = _cube(values, o0[1], o1, w1, o2, w2, o3, w3, q2)
+    x2, y2 = _cube(values, o0[2], o1, w1, o2, w2, o3, w3, q2)
+    x3, y3 = _cube(values, o0[3], o1, w1, o2, w2, o3, w3, q2)
     return _sum4(w0, x0, x1, x2, x3), _sum4(w0, y0, y1, y2, y3)
 
 
 @_unrolled
-def _edge(values, p, e, l):
+def _edge(values, p, e, l, q1, q2):
     """q0, q1, q2 along the last axis' cell (two corners)."""
     p0, p1 = p + e[0], p + e[1]
-    return (_sum2(l, values[p0], values[p1]), _sum2(l, values[p0 + _U1], values[p1 + _U1]),
-            _sum2(l, values[p0 + _U2], values[p1 + _U2]))
+    return (_sum2(l, values[p0], values[p1]), _sum2(l, values[p0 + q1], values[p1 + q1]),
+            _sum2(l, values[p0 + q2], values[p1 + q2]))
 
 
 @_unrolled
-def _square(values, p, f, m, e, l):
-    a0, b0, c0 = _edge(values, p + f[0], e, l)
-    a1, b1, c1 = _edge(values, p + f[1], e, l)
+def _square(values, p, f, m, e, l, q1, q2):
+    a0, b0, c0 = _edge(values, p + f[0], e, l, q1, q2)
+    a1, b1, c1 = _edge(values, p + f[1], e, l, q1, q2)
     return _sum2(m, a0, a1), _sum2(m, b0, b1), _sum2(m, c0, c1)
 
 
 @_unrolled
-def _box(values, p, g, k, f, m, e, l):
-    a0, b0, c0 = _square(values, p + g[0], f, m, e, l)
-    a1, b1, c1 = _square(values, p + g[1], f, m, e, l)
+def _box(values, p, g, k, f, m, e, l, q1, q2):
+    a0, b0, c0 = _square(values, p + g[0], f, m, e, l, q1, q2)
+    a1, b1, c1 = _square(values, p + g[1], f, m, e, l, q1, q2)
     return _sum2(k, a0, a1), _sum2(k, b0, b1), _sum2(k, c0, c1)
 
 
 @_unrolled
-def _multilinear4(values, e0, l0, e1, l1, e2, l2, e3, l3):
+def _multilinear4(values, e0, l0, e1, l1, e2, l2, e3, l3, q1, q2):
     """q0, q1, q2 multilinear over the 2^4 corners of the cell."""
-    a0, b0, c0 = _box(values, e0[0], e1, l1, e2, l2, e3, l3)
-    a1, b1, c1 = _box(values, e0[1], e1, l1, e2, l2, e3, l3)
+    a0, b0, c0 = _box(values, e0[0], e1, l1, e2, l2, e3, l3, q1, q2)
+    a1, b1, c1 = _box(values, e0[1], e1, l1, e2, l2, e3, l3, q1, q2)
     return _sum2(l0, a0, a1), _sum2(l0, b0, b1), _sum2(l0, c0, c1)
 
 
 @_intrinsic
-def _hermite4_vector(typingctx, values, o0, w0, o1, w1, o2, w2, p3, w3):
+def _hermite4_vector(typingctx, values, o0, w0, o1, w1, o2, w2, p3, w3, q2):
     """q0 and q2 over the 4^4 stencil when the last axis' window is four consecutive
-    nodes: each of the 64 rows of the first three axes is twelve consecutive stored
-    values (q0, q1, q2 of four nodes), read as three 4-wide vectors and accumulated with
+    slots: each of the 64 rows of the first three axes is four consecutive values of q0
+    and, ``q2`` slots on, four of q2, read as two 4-wide vectors and accumulated with
     vector fused multiply-adds (four sets of accumulators, one per node of the third
-    axis, to shorten the chains); the last axis' weights then pick q0 and q2. numba does
+    axis, to shorten the chains); the last axis' weights then sum the lanes. numba does
     not vectorise the written-out scalar sums (`_hermite4`) itself."""
-    sig = _types.UniTuple(_types.float64, 2)(values, o0, w0, o1, w1, o2, w2, p3, w3)
+    sig = _types.UniTuple(_types.float64, 2)(values, o0, w0, o1, w1, o2, w2, p3, w3, q2)
 
     def codegen(context, builder, signature, args):
         data = context.make_array(signature.args[0])(context, builder, args[0]).data
@@ -586,29 +583,26 @@ def _hermite4_vector(typingctx, values, o0, w0, o1, w1, o2, w2, p3, w3):
 
         sets = []
         for j2 in range(4):
-            acc = [None, None, None]
+            acc = [None, None]
             for j0 in range(4):
                 for j1 in range(4):
                     c = splat(builder.fmul(builder.fmul(W0[j0], W1[j1]), W2[j2]))
                     base = builder.gep(data, [builder.add(
                         builder.add(builder.add(O0[j0], O1[j1]), O2[j2]), args[7])])
-                    for k in range(3):
-                        x = builder.load(builder.bitcast(
-                            builder.gep(base, [_ir.IntType(64)(4 * k)]), vector.as_pointer()),
-                            align=8)
+                    for k, at in enumerate((base, builder.gep(base, [args[9]]))):
+                        x = builder.load(builder.bitcast(at, vector.as_pointer()), align=8)
                         acc[k] = (builder.fmul(c, x) if acc[k] is None
                                   else builder.call(vfma, [c, x, acc[k]]))
             sets.append(acc)
         total = [builder.fadd(builder.fadd(sets[0][k], sets[1][k]),
-                              builder.fadd(sets[2][k], sets[3][k])) for k in range(3)]
-        lane = [builder.extract_element(total[m // 4], i32(m % 4)) for m in range(12)]
+                              builder.fadd(sets[2][k], sets[3][k])) for k in range(2)]
 
-        def pick(first):   # sum over the last axis' nodes of weight times lane
-            r = builder.fmul(W3[0], lane[first])
+        def pick(k):   # sum over the last axis' slots of weight times lane
+            r = builder.fmul(W3[0], builder.extract_element(total[k], i32(0)))
             for m in range(1, 4):
-                r = builder.call(sfma, [W3[m], lane[first + 3 * m], r])
+                r = builder.call(sfma, [W3[m], builder.extract_element(total[k], i32(m)), r])
             return r
-        return context.make_tuple(builder, signature.return_type, [pick(0), pick(2)])
+        return context.make_tuple(builder, signature.return_type, [pick(0), pick(1)])
     return sig, codegen
 
 
@@ -620,13 +614,16 @@ def _interpolate4(xe, nodes, coords, cells, axes, constants, values):
     o2, w2, e2, l2 = _slots(2, xe[axes[2, PARAM]], nodes, coords, cells, axes, constants)
     o3, w3, e3, l3 = _slots(3, xe[axes[3, PARAM]], nodes, coords, cells, axes, constants)
     flat = values.reshape(values.size)
-    m0, q1, m2 = _multilinear4(flat, e0, l0, e1, l1, e2, l2, e3, l3)
+    # values is (3, slots): q1 and q2 are one and two rows on from q0.
+    u1 = np.uint64(values.shape[1])
+    u2 = np.uint64(2 * values.shape[1])
+    m0, q1, m2 = _multilinear4(flat, e0, l0, e1, l1, e2, l2, e3, l3, u1, u2)
     if max(axes[0, WINDOW], axes[1, WINDOW], axes[2, WINDOW], axes[3, WINDOW]) <= 2:
         return m0, q1, m2
     if axes[3, WINDOW] == 4:
-        q0, q2 = _hermite4_vector(flat, o0, w0, o1, w1, o2, w2, o3[0], w3)
+        q0, q2 = _hermite4_vector(flat, o0, w0, o1, w1, o2, w2, o3[0], w3, u2)
     else:
-        q0, q2 = _hermite4(flat, o0, w0, o1, w1, o2, w2, o3, w3)
+        q0, q2 = _hermite4(flat, o0, w0, o1, w1, o2, w2, o3, w3, u2)
     return q0, q1, q2
 
 
