@@ -157,6 +157,9 @@ def test_stored_validation_input_errors(tmp_path, capsys):
     assert main(["table", "validate", str(path), "--stored", "--samples", "4"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--stored" in err and "--samples" in err
+    assert main(["table", "validate", str(path), "--stored"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no stored validation samples" in err
 
 
 def test_summary_targets(tmp_path):

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .errors import TableInputError
 from .schema import STATUS, open_table, write_table
 
 __all__ = ["validate_table", "validation_summary", "format_validation", "ValidationReport",
@@ -134,7 +135,7 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
     from .. import _validate as V
 
     if rule not in RULES:
-        raise ValueError(f"rule = {rule!r} must be one of {', '.join(RULES)}")
+        raise TableInputError(f"rule = {rule!r} must be one of {', '.join(RULES)}")
     ds = open_table(path)
     if rule == "default":
         # Without the file's rule the table is read with this pbgrid's default one.
@@ -145,11 +146,11 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
                "max_unknowns": int(ds.attrs["max_unknowns"])}
     if stored:
         if samples is not None or seed != 0:
-            raise ValueError("stored = True looks up the stored samples again: leave "
-                             "samples and seed out")
+            raise TableInputError("stored = True looks up the stored samples again: leave "
+                                  "samples and seed out")
         if "validation_F_total" not in ds:
-            raise ValueError(f"{path}: no stored validation samples to look up again; "
-                             "validate it without --stored first")
+            raise TableInputError(f"{path}: no stored validation samples to look up "
+                                  "again; validate it without --stored first")
         count = int(ds.sizes["sample"])
         seed = int(ds.attrs.get("validation_seed", 0))
         points = {name: ds[f"validation_{name}"].values for name in PARAMETERS
