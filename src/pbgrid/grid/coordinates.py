@@ -132,6 +132,18 @@ def _spacing(t, h, foci, extent, far_factor=None):
     return h * np.minimum(far_factor, g + NUMERICS.grading * far)
 
 
+def _spacing_at(t, h, foci, extent, far_factor):
+    """`_spacing` at one coordinate in Python floats (the margins step outwards one cell
+    at a time, thousands of calls per grid, where numpy's per-call cost dominated), with
+    the same operations in the same order, so the same bits."""
+    g = 1.0
+    for lo, hi, fine, rate in foci:
+        g = min(g, fine / h + rate * max(0.0, max(lo - t, t - hi)))
+    lo, hi = extent
+    far = max(0.0, max((lo - NUMERICS.far_start) - t, t - (hi + NUMERICS.far_start)))
+    return h * min(far_factor, g + NUMERICS.grading * far)
+
+
 def _samples(a, b, h, foci):
     """Points on [a, b] at which `_lines` integrates 1 / spacing: n =
     `Numerics.samples_per_cell` per target cell. Away from the foci cells are about h;
@@ -172,9 +184,10 @@ def _lines(breaks, h, foci, extent, far_factor):
 def _margin_lines(start, direction, length, h, foci, extent, far_factor):
     """Lines from ``start`` (excluded) outwards over ``length``, cells growing."""
     out = []
-    t = start
+    t = float(start)
+    far_factor = NUMERICS.far_factor if far_factor is None else far_factor
     while abs(t - start) < length:
-        t = t + direction * float(_spacing(t, h, foci, extent, far_factor))
+        t = t + direction * _spacing_at(t, h, foci, extent, far_factor)
         out.append(t)
     return np.array(out)
 
