@@ -4,15 +4,16 @@
 
 SRC is the ``src`` directory of a checkout (for example one made with
 ``git worktree add ../before COMMIT``); --after defaults to this checkout's. Each
-version runs in a process of its own, one numba thread, and the two take every entry of
-`pbgrid.bench.sample` in turn, the order alternating from entry to entry, so that a
-machine whose speed drifts (a shared one: the same code measured an hour apart here
-differed by 1.7x) slows both alike. Printed and written to JSON
-(benchmarks/results/compare_entries.json): per version and surface kind the mean, median
-and worst seconds of `compute_force` at the default accuracy, their ratios, the median of
-the per-entry ratios, the largest difference in F_total relative to the larger estimate,
-and the `pbgrid force --length 10 --gap 1 --angle 30 --potential 4` case (best of three,
-interleaved). --quick takes every fifth entry.
+version runs in a process of its own, one numba thread, warms its kernels on small
+solves, and the two take every entry of `pbgrid.bench.sample` in turn, the order
+alternating from entry to entry, so that a machine whose speed drifts (a shared one: the
+same code measured an hour apart here differed by 1.7x, and 2.5x between sessions)
+slows both alike. Printed and written to JSON (benchmarks/results/compare_entries.json):
+per version and surface kind the mean, median and worst seconds of `compute_force` at the
+default accuracy, their ratios, the median of the per-entry ratios, the largest
+difference in F_total relative to the larger estimate, and the `pbgrid force --length 10
+--gap 1 --angle 30 --potential 4` case (best of three, interleaved). --quick takes every
+fifth entry.
 """
 
 from __future__ import annotations
@@ -39,6 +40,14 @@ import pbgrid
 from pbgrid.bench.sample import inputs, label, sample
 from pbgrid.settings import NUMERICS
 entries = sample()
+# Compilation or cache loading is not an entry's cost: warm every kernel family first
+# (a fresh checkout's first charged entry otherwise paid seconds of it).
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore", RuntimeWarning)
+    for warm in (pbgrid.ConstantPotential(2.0), pbgrid.ConstantCharge(2.0)):
+        for thickness in (0.0, 0.3):
+            pbgrid.compute_force(pbgrid.PlatePair(3.0, 1.0, 20.0, thickness), warm,
+                                 accuracy=1e-2)
 print(json.dumps({"ready": True, "numerics_version": NUMERICS.version,
                   "labels": [label(e) for e in entries],
                   "kinds": [e["kind"] for e in entries]}), flush=True)
