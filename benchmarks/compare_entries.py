@@ -7,7 +7,7 @@ SRC is the ``src`` directory of a checkout (for example one made with
 version runs in a process of its own, one numba thread, warms its kernels on small
 solves, and the two take every entry of `pbgrid.bench.sample` in turn, the order
 alternating from entry to entry, so that a machine whose speed drifts (a shared one: the
-same code measured an hour apart here differed by 1.7x, and 2.5x between sessions)
+same code measured an hour apart here differed by 1.7x, and by 2.5x within a day)
 slows both alike. Printed and written to JSON (benchmarks/results/compare_entries.json):
 per version and surface kind the mean, median and worst seconds of `compute_force` at the
 default accuracy, their ratios, the median of the per-entry ratios, the largest
