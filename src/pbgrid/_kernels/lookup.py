@@ -546,6 +546,31 @@ def _box(values, p, g, k, f, m, e, l, q1, q2):
 
 
 @_unrolled
+def _edge1(values, p, e, l):
+    """One quantity along the last axis' cell (two corners)."""
+    return _sum2(l, values[p + e[0]], values[p + e[1]])
+
+
+@_unrolled
+def _square1(values, p, f, m, e, l):
+    return _sum2(m, _edge1(values, p + f[0], e, l), _edge1(values, p + f[1], e, l))
+
+
+@_unrolled
+def _box1(values, p, g, k, f, m, e, l):
+    return _sum2(k, _square1(values, p + g[0], f, m, e, l),
+                 _square1(values, p + g[1], f, m, e, l))
+
+
+@_unrolled
+def _multilinear1(values, e0, l0, e1, l1, e2, l2, e3, l3, q):
+    """The quantity ``q`` slots on (q1, on a cubic table) multilinear over the cell's
+    corners: the same sums as `_multilinear4`'s for it, so the same bits."""
+    return _sum2(l0, _box1(values, e0[0] + q, e1, l1, e2, l2, e3, l3),
+                 _box1(values, e0[1] + q, e1, l1, e2, l2, e3, l3))
+
+
+@_unrolled
 def _multilinear4(values, e0, l0, e1, l1, e2, l2, e3, l3, q1, q2):
     """q0, q1, q2 multilinear over the 2^4 corners of the cell."""
     a0, b0, c0 = _box(values, e0[0], e1, l1, e2, l2, e3, l3, q1, q2)
@@ -617,9 +642,10 @@ def _interpolate4(xe, nodes, coords, cells, axes, constants, values):
     # values is (3, slots): q1 and q2 are one and two rows on from q0.
     u1 = np.uint64(values.shape[1])
     u2 = np.uint64(2 * values.shape[1])
-    m0, q1, m2 = _multilinear4(flat, e0, l0, e1, l1, e2, l2, e3, l3, u1, u2)
     if max(axes[0, WINDOW], axes[1, WINDOW], axes[2, WINDOW], axes[3, WINDOW]) <= 2:
-        return m0, q1, m2
+        return _multilinear4(flat, e0, l0, e1, l1, e2, l2, e3, l3, u1, u2)
+    # A cubic table interpolates only the Maxwell share q1 multilinearly.
+    q1 = _multilinear1(flat, e0, l0, e1, l1, e2, l2, e3, l3, u1)
     if axes[3, WINDOW] == 4:
         q0, q2 = _hermite4_vector(flat, o0, w0, o1, w1, o2, w2, o3[0], w3, u2)
     else:
