@@ -264,6 +264,20 @@ def test_compute_force_estimate_covers_a_tightly_solved_finer_grid():
 
 
 # --- the solver ----------------------------------------------------------------------
+def test_a_ladder_too_coarse_for_the_layers_starts_again_finer():
+    """Length 50, gap 10, 90 degrees, s 17, thickness 0.1: the default coarsest grid
+    (spacing 1/4) leaves the maximum principle's bounds; compute_force starts its ladder
+    again at 1/8, which is the ladder a user gets by asking for that spacing."""
+    pair, surface = pbgrid.PlatePair(50.0, 10.0, 90.0, 0.1), pbgrid.ConstantCharge(17.0)
+    assert pbgrid.refine.default_start_spacing(pair) == 0.25
+    with pytest.raises(pbgrid.ConvergenceError, match="screening length"):
+        pbgrid.compute_force(pair, surface, spacing=0.25)      # a given spacing is kept
+    force = pbgrid.compute_force(pair, surface)
+    again = pbgrid.compute_force(pair, surface, spacing=0.125)
+    assert force.total == again.total and force.error_estimate == again.error_estimate
+    assert force.error_estimate <= 1e-3 * force.total or force.error_estimate <= 1e-4
+
+
 def test_fas_and_sor_agree():
     pair = pbgrid.PlatePair(2.0, 0.5, 30.0)
     surface = pbgrid.ConstantCharge(3.0)

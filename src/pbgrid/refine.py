@@ -15,6 +15,7 @@ import warnings
 import numpy as np
 
 from . import _validate as V
+from .errors import ConvergenceError
 from .force import Force, midplane_force
 from .geometry import ConstantCharge, PlatePair
 from .grid import coarsest_spacing_limit, crop_height
@@ -287,10 +288,24 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
     charged = isinstance(surface, ConstantCharge)
     top = crop_height(pair, crop_distance(accuracy)) if crop else None
     coords = _plan(pair, surface, h, max_unknowns, margin, top)
-    ladder = _Ladder(extrapolate if coords.nested else extrapolate_second_order)
-    rtol = ladder_rtol(accuracy, coords.nested) if rtol is None else rtol  # checked below
-    best, estimate, sol = _climb(ladder, refinements(pair, surface, coords, method, rtol, margin),
-                                 charged, accuracy, atol, max_unknowns)
+    given_rtol = rtol
+    for restart in range(NUMERICS.ladder_restarts + 1):
+        ladder = _Ladder(extrapolate if coords.nested else extrapolate_second_order)
+        rtol = ladder_rtol(accuracy, coords.nested) if given_rtol is None else given_rtol
+        try:
+            best, estimate, sol = _climb(ladder, refinements(pair, surface, coords, method,
+                                                             rtol, margin),
+                                         charged, accuracy, atol, max_unknowns)
+            break
+        except ConvergenceError:
+            # Grids too coarse for the layers at the plate (Numerics.ladder_restarts): start
+            # again twice as fine, unless the spacing was given or the estimate was ready.
+            if spacing is not None or ladder.ready or restart == NUMERICS.ladder_restarts:
+                raise
+            finer = _plan(pair, surface, coords.h / 2.0, max_unknowns, margin, top)
+            if not finer.h < coords.h:
+                raise
+            coords = finer
     total = best
     osmotic = ladder.limit(ladder.spacings, ladder.osmotics)
     x_center = ladder.limit(ladder.spacings, ladder.firsts) / total if total else float("nan")

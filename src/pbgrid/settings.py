@@ -20,7 +20,7 @@ __all__ = ["Numerics", "NUMERICS"]
 class Numerics:
     """Constants of the grids, the solver and the force ladder (dimensionless units)."""
 
-    version: str = "4"
+    version: str = "5"
 
     # --- grid lines (`pbgrid.grid.coordinates`) ---------------------------------------
     margin: float = 7.0
@@ -144,6 +144,11 @@ class Numerics:
     """The ladder's coarsest grid resolves the gap with ladder_gap_cells cells and the
     surface layer with cells of at most ladder_screening screening lengths 1/sqrt(cosh u0)
     (u0: the isolated plate's potential)."""
+    ladder_restarts: int = 2
+    """A ladder whose grids leave the maximum principle's bounds before its first estimate
+    (a coarse start that does not resolve the screening layer, as for length 50, gap 10,
+    90 degrees, s 17, thickness 0.1) starts again on grids twice as fine, at most this
+    many times and within the budget."""
     ladder_grids: int = 4
     """Grids the first ladder must fit in the node budget (a bisected ladder's first
     estimate needs four)."""
