@@ -182,3 +182,17 @@ def test_one_decision_grades_corners(thickness):
         ladder = ladder_coordinates(pair, surface, 1 / 8, 3)
         assert [c.h for c in ladder] == [1 / 8, 1 / 16, 1 / 32]
         assert all(c.nested is not graded for c in ladder)
+
+
+def test_spacing_at_one_coordinate_equals_the_array_version():
+    """The margins' scalar spacing is `_spacing` itself, bit for bit."""
+    from pbgrid.grid import coordinates as C
+
+    rng = np.random.default_rng(3)
+    foci = [(-0.2, 0.1, 0.02, 0.5), (1.0, 1.0, 0.004, 0.25), (3.0, 4.5, 0.1, 1.0)]
+    t = rng.uniform(-20.0, 30.0, 500)
+    for h, far in ((0.25, None), (0.0625, 8.0)):
+        want = C._spacing(t, h, foci, (0.0, 5.0), far)
+        far = C.NUMERICS.far_factor if far is None else far
+        got = np.array([C._spacing_at(float(v), h, foci, (0.0, 5.0), far) for v in t])
+        np.testing.assert_array_equal(got, want)
