@@ -524,28 +524,6 @@ def _hermite4(values, o0, w0, o1, w1, o2, w2, o3, w3, q2):
 
 
 @_unrolled
-def _edge(values, p, e, l, q1, q2):
-    """q0, q1, q2 along the last axis' cell (two corners)."""
-    p0, p1 = p + e[0], p + e[1]
-    return (_sum2(l, values[p0], values[p1]), _sum2(l, values[p0 + q1], values[p1 + q1]),
-            _sum2(l, values[p0 + q2], values[p1 + q2]))
-
-
-@_unrolled
-def _square(values, p, f, m, e, l, q1, q2):
-    a0, b0, c0 = _edge(values, p + f[0], e, l, q1, q2)
-    a1, b1, c1 = _edge(values, p + f[1], e, l, q1, q2)
-    return _sum2(m, a0, a1), _sum2(m, b0, b1), _sum2(m, c0, c1)
-
-
-@_unrolled
-def _box(values, p, g, k, f, m, e, l, q1, q2):
-    a0, b0, c0 = _square(values, p + g[0], f, m, e, l, q1, q2)
-    a1, b1, c1 = _square(values, p + g[1], f, m, e, l, q1, q2)
-    return _sum2(k, a0, a1), _sum2(k, b0, b1), _sum2(k, c0, c1)
-
-
-@_unrolled
 def _edge1(values, p, e, l):
     """One quantity along the last axis' cell (two corners)."""
     return _sum2(l, values[p + e[0]], values[p + e[1]])
@@ -564,18 +542,19 @@ def _box1(values, p, g, k, f, m, e, l):
 
 @_unrolled
 def _multilinear1(values, e0, l0, e1, l1, e2, l2, e3, l3, q):
-    """The quantity ``q`` slots on (q1, on a cubic table) multilinear over the cell's
-    corners: the same sums as `_multilinear4`'s for it, so the same bits."""
+    """The quantity ``q`` slots on from q0 multilinear over the cell's corners."""
     return _sum2(l0, _box1(values, e0[0] + q, e1, l1, e2, l2, e3, l3),
                  _box1(values, e0[1] + q, e1, l1, e2, l2, e3, l3))
 
 
 @_unrolled
 def _multilinear4(values, e0, l0, e1, l1, e2, l2, e3, l3, q1, q2):
-    """q0, q1, q2 multilinear over the 2^4 corners of the cell."""
-    a0, b0, c0 = _box(values, e0[0], e1, l1, e2, l2, e3, l3, q1, q2)
-    a1, b1, c1 = _box(values, e0[1], e1, l1, e2, l2, e3, l3, q1, q2)
-    return _sum2(l0, a0, a1), _sum2(l0, b0, b1), _sum2(l0, c0, c1)
+    """q0, q1, q2 multilinear over the 2^4 corners of the cell (q1 and q2 ``q1`` and
+    ``q2`` slots on from q0)."""
+    zero = np.uint64(0)
+    return (_multilinear1(values, e0, l0, e1, l1, e2, l2, e3, l3, zero),
+            _multilinear1(values, e0, l0, e1, l1, e2, l2, e3, l3, q1),
+            _multilinear1(values, e0, l0, e1, l1, e2, l2, e3, l3, q2))
 
 
 @_intrinsic
