@@ -68,6 +68,23 @@ def test_fingerprint_follows_values_not_layout():
     assert a.fingerprint == b.fingerprint != c.fingerprint
 
 
+def test_fingerprint_ignores_the_last_bit_of_a_node():
+    # numpy's geomspace gave one gap node an ulp lower on another CPU; the journal must resume
+    import dataclasses
+
+    def with_gap_node(spec, value):
+        gap = spec.axes["gap"].copy()
+        gap[2] = value
+        return dataclasses.replace(spec, axes={**spec.axes, "gap": gap})
+
+    a = parse_spec(GOOD)
+    node = a.axes["gap"][2]
+    b = with_gap_node(a, np.nextafter(node, 0.0))
+    c = with_gap_node(a, node * (1 + 1e-9))
+    assert b.axes["gap"][2] != node
+    assert a.fingerprint == b.fingerprint != c.fingerprint
+
+
 def test_all_problems_at_once_each_with_its_key():
     text = """
 surface = "potential"

@@ -94,10 +94,14 @@ class TableSpec:
                 "max_unknowns": self.max_unknowns}
 
     def canonical(self) -> dict:
-        """What defines the entries: the values, not the TOML's layout or comments."""
+        """What defines the entries: the values, not the TOML's layout or comments.
+
+        Values are rounded to 12 significant digits: numpy's log spacing can differ in the
+        last bit between CPUs, and a journal must resume on any machine.
+        """
         return {"surface": self.surface,
-                "axes": {k: [float(x) for x in v] for k, v in self.axes.items()},
-                "fixed": {k: float(v) for k, v in self.fixed.items()},
+                "axes": {k: [_rounded(x) for x in v] for k, v in self.axes.items()},
+                "fixed": {k: _rounded(v) for k, v in self.fixed.items()},
                 "solver": {"accuracy": self.accuracy, "atol": self.atol,
                            "max_unknowns": self.max_unknowns}}
 
@@ -125,6 +129,10 @@ class TableSpec:
         else:
             surface = pbgrid.ConstantCharge(p["charge"])
         return pair, surface, self.options
+
+
+def _rounded(x) -> float:
+    return float(f"{float(x):.12g}")
 
 
 def load_spec(path) -> TableSpec:
