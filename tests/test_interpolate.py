@@ -217,12 +217,13 @@ def test_user_njit_loop_equals_table_force():
     from numba import njit
 
     @njit
-    def dem_loop(queries, policy, nodes, coords, cells, axes, constants, values, pressure):
+    def dem_loop(queries, policy, nodes, coords, cells, axes, constants, values, pressure,
+                 rows):
         out = np.empty((queries.shape[0], 5))
         row = np.empty(5)
         for i in range(queries.shape[0]):
             K.lookup(queries[i], row, policy, nodes, coords, cells, axes, constants,
-                     values, pressure)
+                     values, pressure, rows)
             out[i] = row
         return out
 

@@ -106,6 +106,7 @@ class LookupArrays(NamedTuple):
     constants: np.ndarray
     values: np.ndarray
     pressure: np.ndarray
+    rows: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -380,7 +381,7 @@ class ForceTable:
             coordinates.append(X)
             polynomials = K.cell_polynomials(X, self.rule.orders[k], spline)
             cells.append(polynomials)
-            axes[k, :K.BUCKET] = (start, n, kind, self.rule.orders[k], strides[k],
+            axes[k, :K.ROWS] = (start, n, kind, self.rule.orders[k], strides[k],
                                   names.index(d), cell,
                                   K.window(n, self.rule.orders[k], spline), spans[k],
                                   index[k][0].size)
@@ -413,10 +414,16 @@ class ForceTable:
                     pressure = (K.with_slopes(pressure, 0, coordinates[k])
                                 if pressure.shape[0] == shape[k]
                                 else np.full((2 * shape[k], pressure.shape[1]), np.nan))
-        # One row per quantity, so that a window's four slots of q0 (or q2) are adjacent.
-        values = np.ascontiguousarray(values.reshape(-1, K.NQUANT).T)
+        # Quantity by quantity, so that a window's four slots of q0 (or q2) are adjacent.
+        values = np.ascontiguousarray(values.reshape(-1, K.NQUANT).T).reshape(-1)
+        rows = np.zeros(K.ROW_WIDTH)
+        if len(dims) == 4 and axes[3, K.WINDOW] == 4:
+            rows = K.cell_rows(values, slots[3], shape[3], spans[3])
+            width = (shape[3] - 1) * K.ROW_WIDTH
+            axes[:3, K.ROWS] = strides[:3] // slots[3] * width
+            axes[3, K.ROWS] = K.ROW_WIDTH
         return LookupArrays(nodes, coords, np.ascontiguousarray(np.concatenate(cells)), axes,
-                            constants, values, pressure)
+                            constants, values, pressure, rows)
 
     def node_quantities(self) -> np.ndarray:
         """The interpolated quantities (q0, q1, q2) at the nodes: (*shape, 3)."""

@@ -56,7 +56,7 @@ def _weights(x, nodes, X, kind, scale, order, spline=False):
 
 def _interpolate(arrays, xe, linear=False):
     """The quantities at xe (q0, q1, q2 with each axis' order, or all linear)."""
-    nodes, coords, cells, axes, constants, values, _ = arrays
+    nodes, coords, cells, axes, constants, values, _ = arrays[:7]
     vectors, shape, spans = [], [], []
     for d, row in enumerate(axes):
         start, n, kind, order, stride, param = (int(v) for v in row[:6])
@@ -79,7 +79,7 @@ def _pressure(arrays, value):
     grid's rows combined with the surface axis' dense weights, and in ln gap the cubic
     fitted through the four nearest columns; the exp(-gap) law beyond its last real
     column."""
-    nodes, coords, cells, axes, constants, values, grid = arrays
+    nodes, coords, cells, axes, constants, values, grid = arrays[:7]
     base = K.SCALES + 2 * len(axes)
     x0, inverse, top_gap = constants[base:base + 3]
     rows = [r for r in axes if r[K.PARAM] == K.SURFACE and r[K.SIZE] > 1]
@@ -104,7 +104,8 @@ def _pressure(arrays, value):
 
 def lookup(query, policy, arrays):
     """(outputs, status) for one query, like the kernel."""
-    nodes, coords, cells, axes, constants, values, pvalues = arrays
+    # rows (the last array) is values in the kernel's cache-line layout: not needed here.
+    nodes, coords, cells, axes, constants, values, pvalues = arrays[:7]
     q = np.array(query, dtype=float)
     q[K.SURFACE] = abs(q[K.SURFACE])
     L, D, theta, v, t = q

@@ -61,15 +61,22 @@ NQUANT = 3
 LINEAR, LOG, RECIPROCAL, ASINH = 0, 1, 2, 3
 # Columns of the integer `axes` array, one row per dimension: where its nodes start in
 # `nodes`/`coords`, how many, the transform, the order (1 or 3), the stride of the
-# dimension in `values` (in slots: `values` holds one row of slots per quantity), the
+# dimension in `values` (in slots: `values` holds the slots of q0, then q1, then q2), the
 # parameter it holds, where its cells start in `cells`, the window of slots a cell's weights span (1 to 4), and the span:
 # 1 when `values` holds one slot per node, 2 when it holds the value and the spline slope
 # of each node, (f_k, m_k) at slots 2k and 2k + 1 (a cubic-spline axis, `spline_slopes`);
 # then the number of buckets of its cell index and, from column BUCKET on, the index
 # itself (`buckets`): per bucket of equal width in x, the cell holding its left edge.
-START, SIZE, TRANSFORM, ORDER, STRIDE, PARAM, CELLS, WINDOW, SPAN, NBUCKETS = range(10)
-BUCKET = 10
+# Column ROWS is the dimension's stride in `rows` (in doubles; 0 when `rows` is unused).
+START, SIZE, TRANSFORM, ORDER, STRIDE, PARAM, CELLS, WINDOW, SPAN, NBUCKETS, ROWS = range(11)
+BUCKET = 11
 AXIS_COLUMNS = BUCKET
+# `rows`, for a table of four dimensions whose last one has a window of four slots: per
+# row of slots of the first three dimensions and per cell of the last, the window's four
+# slots of q0 then the same four of q2, eight doubles on one 64-byte cache line. The
+# 4^4 stencil then reads 64 lines instead of about 160 (q0 and q2 in separate rows,
+# windows straddling lines): random lookups wait on memory, not arithmetic.
+ROW_WIDTH = 8
 # At most this many buckets per axis: about one per narrowest cell, so a located bucket
 # is at most a step from the cell (an axis with a much narrower cell than the rest takes
 # a few steps instead).
@@ -194,6 +201,26 @@ def first_node(i: int, n: int, width: int, span: int = 1) -> int:
     if width <= 2:
         return i if width == 2 else 0
     return min(max(i - 1, 0), n - width)
+
+
+def cell_rows(values, last_slots: int, last_nodes: int, last_span: int) -> np.ndarray:
+    """`rows` from `values` (q0, q1, q2 one after the other) of a table whose last dimension holds
+    ``last_slots`` slots per row and has a window of four: (rows of slots, cells of the
+    last dimension, ROW_WIDTH) flattened, starting on a 64-byte boundary."""
+    values = values.reshape(NQUANT, -1)
+    lines = values.shape[1] // last_slots
+    cells = last_nodes - 1
+    first = [first_node(i, last_nodes, 4, last_span) for i in range(cells)]
+    window = np.asarray(first)[:, None] + np.arange(4)
+    q = values.reshape(NQUANT, lines, last_slots)
+    block = np.concatenate([q[0][:, window], q[2][:, window]], axis=-1)
+    size = block.size
+    # Over-allocate and start the view on a 64-byte boundary.
+    raw = np.empty(size + ROW_WIDTH)
+    skip = (-raw.ctypes.data % 64) // 8
+    out = raw[skip:skip + size]
+    out[:] = block.reshape(-1)
+    return out
 
 
 def spline_slopes(X) -> np.ndarray:
@@ -376,10 +403,14 @@ def _contract(values, a, b, o0, c0, w0, s0, o1, c1, w1, s1, o2, c2, w2, s2, o3, 
     always a real dimension and is summed as a fixed four-term tree, its unused slots
     (zero weight) reading the window's last node: without fastmath a loop would chain
     every addition on the one before."""
+    # values holds q0, q1, q2 one after the other.
+    rows = values.shape[0] // NQUANT
     r1 = o4 * s4
     r2 = (o4 + min(1, c4 - 1)) * s4
     r3 = (o4 + min(2, c4 - 1)) * s4
     r4 = (o4 + min(3, c4 - 1)) * s4
+    a *= rows
+    b *= rows
     u0, u1, u2, u3 = w4[0], w4[1], w4[2], w4[3]
     ra = 0.0
     rb = 0.0
@@ -397,10 +428,12 @@ def _contract(values, a, b, o0, c0, w0, s0, o1, c1, w1, s1, o2, c2, w2, s2, o3, 
                 b3 = 0.0
                 for j3 in range(c3):
                     p3 = p2 + (o3 + j3) * s3
-                    a4 = ((u0 * values[a, p3 + r1] + u1 * values[a, p3 + r2])
-                          + (u2 * values[a, p3 + r3] + u3 * values[a, p3 + r4]))
-                    b4 = ((u0 * values[b, p3 + r1] + u1 * values[b, p3 + r2])
-                          + (u2 * values[b, p3 + r3] + u3 * values[b, p3 + r4]))
+                    pa = a + p3
+                    pb = b + p3
+                    a4 = ((u0 * values[pa + r1] + u1 * values[pa + r2])
+                          + (u2 * values[pa + r3] + u3 * values[pa + r4]))
+                    b4 = ((u0 * values[pb + r1] + u1 * values[pb + r2])
+                          + (u2 * values[pb + r3] + u3 * values[pb + r4]))
                     a3 += w3[j3] * a4
                     b3 += w3[j3] * b4
                 a2 += w2[j2] * a3
@@ -464,17 +497,21 @@ def _interpolate(xe, nodes, coords, cells, axes, constants, values):
 @_inline
 def _slots(d, x, nodes, coords, cells, axes, constants):
     """Dimension d at x: offsets (into the flattened values) and weights of its four
-    window slots, then of the two corners of its cell (for the multilinear sums)."""
+    window slots, then of the two corners of its cell (for the multilinear sums), then
+    the window's offsets into `rows` and the cell's (used for the last dimension)."""
     s = np.uint64(axes[d, STRIDE])
+    r = np.uint64(axes[d, ROWS])
     if axes[d, SIZE] == 1:
         z = np.uint64(0)
-        return (z, z, z, z), (1.0, 0.0, 0.0, 0.0), (z, z), (1.0, 0.0)
+        return (z, z, z, z), (1.0, 0.0, 0.0, 0.0), (z, z), (1.0, 0.0), (z, z, z, z), z
     o, c, w, i, t = _window(d, x, nodes, coords, cells, axes, constants)
     last = o + c - 1
     h = axes[d, SPAN]
-    return ((np.uint64(o) * s, np.uint64(min(o + 1, last)) * s,
-             np.uint64(min(o + 2, last)) * s, np.uint64(min(o + 3, last)) * s), w,
-            (np.uint64(h * i) * s, np.uint64(h * (i + 1)) * s), (1.0 - t, t))
+    k0, k1, k2, k3 = (np.uint64(o), np.uint64(min(o + 1, last)), np.uint64(min(o + 2, last)),
+                      np.uint64(min(o + 3, last)))
+    return ((k0 * s, k1 * s, k2 * s, k3 * s), w,
+            (np.uint64(h * i) * s, np.uint64(h * (i + 1)) * s), (1.0 - t, t),
+            (k0 * r, k1 * r, k2 * r, k3 * r), np.uint64(i) * r)
 
 
 @_inline
@@ -611,21 +648,30 @@ def _hermite4_vector(typingctx, values, o0, w0, o1, w1, o2, w2, p3, w3, q2):
 
 
 @_inline
-def _interpolate4(xe, nodes, coords, cells, axes, constants, values):
+def _interpolate4(xe, nodes, coords, cells, axes, constants, values, rows):
     """(q0, q1, q2) at xe (inside the table) for a table of four dimensions."""
-    o0, w0, e0, l0 = _slots(0, xe[axes[0, PARAM]], nodes, coords, cells, axes, constants)
-    o1, w1, e1, l1 = _slots(1, xe[axes[1, PARAM]], nodes, coords, cells, axes, constants)
-    o2, w2, e2, l2 = _slots(2, xe[axes[2, PARAM]], nodes, coords, cells, axes, constants)
-    o3, w3, e3, l3 = _slots(3, xe[axes[3, PARAM]], nodes, coords, cells, axes, constants)
-    flat = values.reshape(values.size)
-    # values is (3, slots): q1 and q2 are one and two rows on from q0.
-    u1 = np.uint64(values.shape[1])
-    u2 = np.uint64(2 * values.shape[1])
+    o0, w0, e0, l0, r0, c0 = _slots(0, xe[axes[0, PARAM]], nodes, coords, cells,
+                                    axes, constants)
+    o1, w1, e1, l1, r1, c1 = _slots(1, xe[axes[1, PARAM]], nodes, coords, cells,
+                                    axes, constants)
+    o2, w2, e2, l2, r2, c2 = _slots(2, xe[axes[2, PARAM]], nodes, coords, cells,
+                                    axes, constants)
+    o3, w3, e3, l3, r3, c3 = _slots(3, xe[axes[3, PARAM]], nodes, coords, cells,
+                                    axes, constants)
+    # values holds q0, q1, q2 one after the other (a reshape here would cost a fifth of
+    # a lookup).
+    flat = values
+    u1 = np.uint64(values.shape[0] // NQUANT)
+    u2 = np.uint64(2 * (values.shape[0] // NQUANT))
     if max(axes[0, WINDOW], axes[1, WINDOW], axes[2, WINDOW], axes[3, WINDOW]) <= 2:
         return _multilinear4(flat, e0, l0, e1, l1, e2, l2, e3, l3, u1, u2)
     # A cubic table interpolates only the Maxwell share q1 multilinearly.
     q1 = _multilinear1(flat, e0, l0, e1, l1, e2, l2, e3, l3, u1)
-    if axes[3, WINDOW] == 4:
+    if axes[3, ROWS] != 0:
+        # The same sums, in the same order, as from `values`: the same bits.
+        q0, q2 = _hermite4_vector(rows, r0, w0, r1, w1, r2, w2, c3, w3,
+                                  np.uint64(ROW_WIDTH // 2))
+    elif axes[3, WINDOW] == 4:
         q0, q2 = _hermite4_vector(flat, o0, w0, o1, w1, o2, w2, o3[0], w3, u2)
     else:
         q0, q2 = _hermite4(flat, o0, w0, o1, w1, o2, w2, o3, w3, u2)
@@ -765,7 +811,8 @@ def _fill(out, value):
 
 
 @_no_refcount
-def lookup(query, out, policy, nodes, coords, cells, axes, constants, values, pressure):
+def lookup(query, out, policy, nodes, coords, cells, axes, constants, values, pressure,
+           rows):
     """Interpolate one entry; write (F_total, F_osmotic, F_maxwell, x_center, moment).
 
     Parameters
@@ -779,7 +826,7 @@ def lookup(query, out, policy, nodes, coords, cells, axes, constants, values, pr
     policy : int64[5]
         Out-of-range policy per parameter: RAISE (report), CLIP, NAN, EXTRAPOLATE (beyond
         the largest gap: exponential decay; beyond the longest plate: the long-plate limit).
-    nodes, coords, cells, axes, constants, values, pressure
+    nodes, coords, cells, axes, constants, values, pressure, rows
         The table's arrays, as `ForceTable.arrays` holds them.
 
     Returns
@@ -832,7 +879,7 @@ def lookup(query, out, policy, nodes, coords, cells, axes, constants, values, pr
         return status
     if axes.shape[0] == 4:
         q0, q1, q2 = _interpolate4((x0, x1, x2, x3, x4), nodes, coords, cells, axes,
-                                   constants, values)
+                                   constants, values, rows)
     else:
         q0, q1, q2 = _interpolate((x0, x1, x2, x3, x4), nodes, coords, cells, axes,
                                   constants, values)
@@ -895,7 +942,7 @@ def lookup(query, out, policy, nodes, coords, cells, axes, constants, values, pr
 
 @_inline
 def _lookup_range(lo, hi, length, gap, angle, surface, thickness, out, status, query, row,
-                  policy, nodes, coords, cells, axes, constants, values, pressure):
+                  policy, nodes, coords, cells, axes, constants, values, pressure, rows):
     """`lookup` of queries lo .. hi - 1 into out and status, with scratch query, row."""
     for i in range(lo, hi):
         query[0] = length[i if length.size > 1 else 0]
@@ -904,7 +951,7 @@ def _lookup_range(lo, hi, length, gap, angle, surface, thickness, out, status, q
         query[3] = surface[i if surface.size > 1 else 0]
         query[4] = thickness[i if thickness.size > 1 else 0]
         code = lookup(query, row, policy, nodes, coords, cells, axes, constants, values,
-                      pressure)
+                      pressure, rows)
         for k in range(NOUT):
             out[i, k] = row[k]
         status[i] = code
@@ -920,7 +967,7 @@ def _worst(status):
 
 @_no_refcount
 def lookup_many(length, gap, angle, surface, thickness, out, status, query, row, policy,
-                nodes, coords, cells, axes, constants, values, pressure):
+                nodes, coords, cells, axes, constants, values, pressure, rows):
     """`lookup` over arrays of queries; each input has length n or 1 (broadcast).
 
     ``out`` is (n, 5), ``status`` (n,) int8; ``query`` and ``row`` are scratch float64
@@ -928,13 +975,14 @@ def lookup_many(length, gap, angle, surface, thickness, out, status, query, row,
     """
     n = out.shape[0]
     _lookup_range(0, n, length, gap, angle, surface, thickness, out, status, query, row,
-                  policy, nodes, coords, cells, axes, constants, values, pressure)
+                  policy, nodes, coords, cells, axes, constants, values, pressure, rows)
     return _worst(status)
 
 
 @_no_refcount_parallel
 def lookup_many_threaded(length, gap, angle, surface, thickness, out, status, query, row,
-                         policy, nodes, coords, cells, axes, constants, values, pressure):
+                         policy, nodes, coords, cells, axes, constants, values, pressure,
+                         rows):
     """`lookup_many` on numba's threads: ``query`` and ``row`` are scratch arrays of
     (blocks, 5), and block b takes the b-th of that many contiguous runs of queries.
     Each query's outputs are those of `lookup` alone, bit for bit, whatever the blocks.
@@ -945,5 +993,5 @@ def lookup_many_threaded(length, gap, angle, surface, thickness, out, status, qu
     for b in prange(blocks):
         _lookup_range(b * n // blocks, (b + 1) * n // blocks, length, gap, angle, surface,
                       thickness, out, status, query[b], row[b], policy, nodes, coords, cells,
-                      axes, constants, values, pressure)
+                      axes, constants, values, pressure, rows)
     return _worst(status)

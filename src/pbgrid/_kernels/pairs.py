@@ -117,7 +117,7 @@ def _crossing(c1x, c1y, e1x, e1y, c2x, c2y, e2x, e2y, half):
 @_no_refcount
 def pair_force(c1x, c1y, e1x, e1y, c2x, c2y, e2x, e2y, length, thickness, surface, query,
                row, pair, out, policy, nodes, coords, cells, axes, constants, values,
-               pressure):
+               pressure, rows):
     """Force and torques of one pair from the table (dimensionless, per unit depth).
 
     ``query`` (5), ``row`` (5) and ``pair`` (NPAIR) are scratch arrays; ``out`` (NFORCE)
@@ -139,7 +139,7 @@ def pair_force(c1x, c1y, e1x, e1y, c2x, c2y, e2x, e2y, length, thickness, surfac
     query[SURFACE] = surface
     query[THICKNESS] = thickness
     status = lookup(query, row, policy, nodes, coords, cells, axes, constants, values,
-                    pressure)
+                    pressure, rows)
     if status >= OUT_OF_RANGE:
         return status
     dx, dy = pair[P1X] - pair[P2X], pair[P1Y] - pair[P2Y]
@@ -171,7 +171,8 @@ def pair_force(c1x, c1y, e1x, e1y, c2x, c2y, e2x, e2y, length, thickness, surfac
 
 @_no_refcount
 def pair_forces(centers, directions, pairs, length, thickness, surface, out, status, query,
-                row, pair, policy, nodes, coords, cells, axes, constants, values, pressure):
+                row, pair, policy, nodes, coords, cells, axes, constants, values, pressure,
+                rows):
     """`pair_force` for each row (i, j) of ``pairs`` over plates ``centers`` (m, 2) and
     ``directions`` (m, 2); out (n, NFORCE), status (n,) int8."""
     for k in range(pairs.shape[0]):
@@ -180,4 +181,4 @@ def pair_forces(centers, directions, pairs, length, thickness, surface, out, sta
                                directions[i, 1], centers[j, 0], centers[j, 1],
                                directions[j, 0], directions[j, 1], length, thickness,
                                surface, query, row, pair, out[k], policy, nodes, coords,
-                               cells, axes, constants, values, pressure)
+                               cells, axes, constants, values, pressure, rows)

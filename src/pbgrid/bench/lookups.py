@@ -129,11 +129,12 @@ def numba_loop():
         from .._kernels.lookup import lookup
 
         @njit
-        def loop(q, out, policy, nodes, coords, cells, axes, constants, values, pressure):
+        def loop(q, out, policy, nodes, coords, cells, axes, constants, values, pressure,
+                 rows):
             bad = 0
             for i in range(q.shape[0]):
                 bad += lookup(q[i], out[i], policy, nodes, coords, cells, axes, constants,
-                              values, pressure) != 0
+                              values, pressure, rows) != 0
             return bad
         _LOOP = loop
     return _LOOP
