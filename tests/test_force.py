@@ -180,6 +180,50 @@ def test_compute_force_warns_when_budget_runs_out():
     assert f.error_estimate > 1e-7 * f.total
 
 
+def _failing_after(grids, monkeypatch):
+    """Make the ladder's solve after ``grids`` grids raise ConvergenceError; return the
+    list the solutions before it go into."""
+    from pbgrid import refine
+
+    real, seen = refine.refinements, []
+
+    def refinements(*args, **kwargs):
+        solutions = real(*args, **kwargs)
+        while True:
+            if len(seen) == grids:
+                raise pbgrid.ConvergenceError("FAS did not converge: injected", residual=6.0,
+                                              target=0.01, iterations=60)
+            seen.append(next(solutions))
+            yield seen[-1]
+    monkeypatch.setattr(refine, "refinements", refinements)
+    return seen
+
+
+def test_a_grid_that_does_not_converge_after_the_estimate_stops_the_ladder(monkeypatch):
+    """Like the budget running out: the grids below it stand, with their estimate."""
+    from pbgrid import refine
+
+    pair, surface = pbgrid.PlatePair(2.0, 1.0, 30.0), pbgrid.ConstantPotential(2.0)
+    seen = _failing_after(4, monkeypatch)          # the fourth grid makes the estimate
+    with pytest.warns(RuntimeWarning, match="exceeds accuracy.*did not converge.*injected"):
+        f = pbgrid.compute_force(pair, surface, accuracy=1e-9, atol=0.0)
+    assert len(seen) == 4
+    ladder = refine._Ladder(extrapolate)
+    for _, sol in seen:
+        ladder.record(sol)
+    best, estimate = ladder.estimate(charged=False)
+    assert (f.total, f.error_estimate) == (best, estimate)
+    assert f.spacing == seen[-1][1].spacing and f.unknowns == seen[-1][1].unknowns
+    assert f.error_estimate > 1e-9 * f.total
+
+
+def test_a_grid_that_does_not_converge_before_the_estimate_raises(monkeypatch):
+    _failing_after(2, monkeypatch)
+    with pytest.raises(pbgrid.ConvergenceError, match="injected"):
+        pbgrid.compute_force(pbgrid.PlatePair(2.0, 1.0, 30.0), pbgrid.ConstantPotential(2.0),
+                             accuracy=1e-9, atol=0.0)
+
+
 @pytest.mark.parametrize("config", [(10.0, 0.1, 0.0, 4.0), (4.0, 0.2, 60.0, 8.0)])
 @pytest.mark.slow
 def test_default_accuracy_met_for_small_gaps(config):

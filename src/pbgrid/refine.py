@@ -175,9 +175,20 @@ class _Ladder:
 def _climb(ladder: _Ladder, solutions, charged, accuracy, atol, max_unknowns):
     """Record the ladder's grids one at a time from ``solutions`` (`pbgrid.solver.
     refinements`) until the estimate is below max(accuracy |best|, atol) or the next
-    grid would exceed ``max_unknowns`` (then warn). Returns (best, estimate, finest
-    solution)."""
-    for coords, sol in solutions:
+    grid would exceed ``max_unknowns`` or does not converge once the estimate is ready
+    (then warn: the grids below it stand, as when the budget runs out). Returns (best,
+    estimate, finest solution)."""
+    solutions = iter(solutions)
+    while True:
+        try:
+            coords, sol = next(solutions)
+        except ConvergenceError as exc:
+            if not ladder.ready:
+                raise
+            best, estimate = ladder.estimate(charged)
+            _warn_short(best, estimate, accuracy, atol, f"did not converge ({exc})")
+            return best, estimate, last
+        last = sol
         ladder.record(sol)
         if not ladder.ready:
             continue
@@ -186,11 +197,16 @@ def _climb(ladder: _Ladder, solutions, charged, accuracy, atol, max_unknowns):
             return best, estimate, sol
         nodes = coords.refined().nodes
         if nodes > max_unknowns:
-            warnings.warn(f"compute_force: estimated relative error {estimate / abs(best):.2g} "
-                          f"exceeds accuracy = {accuracy:g} (atol {atol:g}); the next grid "
-                          f"would need {nodes:.3g} nodes (> max_unknowns = {max_unknowns})",
-                          RuntimeWarning, stacklevel=3)
+            _warn_short(best, estimate, accuracy, atol,
+                        f"would need {nodes:.3g} nodes (> max_unknowns = {max_unknowns})")
             return best, estimate, sol
+
+
+def _warn_short(best, estimate, accuracy, atol, why: str) -> None:
+    """Warn that the ladder stopped short of the accuracy, and why its next grid failed."""
+    warnings.warn(f"compute_force: estimated relative error {estimate / abs(best):.2g} "
+                  f"exceeds accuracy = {accuracy:g} (atol {atol:g}); the next grid {why}",
+                  RuntimeWarning, stacklevel=4)
 
 
 def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None = None,
@@ -211,7 +227,8 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
     extrapolation; for constant charge also at least a third of the change between the
     two finest grids (`Numerics.charge_change_share`). It stops when the estimate is
     below ``max(accuracy * |total|, atol)``, or warns and returns (with the honest
-    estimate) when the next grid would exceed ``max_unknowns``.
+    estimate) when the next grid would exceed ``max_unknowns`` or, once the estimate is
+    ready, does not converge (`ConvergenceError` on that grid: the grids below it stand).
 
     With ``crop`` (the default) a plate that rises more than `crop_distance` above its
     lowest point is cut off there: the box ends at that height, with the cut part's
@@ -257,6 +274,9 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
     pbgrid.ranges.RangeError, pbgrid.budget.BudgetError
         Before any grid is built: an input outside the ranges, or a ladder whose coarsest
         start exceeds ``max_unknowns`` (one line naming the input; both are ValueErrors).
+    pbgrid.ConvergenceError
+        A grid did not converge before the ladder had an estimate (after starting again
+        finer, `Numerics.ladder_restarts`).
 
     Returns
     -------
