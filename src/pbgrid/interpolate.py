@@ -79,21 +79,22 @@ THREADED_QUERIES = 20_000
 _THREADED = threading.Lock()
 
 
-def _lookup_many(flat, out, status, policy, arrays) -> None:
+def _lookup_many(flat, out, status, policy, arrays) -> int:
     """Fill out and status for the queries ``flat``: on numba's threads when there are
     many and no other thread of this process is in the threaded kernel at the moment
-    (numba's workqueue layer is not re-entrant), else in this thread."""
+    (numba's workqueue layer is not re-entrant), else in this thread. Returns the worst
+    status."""
     import numba
 
     blocks = min(numba.get_num_threads(), out.shape[0] // THREADED_QUERIES)
     if blocks > 1 and _THREADED.acquire(blocking=False):
         try:
-            K.lookup_many_threaded(*flat, out, status, np.empty((blocks, K.NPARAM)),
-                                   np.empty((blocks, K.NOUT)), policy, *arrays)
+            return K.lookup_many_threaded(*flat, out, status, np.empty((blocks, K.NPARAM)),
+                                          np.empty((blocks, K.NOUT)), policy, *arrays)
         finally:
             _THREADED.release()
-        return
-    K.lookup_many(*flat, out, status, np.empty(K.NPARAM), np.empty(K.NOUT), policy, *arrays)
+    return K.lookup_many(*flat, out, status, np.empty(K.NPARAM), np.empty(K.NOUT), policy,
+                         *arrays)
 
 
 class LookupArrays(NamedTuple):
@@ -557,16 +558,18 @@ class ForceTable:
                 value = self.fixed.get(name, 0.0)
             columns.append(_real_array(name, value))
         shape = np.broadcast_shapes(*(c.shape for c in columns))
-        _check_domain(names, columns)
-        columns[3] = np.abs(columns[3])
         policy = self.policy_codes(out_of_range)
-        self._check_ranges(names, columns, policy)
         n = math.prod(shape)
         flat = [np.ascontiguousarray(np.broadcast_to(c, shape).reshape(-1)) if c.size > 1
                 else c.reshape(1) for c in columns]
         out = np.empty((n, K.NOUT))
         status = np.empty(n, dtype=np.int8)
-        _lookup_many(flat, out, status, policy, self.arrays)
+        worst = _lookup_many(flat, out, status, policy, self.arrays)
+        # The kernel flags every query these checks would refuse (a thickness the table
+        # does not constrain aside), so they run, to name the value, only when it has.
+        if worst >= K.OUT_OF_RANGE or not np.isfinite(columns[4]).all():
+            _check_domain(names, columns)
+            self._check_ranges(names, columns[:3] + [np.abs(columns[3]), columns[4]], policy)
         parts = [out[:, k].reshape(shape) for k in range(K.NOUT)]
         if shape == ():
             return TableForce(*(float(p) for p in parts), int(status[0]))
