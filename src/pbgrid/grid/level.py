@@ -19,6 +19,7 @@ masks, fixed values and arm lengths) and end with `Frame.level`.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -65,9 +66,10 @@ class Level:
     def unknowns(self) -> int:
         return int(self.active.sum())
 
-    @property
+    @cached_property
     def anisotropy(self) -> float:
-        """Largest aspect ratio of a cell (tensor grid: over all pairs of widths)."""
+        """Largest aspect ratio of a cell (tensor grid: over all pairs of widths); kept,
+        since every smoothing call asks for it."""
         dx, dy = np.diff(self.x), np.diff(self.y)
         return float(max(dx.max() / dy.min(), dy.max() / dx.min()))
 
