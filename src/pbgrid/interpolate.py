@@ -383,9 +383,9 @@ class ForceTable:
             polynomials = K.cell_polynomials(X, self.rule.orders[k], spline)
             cells.append(polynomials)
             axes[k, :K.ROWS] = (start, n, kind, self.rule.orders[k], strides[k],
-                                  names.index(d), cell,
-                                  K.window(n, self.rule.orders[k], spline), spans[k],
-                                  index[k][0].size)
+                                names.index(d), cell,
+                                K.window(n, self.rule.orders[k], spline), spans[k],
+                                index[k][0].size)
             axes[k, K.BUCKET:K.BUCKET + index[k][0].size] = index[k][0]
             start += n
             cell += len(polynomials)
