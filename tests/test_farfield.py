@@ -205,7 +205,8 @@ def test_far_field_agrees_with_full_solves_from_gap_11_to_20(gap):
     box grows with the gap so that it does not cut the mid-plane profile."""
     pair, surface = pbgrid.PlatePair(4.0, gap), pbgrid.ConstantPotential(4.0)
     far = FF.far_force(pair, surface)
-    full = pbgrid.compute_force(pair, surface, far_field=False, margin=7.0 + gap / 4.0)
+    full = pbgrid.compute_force(pair, surface, far_field=False, margin=7.0 + gap / 4.0,
+                                atol=0.0)      # a relative target, for forces below atol
     assert abs(far.total - full.total) <= far.error_estimate + full.error_estimate
     assert full.error_estimate <= 1e-3 * full.total
     if gap >= FF.switch_gap(surface, 1e-3):
