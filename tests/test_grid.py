@@ -196,3 +196,67 @@ def test_spacing_at_one_coordinate_equals_the_array_version():
         far = C.NUMERICS.far_factor if far is None else far
         got = np.array([C._spacing_at(float(v), h, foci, (0.0, 5.0), far) for v in t])
         np.testing.assert_array_equal(got, want)
+
+
+def _cut_fractions_by_line(pair, x, y):
+    """The cut fractions line by line in plain Python, as pbgrid computed them before its
+    vectorised version: the reference that version must equal bit for bit."""
+    from pbgrid.settings import NUMERICS
+    tol = NUMERICS.on_plate
+
+    def cut_lines(lines, along, across_ends, along_ends, t_plus, t_minus):
+        a0, a1 = across_ends
+        b0, b1 = along_ends
+        n = along.size
+        for l, c in enumerate(lines):
+            if a1 == a0:
+                if abs(c - a0) > tol:
+                    continue
+                lo, hi = min(b0, b1), max(b0, b1)
+            else:
+                s = (c - a0) / (a1 - a0)
+                if s < 0.0 or s > 1.0:
+                    continue
+                lo = hi = b0 + s * (b1 - b0)
+            k = int(np.searchsorted(along, lo, side="right")) - 1
+            if 0 <= k < n - 1 and lo - along[k] >= tol:
+                t_plus[l, k] = min(t_plus[l, k], (lo - along[k]) / (along[k + 1] - along[k]))
+            k = int(np.searchsorted(along, hi, side="left"))
+            if 0 < k < n and along[k] - hi >= tol:
+                t_minus[l, k] = min(t_minus[l, k], (along[k] - hi) / (along[k] - along[k - 1]))
+
+    t = {d: np.ones((x.size, y.size)) for d in "EWNS"}
+    seg = {d: np.full((x.size, y.size), -1, dtype=np.int64) for d in "EWNS"}
+    for k, (x0, y0, x1, y1) in enumerate(pair.segments):
+        tk = {d: np.ones((x.size, y.size)) for d in "EWNS"}
+        cut_lines(y, x, (y0, y1), (x0, x1), tk["E"].T, tk["W"].T)
+        cut_lines(x, y, (x0, x1), (y0, y1), tk["N"], tk["S"])
+        for d in "EWNS":
+            better = tk[d] < t[d]
+            t[d][better] = tk[d][better]
+            seg[d][better] = k
+    return t, seg
+
+
+@pytest.mark.parametrize("angle,thickness", [(0.0, 0.0), (0.0, 0.5), (30.0, 0.0), (90.0, 0.3),
+                                             (150.0, 1.2), (180.0, 0.0), (7.0, 0.1)])
+def test_cut_fractions_equal_the_line_by_line_reference(angle, thickness):
+    from pbgrid.grid.cuts import cut_fractions
+
+    rng = np.random.default_rng(int(angle * 10 + thickness * 100))
+    pair = pbgrid.PlatePair(3.0, 0.7, angle, thickness)
+    # Irregular nodes, then the same with grid lines through the plate's ends and faces,
+    # where the cut rules have their special cases (a face lying on a line, a crossing
+    # at a node).
+    corners = np.asarray(pair.segments).reshape(-1, 2)
+    x, y = np.sort(rng.uniform(-3, 6, 60)), np.sort(rng.uniform(0, 5, 50))
+    for through in (False, True):
+        if through:
+            x, y = np.unique(np.r_[x, corners[:, 0]]), np.unique(np.r_[y, corners[:, 1]])
+        got_t, got_seg = cut_fractions(pair, x, y)
+        want_t, want_seg = _cut_fractions_by_line(pair, x, y)
+        for d in "EWNS":
+            assert np.array_equal(got_t[d], want_t[d])
+            assert np.array_equal(got_seg[d], want_seg[d])
+        if not through:
+            assert sum((got_t[d] < 1).sum() for d in "EWNS") > 10

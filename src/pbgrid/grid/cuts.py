@@ -31,14 +31,17 @@ def cut_fractions(pair: PlatePair, x: np.ndarray, y: np.ndarray):
     t = {d: np.ones((nx, ny)) for d in "EWNS"}
     seg = {d: np.full((nx, ny), -1, dtype=np.int64) for d in "EWNS"}
     for k, (x0, y0, x1, y1) in enumerate(pair.segments):
-        tk = {d: np.ones((nx, ny)) for d in "EWNS"}
         # Rows y = y_j (arrays viewed as [j, i]) and columns x = x_i ([i, j]).
-        _cut_lines(y, x, (y0, y1), (x0, x1), tk["E"].T, tk["W"].T)
-        _cut_lines(x, y, (x0, x1), (y0, y1), tk["N"], tk["S"])
-        for d in "EWNS":
-            better = tk[d] < t[d]
-            t[d][better] = tk[d][better]
-            seg[d][better] = k
+        for (plus, minus), view in (((_cut_lines(y, x, (y0, y1), (x0, x1))), "T"),
+                                    ((_cut_lines(x, y, (x0, x1), (y0, y1))), "")):
+            for d, (lines, nodes, fraction) in zip(("EW" if view else "NS"), (plus, minus)):
+                tt = t[d].T if view else t[d]
+                ss = seg[d].T if view else seg[d]
+                # A segment cuts an edge at most once: its nearest crossing so far wins,
+                # the earlier segment on a tie.
+                better = fraction < tt[lines, nodes]
+                tt[lines[better], nodes[better]] = fraction[better]
+                ss[lines[better], nodes[better]] = k
     return t, seg
 
 
@@ -58,38 +61,44 @@ def on_plate(pair: PlatePair, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return on
 
 
-def _cut_lines(lines, along, across_ends, along_ends, t_plus, t_minus):
-    """Record where grid lines ``lines[l]`` cross one segment.
+def _cut_lines(lines, along, across_ends, along_ends):
+    """Where grid lines ``lines[l]`` cross one segment: for the edges from node k towards
+    k + 1 and towards k - 1, the (line, node, cut fraction) of each edge it cuts.
 
     ``across_ends``/``along_ends`` are the segment's end coordinates across and along the
-    lines (``along``: the node coordinates on each line); ``t_plus[l, k]`` is the cut
-    fraction of the edge from node k towards k + 1, ``t_minus[l, k]`` that of the edge
-    towards k - 1. Only the nearest crossing is kept.
+    lines (``along``: the node coordinates on each line). A segment meets a line once
+    (or lies on it), so each line has at most one cut edge of either kind.
     """
     tol = NUMERICS.on_plate
     a0, a1 = across_ends
     b0, b1 = along_ends
     n = along.size
-    for l, c in enumerate(lines):
-        if a1 == a0:
-            if abs(c - a0) > tol:
-                continue
-            lo, hi = min(b0, b1), max(b0, b1)   # the segment lies on this line
-        else:
-            s = (c - a0) / (a1 - a0)
-            if s < 0.0 or s > 1.0:
-                continue
-            lo = hi = b0 + s * (b1 - b0)
-        k = int(np.searchsorted(along, lo, side="right")) - 1     # along[k] <= lo
-        if 0 <= k < n - 1:
-            d = lo - along[k]
-            if d >= tol:
-                t_plus[l, k] = min(t_plus[l, k], d / (along[k + 1] - along[k]))
-        k = int(np.searchsorted(along, hi, side="left"))          # hi <= along[k]
-        if 0 < k < n:
-            d = along[k] - hi
-            if d >= tol:
-                t_minus[l, k] = min(t_minus[l, k], d / (along[k] - along[k - 1]))
+    line = np.arange(lines.size)
+    if a1 == a0:
+        hit = np.abs(lines - a0) <= tol          # the segment lies on these lines
+        lo = np.full(lines.size, min(b0, b1))
+        hi = np.full(lines.size, max(b0, b1))
+    else:
+        s = (lines - a0) / (a1 - a0)
+        hit = (s >= 0.0) & (s <= 1.0)
+        lo = hi = b0 + s * (b1 - b0)
+    line, lo, hi = line[hit], lo[hit], hi[hit]
+    out = []
+    k = np.searchsorted(along, lo, side="right") - 1           # along[k] <= lo
+    ok = (k >= 0) & (k < n - 1)
+    l_, k_, lo_ = line[ok], k[ok], lo[ok]
+    d = lo_ - along[k_]
+    keep = d >= tol
+    out.append((l_[keep], k_[keep],
+                np.minimum(1.0, d[keep] / (along[k_[keep] + 1] - along[k_[keep]]))))
+    k = np.searchsorted(along, hi, side="left")                # hi <= along[k]
+    ok = (k > 0) & (k < n)
+    l_, k_, hi_ = line[ok], k[ok], hi[ok]
+    d = along[k_] - hi_
+    keep = d >= tol
+    out.append((l_[keep], k_[keep],
+                np.minimum(1.0, d[keep] / (along[k_[keep]] - along[k_[keep] - 1]))))
+    return out
 
 
 def distance_to_segment(X, Y, x0, y0, x1, y1):
