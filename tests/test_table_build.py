@@ -479,3 +479,25 @@ def test_local_dask_cluster_gives_identical_values(built, spec_file, tmp_path):
     report = build_table(spec_file, out, cluster="local", workers=2, checkpoint=None)
     assert report.computed == 8
     assert_same_entries(open_table(out), built[2])
+
+
+def test_each_checkpoint_logs_the_entries_finished_and_the_time_left(spec_file, tmp_path):
+    lines = []
+    build_table(spec_file, tmp_path / "t.nc", workers=1, checkpoint=1e-9, log=lines.append,
+                progress=False)
+    said = [line for line in lines if line.startswith("checkpoint: ")]
+    # A checkpoint after every entry but the last (the finished file replaces it).
+    assert len(said) >= 6 and all("of 8 entries finished" in line for line in said)
+    first = said[0]
+    assert first.startswith("checkpoint: 1 of 8 entries finished (1 by this run, ")
+    assert "per minute); about " in first and first.endswith(" left at this run's rate")
+
+
+def test_progress_line_names_the_time_left_in_sensible_units():
+    from pbgrid.table.build import _progress
+
+    assert _progress(10, 100, 10, 90, 20.0) == (
+        "checkpoint: 10 of 100 entries finished (10 by this run, 30 per minute); "
+        "about 3 min left at this run's rate")
+    assert _progress(40, 40320, 30, 36000, 60.0).endswith("about 20.0 h left at this run's rate")
+    assert _progress(100, 100, 5, 0, 9.0).endswith("(5 by this run, 33.3 per minute)")

@@ -162,11 +162,11 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
         jobs = [spec.job(i) for i in todo]
         results = map_entries(jobs, workers=workers, scheduler=scheduler, cluster=cluster,
                               progress=progress, log=log)
-        last = time.monotonic()
+        last = began = time.monotonic()
         try:
             # closing: an interrupt stops the workers at once, not when garbage collected.
             with _sigterm_as_interrupt(), contextlib.closing(results):
-                for position, record in results:
+                for done, (position, record) in enumerate(results, start=1):
                     index = todo[position]
                     book.append(index, record)
                     _store(values, index, record)
@@ -176,6 +176,9 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
                     if checkpoint is not None and time.monotonic() - last > checkpoint:
                         write(complete=False)
                         last = time.monotonic()
+                        # A line per checkpoint: a build in a batch job has no progress bar.
+                        log(_progress(spec.size - len(todo) + done, spec.size, done,
+                                      len(todo) - done, last - began))
         except KeyboardInterrupt:
             write(complete=False)
             done = int(np.count_nonzero(values["status"]))
@@ -218,6 +221,22 @@ def _listed(spec: TableSpec, values: dict, entries: dict, status: str) -> list[d
     indices = np.flatnonzero(values["status"].reshape(-1) == STATUS[status])
     return [{**spec.parameters(int(i)), "message": entries[int(i)]["message"]}
             for i in indices]
+
+
+def _progress(finished: int, size: int, computed: int, left: int, seconds: float) -> str:
+    """The checkpoint's line: entries finished, and the time left at this run's rate."""
+    rate = computed / seconds if seconds > 0 else 0.0
+    eta = f"; about {_duration(left / rate)} left at this run's rate" if rate and left else ""
+    return (f"checkpoint: {finished} of {size} entries finished ({computed} by this run, "
+            f"{60 * rate:.3g} per minute){eta}")
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
 
 
 def _describe(parameters: dict) -> str:
