@@ -31,17 +31,16 @@ def cut_fractions(pair: PlatePair, x: np.ndarray, y: np.ndarray):
     t = {d: np.ones((nx, ny)) for d in "EWNS"}
     seg = {d: np.full((nx, ny), -1, dtype=np.int64) for d in "EWNS"}
     for k, (x0, y0, x1, y1) in enumerate(pair.segments):
-        # Rows y = y_j (arrays viewed as [j, i]) and columns x = x_i ([i, j]).
-        for (plus, minus), view in (((_cut_lines(y, x, (y0, y1), (x0, x1))), "T"),
-                                    ((_cut_lines(x, y, (x0, x1), (y0, y1))), "")):
-            for d, (lines, nodes, fraction) in zip(("EW" if view else "NS"), (plus, minus)):
-                tt = t[d].T if view else t[d]
-                ss = seg[d].T if view else seg[d]
-                # A segment cuts an edge at most once: its nearest crossing so far wins,
-                # the earlier segment on a tie.
-                better = fraction < tt[lines, nodes]
-                tt[lines[better], nodes[better]] = fraction[better]
-                ss[lines[better], nodes[better]] = k
+        # Rows y = y_j, indexed [j, i] (the arrays transposed), and columns x = x_i, [i, j].
+        rows = _cut_lines(y, x, (y0, y1), (x0, x1))
+        columns = _cut_lines(x, y, (x0, x1), (y0, y1))
+        for d, (lines, nodes, fraction), transposed in zip(
+                "EWNS", rows + columns, (True, True, False, False)):
+            tt, ss = (t[d].T, seg[d].T) if transposed else (t[d], seg[d])
+            # The nearest crossing so far wins; on a tie, the earlier face.
+            better = fraction < tt[lines, nodes]
+            tt[lines[better], nodes[better]] = fraction[better]
+            ss[lines[better], nodes[better]] = k
     return t, seg
 
 
@@ -72,7 +71,6 @@ def _cut_lines(lines, along, across_ends, along_ends):
     tol = NUMERICS.on_plate
     a0, a1 = across_ends
     b0, b1 = along_ends
-    n = along.size
     line = np.arange(lines.size)
     if a1 == a0:
         hit = np.abs(lines - a0) <= tol          # the segment lies on these lines
@@ -82,23 +80,25 @@ def _cut_lines(lines, along, across_ends, along_ends):
         s = (lines - a0) / (a1 - a0)
         hit = (s >= 0.0) & (s <= 1.0)
         lo = hi = b0 + s * (b1 - b0)
-    line, lo, hi = line[hit], lo[hit], hi[hit]
-    out = []
-    k = np.searchsorted(along, lo, side="right") - 1           # along[k] <= lo
-    ok = (k >= 0) & (k < n - 1)
-    l_, k_, lo_ = line[ok], k[ok], lo[ok]
-    d = lo_ - along[k_]
-    keep = d >= tol
-    out.append((l_[keep], k_[keep],
-                np.minimum(1.0, d[keep] / (along[k_[keep] + 1] - along[k_[keep]]))))
-    k = np.searchsorted(along, hi, side="left")                # hi <= along[k]
-    ok = (k > 0) & (k < n)
-    l_, k_, hi_ = line[ok], k[ok], hi[ok]
-    d = along[k_] - hi_
-    keep = d >= tol
-    out.append((l_[keep], k_[keep],
-                np.minimum(1.0, d[keep] / (along[k_[keep]] - along[k_[keep] - 1]))))
-    return out
+    return [_edge_cuts(line[hit], along, lo[hit], 1), _edge_cuts(line[hit], along, hi[hit], -1)]
+
+
+def _edge_cuts(line, along, at, towards: int):
+    """(line, node, cut fraction) of the edges from node k towards k + ``towards`` that
+    the crossings ``at`` (one per line) cut, at least `Numerics.on_plate` from node k."""
+    n = along.size
+    if towards > 0:
+        k = np.searchsorted(along, at, side="right") - 1       # along[k] <= at
+        ok = (k >= 0) & (k < n - 1)
+    else:
+        k = np.searchsorted(along, at, side="left")            # at <= along[k]
+        ok = (k > 0) & (k < n)
+    line, k, at = line[ok], k[ok], at[ok]
+    d = at - along[k] if towards > 0 else along[k] - at
+    keep = d >= NUMERICS.on_plate
+    line, k, d = line[keep], k[keep], d[keep]
+    width = along[k + 1] - along[k] if towards > 0 else along[k] - along[k - 1]
+    return line, k, np.minimum(1.0, d / width)
 
 
 def distance_to_segment(X, Y, x0, y0, x1, y1):
