@@ -207,12 +207,10 @@ def cell_rows(values, last_slots: int, last_nodes: int, last_span: int) -> np.nd
     """`rows` from `values` (q0, q1, q2 one after the other) of a table whose last
     dimension holds ``last_slots`` slots per row and has a window of four: (rows of
     slots, cells of the last dimension, ROW_WIDTH) flattened, on a 64-byte boundary."""
-    values = values.reshape(NQUANT, -1)
-    lines = values.shape[1] // last_slots
     cells = last_nodes - 1
     first = [first_node(i, last_nodes, 4, last_span) for i in range(cells)]
     window = np.asarray(first)[:, None] + np.arange(4)
-    q = values.reshape(NQUANT, lines, last_slots)
+    q = values.reshape(NQUANT, -1, last_slots)
     block = np.concatenate([q[0][:, window], q[2][:, window]], axis=-1)
     size = block.size
     # Over-allocate and start the view on a 64-byte boundary.
@@ -660,19 +658,18 @@ def _interpolate4(xe, nodes, coords, cells, axes, constants, values, rows):
                                     axes, constants)
     # values holds q0, q1, q2 one after the other (a reshape here would cost a fifth of
     # a lookup).
-    flat = values
     u1 = np.uint64(values.shape[0] // NQUANT)
-    u2 = np.uint64(2 * (values.shape[0] // NQUANT))
+    u2 = np.uint64(2) * u1
     if max(axes[0, WINDOW], axes[1, WINDOW], axes[2, WINDOW], axes[3, WINDOW]) <= 2:
-        return _multilinear4(flat, e0, l0, e1, l1, e2, l2, e3, l3, u1, u2)
+        return _multilinear4(values, e0, l0, e1, l1, e2, l2, e3, l3, u1, u2)
     # A cubic table interpolates only the Maxwell share q1 multilinearly.
-    q1 = _multilinear1(flat, e0, l0, e1, l1, e2, l2, e3, l3, u1)
+    q1 = _multilinear1(values, e0, l0, e1, l1, e2, l2, e3, l3, u1)
     if axes[3, ROWS] != 0:
         # The last window is four slots (`rows` holds it on one cache line).
         q0, q2 = _hermite4_vector(rows, r0, w0, r1, w1, r2, w2, c3, w3,
                                   np.uint64(ROW_WIDTH // 2))
     else:
-        q0, q2 = _hermite4(flat, o0, w0, o1, w1, o2, w2, o3, w3, u2)
+        q0, q2 = _hermite4(values, o0, w0, o1, w1, o2, w2, o3, w3, u2)
     return q0, q1, q2
 
 
