@@ -8,6 +8,7 @@ estimate of the force extrapolated to h -> 0 meets the target. The integrals the
 
 from __future__ import annotations
 
+import hashlib
 import math
 import time
 import warnings
@@ -24,7 +25,7 @@ from .settings import NUMERICS
 from .solver import check_inputs, ladder_coordinates, refinements
 
 __all__ = ["compute_force", "extrapolate", "extrapolate_second_order", "default_start_spacing",
-           "crop_distance", "ladder_rtol"]
+           "crop_distance", "ladder_rtol", "cropped_problem_key"]
 
 
 def extrapolate(spacings, values) -> float:
@@ -111,6 +112,45 @@ def ladder_rtol(accuracy: float, nested: bool = True) -> float:
     if not nested:
         return NUMERICS.ladder_rtol
     return min(NUMERICS.ladder_rtol_max, max(NUMERICS.ladder_rtol, accuracy))
+
+
+def cropped_problem_key(pair: PlatePair, surface, accuracy: float = 1e-3,
+                        atol: float = NUMERICS.force_atol,
+                        max_unknowns: int = NUMERICS.max_unknowns) -> str | None:
+    """A digest of the cropped problem that `compute_force` (default options otherwise)
+    solves for this pair, or None when its box is not cropped or the far field serves it.
+
+    Plates that rise above the crop differ only in the part the box leaves out: two pairs
+    with the same key have the same first grid, the same plate outline inside the box and
+    the same surface, so the same ladder. Their forces and x_center agree to the solver's
+    tolerance (a small part of the accuracy, `pbgrid.table.twins`); the moment, taken
+    about each plate's own centroid, does not.
+
+    Examples
+    --------
+    >>> import pbgrid
+    >>> s = pbgrid.ConstantCharge(2.0)
+    >>> keys = [cropped_problem_key(pbgrid.PlatePair(L, 1.0, 120.0, 0.2), s) for L in (12, 24)]
+    >>> keys[0] == keys[1], cropped_problem_key(pbgrid.PlatePair(12, 1.0, 0.0, 0.2), s)
+    (True, None)
+    """
+    from .farfield import switch_gap
+    from .grid.crop import clipped_outline
+
+    top = crop_height(pair, crop_distance(accuracy))
+    if top is None or pair.gap >= switch_gap(surface, accuracy):
+        return None
+    coords = _plan(pair, surface, default_start_spacing(pair), max_unknowns, NUMERICS.margin,
+                   top)
+    head = (type(surface).__name__, surface.value, pair.gap, pair.angle, pair.thickness,
+            accuracy, atol, max_unknowns, top, coords.h, coords.coarsenings, coords.nested,
+            coords.fine_ratio)
+    digest = hashlib.sha256(repr(head).encode())
+    # Rounded: where the plate crosses the crop is computed from its far end, so the
+    # same line lies a few ulps apart for plates of different lengths.
+    for array in (coords.x, coords.y, clipped_outline(pair, top)):
+        digest.update((np.round(np.asarray(array, dtype=np.float64), 9) + 0.0).tobytes())
+    return digest.hexdigest()[:24]
 
 
 def _plan(pair, surface, h, max_unknowns, margin, top=None):

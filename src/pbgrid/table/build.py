@@ -22,13 +22,12 @@ import numpy as np
 from .errors import TableInputError
 from .journal import Journal
 from .reuse import reusable_entries
-from .schema import FORMULA, STATUS, VARIABLES, status_counts, table_dataset, write_table
+from .schema import FINISHED, FORMULA, STATUS, VARIABLES, status_counts, table_dataset, write_table
 from .spec import TableSpec, load_spec
+from .twins import twin_plan, twin_record
 
 __all__ = ["build_table", "BuildReport", "journal_path"]
 
-# Entries with these statuses are taken from a journal; failed ones are tried again.
-REUSED = (STATUS["ok"], STATUS["accuracy_not_met"])
 DEFAULT_CHECKPOINT = 600.0
 
 
@@ -45,6 +44,9 @@ class BuildReport:
     copied : dict
         Table file -> entries taken from it (``reuse``); they are in the journal too, so
         a resumed build counts them as reused.
+    twins : int
+        Entries of this run given the force of the same cropped problem at another length
+        instead of a solve of their own (`pbgrid.table.twins`).
     counts : dict
         Entries per status name (see `schema.STATUS`).
     failures, missed : list of dict
@@ -62,6 +64,7 @@ class BuildReport:
     missed: list = field(default_factory=list)
     seconds: float = 0.0
     copied: dict = field(default_factory=dict)
+    twins: int = 0
 
     def summary(self) -> str:
         counts = ", ".join(f"{n} {name.replace('_', ' ')}" for name, n in self.counts.items()
@@ -69,6 +72,7 @@ class BuildReport:
         reused = f", {self.reused} reused from the journal" if self.reused else ""
         reused += "".join(f", {n} taken from {Path(name).name}"
                           for name, n in self.copied.items())
+        reused += f", {self.twins} copied from the same cropped problem" if self.twins else ""
         return (f"{self.path}: {self.entries} entries ({counts}){reused}; "
                 f"{self.computed} computed in {self.seconds:.1f} s")
 
@@ -82,7 +86,7 @@ def journal_path(out) -> Path:
 def build_table(spec, out, *, workers: int | None = None, scheduler: str | None = None,
                 cluster: str | None = None, journal=None, fresh: bool = False,
                 checkpoint: float | None = DEFAULT_CHECKPOINT, progress: bool | None = None,
-                log=None, reuse=()) -> BuildReport:
+                log=None, reuse=(), twins: bool = True) -> BuildReport:
     """Compute every entry of a spec and write the table file.
 
     Parameters
@@ -110,6 +114,10 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
         max_unknowns (anything else is refused, `TableInputError`): entries at their
         nodes are copied instead of computed (`pbgrid.table.reuse`), so refining an axis
         or extending a range computes only the new entries.
+    twins : bool
+        Solve each cropped problem that plates of several lengths share once and copy its
+        force to the others, with each plate's own moment (`pbgrid.table.twins`); False
+        solves every entry on its own.
 
     Returns
     -------
@@ -137,7 +145,7 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
     values = _empty(spec.shape)
     copies = reusable_entries(spec, reuse) if reuse else {}
     with Journal(journal or journal_path(out), header, fresh=fresh) as book:
-        reused = [i for i, record in book.entries.items() if record["status"] in REUSED]
+        reused = [i for i, record in book.entries.items() if record["status"] in FINISHED]
         for i in reused:
             _store(values, i, book.entries[i])
         taken = set(reused)
@@ -150,13 +158,29 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
             copied[copies[i][0]] += 1
         taken.update(new)
         todo = [i for i in range(spec.size) if i not in taken]
+        copies, waiting = twin_plan(spec, book.entries, todo) if twins else ({}, {})
+        twinned = len(copies)
+
+        def take_twin(index, source, record):
+            twin = twin_record(record, source, spec.job(index)[0])
+            book.append(index, twin)
+            _store(values, index, twin)
+
+        for index, source in copies.items():
+            take_twin(index, source, book.entries[source])
+        followers = {i for group in waiting.values() for i in group}
+        todo = [i for i in todo if i not in copies and i not in followers]
         said = [f"resuming from {book.path}: reusing {len(reused)}"] if reused else []
         said += [f"taking {count} from {name}" for name, count in copied.items()]
+        if copies or followers:
+            said.append(f"copying {len(copies) + len(followers)} from entries of the same "
+                        "cropped problem")
         if said:
             log(f"{', '.join(said)} of {spec.size} entries, {len(todo)} to compute")
 
         def write(complete: bool):
-            attrs = _attributes(spec, values, book.entries, complete, len(reused), copied)
+            attrs = _attributes(spec, values, book.entries, complete, len(reused), copied,
+                                twinned)
             write_table(table_dataset(spec.axes, spec.fixed, values, attrs), out)
 
         jobs = [spec.job(i) for i in todo]
@@ -170,6 +194,9 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
                     index = todo[position]
                     book.append(index, record)
                     _store(values, index, record)
+                    for twin in waiting.get(index, ()):
+                        take_twin(twin, index, record)
+                        twinned += 1
                     if record["status"] == STATUS["failed"]:
                         log(f"entry {_describe(spec.parameters(index))} failed: "
                             f"{record['message']}")
@@ -177,8 +204,8 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
                         write(complete=False)
                         last = time.monotonic()
                         # A line per checkpoint: a build in a batch job has no progress bar.
-                        log(_progress(spec.size - len(todo) + done, spec.size, done,
-                                      len(todo) - done, last - began))
+                        log(_progress(int(np.count_nonzero(values["status"])), spec.size,
+                                      done, len(todo) - done, last - began))
         except KeyboardInterrupt:
             write(complete=False)
             done = int(np.count_nonzero(values["status"]))
@@ -191,7 +218,8 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
     book.close(remove=True)
     return BuildReport(path=out, entries=spec.size, reused=len(reused), computed=len(todo),
                        counts=status_counts(values["status"]), failures=failures,
-                       missed=missed, seconds=time.perf_counter() - start, copied=copied)
+                       missed=missed, seconds=time.perf_counter() - start, copied=copied,
+                       twins=twinned)
 
 
 def _check_out(out: Path) -> None:
@@ -244,7 +272,7 @@ def _describe(parameters: dict) -> str:
 
 
 def _attributes(spec: TableSpec, values: dict, entries: dict, complete: bool,
-                reused: int, copied: dict) -> dict:
+                reused: int, copied: dict, twinned: int = 0) -> dict:
     import pbgrid
     from pbgrid.settings import NUMERICS
 
@@ -254,6 +282,8 @@ def _attributes(spec: TableSpec, values: dict, entries: dict, complete: bool,
         history += f", resumed with {reused} entries from its journal"
     for name, count in copied.items():
         history += f", {count} entries taken from {Path(name).name}"
+    if twinned:
+        history += f", {twinned} entries copied from the same cropped problem"
     return {
         "title": spec.title or f"pbgrid force table (constant {spec.surface})",
         "source": f"pbgrid {pbgrid.__version__} (pbgrid.compute_force)",

@@ -58,6 +58,9 @@ def add_table_commands(commands) -> argparse.ArgumentParser:
     build.add_argument("--reuse", nargs="+", default=[], metavar="FILE.nc",
                        help="copy the entries at these tables' nodes instead of computing "
                             "them (tables built with the same numerics and solver settings)")
+    build.add_argument("--no-twins", action="store_true",
+                       help="solve every entry on its own, also those whose cropped problem "
+                            "another length already solves")
     build.add_argument("--checkpoint", metavar="SECONDS", default="600",
                        help="also write the file, marked incomplete, every SECONDS "
                             "(default 600; 0: only at the end)")
@@ -145,7 +148,7 @@ def _build(args) -> int:
                          cluster=args.cluster, fresh=args.fresh,
                          checkpoint=checkpoint or None,
                          progress=False if args.no_progress else None, log=_say,
-                         reuse=args.reuse)
+                         reuse=args.reuse, twins=not args.no_twins)
     print(report.summary())
     if report.missed:
         print(f"{len(report.missed)} entries missed the accuracy within max_unknowns (status "

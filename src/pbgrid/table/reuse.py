@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import TableInputError
-from .schema import AXES, FLOAT_VARIABLES, STATUS, open_table
+from .schema import AXES, FINISHED, FLOAT_VARIABLES, STATUS, open_table
 from .spec import TableSpec
 
 __all__ = ["reusable_entries"]
@@ -24,8 +24,6 @@ __all__ = ["reusable_entries"]
 # Node values of two files count as the same node within this relative difference (a
 # log-spaced axis computed for another spec may differ in the last bit).
 SAME_NODE = 1e-12
-# Only finished entries are copied; a failed one is tried again.
-_COPIED = (STATUS["ok"], STATUS["accuracy_not_met"])
 
 
 def reusable_entries(spec: TableSpec, paths) -> dict[int, tuple[str, dict]]:
@@ -130,7 +128,7 @@ def _matching(path: Path, ds, spec: TableSpec):
     relative = spec.accuracy
     for position, flat in enumerate(np.flatnonzero(found)):
         status = int(data["status"][position])
-        if status not in _COPIED:
+        if status not in FINISHED:
             continue
         record = {name: float(data[name][position]) for name in FLOAT_VARIABLES}
         record.update(unknowns=int(data["unknowns"][position]), status=status, message=None)

@@ -16,7 +16,7 @@ import numpy as np
 
 from .errors import TableFileError
 
-__all__ = ["FORMAT_VERSION", "AXES", "AXIS_ATTRS", "VARIABLES", "STATUS", "STATUS_NAMES",
+__all__ = ["FORMAT_VERSION", "AXES", "AXIS_ATTRS", "VARIABLES", "STATUS", "STATUS_NAMES", "FINISHED",
            "table_dataset", "write_table", "open_table", "status_counts"]
 
 FORMAT_VERSION = 1
@@ -54,6 +54,8 @@ FLOAT_VARIABLES = tuple(k for k, v in VARIABLES.items() if v[0] == np.float64)
 
 STATUS = {"not_computed": 0, "ok": 1, "accuracy_not_met": 2, "failed": 3}
 STATUS_NAMES = tuple(STATUS)
+# Entries with a force: resumed, copied and shared as they are; a failed one is tried again.
+FINISHED = (STATUS["ok"], STATUS["accuracy_not_met"])
 
 REQUIRED_ATTRS = ("Conventions", "title", "source", "history", "date_created",
                   "pbgrid_table_format", "pbgrid_version", "surface", "numerics",
