@@ -27,8 +27,9 @@ def _logspace(a, b, n):
     return [float(v) for v in np.geomspace(a, b, n)]
 
 
-# name -> (fixed parameters, swept parameter, values). Dense enough that every second,
-# fourth, ... point is itself a candidate node set.
+# name -> (fixed parameters, swept parameter, values, the other parameters: a product of
+# value lists, or a list of cases). Dense enough that every second, fourth, ... point is
+# itself a candidate node set.
 SWEEPS = {
     "gap": ({"length": 10.0, "potential": 4.0}, "gap", _logspace(0.1, 10.0, 33),
             {"angle": [0.0, 30.0]}),
@@ -61,14 +62,38 @@ SWEEPS = {
                    _logspace(0.1, 10.0, 17), {"angle": [0.0]}),
     "charge_thickness": ({"length": 2.0, "gap": 1.0, "charge": 10.0}, "thickness",
                          [0.1, 0.2, 0.5, 1.0, 1.5, 1.9], {"angle": [0.0, 90.0]}),
+    # Where the validation of the length-50 slice of charge.toml's first nodes missed
+    # (docs/lookup.md, "Node placement"): a list of cases instead of a product.
+    "charge_angle": ({"length": 50.0}, "angle",
+                     [90.0, 100.0, 110.0, 120.0, 127.5, 135.0, 142.5, 150.0, 155.0, 160.0,
+                      165.0, 170.0, 175.0, 180.0],
+                     [{"gap": 0.386, "charge": 94.6, "thickness": 1.29},
+                      {"gap": 0.28, "charge": 2.48, "thickness": 0.151},
+                      {"gap": 1.295, "charge": 0.847, "thickness": 1.035},
+                      {"gap": 0.127, "charge": 13.7, "thickness": 0.765}]),
+    "charge_thickness_angle": ({"length": 50.0}, "thickness", _logspace(0.1, 1.6, 13),
+                               [{"gap": 0.631, "angle": 120.0, "charge": 1.2},
+                                {"gap": 0.185, "angle": 180.0, "charge": 2.9},
+                                {"gap": 0.631, "angle": 30.0, "charge": 1.2}]),
+    "charge_low": ({"length": 50.0}, "charge", _logspace(0.5, 100.0, 13),
+                   [{"gap": 0.631, "angle": 45.0, "thickness": 1.6},
+                    {"gap": 0.858, "angle": 60.0, "thickness": 0.1}]),
+    "charge_length": ({}, "length", _logspace(2.0, 50.0, 11),
+                      [{"gap": 0.631, "angle": a, "charge": 1.2, "thickness": 0.65}
+                       for a in (0.0, 30.0, 120.0)]
+                      + [{"gap": 0.185, "angle": 180.0, "charge": 2.9, "thickness": 0.5},
+                         {"gap": 2.15, "angle": 8.0, "charge": 17.0, "thickness": 0.25}]),
 }
 
 
 def _cases(name):
     fixed, axis, values, extra = SWEEPS[name]
-    grids = [dict(fixed)]
-    for k, opts in extra.items():
-        grids = [dict(g, **{k: v}) for g in grids for v in opts]
+    if isinstance(extra, list):
+        grids = [dict(fixed, **case) for case in extra]
+    else:
+        grids = [dict(fixed)]
+        for k, opts in extra.items():
+            grids = [dict(g, **{k: v}) for g in grids for v in opts]
     for g in grids:
         for v in values:
             yield dict(g, **{axis: v})

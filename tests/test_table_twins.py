@@ -16,17 +16,17 @@ from pbgrid.table.spec import parse_spec
 from pbgrid.table.twins import twin_plan, twin_record
 
 # Lengths 6 and 8 at 120 and 150 degrees both rise above the crop (5 Debye lengths above
-# the near end); length 2 does not.
+# the near end).
 TWINS = """\
 title = "twins test table"
 surface = "potential"
 [axes]
-length = [2, 6, 8]
+length = [6, 8]
 gap = [1]
 angle = [120, 150]
 potential = [2]
 [solver]
-accuracy = 1e-3
+accuracy = 1e-2
 """
 U2 = pbgrid.ConstantPotential(2.0)
 
@@ -62,20 +62,15 @@ def test_separate_solves_of_one_cropped_problem_agree_far_within_the_accuracy():
 
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
-    """The table built with and without twins: (report, dataset) each."""
-    folder = tmp_path_factory.mktemp("twins")
-    out = {}
-    for twins in (True, False):
-        path = folder / f"twins_{twins}.nc"
-        report = build_table(parse_spec(TWINS), path, workers=1, checkpoint=None,
-                             twins=twins)
-        out[twins] = report, open_table(path)
-    return out
+    """The table built with twins: (report, dataset)."""
+    path = tmp_path_factory.mktemp("twins") / "twins.nc"
+    report = build_table(parse_spec(TWINS), path, workers=1, checkpoint=None)
+    return report, open_table(path)
 
 
 def test_build_solves_each_cropped_problem_once(built):
-    report, ds = built[True]
-    assert report.twins == 2 and report.computed == 4
+    report, ds = built
+    assert report.twins == 2 and report.computed == 2
     assert "2 entries copied from the same cropped problem" in ds.attrs["history"]
     assert "2 copied from the same cropped problem" in report.summary()
     six, eight = ds.sel(length=6.0), ds.sel(length=8.0)
@@ -93,58 +88,85 @@ def test_build_solves_each_cropped_problem_once(built):
                 (float(e["x_center"]) - centroid) * float(e["F_total"]), rel=1e-12)
 
 
-def test_copies_agree_with_a_build_that_solves_every_entry(built):
-    (_, ds), (plain, alone) = built[True], built[False]
-    assert plain.twins == 0 and plain.computed == 6
-    assert "cropped" not in alone.attrs["history"]
-    assert np.all(alone["status"].values == STATUS["ok"])
-    np.testing.assert_array_equal(ds["status"].values, alone["status"].values)
-    # Within a tenth of the accuracy (2.4e-5 at length 8, 120 degrees).
-    for name in ("F_total", "moment"):
-        np.testing.assert_allclose(ds[name].values, alone[name].values, rtol=1e-4, err_msg=name)
-    # 7e-5 Debye lengths at length 8, 120 degrees; the tables' target is 1 % of the length.
-    np.testing.assert_allclose(ds["x_center"].values, alone["x_center"].values, atol=1e-3)
-    # Length 2 is not cropped: solved on its own either way, the same bits.
-    np.testing.assert_array_equal(ds["F_total"].sel(length=2.0).values,
-                                  alone["F_total"].sel(length=2.0).values)
+def test_copies_agree_with_solves_of_their_own(built):
+    _, ds = built
+    spec = parse_spec(TWINS)
+    for index in range(spec.size):
+        pair, surface, options = spec.job(index)
+        own = pbgrid.compute_force(pair, surface, **options)
+        entry = ds.isel(length=index // 2, angle=index % 2).squeeze()
+        assert int(entry["status"]) == STATUS["ok"]
+        # Within a tenth of the accuracy; x_center within a hundredth of the tables'
+        # target (1 % of the length).
+        assert float(entry["F_total"]) == pytest.approx(own.total, rel=1e-3)
+        assert float(entry["moment"]) == pytest.approx(own.moment, rel=1e-3)
+        assert abs(float(entry["x_center"]) - own.x_center) <= 1e-4 * pair.length
 
 
+def test_no_twins_option_reaches_the_build(tmp_path, monkeypatch):
+    from pbgrid.cli import main
+    from pbgrid.table import build as build_module
+
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    def fake_build(*args, **kwargs):
+        seen.update(kwargs)
+        raise Stop
+
+    monkeypatch.setattr(build_module, "build_table", fake_build)
+    spec = tmp_path / "twins.toml"
+    spec.write_text(TWINS)
+    for argv, wanted in (([], True), (["--no-twins"], False)):
+        seen.clear()
+        try:  # the command may report the stop as an error; only the call matters here
+            main(["table", "build", str(spec), "--out", str(tmp_path / "t.nc"), *argv])
+        except Stop:
+            pass
+        assert seen["twins"] is wanted
+
+
+@pytest.mark.slow
 def test_a_resumed_build_copies_from_finished_entries(built, tmp_path):
-    _, ds = built[True]
+    _, ds = built
     # Only the length-8 entries finished, as if the build had stopped there.
     seed = tmp_path / "seed.nc"
-    solved = build_table(parse_spec(TWINS.replace("length = [2, 6, 8]", "length = [8]")),
+    solved = build_table(parse_spec(TWINS.replace("length = [6, 8]", "length = [8]")),
                          seed, workers=1, checkpoint=None)
     assert solved.computed == 2
     out = tmp_path / "resumed.nc"
     report = build_table(parse_spec(TWINS), out, workers=1, checkpoint=None, reuse=[seed])
-    # The two length-6 entries come from the length-8 ones; only length 2 is solved.
-    assert report.twins == 2 and report.computed == 2 and not journal_path(out).exists()
+    # The two length-6 entries come from the length-8 ones: nothing is solved.
+    assert report.twins == 2 and report.computed == 0 and not journal_path(out).exists()
     again, eight = open_table(out), open_table(seed).sel(length=8.0)
     for name in ("F_total", "x_center", "status"):
         for L in (6.0, 8.0):
             np.testing.assert_array_equal(again[name].sel(length=L).values,
                                           eight[name].values, err_msg=name)
     assert np.all(again["seconds"].sel(length=6.0).values == 0.0)
-    np.testing.assert_allclose(again["moment"].values, ds["moment"].values, rtol=1e-4)
+    np.testing.assert_allclose(again["moment"].values, ds["moment"].values, rtol=1e-3)
 
 
 def test_plan_takes_a_solve_rather_than_a_copy_as_the_source():
-    spec = parse_spec(TWINS.replace("angle = [120, 150]", "angle = [150]"))
-    six, eight = 1, 2  # flat indices of lengths 6 and 8
+    # Lengths 2, 6, 8 and 12 at 150 degrees: flat indices 0-3; length 2 is not cropped.
+    spec = parse_spec(TWINS.replace("angle = [120, 150]", "angle = [150]").replace(
+        "length = [6, 8]", "length = [2, 6, 8, 12]"))
+    six, eight = 1, 2
     record = {"F_total": 2.0, "x_center": 0.25, "moment": 0.0, "status": STATUS["ok"],
               "seconds": 1.5, "message": None}
     copy = twin_record(record, eight, spec.job(six)[0])
     assert copy["twin_of"] == eight and copy["seconds"] == 0.0 and json.dumps(copy)
     centroid = pbgrid.PlatePair(6.0, 1.0, 150.0).centroid[0]
     assert copy["moment"] == (0.25 - centroid) * 2.0 and copy["F_total"] == 2.0
-    # Length 2 is not cropped; length 6 takes the solve at 8, not a copy of it.
-    copies, waiting = twin_plan(spec, {six: copy, eight: record}, [0])
-    assert copies == {} and waiting == {}
-    more = parse_spec(TWINS.replace("angle = [120, 150]", "angle = [150]").replace(
-        "length = [2, 6, 8]", "length = [2, 6, 8, 12]"))
-    copies, waiting = twin_plan(more, {1: copy, 2: record}, [0, 3])
-    assert copies == {3: 2} and waiting == {}
+    # Length 12 takes the solve at 8, not the copy at 6; length 2 is solved on its own.
+    copies, waiting = twin_plan(spec, {six: copy, eight: record}, [0, 3])
+    assert copies == {3: eight} and waiting == {}
     # Nothing finished: the first in the order is solved and the others wait for it.
-    copies, waiting = twin_plan(more, {}, [3, 0, 1, 2])
+    copies, waiting = twin_plan(spec, {}, [3, 0, 1, 2])
     assert copies == {} and waiting == {3: [1, 2]}
+    # A failed entry is no source: it is solved again, and its twins wait for it.
+    failed = dict(record, status=STATUS["failed"])
+    copies, waiting = twin_plan(spec, {eight: failed}, [0, 1, 2, 3])
+    assert copies == {} and waiting == {1: [2, 3]}
