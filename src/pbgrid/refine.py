@@ -140,17 +140,25 @@ def cropped_problem_key(pair: PlatePair, surface, accuracy: float = 1e-3,
     top = crop_height(pair, crop_distance(accuracy))
     if top is None or pair.gap >= switch_gap(surface, accuracy):
         return None
-    coords = _plan(pair, surface, default_start_spacing(pair), max_unknowns, NUMERICS.margin,
-                   top)
+    # The first grid before `_plan` fits the budget: the budget's choices follow from it
+    # and from the plate inside the box, and it costs a tenth of the plan.
+    h = default_start_spacing(pair)
+    coords = ladder_coordinates(pair, surface, h, 1, NUMERICS.margin,
+                                _finest_cells(pair, surface, h), top)[0]
     head = (type(surface).__name__, surface.value, pair.gap, pair.angle, pair.thickness,
-            accuracy, atol, max_unknowns, top, coords.h, coords.coarsenings, coords.nested,
-            coords.fine_ratio)
+            accuracy, atol, max_unknowns, top, coarsest_spacing_limit(pair), coords.h,
+            coords.coarsenings, coords.nested, coords.fine_ratio)
     digest = hashlib.sha256(repr(head).encode())
     # Rounded: where the plate crosses the crop is computed from its far end, so the
     # same line lies a few ulps apart for plates of different lengths.
     for array in (coords.x, coords.y, clipped_outline(pair, top)):
         digest.update((np.round(np.asarray(array, dtype=np.float64), 9) + 0.0).tobytes())
     return digest.hexdigest()[:24]
+
+
+def _finest_cells(pair, surface, h):
+    return min(h, pair.gap / NUMERICS.ladder_gap_cells,
+               NUMERICS.ladder_screening / math.sqrt(math.cosh(surface.isolated_potential)))
 
 
 def _plan(pair, surface, h, max_unknowns, margin, top=None):
@@ -160,8 +168,7 @@ def _plan(pair, surface, h, max_unknowns, margin, top=None):
     within 0.03 Debye lengths of the plate; for constant charge u0 is the isolated
     plate's potential); coarser where the ladder's grids would not fit the budget."""
     hmax = coarsest_spacing_limit(pair) / 2.0
-    fine = min(h, pair.gap / NUMERICS.ladder_gap_cells,
-               NUMERICS.ladder_screening / math.sqrt(math.cosh(surface.isolated_potential)))
+    fine = _finest_cells(pair, surface, h)
     count = NUMERICS.ladder_grids
     while (ladder_coordinates(pair, surface, h, count, margin, fine, top)[-1].nodes
            > max_unknowns):
