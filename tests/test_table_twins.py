@@ -64,7 +64,9 @@ def test_separate_solves_of_one_cropped_problem_agree_far_within_the_accuracy():
 def built(tmp_path_factory):
     """The table built with twins: (report, dataset)."""
     path = tmp_path_factory.mktemp("twins") / "twins.nc"
-    report = build_table(parse_spec(TWINS), path, workers=1, checkpoint=None)
+    said = []
+    report = build_table(parse_spec(TWINS), path, workers=1, checkpoint=None, log=said.append)
+    report.said = said
     return report, open_table(path)
 
 
@@ -73,6 +75,8 @@ def test_build_solves_each_cropped_problem_once(built):
     assert report.twins == 2 and report.computed == 2
     assert "2 entries copied from the same cropped problem" in ds.attrs["history"]
     assert "2 copied from the same cropped problem" in report.summary()
+    assert any("copying 0 from finished entries of the same cropped problem (and 2 from "
+               "solves to come)" in line for line in report.said), report.said
     six, eight = ds.sel(length=6.0), ds.sel(length=8.0)
     for name in ("F_total", "F_osmotic", "x_center", "error_estimate", "unknowns", "status"):
         np.testing.assert_array_equal(six[name].values, eight[name].values, err_msg=name)
@@ -137,7 +141,10 @@ def test_a_resumed_build_copies_from_finished_entries(built, tmp_path):
                          seed, workers=1, checkpoint=None)
     assert solved.computed == 2
     out = tmp_path / "resumed.nc"
-    report = build_table(parse_spec(TWINS), out, workers=1, checkpoint=None, reuse=[seed])
+    said = []
+    report = build_table(parse_spec(TWINS), out, workers=1, checkpoint=None, reuse=[seed],
+                         log=said.append)
+    assert any("copying 2 from finished entries" in line for line in said), said
     # The two length-6 entries come from the length-8 ones: nothing is solved.
     assert report.twins == 2 and report.computed == 0 and not journal_path(out).exists()
     again, eight = open_table(out), open_table(seed).sel(length=8.0)

@@ -173,8 +173,8 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
         said = [f"resuming from {book.path}: reusing {len(reused)}"] if reused else []
         said += [f"taking {count} from {name}" for name, count in copied.items()]
         if copies or followers:
-            said.append(f"copying {len(copies) + len(followers)} from entries of the same "
-                        "cropped problem")
+            said.append(f"copying {len(copies)} from finished entries of the same cropped "
+                        f"problem (and {len(followers)} from solves to come)")
         if said:
             log(f"{', '.join(said)} of {spec.size} entries, {len(todo)} to compute")
 
