@@ -145,6 +145,35 @@ def test_stored_samples_are_looked_up_again_under_another_rule(tmp_path, fake_so
                                   first["validation_F_total_table"].values)
 
 
+def test_along_one_axis_keeps_the_others_on_nodes_and_stores_nothing(tmp_path, fake_solver,
+                                                                      capsys):
+    path = small_table(tmp_path / "t.nc")
+    VAL.validate_table(path, samples=6, seed=1, workers=1)
+    before = open_table(path)
+    report = VAL.validate_table(path, samples=30, seed=2, workers=1, along="gap")
+    after = open_table(path)
+    np.testing.assert_array_equal(after["validation_F_total"].values,
+                                  before["validation_F_total"].values)
+    assert after.attrs["history"] == before.attrs["history"]
+    assert "along gap alone (not stored)" in str(report)
+    assert report.summary["samples"] == report.summary["solved"] == 30
+    points = VAL.sample_points(load_table(path), 30, 2, "gap")
+    for name in ("length", "angle", "potential"):
+        assert np.isin(points[name], AXES[name]).all(), name
+    assert not np.isin(points["gap"], AXES["gap"]).any()
+    assert (points["angle"] == 45.0).any() and (points["angle"] == 0.0).any()
+    # The rule is exact for this force, so the only error is the fake solver's 2 % at 45.
+    assert report.summary["F_total"]["max"] == pytest.approx(1 - 1 / 1.02, rel=1e-6)
+    from pbgrid.cli import main
+    assert main(["table", "validate", str(path), "--samples", "3", "--along", "angle"]) == 0
+    assert "along angle alone (not stored)" in capsys.readouterr().out
+    with pytest.raises(ValueError, match="along = 'charge' is not an axis of .* give one of "
+                                         "length, gap, angle, potential"):
+        VAL.validate_table(path, samples=3, along="charge")
+    with pytest.raises(ValueError, match="does not go with stored"):
+        VAL.validate_table(path, stored=True, along="gap")
+
+
 def test_stored_validation_input_errors(tmp_path, capsys):
     path = small_table(tmp_path / "t.nc")
     with pytest.raises(ValueError, match="no stored validation samples"):

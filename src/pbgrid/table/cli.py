@@ -97,6 +97,9 @@ def add_table_commands(commands) -> argparse.ArgumentParser:
     validate.add_argument("--stored", action="store_true",
                           help="look up the stored samples again instead of solving new "
                                "ones (after --rule default, say)")
+    validate.add_argument("--along", metavar="AXIS",
+                          help="points off the nodes of this axis only (the others on "
+                               "random nodes): that axis' own error, printed, not stored")
     return table
 
 
@@ -201,7 +204,8 @@ def _validate(args) -> int:
         raise TableInputError("--stored looks up the stored samples again; it takes no "
                               "--samples or --seed")
     _run_validation(args.file, _integer("--samples", args.samples, 1),
-                    _integer("--seed", args.seed, 0), rule=args.rule, stored=args.stored)
+                    _integer("--seed", args.seed, 0), rule=args.rule, stored=args.stored,
+                    along=args.along)
     return 0
 
 

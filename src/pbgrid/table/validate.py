@@ -48,9 +48,10 @@ def default_samples(entries: int) -> int:
     return int(min(MAX_SAMPLES, max(MIN_SAMPLES, math.ceil(SAMPLE_FRACTION * entries))))
 
 
-def sample_points(table, samples: int, seed: int) -> dict:
+def sample_points(table, samples: int, seed: int, along: str | None = None) -> dict:
     """Random off-node points: per axis a random cell, and a uniform position in the
-    axis' interpolation coordinate within it; fixed parameters keep their value."""
+    axis' interpolation coordinate within it; fixed parameters keep their value. With
+    ``along``, only that axis is off its nodes and the others take random nodes."""
     from .._kernels import lookup as K
 
     rng = np.random.default_rng(seed)
@@ -58,6 +59,9 @@ def sample_points(table, samples: int, seed: int) -> dict:
     for k, (name, nodes) in enumerate(table.axes.items()):
         if nodes.size == 1:
             points[name] = np.full(samples, nodes[0])
+            continue
+        if along is not None and name != along:
+            points[name] = nodes[rng.integers(0, nodes.size, samples)]
             continue
         kind = table.arrays.axes[k, K.TRANSFORM]
         start = table.arrays.axes[k, K.START]
@@ -89,7 +93,8 @@ class ValidationReport:
 
 def validate_table(path, samples: int | None = None, seed: int = 0, *,
                    workers: int | None = None, progress: bool | None = None,
-                   log=None, rule: str = "file", stored: bool = False) -> ValidationReport:
+                   log=None, rule: str = "file", stored: bool = False,
+                   along: str | None = None) -> ValidationReport:
     """Solve random off-node points, compare with the lookup, store the errors in the file.
 
     Parameters
@@ -116,6 +121,10 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
         Look up the file's stored samples again instead of drawing and solving new ones
         (after a change of the rule: the solves do not depend on it). ``samples`` and
         ``seed`` must then be left out.
+    along : str, optional
+        An axis of the table: the points are off the nodes of that axis only, the other
+        axes on random nodes, so the errors are that axis' own (for placing its nodes).
+        Such a check is reported but not stored: the file keeps its validation.
 
     Returns
     -------
@@ -127,7 +136,8 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
     TableFileError
         If ``path`` is not a readable pbgrid table.
     ValueError
-        For a bad ``samples``, ``seed`` or ``rule``, or ``stored`` without stored samples.
+        For a bad ``samples``, ``seed``, ``rule`` or ``along``, or ``stored`` without
+        stored samples.
     """
     import pbgrid
 
@@ -142,6 +152,14 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
         ds.attrs = {k: v for k, v in ds.attrs.items() if not k.startswith("interpolation_")}
     table = table_from_dataset(ds, allow_partial=True, path=path)
     surface_name = table.surface
+    if along is not None:
+        swept = [name for name, nodes in table.axes.items() if nodes.size > 1]
+        if along not in swept:
+            raise TableInputError(f"along = {along!r} is not an axis of {path} with more "
+                                  f"than one node; give one of {', '.join(swept)}")
+        if stored:
+            raise TableInputError("along solves new points along one axis: it does not "
+                                  "go with stored")
     options = {"accuracy": float(ds.attrs["accuracy"]), "atol": float(ds.attrs["atol"]),
                "max_unknowns": int(ds.attrs["max_unknowns"])}
     if stored:
@@ -161,7 +179,7 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
         count = default_samples(int(ds["status"].size)) if samples is None else V.integer(
             "samples", samples, low=1)
         seed = V.integer("seed", seed, low=0)
-        points = sample_points(table, count, seed)
+        points = sample_points(table, count, seed, along)
         jobs = []
         for i in range(count):
             pair = pbgrid.PlatePair(points["length"][i], points["gap"][i],
@@ -196,6 +214,8 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
     ds.attrs.update(table.rule.attributes())
     now = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
     summary = validation_summary(ds)
+    if along is not None:
+        return ValidationReport(f"{path} along {along} alone (not stored)", summary)
     ds.attrs.update({
         "validation_samples": np.int64(count),
         "validation_seed": np.int64(seed),
