@@ -22,7 +22,8 @@ import numpy as np
 from .errors import TableInputError
 from .journal import Journal
 from .reuse import reusable_entries
-from .schema import FINISHED, FORMULA, STATUS, VARIABLES, status_counts, table_dataset, write_table
+from .schema import (FINISHED, FORMULA, STATUS, VARIABLES, status_counts, table_dataset,
+                     write_table)
 from .spec import TableSpec, load_spec
 from .twins import twin_plan, twin_record
 

@@ -16,8 +16,8 @@ import numpy as np
 
 from .errors import TableFileError
 
-__all__ = ["FORMAT_VERSION", "AXES", "AXIS_ATTRS", "VARIABLES", "STATUS", "STATUS_NAMES", "FINISHED",
-           "table_dataset", "write_table", "open_table", "status_counts"]
+__all__ = ["FORMAT_VERSION", "AXES", "AXIS_ATTRS", "VARIABLES", "STATUS", "STATUS_NAMES",
+           "FINISHED", "table_dataset", "write_table", "open_table", "status_counts"]
 
 FORMAT_VERSION = 1
 
