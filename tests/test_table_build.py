@@ -210,8 +210,10 @@ def test_validate_command_calls_validate_table(built, monkeypatch, capsys):
     calls = fake_validation(monkeypatch)
     out = built[1]
     assert main(["table", "validate", str(out), "--samples", "5", "--seed", "3"]) == 0
-    assert calls == [(str(out), 5, 3, 1, "file", False)]
+    assert calls == [(str(out), 5, 3, 1, "file", False, None)]
     assert capsys.readouterr().out.strip() == f"validated {out}"
+    assert main(["table", "validate", str(out), "--along", "gap"]) == 0
+    assert calls[-1] == (str(out), None, 0, 1, "file", False, "gap")
 
 
 def test_validate_command_without_the_module_exits_1(built, monkeypatch, capsys):
