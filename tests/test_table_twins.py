@@ -48,6 +48,29 @@ def test_key_is_shared_by_the_plates_that_rise_above_the_crop_and_no_others():
     assert key(20.0, gap=switch_gap(U2, 1e-3) + 0.5) is None
 
 
+def test_twins_plan_the_same_ladder_when_the_budget_coarsens_it():
+    # The key is built from the first grid before the budget; the budget's choices must
+    # then be the same for every plate of one key.
+    from pbgrid.grid import crop_height
+    from pbgrid.refine import _plan, crop_distance, default_start_spacing
+    from pbgrid.settings import NUMERICS
+
+    s = pbgrid.ConstantCharge(2.0)
+    for budget, spacing in ((16_000_000, 0.25), (60_000, 0.5)):
+        plans = []
+        for L in (12.0, 24.0):
+            pair = pbgrid.PlatePair(L, 1.0, 120.0, 0.2)
+            assert key(L, angle=120.0, thickness=0.2, surface=s) is not None
+            plans.append(_plan(pair, s, default_start_spacing(pair), budget, NUMERICS.margin,
+                               crop_height(pair, crop_distance(1e-3))))
+        assert plans[0].h == plans[1].h == spacing
+        np.testing.assert_allclose(plans[0].x, plans[1].x, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(plans[0].y, plans[1].y, rtol=0, atol=1e-9)
+        keys = {cropped_problem_key(pbgrid.PlatePair(L, 1.0, 120.0, 0.2), s,
+                                    max_unknowns=budget) for L in (12.0, 24.0)}
+        assert len(keys) == 1
+
+
 def test_separate_solves_of_one_cropped_problem_agree_far_within_the_accuracy():
     pairs = [pbgrid.PlatePair(L, 1.0, 150.0) for L in (6.0, 8.0)]
     a, b = (pbgrid.compute_force(pair, U2) for pair in pairs)
