@@ -98,6 +98,10 @@ def test_validation_is_stored_in_the_file(tmp_path, fake_solver):
     # (asinh(F / atol) is log F only to ~(atol / 2F)^2 near the smallest forces)
     assert summary["F_total"]["max"] == pytest.approx(1 - 1 / 1.02, rel=1e-6)
     assert "validated" in str(report) and "F_total error  median" in str(report)
+    worst = summary["worst"]
+    assert worst["parameters"]["angle"] > 30 and worst["relative"] == summary["F_total"]["max"]
+    assert set(worst["parameters"]) == {"length", "gap", "angle", "potential", "thickness"}
+    assert worst["estimate"] == pytest.approx(1e-6) and "worst sample   1.96 % at" in str(report)
     # Validating again replaces the samples.
     VAL.validate_table(path, samples=12, seed=4, workers=1)
     assert open_table(path).sizes["sample"] == 12
@@ -209,6 +213,9 @@ def test_summary_targets(tmp_path):
     assert s["F_total"]["median"] == pytest.approx(2e-4)
     assert s["F_total"]["max_below_floor"] == pytest.approx(3e-7)
     assert s["x_center"]["max"] == pytest.approx(2e-3) and s["met"]
+    # The worst sample above the floor is the third (5e-4); no parameters were stored.
+    assert s["worst"] == {"relative": pytest.approx(5e-4), "F_total": 1.0, "parameters": {}}
+    assert "worst sample   0.05 % at  (F_total 1)" in "\n".join(VAL.format_validation(s))
     ds["validation_F_total_table"].values[0] = 10.0 * 1.02
     assert not VAL.validation_summary(ds)["met"]
 

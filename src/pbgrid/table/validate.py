@@ -298,7 +298,10 @@ def validation_summary(source) -> dict:
         ``above_floor``, ``F_total`` (``median``, ``p90``, ``max`` of |relative error|
         over the samples above the floor, and ``max_below_floor``, the largest absolute
         error of the others), ``x_center`` (``median``, ``max`` of |error| / length),
-        ``targets`` and ``met``; ``{"samples": 0}`` for a table never validated.
+        ``targets``, ``met`` and ``worst`` (the sample of the largest relative error above
+        the floor: ``relative``, ``F_total``, its solve's relative ``estimate`` where
+        stored, and its ``parameters``; None without one); ``{"samples": 0}`` for a
+        table never validated.
     """
     ds = open_table(source) if not hasattr(source, "data_vars") else source
     if "validation_F_total" not in ds:
@@ -327,6 +330,16 @@ def validation_summary(source) -> dict:
         "targets": dict(TARGETS),
     }
     F = summary["F_total"]
+    summary["worst"] = None
+    if rel.size:
+        k = int(np.flatnonzero(above)[int(np.argmax(rel))])
+        summary["worst"] = {
+            "relative": float(rel.max()), "F_total": float(solved[k]),
+            "parameters": {name: float(ds[f"validation_{name}"].values[k])
+                           for name in PARAMETERS if f"validation_{name}" in ds}}
+        if "validation_error_estimate" in ds:
+            summary["worst"]["estimate"] = float(
+                ds["validation_error_estimate"].values[k] / abs(solved[k]))
     summary["met"] = bool(
         summary["solved"] > 0
         and (not rel.size or (F["max"] <= TARGETS["max_relative"]
@@ -357,5 +370,12 @@ def format_validation(summary: dict) -> list[str]:
     ]
     if summary["solved"] > summary["above_floor"]:
         lines.append(f"  below floor    largest absolute error {F['max_below_floor']:.3g}")
+    worst = summary.get("worst")
+    if worst:
+        where = " ".join(f"{k}={v:.4g}" for k, v in worst["parameters"].items())
+        estimate = (f", its solve's estimate {pct(worst['estimate'])}"
+                    if "estimate" in worst else "")
+        lines.append(f"  worst sample   {pct(worst['relative'])} at {where} (F_total "
+                     f"{worst['F_total']:.3g}{estimate})")
     lines.append(f"  targets        {'met' if summary['met'] else 'NOT met'}")
     return lines
