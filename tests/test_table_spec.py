@@ -183,3 +183,20 @@ def test_cli_spec_errors_one_line_exit_2(tmp_path, capsys):
     assert err.count("\n") == 1 and err.startswith("pbgrid: error: ")
     assert "axes.gap" in err and "axes.charge" in err and "axes.potential: missing" in err
     assert not (tmp_path / "t.nc").exists() and not (tmp_path / "t.nc.journal").exists()
+
+
+def test_shipped_specs_load_and_the_charge_spec_keeps_its_first_nodes():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "tables"
+    specs = {path.name: load_spec(path) for path in sorted(root.glob("*.toml"))}
+    assert {"quick.toml", "default.toml", "charge.toml"} <= set(specs)
+    # The entries built under the first placement stay nodes, so --reuse keeps them.
+    charge = specs["charge.toml"]
+    first = {"angle": [0, 0.25, 0.5, 1, 2, 4, 8, 15, 30, 45, 60, 90, 120, 150, 180],
+             "charge": [0.5, 1.2, 2.9, 7.1, 17, 41, 100], "thickness": [0.1, 0.25, 0.65, 1.6],
+             "gap": np.geomspace(0.1, 10, 16), "length": np.geomspace(2, 50, 6)}
+    for name, values in first.items():
+        nodes = charge.axes[name]
+        assert all(np.min(np.abs(nodes - v)) <= 1e-12 * max(v, 1.0) for v in values), name
+    assert charge.size == 114912
