@@ -363,3 +363,19 @@ def test_plot_legend_shows_the_reported_force(capsys, tmp_path, monkeypatch):
     record = json.loads(out)
     assert seen["force"].total == record["F_total"]
     assert seen["own"].total != pytest.approx(record["F_total"], rel=1e-4)
+
+
+def test_a_closed_pipe_ends_quietly(monkeypatch, capsys):
+    # `pbgrid ... | head`: the reader goes away; no "unexpected error" line, status 141.
+    class Closed:
+        def write(self, text):
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def flush(self):
+            pass
+
+    monkeypatch.setattr(sys, "stdout", Closed())
+    code = main(["force", "--length", "2", "--gap", "1", "--potential", "2", "--spacing",
+                 "0.125"])
+    assert code == 141
+    assert capsys.readouterr().err == ""

@@ -69,7 +69,7 @@ def test_samples_lie_between_nodes_uniformly_in_the_coordinate():
     assert all(np.array_equal(points[k], again[k]) for k in points)
 
 
-def test_validation_is_stored_in_the_file(tmp_path, fake_solver):
+def test_validation_is_stored_in_the_file(tmp_path, fake_solver, capsys):
     path = small_table(tmp_path / "t.nc")
     before = open_table(path)
     report = VAL.validate_table(path, samples=40, seed=3, workers=1)
@@ -102,6 +102,18 @@ def test_validation_is_stored_in_the_file(tmp_path, fake_solver):
     assert worst["parameters"]["angle"] > 30 and worst["relative"] == summary["F_total"]["max"]
     assert set(worst["parameters"]) == {"length", "gap", "angle", "potential", "thickness"}
     assert worst["estimate"] == pytest.approx(1e-6) and "worst sample   1.96 % at" in str(report)
+    # table info shows the distribution and the worst sample, in text and in JSON.
+    import json
+
+    from pbgrid.cli import main
+    assert main(["table", "info", str(path)]) == 0
+    text = capsys.readouterr().out
+    assert "F_total error  median" in text and "90th percentile" in text
+    assert "worst sample   1.96 % at" in text and "targets        NOT met" in text
+    assert main(["table", "info", str(path), "--json"]) == 0
+    shown = json.loads(capsys.readouterr().out)["validation"]
+    assert shown["F_total"]["p90"] == pytest.approx(summary["F_total"]["p90"])
+    assert shown["worst"]["parameters"] == summary["worst"]["parameters"]
     # Validating again replaces the samples.
     VAL.validate_table(path, samples=12, seed=4, workers=1)
     assert open_table(path).sizes["sample"] == 12

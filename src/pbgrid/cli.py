@@ -677,6 +677,14 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # The reader stopped reading (`pbgrid table info FILE | head`): no error to report;
+        # stdout goes to /dev/null so that the flush at exit does not fail again.
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (AttributeError, OSError, ValueError):
+            pass
+        return 141
     except Exception as exc:  # noqa: BLE001 - every failure becomes one line
         return _failure(exc)
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -172,8 +173,28 @@ def _info(args) -> int:
     from .info import format_summary, table_summary
 
     summary = table_summary(args.file)
-    print(json.dumps(summary) if args.json else format_summary(summary))
+    lines = []
+    # The distribution of the stored validation errors, where the lookup side is installed.
+    if importlib.util.find_spec(VALIDATE_MODULE) is not None:
+        validate = importlib.import_module(VALIDATE_MODULE)
+        summary["validation"] = validate.validation_summary(args.file)
+        lines = validate.format_validation(summary["validation"])
+    if args.json:
+        print(json.dumps(_finite(summary)))
+    else:
+        print("\n".join([format_summary(summary), *lines]))
     return 0
+
+
+def _finite(value):
+    """``value`` with NaN and infinities as None, so that --json writes standard JSON."""
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
 
 
 def _plot(args) -> int:
