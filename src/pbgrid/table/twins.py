@@ -61,15 +61,14 @@ def twin_plan(spec, finished: dict, todo) -> tuple[dict, dict]:
         if (crop_height(pair, crop_distance(accuracy)) is None
                 or pair.gap >= switch_gap(surface, accuracy)):
             continue
-        candidates[(pair.gap, pair.angle, pair.thickness, surface.value)].append(index)
+        candidates[(pair.gap, pair.angle, pair.thickness, surface.value)].append(
+            (index, pair, surface))
     groups = defaultdict(list)
     for members in candidates.values():
-        if len(members) < 2 or not pending.intersection(members):
+        if len(members) < 2 or not pending.intersection(i for i, _, _ in members):
             continue
-        for index in members:
-            pair, surface, _ = spec.job(index)
-            key = cropped_problem_key(pair, surface, **options)
-            groups[key].append(index)
+        for index, pair, surface in members:
+            groups[cropped_problem_key(pair, surface, **options)].append(index)
     order = {index: k for k, index in enumerate(todo)}
     copies, waiting = {}, {}
     for members in groups.values():
