@@ -268,6 +268,31 @@ def test_threaded_lookups_equal_the_serial_kernel():
     np.testing.assert_array_equal(got.status, outs[0][1])
 
 
+def test_lookups_compile_once_whatever_the_arguments_and_the_rule():
+    """Scalars and arrays mixed, read-only, strided or 2D queries, tables of either cubic
+    rule, and a direct call of the kernel with plain arrays all share one compiled
+    specialisation of `lookup_many` (each new one costs about half a minute)."""
+    spline = table()
+    hermite = table(rule=dataclasses.replace(default_rule(tuple(AXES), nodes=AXES),
+                                             cubic="hermite"))
+    spline.force(length=3.0, gap=0.5, angle=10.0, potential=2.0)
+    compiled = len(K.lookup_many.signatures)
+    frozen = np.full(7, 3.0)
+    frozen.flags.writeable = False
+    strided = np.linspace(0.2, 3.0, 14)[::2]
+    for t in (spline, hermite):
+        t.force(length=np.full(7, 3.0), gap=0.5, angle=10.0, potential=2.0)
+        t.force(length=frozen, gap=strided, angle=np.full(7, 10.0), potential=frozen,
+                thickness=np.zeros(7))
+        t.force(length=3.0, gap=strided.reshape(7, 1), angle=np.full((1, 3), 5.0),
+                potential=np.broadcast_to(2.0, (7, 3)))
+    columns = [np.full(3, 3.0), np.full(3, 0.5), np.zeros(1), np.full(1, 2.0), np.zeros(1)]
+    K.lookup_many(*columns, np.empty((3, K.NOUT)), np.empty(3, dtype=np.int8),
+                  np.empty(K.NPARAM), np.empty(K.NOUT), spline.policy_codes("raise"),
+                  *hermite.arrays)
+    assert len(K.lookup_many.signatures) == compiled
+
+
 # ---------------------------------------------------------------- out of range
 def inside(axes):
     """A point in the middle of every axis."""

@@ -19,7 +19,7 @@ import numpy as np
 
 from ._kernels import lookup as K
 from ._kernels import pairs as P
-from .interpolate import ForceTable, load_table
+from .interpolate import ForceTable, kernel_array, load_table
 from .units import Electrolyte
 
 __all__ = ["DEMForceModel", "DEMForce", "PairForces"]
@@ -212,9 +212,9 @@ class DEMForceModel:
         PairForces
         """
         e = self.electrolyte
-        centers = np.ascontiguousarray(centers, dtype=float) / e.debye_length
-        directions = np.ascontiguousarray(directions, dtype=float)
-        pairs = np.ascontiguousarray(pairs, dtype=np.int64)
+        centers = kernel_array(np.asarray(centers, dtype=float) / e.debye_length)
+        directions = kernel_array(np.asarray(directions, dtype=float))
+        pairs = kernel_array(np.asarray(pairs, dtype=np.int64))
         if centers.ndim != 2 or centers.shape[1] != 2 or directions.shape != centers.shape:
             raise ValueError(f"centers and directions must both be (m, 2) arrays, got "
                              f"{centers.shape} and {directions.shape}")

@@ -423,8 +423,10 @@ class ForceTable:
             width = (shape[3] - 1) * K.ROW_WIDTH
             axes[:3, K.ROWS] = strides[:3] // slots[3] * width
             axes[3, K.ROWS] = K.ROW_WIDTH
+        # One layout whatever the rule (`with_slopes` returns a transposed view), so that
+        # every table shares the kernels' compiled specialisation.
         return LookupArrays(nodes, coords, np.ascontiguousarray(np.concatenate(cells)), axes,
-                            constants, values, pressure, rows)
+                            constants, values, np.ascontiguousarray(pressure), rows)
 
     def node_quantities(self) -> np.ndarray:
         """The interpolated quantities (q0, q1, q2) at the nodes: (*shape, 3)."""
@@ -560,8 +562,9 @@ class ForceTable:
         shape = np.broadcast_shapes(*(c.shape for c in columns))
         policy = self.policy_codes(out_of_range)
         n = math.prod(shape)
-        flat = [np.ascontiguousarray(np.broadcast_to(c, shape).reshape(-1)) if c.size > 1
-                else c.reshape(1) for c in columns]
+        flat = [kernel_array(c.reshape(-1) if c.shape == shape else
+                             np.broadcast_to(c, shape).reshape(-1) if c.size > 1 else
+                             c.reshape(1)) for c in columns]
         out = np.empty((n, K.NOUT))
         status = np.empty(n, dtype=np.int8)
         worst = _lookup_many(flat, out, status, policy, self.arrays)
@@ -627,6 +630,15 @@ def _policy_code(policy, what) -> int:
 
 def _range(nodes) -> str:
     return f"{nodes[0]:g} to {nodes[-1]:g}"
+
+
+def kernel_array(a) -> np.ndarray:
+    """``a`` as a writeable C-contiguous array, itself where it already is one. The
+    kernels' compiled code is specialised on each argument's layout and writeability,
+    so a read-only view (``np.broadcast_to`` makes them) would compile the whole lookup
+    again, about half a minute, for that mix of arguments."""
+    a = np.ascontiguousarray(a)
+    return a if a.flags.writeable else a.copy()
 
 
 def _real_array(name, value) -> np.ndarray:
