@@ -44,7 +44,10 @@ _inline = _numba_njit(cache=True, nogil=True, inline="always")
 _no_refcount = _numba_njit(cache=True, nogil=True, _nrt=False)
 # Large helpers (the unrolled sums of the 4-axis path, the general interpolation that
 # three places call) are ordinary functions, also without reference counting: inlining
-# hundreds of terms at numba's IR level takes minutes of compile time.
+# hundreds of terms at numba's IR level takes minutes of compile time. So are the general
+# path's window and tensor sums and the extrapolations' helpers: numba's IR inliner
+# spent a third of the lookup's compile time on them, and called they cost no measurable
+# time (the 4-axis path, the one that speed is measured on, does not use them).
 _unrolled = _numba_njit(cache=True, nogil=True, _nrt=False)
 # `lookup_many` runs contiguous blocks of queries on numba's threads.
 _no_refcount_parallel = _numba_njit(cache=True, nogil=True, parallel=True, _nrt=False)
@@ -392,7 +395,11 @@ def _window(d, x, nodes, coords, cells, axes, constants):
     return first, width, w, i, e * cells[c, 4, 0]
 
 
-@_inline
+# The general path's own copy of `_window`, called rather than inlined.
+_window_call = _unrolled(_window.py_func)
+
+
+@_unrolled
 def _contract(values, a, b, o0, c0, w0, s0, o1, c1, w1, s1, o2, c2, w2, s2, o3, c3, w3, s3,
               o4, c4, w4, s4):
     """Tensor-product sums of columns a and b of values over five windows (first node o,
@@ -461,7 +468,8 @@ def _slot(k, xe, nodes, coords, cells, axes, constants):
     d = k - (NPARAM - axes.shape[0])
     if d < 0:
         return 0, 1, _ONE, 0, 0.0, 0, 1, 1
-    o, c, w, i, t = _window(d, xe[axes[d, PARAM]], nodes, coords, cells, axes, constants)
+    o, c, w, i, t = _window_call(d, xe[axes[d, PARAM]], nodes, coords, cells, axes,
+                                 constants)
     return o, c, w, i, t, axes[d, STRIDE], axes[d, SIZE], axes[d, SPAN]
 
 
@@ -691,7 +699,7 @@ def _policy(x, lo, hi, policy, param):
     return x, OUT_OF_RANGE, 0.0
 
 
-@_inline
+@_unrolled
 def _strip(beta, dl):
     """Integrals of e^(-beta r) and r e^(-beta r) over 0 <= r <= dl."""
     z = beta * dl
@@ -705,7 +713,7 @@ def _strip(beta, dl):
     return g, g2
 
 
-@_inline
+@_unrolled
 def _decay(q0, x0, x1, x2, x3, x4, dd, nodes, coords, cells, axes, constants, values):
     """Factor (Dmax / D)^c exp(-rate (D - Dmax)) of the force beyond the largest gap
     Dmax = x1, with c = (k - rate) D_mid from the decay rate k of the table's last gap
@@ -727,7 +735,7 @@ def _decay(q0, x0, x1, x2, x3, x4, dd, nodes, coords, cells, axes, constants, va
     return math.exp(-rate * dd) * (x1 / (x1 + dd)) ** c
 
 
-@_inline
+@_unrolled
 def _surface_window(x3, nodes, coords, cells, axes, constants):
     """First node, count and weights of the surface value's window (one node of weight
     one when the table has no surface axis): the rows of the pressure grid to combine."""
@@ -738,7 +746,7 @@ def _surface_window(x3, nodes, coords, cells, axes, constants):
     return 0, 1, _ONE
 
 
-@_inline
+@_unrolled
 def _ln_pressure(g, so, sc, sw, pressure, constants, base):
     """ln of the exact 1D pressure at gap g, from the table's pressure grid: rows are the
     surface nodes, columns equal steps in ln gap (the cubic through the four nearest
@@ -766,7 +774,7 @@ def _ln_pressure(g, so, sc, sw, pressure, constants, base):
     return total + extra
 
 
-@_inline
+@_unrolled
 def _strip_pressure(a, dr, D, beta, so, sc, sw, pressure, constants, base):
     """(G, G1): the integrals of P(D + beta r) and r P(D + beta r) over a <= r <= a + dr,
     P the 1D pressure. Gauss-Legendre in z = exp(-beta (r - a)), in which the integrand
