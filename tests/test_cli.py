@@ -2,6 +2,7 @@
 
 import json
 import math
+import os
 import runpy
 import subprocess
 import sys
@@ -365,17 +366,29 @@ def test_plot_legend_shows_the_reported_force(capsys, tmp_path, monkeypatch):
     assert seen["own"].total != pytest.approx(record["F_total"], rel=1e-4)
 
 
-def test_a_closed_pipe_ends_quietly(monkeypatch, capsys):
-    # `pbgrid ... | head`: the reader goes away; no "unexpected error" line, status 141.
-    class Closed:
-        def write(self, text):
-            raise BrokenPipeError(32, "Broken pipe")
+def test_a_closed_pipe_ends_quietly():
+    # `pbgrid ... | head`: the reader goes away before the output is flushed (stdout
+    # buffered, as in a terminal pipeline); no error line, status 141.
+    read, write = os.pipe()
+    os.close(read)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    try:
+        run = subprocess.run([sys.executable, "-m", "pbgrid", "force", "--length", "2",
+                              "--gap", "1", "--potential", "2", "--spacing", "0.125"],
+                             stdout=write, stderr=subprocess.PIPE, text=True, env=env,
+                             timeout=300)
+    finally:
+        os.close(write)
+    assert run.returncode == 141, run.stderr
+    assert run.stderr == ""
 
-        def flush(self):
-            pass
 
-    monkeypatch.setattr(sys, "stdout", Closed())
-    code = main(["force", "--length", "2", "--gap", "1", "--potential", "2", "--spacing",
-                 "0.125"])
-    assert code == 141
-    assert capsys.readouterr().err == ""
+def test_another_broken_pipe_is_reported(monkeypatch, capsys):
+    # A broken pipe that is not stdout's reader going away is a failure, named.
+    def broken(args):
+        raise BrokenPipeError(32, "Broken pipe")
+
+    monkeypatch.setattr(cli, "_run_force", broken)
+    code = main(["force", "--length", "2", "--gap", "1", "--potential", "2"])
+    assert code == 1
+    assert "BrokenPipeError" in capsys.readouterr().err

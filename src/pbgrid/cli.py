@@ -668,7 +668,10 @@ def main(argv: list[str] | None = None) -> int:
         if getattr(args, "run", None) is None:
             raise UsageError(f"give a command: force, table, query or bench "
                              f"(see '{PROG} --help')")
-        return args.run(args)
+        status = args.run(args)
+        # Buffered output would otherwise meet a closed pipe only at the interpreter's exit.
+        sys.stdout.flush()
+        return status
     except SystemExit as exc:  # --help and --version print and exit 0
         return exc.code if isinstance(exc.code, int) else 0
     except UsageError as exc:
@@ -677,16 +680,33 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:
+    except BrokenPipeError as exc:
+        if not _reader_gone():
+            return _failure(exc)
         # The reader stopped reading (`pbgrid table info FILE | head`): no error to report;
         # stdout goes to /dev/null so that the flush at exit does not fail again.
         try:
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+            os.close(devnull)
         except (AttributeError, OSError, ValueError):
             pass
         return 141
     except Exception as exc:  # noqa: BLE001 - every failure becomes one line
         return _failure(exc)
+
+
+def _reader_gone() -> bool:
+    """Whether stdout is a pipe whose reader has closed it (poll's POLLERR), rather than
+    some other pipe having broken."""
+    import select
+
+    try:
+        poller = select.poll()
+        poller.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(event & select.POLLERR for _, event in poller.poll(0))
+    except (AttributeError, OSError, ValueError):
+        return False
 
 
 def _failure(exc: Exception) -> int:
