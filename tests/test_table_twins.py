@@ -130,6 +130,56 @@ def test_copies_agree_with_solves_of_their_own(built):
         assert abs(float(entry["x_center"]) - own.x_center) <= 1e-4 * pair.length
 
 
+def test_twins_of_a_failed_solve_are_solved_on_their_own(tmp_path, monkeypatch):
+    # The 120-degree solve fails (a worker crash, say): its twin must not take the
+    # failure, but be solved in the same build.
+    from pbgrid.table import executor as executor_module
+    from pbgrid.table.entry import failed_record
+
+    calls = []
+
+    def fake_map(jobs, **kwargs):
+        calls.append([(pair.length, pair.angle) for pair, _, _ in jobs])
+        for position, (pair, _, _) in enumerate(jobs):
+            if len(calls) == 1 and pair.angle == 120.0:
+                yield position, failed_record("worker lost")
+                continue
+            yield position, {"F_total": pair.length, "F_osmotic": 1.0,
+                             "F_maxwell": pair.length - 1.0, "x_center": 0.5,
+                             "moment": 0.0, "error_estimate": 1e-4, "seconds": 1.0,
+                             "unknowns": 10, "status": STATUS["ok"], "message": None}
+
+    monkeypatch.setattr(executor_module, "map_entries", fake_map)
+    said = []
+    report = build_table(parse_spec(TWINS), tmp_path / "t.nc", workers=1, checkpoint=None,
+                         log=said.append)
+    # The two leaders, then the failed one's twin on its own.
+    assert len(calls) == 2 and len(calls[0]) == 2 and len(calls[1]) == 1
+    assert calls[1][0][1] == 120.0 and calls[1][0] not in calls[0]
+    assert any("solving 1 entries on their own" in line for line in said), said
+    assert report.twins == 1 and report.computed == 3 and len(report.failures) == 1
+    ds = open_table(tmp_path / "t.nc")
+    status = ds["status"].sel(angle=120.0).values.ravel()
+    assert sorted(status.tolist()) == [STATUS["ok"], STATUS["failed"]]
+    assert np.all(ds["status"].sel(angle=150.0).values == STATUS["ok"])
+
+
+def test_no_key_where_compute_force_refuses_the_plate():
+    # A budget that fits the cropped ladder of the short plate but not the whole-plate
+    # check of the long one: compute_force refuses the long plate, so it is no twin.
+    short, long = (pbgrid.PlatePair(L, 1.0, 150.0) for L in (6.0, 50.0))
+    options = {"accuracy": 1e-2, "max_unknowns": 100_000}
+    pbgrid.compute_force(short, U2, **options)
+    with pytest.raises(ValueError, match="max_unknowns"):
+        pbgrid.compute_force(long, U2, **options)
+    assert cropped_problem_key(short, U2, **options) is not None
+    assert cropped_problem_key(long, U2, **options) is None
+    spec = parse_spec(TWINS.replace("length = [6, 8]", "length = [6, 50]").replace(
+        "angle = [120, 150]", "angle = [150]").replace(
+        "accuracy = 1e-2", "accuracy = 1e-2\nmax_unknowns = 100000"))
+    assert twin_plan(spec, {}, [0, 1]) == ({}, {})
+
+
 def test_no_twins_option_reaches_the_build(tmp_path, monkeypatch):
     from pbgrid.cli import main
     from pbgrid.table import build as build_module

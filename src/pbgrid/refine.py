@@ -118,13 +118,15 @@ def cropped_problem_key(pair: PlatePair, surface, accuracy: float = 1e-3,
                         atol: float = NUMERICS.force_atol,
                         max_unknowns: int = NUMERICS.max_unknowns) -> str | None:
     """A digest of the cropped problem that `compute_force` (default options otherwise)
-    solves for this pair, or None when its box is not cropped or the far field serves it.
+    solves for this pair, or None when its box is not cropped, the far field serves it,
+    or `compute_force` refuses it (its range and budget checks see the whole plate).
 
     Plates that rise above the crop differ only in the part the box leaves out: two pairs
     with the same key have the same first grid, the same plate outline inside the box and
-    the same surface, so the same ladder. Their forces and x_center agree to the solver's
-    tolerance (a small part of the accuracy, `pbgrid.table.twins`); the moment, taken
-    about each plate's own centroid, does not.
+    the same surface, so the same ladder. Their forces and x_center agree within the
+    accuracy target on the same grids, and within each solve's own estimate where one
+    ladder stops a grid later (`pbgrid.table.twins`); the moment, taken about each
+    plate's own centroid, does not.
 
     Examples
     --------
@@ -139,6 +141,12 @@ def cropped_problem_key(pair: PlatePair, surface, accuracy: float = 1e-3,
 
     top = crop_height(pair, crop_distance(accuracy))
     if top is None or pair.gap >= switch_gap(surface, accuracy):
+        return None
+    try:
+        if before_ladder(pair, surface, accuracy, None, None, "fas", max_unknowns, atol,
+                         True, True) is not None:
+            return None
+    except ValueError:
         return None
     # The first grid before `_plan` fits the budget: the budget's choices follow from it
     # and from the plate inside the box, and it costs a tenth of the plan.

@@ -184,29 +184,49 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
                                 twinned)
             write_table(table_dataset(spec.axes, spec.fixed, values, attrs), out)
 
-        jobs = [spec.job(i) for i in todo]
-        results = map_entries(jobs, workers=workers, scheduler=scheduler, cluster=cluster,
-                              progress=progress, log=log)
+        orphans = []    # entries that were to copy a solve that failed
+
+        def finish(index, record):
+            nonlocal twinned
+            book.append(index, record)
+            _store(values, index, record)
+            if record["status"] in FINISHED:
+                for twin in waiting.get(index, ()):
+                    take_twin(twin, index, record)
+                    twinned += 1
+            else:
+                orphans.extend(waiting.get(index, ()))
+            if record["status"] == STATUS["failed"]:
+                log(f"entry {_describe(spec.parameters(index))} failed: "
+                    f"{record['message']}")
+
+        def run(indices):
+            return map_entries([spec.job(i) for i in indices], workers=workers,
+                               scheduler=scheduler, cluster=cluster, progress=progress,
+                               log=log)
+
+        results = run(todo)
         last = began = time.monotonic()
         try:
             # closing: an interrupt stops the workers at once, not when garbage collected.
             with _sigterm_as_interrupt(), contextlib.closing(results):
                 for done, (position, record) in enumerate(results, start=1):
-                    index = todo[position]
-                    book.append(index, record)
-                    _store(values, index, record)
-                    for twin in waiting.get(index, ()):
-                        take_twin(twin, index, record)
-                        twinned += 1
-                    if record["status"] == STATUS["failed"]:
-                        log(f"entry {_describe(spec.parameters(index))} failed: "
-                            f"{record['message']}")
+                    finish(todo[position], record)
                     if checkpoint is not None and time.monotonic() - last > checkpoint:
                         write(complete=False)
                         last = time.monotonic()
                         # A line per checkpoint: a build in a batch job has no progress bar.
                         log(_progress(int(np.count_nonzero(values["status"])), spec.size,
                                       done, len(todo) - done, last - began))
+            if orphans:
+                log(f"solving {len(orphans)} entries on their own: the solve they were to "
+                    "copy failed")
+                again = tuple(orphans)
+                todo += again
+                results = run(again)
+                with _sigterm_as_interrupt(), contextlib.closing(results):
+                    for position, record in results:
+                        finish(again[position], record)
         except KeyboardInterrupt:
             write(complete=False)
             done = int(np.count_nonzero(values["status"]))

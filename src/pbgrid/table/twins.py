@@ -68,7 +68,9 @@ def twin_plan(spec, finished: dict, todo) -> tuple[dict, dict]:
         if len(members) < 2 or not pending.intersection(i for i, _, _ in members):
             continue
         for index, pair, surface in members:
-            groups[cropped_problem_key(pair, surface, **options)].append(index)
+            key = cropped_problem_key(pair, surface, **options)
+            if key is not None:
+                groups[key].append(index)
     order = {index: k for k, index in enumerate(todo)}
     copies, waiting = {}, {}
     for members in groups.values():
