@@ -268,10 +268,23 @@ def test_threaded_lookups_equal_the_serial_kernel():
     np.testing.assert_array_equal(got.status, outs[0][1])
 
 
-def test_lookups_compile_once_whatever_the_arguments_and_the_rule():
+def test_lookups_compile_once_whatever_the_arguments_and_the_rule(monkeypatch):
     """Scalars and arrays mixed, read-only, strided or 2D queries, tables of either cubic
     rule, and a direct call of the kernel with plain arrays all share one compiled
-    specialisation of `lookup_many` (each new one costs about half a minute)."""
+    specialisation of `lookup_many` (each new one costs about half a minute): every array
+    it is handed is writeable and C-contiguous."""
+    import numba
+
+    from pbgrid import interpolate
+
+    handed = []
+    real = interpolate._lookup_many
+
+    def spy(flat, out, status, policy, arrays):
+        handed.extend(numba.typeof(a) for a in (*flat, out, status, policy, *arrays))
+        return real(flat, out, status, policy, arrays)
+
+    monkeypatch.setattr(interpolate, "_lookup_many", spy)
     spline = table()
     hermite = table(rule=dataclasses.replace(default_rule(tuple(AXES), nodes=AXES),
                                              cubic="hermite"))
@@ -291,6 +304,8 @@ def test_lookups_compile_once_whatever_the_arguments_and_the_rule():
                   np.empty(K.NPARAM), np.empty(K.NOUT), spline.policy_codes("raise"),
                   *hermite.arrays)
     assert len(K.lookup_many.signatures) == compiled
+    assert len(handed) == 7 * 16          # seven calls, sixteen arrays each
+    assert all(t.layout == "C" and t.mutable for t in handed), set(handed)
 
 
 # ---------------------------------------------------------------- out of range

@@ -130,6 +130,13 @@ def test_copies_agree_with_solves_of_their_own(built):
         assert abs(float(entry["x_center"]) - own.x_center) <= 1e-4 * pair.length
 
 
+def fake_record(pair) -> dict:
+    """An entry's record without a solve (the force is the plate's length)."""
+    return {"F_total": pair.length, "F_osmotic": 1.0, "F_maxwell": pair.length - 1.0,
+            "x_center": 0.5, "moment": 0.0, "error_estimate": 1e-4, "seconds": 1.0,
+            "unknowns": 10, "status": STATUS["ok"], "message": None}
+
+
 def test_twins_of_a_failed_solve_are_solved_on_their_own(tmp_path, monkeypatch):
     # The 120-degree solve fails (a worker crash, say): its twin must not take the
     # failure, but be solved in the same build.
@@ -144,10 +151,7 @@ def test_twins_of_a_failed_solve_are_solved_on_their_own(tmp_path, monkeypatch):
             if len(calls) == 1 and pair.angle == 120.0:
                 yield position, failed_record("worker lost")
                 continue
-            yield position, {"F_total": pair.length, "F_osmotic": 1.0,
-                             "F_maxwell": pair.length - 1.0, "x_center": 0.5,
-                             "moment": 0.0, "error_estimate": 1e-4, "seconds": 1.0,
-                             "unknowns": 10, "status": STATUS["ok"], "message": None}
+            yield position, fake_record(pair)
 
     monkeypatch.setattr(executor_module, "map_entries", fake_map)
     said = []
@@ -162,6 +166,37 @@ def test_twins_of_a_failed_solve_are_solved_on_their_own(tmp_path, monkeypatch):
     status = ds["status"].sel(angle=120.0).values.ravel()
     assert sorted(status.tolist()) == [STATUS["ok"], STATUS["failed"]]
     assert np.all(ds["status"].sel(angle=150.0).values == STATUS["ok"])
+
+
+def test_a_resumed_journal_keeps_its_copies_and_counts_them(tmp_path, monkeypatch):
+    # Interrupted after the first solve (its twin copied into the journal), then resumed:
+    # the copy is read back with its source, not solved again, and the history counts
+    # both runs' copies.
+    from pbgrid.table import executor as executor_module
+
+    calls = []
+
+    def fake_map(jobs, **kwargs):
+        calls.append([(pair.length, pair.angle) for pair, _, _ in jobs])
+        for position, (pair, _, _) in enumerate(jobs):
+            if len(calls) == 1 and position == 1:
+                raise KeyboardInterrupt
+            yield position, fake_record(pair)
+
+    monkeypatch.setattr(executor_module, "map_entries", fake_map)
+    out = tmp_path / "t.nc"
+    with pytest.raises(KeyboardInterrupt):
+        build_table(parse_spec(TWINS), out, workers=1, checkpoint=None)
+    lines = journal_path(out).read_text().splitlines()[1:]
+    first = [json.loads(line) for line in lines]
+    assert len(first) == 2 and sum("twin_of" in r for r in first) == 1
+    report = build_table(parse_spec(TWINS), out, workers=1, checkpoint=None)
+    # The resume solves only the other angle's leader, and copies its twin.
+    assert len(calls[1]) == 1 and calls[1][0][1] != calls[0][0][1]
+    assert report.reused == 2 and report.computed == 1 and report.twins == 1
+    ds = open_table(out)
+    assert "2 entries copied from the same cropped problem" in ds.attrs["history"]
+    assert np.all(ds["status"].values == STATUS["ok"])
 
 
 def test_no_key_where_compute_force_refuses_the_plate():

@@ -25,10 +25,15 @@ def exact_force(length, gap, angle, potential):
 
 @pytest.fixture
 def fake_solver(monkeypatch):
-    """compute_entry replaced by `exact_force`, perturbed by 2 % where angle > 30."""
+    """compute_entry replaced by `exact_force`, perturbed by 2 % where angle > 30, and run
+    in this process whatever the workers (the command line's pool would not see it);
+    returns the list of the pairs it was given."""
     from pbgrid.table import entry
 
+    seen = []
+
     def compute_entry(pair, surface, options):
+        seen.append(pair)
         F = exact_force(pair.length, pair.gap, pair.angle, surface.value)
         F *= 1.02 if pair.angle > 30 else 1.0
         return {"F_total": F, "F_osmotic": 0.9 * F, "F_maxwell": 0.1 * F,
@@ -36,6 +41,9 @@ def fake_solver(monkeypatch):
                 "seconds": 0.01, "unknowns": 1, "status": 1, "message": None}
 
     monkeypatch.setattr(entry, "compute_entry", compute_entry)
+    monkeypatch.setattr(VAL, "_solve", lambda jobs, workers, progress, log: [
+        compute_entry(*job) for job in jobs])
+    return seen
 
 
 def small_table(path):
@@ -166,7 +174,14 @@ def test_along_one_axis_keeps_the_others_on_nodes_and_stores_nothing(tmp_path, f
     path = small_table(tmp_path / "t.nc")
     VAL.validate_table(path, samples=6, seed=1, workers=1)
     before = open_table(path)
+    fake_solver.clear()
     report = VAL.validate_table(path, samples=30, seed=2, workers=1, along="gap")
+    # The points solved: off the gap nodes, on the nodes of every other axis.
+    solved = {name: np.array([getattr(p, name) for p in fake_solver])
+              for name in ("length", "gap", "angle")}
+    assert solved["gap"].size == 30 and not np.isin(solved["gap"], AXES["gap"]).any()
+    for name in ("length", "angle"):
+        assert np.isin(solved[name], AXES[name]).all(), name
     after = open_table(path)
     np.testing.assert_array_equal(after["validation_F_total"].values,
                                   before["validation_F_total"].values)
@@ -181,12 +196,17 @@ def test_along_one_axis_keeps_the_others_on_nodes_and_stores_nothing(tmp_path, f
     # The rule is exact for this force, so the only error is the fake solver's 2 % at 45.
     assert report.summary["F_total"]["max"] == pytest.approx(1 - 1 / 1.02, rel=1e-6)
     from pbgrid.cli import main
+    fake_solver.clear()
     assert main(["table", "validate", str(path), "--samples", "3", "--along", "angle"]) == 0
     assert "along angle alone (not stored)" in capsys.readouterr().out
+    angles = np.array([p.angle for p in fake_solver])
+    assert angles.size == 3 and not np.isin(angles, AXES["angle"]).any()
+    assert np.isin([p.gap for p in fake_solver], AXES["gap"]).all()
     with pytest.raises(ValueError, match="along = 'charge' is not an axis of .* give one of "
                                          "length, gap, angle, potential"):
         VAL.validate_table(path, samples=3, along="charge")
-    with pytest.raises(ValueError, match="does not go with stored"):
+    with pytest.raises(ValueError, match=r"along = 'gap' \(--along\) .* stored = True "
+                                         r"\(--stored\) .* give one or the other"):
         VAL.validate_table(path, stored=True, along="gap")
 
 

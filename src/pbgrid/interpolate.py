@@ -32,7 +32,7 @@ import numpy as np
 from ._kernels import lookup as K
 
 __all__ = ["load_table", "ForceTable", "TableForce", "InterpolationRule", "LookupArrays",
-           "default_rule", "POLICIES"]
+           "default_rule", "kernel_array", "POLICIES"]
 
 POLICIES = ("raise", "clip", "nan", "extrapolate")
 _POLICY_CODES = {"raise": K.RAISE, "clip": K.CLIP, "nan": K.NAN, "extrapolate": K.EXTRAPOLATE}

@@ -180,8 +180,9 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
             log(f"{', '.join(said)} of {spec.size} entries, {len(todo)} to compute")
 
         def write(complete: bool):
+            # Every copy the journal holds, earlier runs' included.
             attrs = _attributes(spec, values, book.entries, complete, len(reused), copied,
-                                twinned)
+                                sum("twin_of" in r for r in book.entries.values()))
             write_table(table_dataset(spec.axes, spec.fixed, values, attrs), out)
 
         orphans = []    # entries that were to copy a solve that failed

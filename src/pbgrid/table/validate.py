@@ -158,8 +158,9 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
             raise TableInputError(f"along = {along!r} is not an axis of {path} with more "
                                   f"than one node; give one of {', '.join(swept)}")
         if stored:
-            raise TableInputError("along solves new points along one axis: it does not "
-                                  "go with stored")
+            raise TableInputError(f"along = {along!r} (--along) solves new points off one "
+                                  "axis' nodes; stored = True (--stored) looks up the "
+                                  "stored ones again: give one or the other")
     options = {"accuracy": float(ds.attrs["accuracy"]), "atol": float(ds.attrs["atol"]),
                "max_unknowns": int(ds.attrs["max_unknowns"])}
     if stored:
