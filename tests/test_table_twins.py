@@ -56,9 +56,10 @@ def test_twins_plan_the_same_ladder_when_the_budget_coarsens_it():
     from pbgrid.settings import NUMERICS
 
     s = pbgrid.ConstantCharge(2.0)
-    for budget, spacing in ((16_000_000, 0.25), (60_000, 0.5)):
+    # 80,000 nodes coarsen the ladder and still pass compute_force's budget check.
+    for budget, spacing in ((16_000_000, 0.25), (80_000, 0.5)):
         plans = []
-        for L in (12.0, 24.0):
+        for L in (8.0, 12.0):
             pair = pbgrid.PlatePair(L, 1.0, 120.0, 0.2)
             assert key(L, angle=120.0, thickness=0.2, surface=s) is not None
             plans.append(_plan(pair, s, default_start_spacing(pair), budget, NUMERICS.margin,
@@ -67,8 +68,8 @@ def test_twins_plan_the_same_ladder_when_the_budget_coarsens_it():
         np.testing.assert_allclose(plans[0].x, plans[1].x, rtol=0, atol=1e-9)
         np.testing.assert_allclose(plans[0].y, plans[1].y, rtol=0, atol=1e-9)
         keys = {cropped_problem_key(pbgrid.PlatePair(L, 1.0, 120.0, 0.2), s,
-                                    max_unknowns=budget) for L in (12.0, 24.0)}
-        assert len(keys) == 1
+                                    max_unknowns=budget) for L in (8.0, 12.0)}
+        assert len(keys) == 1 and None not in keys
 
 
 def test_separate_solves_of_one_cropped_problem_agree_far_within_the_accuracy():
