@@ -511,3 +511,60 @@ def test_charge_table_and_bad_files(tmp_path):
         load_table(junk)
     with pytest.raises(ValueError, match="no such file"):
         load_table(tmp_path / "missing.nc")
+
+
+# ---------------------------------------------------------------- a table at one value
+@pytest.mark.parametrize("cubic", ["spline", "hermite"])
+def test_a_table_at_one_thickness_gives_the_full_tables_forces(cubic):
+    full = table(THICK, rule=dataclasses.replace(default_rule(tuple(THICK), nodes=THICK),
+                                                 cubic=cubic))
+    rng = np.random.default_rng(4)
+    points = random_points(AXES, 400, rng)
+    points["gap"][:40] = rng.uniform(10.5, 15.0, 40)       # beyond the largest gap
+    points["length"][40:80] = rng.uniform(51.0, 80.0, 40)  # beyond the longest plate
+    for t in (0.5, 0.37):               # on a node and between nodes
+        sliced = full.at(thickness=t)
+        assert tuple(sliced.axes) == tuple(AXES) and sliced.fixed["thickness"] == t
+        assert len(sliced.rule.axes) == 4 and sliced.path is None
+        want = full.force(**points, thickness=t, out_of_range="extrapolate")
+        got = sliced.force(**points, out_of_range="extrapolate")
+        assert (want.status == K.EXTRAPOLATED).sum() >= 40
+        np.testing.assert_array_equal(got.status, want.status)
+        for name in ("total", "osmotic", "maxwell", "x_center", "moment"):
+            np.testing.assert_allclose(getattr(got, name), getattr(want, name), rtol=1e-12,
+                                       atol=1e-12 * np.max(np.abs(want.total)), err_msg=name)
+        with pytest.raises(ValueError, match="not the table's fixed thickness"):
+            sliced.force(length=5.0, gap=1.0, angle=0.0, potential=2.0, thickness=0.2)
+
+
+def test_a_table_at_one_surface_value_and_thickness():
+    full = table(THICK)
+    rng = np.random.default_rng(6)
+    points = random_points(AXES, 300, rng)
+    del points["potential"]
+    sliced = full.at(thickness=0.8, potential=-2.5)      # the sign is ignored
+    assert tuple(sliced.axes) == ("length", "gap", "angle")
+    assert sliced.fixed == {"potential": 2.5, "thickness": 0.8}
+    want = full.force(**points, potential=2.5, thickness=0.8)
+    got = sliced.force(**points)
+    np.testing.assert_allclose(got.total, want.total, rtol=1e-12)
+    np.testing.assert_allclose(got.x_center, want.x_center, rtol=1e-12)
+
+
+def test_a_table_at_a_value_input_errors():
+    full = table(THICK)
+    with pytest.raises(ValueError, match="give the value of an axis to fix"):
+        full.at()
+    with pytest.raises(ValueError, match=r"thickness = 1.5 is outside the table's range "
+                                         r"0 to 1"):
+        full.at(thickness=1.5)
+    with pytest.raises(ValueError, match="charge = 2.0: the table has no charge; its axes "
+                                         "are length, gap, angle, potential, thickness"):
+        full.at(charge=2.0)
+    with pytest.raises(ValueError, match="thickness = 0.5: the table holds a fixed "
+                                         "thickness 0"):
+        table().at(thickness=0.5)
+    with pytest.raises(ValueError, match="must be one number"):
+        full.at(thickness=[0.5, 0.6])
+    with pytest.raises(TypeError, match="thickness must be a real number"):
+        full.at(thickness="thick")

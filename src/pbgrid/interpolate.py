@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 import threading
 from collections.abc import Mapping
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
@@ -577,6 +578,71 @@ class ForceTable:
         if shape == ():
             return TableForce(*(float(p) for p in parts), int(status[0]))
         return TableForce(*parts, status.reshape(shape))
+
+    def at(self, thickness=None, potential=None, charge=None) -> ForceTable:
+        """The table at one thickness (or surface value, or both): one axis fewer.
+
+        A DEM run holds its platelets' thickness, and often their charge, fixed. The
+        table it needs is this one with those axes fixed, which the 4-axis fast path
+        of the kernel then serves: a 5-axis table's lookups cost several times more.
+        The node values of the new table are this table's interpolation at the value,
+        so the tensor-product rule gives the same forces there as `ForceTable.force`
+        with that value, to rounding, inside the table and beyond it; with the surface
+        value fixed, the long-plate extrapolation takes the exact 1D pressure at that
+        value rather than its interpolation between the surface nodes.
+
+        Parameters
+        ----------
+        thickness, potential, charge : float
+            The value of an axis of the table (within its range); the surface value by
+            whichever name the table holds, its sign ignored.
+
+        Returns
+        -------
+        ForceTable
+            With the value among its fixed parameters; ``path`` None, and none of the
+            file's interpolation or validation attributes.
+        """
+        given = {"thickness": thickness, "potential": potential, "charge": charge}
+        given = {name: value for name, value in given.items() if value is not None}
+        if not given:
+            raise ValueError("give the value of an axis to fix: thickness= or "
+                             f"{self.surface}=")
+        values = {}
+        for name, value in given.items():
+            if name not in self.axes:
+                held = (f"holds a fixed {name} {self.fixed[name]:g}" if name in self.fixed
+                        else f"has no {name}")
+                raise ValueError(f"{name} = {value!r}: the table {held}; its axes are "
+                                 f"{', '.join(self.axes)}")
+            arr = _real_array(name, value)
+            if arr.ndim:
+                raise ValueError(f"{name} must be one number, got an array of shape "
+                                 f"{arr.shape}")
+            x = abs(float(arr)) if name == self.surface else float(arr)
+            nodes = self.axes[name]
+            if not nodes[0] <= x <= nodes[-1]:
+                raise ValueError(f"{name} = {x:g} is outside the table's range "
+                                 f"{_range(nodes)}")
+            values[name] = x
+        kept = [name for name in self.axes if name not in values]
+        if not kept:
+            raise ValueError("fixing every axis leaves no table; keep at least one axis")
+        grids = np.meshgrid(*(self.axes[name] for name in kept), indexing="ij")
+        f = self.force(**dict(zip(kept, grids)), **values)
+        keep = [k for k, name in enumerate(self.rule.axes) if name in kept]
+        rule = dataclasses.replace(
+            self.rule, axes=tuple(kept),
+            transforms=tuple(self.rule.transforms[k] for k in keep),
+            orders=tuple(self.rule.orders[k] for k in keep),
+            scales=tuple(self.rule.scales[k] for k in keep))
+        attrs = {k: v for k, v in self.attrs.items()
+                 if not k.startswith(("interpolation_", "validation_"))}
+        return ForceTable({name: self.axes[name] for name in kept},
+                          {"F_total": f.total, "F_maxwell": f.maxwell,
+                           "x_center": f.x_center},
+                          self.surface, fixed={**self.fixed, **values}, rule=rule,
+                          attrs=attrs)
 
     def _check_ranges(self, names, columns, policy) -> None:
         """Raise for a value outside the table under "raise", or a side "extrapolate"
