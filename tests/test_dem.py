@@ -155,3 +155,37 @@ def test_far_pairs_follow_the_policy(model):
                             out_of_range={"gap": "extrapolate"})
     # Plate 0 is below plate 1: pushed down, by exp(-40) of a close force.
     assert -1e-12 < got.force[0, 1] < 0
+
+
+def test_pair_forces_look_up_the_table_at_the_calls_thickness_and_value(monkeypatch):
+    # All pairs of a call share thickness and surface value: the lookups run in the
+    # table at those values (ForceTable.at, fewer axes) and give the full table's forces.
+    from test_interpolate import THICK
+
+    m = pbgrid.DEMForceModel(table(THICK), pbgrid.Electrolyte(1e-3))
+    debye = m.electrolyte.debye_length
+    rng = np.random.default_rng(2)
+    centers = rng.uniform(0.0, 40.0, (30, 2)) * debye
+    angles = rng.uniform(0.0, math.pi, 30)
+    directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    pairs = np.array([(i, j) for i in range(30) for j in range(i + 1, 30)])
+    L = 12.0 * debye
+
+    def forces(thickness):
+        return m.pair_forces(centers, directions, pairs, L, potential=0.08,
+                             thickness=thickness * debye, out_of_range="nan")
+
+    fixed = [forces(t) for t in (0.37, 0.8)]
+    assert tuple(m._fixed[1].axes) == ("length", "gap", "angle")     # the last one kept
+    assert m._fixed[1].fixed["thickness"] == pytest.approx(0.8)
+    monkeypatch.setattr(pbgrid.DEMForceModel, "_fixed_table", lambda self, t, v: self.table)
+    for t, got in zip((0.37, 0.8), fixed):
+        want = forces(t)
+        np.testing.assert_array_equal(got.status, want.status)
+        assert np.count_nonzero(got.status == OK) > 20
+        ok = got.status == OK
+        scale = np.max(np.abs(want.force[ok]))
+        np.testing.assert_allclose(got.force[ok], want.force[ok], rtol=1e-12,
+                                   atol=1e-12 * scale)
+        np.testing.assert_allclose(got.torque[ok], want.torque[ok], rtol=1e-12,
+                                   atol=1e-12 * scale * L)

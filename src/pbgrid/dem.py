@@ -112,6 +112,7 @@ class DEMForceModel:
             raise TypeError(f"electrolyte must be a pbgrid.Electrolyte, got {electrolyte!r}")
         self.table = table
         self.electrolyte = electrolyte
+        self._fixed = None      # (the values fixed, the table at them), see `_fixed_table`
 
     def __repr__(self) -> str:
         e = self.electrolyte
@@ -233,7 +234,7 @@ class DEMForceModel:
         status = np.empty(len(pairs), dtype=np.int8)
         P.pair_forces(centers, directions, pairs, L, t, value, out, status,
                       np.empty(K.NPARAM), np.empty(K.NOUT), np.empty(P.NPAIR), codes,
-                      *self.table.arrays)
+                      *self._fixed_table(t, value).arrays)
         if np.any(codes == K.RAISE) and np.any(status == K.OUT_OF_RANGE):
             k = int(np.flatnonzero(status == K.OUT_OF_RANGE)[0])
             self.table.force(length=out[k, P.MAPPED_LENGTH], gap=out[k, P.MAPPED_GAP],
@@ -246,6 +247,23 @@ class DEMForceModel:
                           length=e.from_length(out[:, P.MAPPED_LENGTH]),
                           gap=e.from_length(out[:, P.MAPPED_GAP]),
                           angle=out[:, P.MAPPED_ANGLE].copy(), status=status)
+
+    def _fixed_table(self, thickness: float, value: float) -> ForceTable:
+        """The table at the thickness and surface value that all pairs of a call share,
+        where they lie inside its axes (`ForceTable.at`: the same forces to rounding,
+        from a lookup over fewer axes, 20 times faster for a 5-axis table); the table
+        itself otherwise. The last one is kept, since a DEM run asks for it every step."""
+        fix = {}
+        for name, x in (("thickness", thickness), (self.table.surface, abs(value))):
+            nodes = self.table.axes.get(name)
+            if nodes is not None and nodes.size > 1 and nodes[0] <= x <= nodes[-1]:
+                fix[name] = x
+        if not fix or len(fix) == len(self.table.axes):
+            return self.table
+        key = tuple(sorted(fix.items()))
+        if self._fixed is None or self._fixed[0] != key:
+            self._fixed = (key, self.table.at(**fix))
+        return self._fixed[1]
 
     def _surface_value(self, potential, charge) -> float:
         e = self.electrolyte
