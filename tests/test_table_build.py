@@ -210,10 +210,13 @@ def test_validate_command_calls_validate_table(built, monkeypatch, capsys):
     calls = fake_validation(monkeypatch)
     out = built[1]
     assert main(["table", "validate", str(out), "--samples", "5", "--seed", "3"]) == 0
-    assert calls == [(str(out), 5, 3, 1, "file", False, None)]
+    assert calls == [(str(out), 5, 3, 1, "file", False, None, None, None)]
     assert capsys.readouterr().out.strip() == f"validated {out}"
     assert main(["table", "validate", str(out), "--along", "gap"]) == 0
-    assert calls[-1] == (str(out), None, 0, 1, "file", False, "gap")
+    assert calls[-1] == (str(out), None, 0, 1, "file", False, "gap", None, None)
+    assert main(["table", "validate", str(out), "--reference-accuracy", "1e-4",
+                 "--reference-atol", "1e-6"]) == 0
+    assert calls[-1] == (str(out), None, 0, 1, "file", False, None, 1e-4, 1e-6)
 
 
 def test_validate_command_without_the_module_exits_1(built, monkeypatch, capsys):

@@ -227,6 +227,67 @@ def test_stored_validation_input_errors(tmp_path, capsys):
     assert err.count("\n") == 1 and "no stored validation samples" in err
 
 
+def test_tighter_references_reach_the_solves_and_keep_the_tables_floor(
+        tmp_path, fake_solver, monkeypatch, capsys):
+    path = small_table(tmp_path / "t.nc")           # accuracy 1e-3, atol 1e-3
+    given = []
+    solve = VAL._solve
+
+    def recording(jobs, workers, progress, log):
+        given.extend(options for _, _, options in jobs)
+        return solve(jobs, workers, progress, log)
+
+    monkeypatch.setattr(VAL, "_solve", recording)
+    report = VAL.validate_table(path, samples=5, seed=3, workers=1,
+                                reference_accuracy=1e-4, reference_atol=1e-5)
+    assert len(given) == 5
+    assert all(o["accuracy"] == 1e-4 and o["atol"] == 1e-5 for o in given)
+    ds = open_table(path)
+    assert ds.attrs["validation_floor"] == 1e-3            # the target's floor: the table's
+    assert ds.attrs["validation_reference_accuracy"] == 1e-4
+    assert ds.attrs["validation_reference_atol"] == 1e-5
+    assert report.summary["reference"] == {"accuracy": 1e-4, "atol": 1e-5}
+    assert "references     solved to accuracy 0.0001, atol 1e-05" in str(report)
+    # Looked up again, the stored samples keep the settings they were solved with.
+    VAL.validate_table(path, stored=True)
+    assert open_table(path).attrs["validation_reference_atol"] == 1e-5
+    # By default the references are solved as the table's entries were.
+    given.clear()
+    VAL.validate_table(path, samples=2, seed=4, workers=1)
+    assert all(o["accuracy"] == 1e-3 and o["atol"] == 1e-3 for o in given)
+    assert VAL.validation_summary(path)["reference"] == {"accuracy": 1e-3, "atol": 1e-3}
+    from pbgrid.cli import main
+    given.clear()
+    assert main(["table", "validate", str(path), "--samples", "2", "--reference-accuracy",
+                 "2e-4"]) == 0
+    assert given and all(o["accuracy"] == 2e-4 and o["atol"] == 1e-3 for o in given)
+    capsys.readouterr()
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"reference_accuracy": 1e-2}, "reference_accuracy = 0.01 is looser than the table's "
+                                   "accuracy 0.001; give at most that"),
+    ({"reference_atol": 0.1}, "reference_atol = 0.1 is looser than the table's atol 0.001"),
+    ({"reference_accuracy": -1.0}, "reference_accuracy = -1"),
+    ({"reference_atol": 1e-5, "stored": True}, r"reference_atol = 1e-05 sets new solves; "
+                                               r"stored = True \(--stored\) keeps"),
+])
+def test_reference_settings_input_errors(tmp_path, options, message):
+    path = small_table(tmp_path / "t.nc")
+    with pytest.raises(ValueError, match=message):
+        VAL.validate_table(path, samples=2, workers=1, **options) if not options.get(
+            "stored") else VAL.validate_table(path, **options)
+
+
+def test_reference_flags_are_one_line_errors(tmp_path, capsys):
+    from pbgrid.cli import main
+
+    path = small_table(tmp_path / "t.nc")
+    assert main(["table", "validate", str(path), "--reference-atol", "tight"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--reference-atol 'tight' is not a number" in err
+
+
 def test_summary_targets(tmp_path):
     path = small_table(tmp_path / "t.nc")
     assert VAL.validation_summary(path) == {"samples": 0}

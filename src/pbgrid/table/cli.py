@@ -98,6 +98,12 @@ def add_table_commands(commands) -> argparse.ArgumentParser:
     validate.add_argument("--stored", action="store_true",
                           help="look up the stored samples again instead of solving new "
                                "ones (after --rule default, say)")
+    validate.add_argument("--reference-accuracy", metavar="R",
+                          help="accuracy of the reference solves (default the table's; "
+                               "tighter measures the table's own error near the floor)")
+    validate.add_argument("--reference-atol", metavar="A",
+                          help="absolute floor of the reference solves (default the "
+                               "table's atol; the target's floor stays the table's)")
     validate.add_argument("--along", metavar="AXIS",
                           help="points off the nodes of this axis only (the others on "
                                "random nodes): that axis' own error, printed, not stored")
@@ -226,8 +232,19 @@ def _validate(args) -> int:
                               "--samples or --seed")
     _run_validation(args.file, _integer("--samples", args.samples, 1),
                     _integer("--seed", args.seed, 0), rule=args.rule, stored=args.stored,
-                    along=args.along)
+                    along=args.along,
+                    reference_accuracy=_real("--reference-accuracy", args.reference_accuracy),
+                    reference_atol=_real("--reference-atol", args.reference_atol))
     return 0
+
+
+def _real(flag: str, text: str | None) -> float | None:
+    if text is None:
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise TableInputError(f"{flag} {text!r} is not a number") from None
 
 
 def _run_validation(path, samples: int | None, seed: int, **options) -> None:

@@ -94,7 +94,8 @@ class ValidationReport:
 def validate_table(path, samples: int | None = None, seed: int = 0, *,
                    workers: int | None = None, progress: bool | None = None,
                    log=None, rule: str = "file", stored: bool = False,
-                   along: str | None = None) -> ValidationReport:
+                   along: str | None = None, reference_accuracy: float | None = None,
+                   reference_atol: float | None = None) -> ValidationReport:
     """Solve random off-node points, compare with the lookup, store the errors in the file.
 
     Parameters
@@ -125,6 +126,12 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
         An axis of the table: the points are off the nodes of that axis only, the other
         axes on random nodes, so the errors are that axis' own (for placing its nodes).
         Such a check is reported but not stored: the file keeps its validation.
+    reference_accuracy, reference_atol : float, optional
+        The accuracy and absolute floor of the reference solves (default: the table's
+        own). Tighter references measure the table's error rather than theirs where
+        the force is near the floor (an entry or a reference of force 1e-3 may be off
+        by 10 % at atol 1e-4); the target's floor stays the table's atol. Stored with
+        the samples.
 
     Returns
     -------
@@ -163,6 +170,23 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
                                   "stored ones again: give one or the other")
     options = {"accuracy": float(ds.attrs["accuracy"]), "atol": float(ds.attrs["atol"]),
                "max_unknowns": int(ds.attrs["max_unknowns"])}
+    floor = options["atol"]
+    for key, value in (("accuracy", reference_accuracy), ("atol", reference_atol)):
+        if value is None:
+            continue
+        if stored:
+            raise TableInputError(f"reference_{key} = {value!r} sets new solves; stored = "
+                                  "True (--stored) keeps the stored ones")
+        value = V.real(f"reference_{key}", value, positive=key == "accuracy",
+                       nonnegative=key == "atol", high=1.0 if key == "accuracy" else None)
+        if value > options[key]:
+            raise TableInputError(f"reference_{key} = {value:g} is looser than the table's "
+                                  f"{key} {options[key]:g}; give at most that")
+        options[key] = value
+    reference = ({"accuracy": float(ds.attrs["validation_reference_accuracy"]),
+                  "atol": float(ds.attrs["validation_reference_atol"])}
+                 if stored and "validation_reference_accuracy" in ds.attrs
+                 else {"accuracy": options["accuracy"], "atol": options["atol"]})
     if stored:
         if samples is not None or seed != 0:
             raise TableInputError("stored = True looks up the stored samples again: leave "
@@ -213,6 +237,8 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
     ds = ds.assign(values)
     _describe(ds)
     ds.attrs.update(table.rule.attributes())
+    ds.attrs.update({"validation_reference_accuracy": reference["accuracy"],
+                     "validation_reference_atol": reference["atol"]})
     now = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
     summary = validation_summary(ds)
     if along is not None:
@@ -222,7 +248,7 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
         "validation_seed": np.int64(seed),
         "validation_date": now,
         "validation_pbgrid_version": pbgrid.__version__,
-        "validation_floor": options["atol"],
+        "validation_floor": floor,
         "validation_F_total_max_error": summary["F_total"]["max"],
         "validation_F_total_median_error": summary["F_total"]["median"],
         "validation_x_center_max_error": summary["x_center"]["max"],
@@ -329,6 +355,10 @@ def validation_summary(source) -> dict:
                     "max_below_floor": stat(np.abs(table[below] - solved[below]), np.max)},
         "x_center": {"median": stat(xerr, np.median), "max": stat(xerr, np.max)},
         "targets": dict(TARGETS),
+        # The reference solves' settings (the table's own unless tighter ones were asked).
+        "reference": {key: float(ds.attrs.get(f"validation_reference_{key}",
+                                              ds.attrs.get(key, float("nan"))))
+                      for key in ("accuracy", "atol")},
     }
     F = summary["F_total"]
     summary["worst"] = None
@@ -350,6 +380,12 @@ def validation_summary(source) -> dict:
     return summary
 
 
+def _reference_text(reference: dict | None) -> str:
+    if not reference:
+        return "the table's accuracy"
+    return f"accuracy {reference['accuracy']:g}, atol {reference['atol']:g}"
+
+
 def format_validation(summary: dict) -> list[str]:
     """Readable lines of a `validation_summary`, for ``table info`` and ``table validate``."""
     if not summary.get("samples"):
@@ -363,6 +399,7 @@ def format_validation(summary: dict) -> list[str]:
     lines = [
         f"  validation     {summary['samples']} off-node samples, {summary['solved']} solved, "
         f"{summary['above_floor']} above the floor {summary['floor']:g}",
+        f"  references     solved to {_reference_text(summary.get('reference'))}",
         f"  F_total error  median {pct(F['median'])}, 90th percentile {pct(F['p90'])}, "
         f"max {pct(F['max'])} (targets: median {pct(t['median_relative'])}, "
         f"max {pct(t['max_relative'])})",
