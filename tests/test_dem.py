@@ -158,8 +158,9 @@ def test_far_pairs_follow_the_policy(model):
 
 
 def test_pair_forces_look_up_the_table_at_the_calls_thickness_and_value(monkeypatch):
-    # All pairs of a call share thickness and surface value: the lookups run in the
-    # table at those values (ForceTable.at, fewer axes) and give the full table's forces.
+    # All pairs of a call share the thickness: a 5-axis table is looked up at it
+    # (ForceTable.at, four axes) and gives the full table's forces. A 4-axis table is
+    # looked up as it is (the general path over three axes is slower).
     from test_interpolate import THICK
 
     m = pbgrid.DEMForceModel(table(THICK), pbgrid.Electrolyte(1e-3))
@@ -176,7 +177,8 @@ def test_pair_forces_look_up_the_table_at_the_calls_thickness_and_value(monkeypa
                              thickness=thickness * debye, out_of_range="nan")
 
     fixed = [forces(t) for t in (0.37, 0.8)]
-    assert tuple(m._fixed[1].axes) == ("length", "gap", "angle")     # the last one kept
+    # The last one kept: four axes, the kernel's fast path.
+    assert tuple(m._fixed[1].axes) == ("length", "gap", "angle", "potential")
     assert m._fixed[1].fixed["thickness"] == pytest.approx(0.8)
     monkeypatch.setattr(pbgrid.DEMForceModel, "_fixed_table", lambda self, t, v: self.table)
     for t, got in zip((0.37, 0.8), fixed):
@@ -189,3 +191,6 @@ def test_pair_forces_look_up_the_table_at_the_calls_thickness_and_value(monkeypa
                                    atol=1e-12 * scale)
         np.testing.assert_allclose(got.torque[ok], want.torque[ok], rtol=1e-12,
                                    atol=1e-12 * scale * L)
+    four = pbgrid.DEMForceModel(table(), pbgrid.Electrolyte(1e-3))
+    four.pair_forces(centers, directions, pairs, L, potential=0.08, out_of_range="nan")
+    assert four._fixed is None

@@ -249,21 +249,21 @@ class DEMForceModel:
                           angle=out[:, P.MAPPED_ANGLE].copy(), status=status)
 
     def _fixed_table(self, thickness: float, value: float) -> ForceTable:
-        """The table at the thickness and surface value that all pairs of a call share,
-        where they lie inside its axes (`ForceTable.at`: the same forces to rounding,
-        from a lookup over fewer axes, 20 times faster for a 5-axis table); the table
-        itself otherwise. The last one is kept, since a DEM run asks for it every step."""
-        fix = {}
-        for name, x in (("thickness", thickness), (self.table.surface, abs(value))):
-            nodes = self.table.axes.get(name)
-            if nodes is not None and nodes.size > 1 and nodes[0] <= x <= nodes[-1]:
-                fix[name] = x
-        if not fix or len(fix) == len(self.table.axes):
+        """A 5-axis table at the thickness (or else the surface value) that all pairs of
+        a call share, where it lies inside the axis (`ForceTable.at`: the same forces to
+        rounding, from the kernel's 4-axis path, 20 times faster); the table itself
+        otherwise (fewer axes than four go the general path, which is slower than the
+        4-axis one). The last one is kept, since a DEM run asks for it every step."""
+        if len(self.table.axes) != 5:
             return self.table
-        key = tuple(sorted(fix.items()))
-        if self._fixed is None or self._fixed[0] != key:
-            self._fixed = (key, self.table.at(**fix))
-        return self._fixed[1]
+        for name, x in (("thickness", thickness), (self.table.surface, abs(value))):
+            nodes = self.table.axes[name]
+            if nodes[0] <= x <= nodes[-1]:
+                key = (name, x)
+                if self._fixed is None or self._fixed[0] != key:
+                    self._fixed = (key, self.table.at(**{name: x}))
+                return self._fixed[1]
+        return self.table
 
     def _surface_value(self, potential, charge) -> float:
         e = self.electrolyte
