@@ -20,10 +20,10 @@ The numbers come from one numba kernel (`pbgrid._kernels.lookup`), which a user'
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 from collections.abc import Mapping
-import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
@@ -580,11 +580,13 @@ class ForceTable:
         return TableForce(*parts, status.reshape(shape))
 
     def at(self, thickness=None, potential=None, charge=None) -> ForceTable:
-        """The table at one thickness (or surface value, or both): one axis fewer.
+        """The table at one thickness or surface value (or both): those axes fixed.
 
-        A DEM run holds its platelets' thickness, and often their charge, fixed. The
-        table it needs is this one with those axes fixed, which the 4-axis fast path
-        of the kernel then serves: a 5-axis table's lookups cost several times more.
+        A DEM run holds its platelets' thickness, and often their charge, fixed. A
+        5-axis table at one thickness has four axes, which the kernel's fast path
+        serves: its lookups cost a twentieth of the 5-axis table's (docs/lookup.md);
+        fixed further, a table goes the general path, which is slower than the 4-axis
+        one.
         The node values of the new table are this table's interpolation at the value,
         so the tensor-product rule gives the same forces there as `ForceTable.force`
         with that value, to rounding, inside the table and beyond it; with the surface
