@@ -157,7 +157,7 @@ def test_far_pairs_follow_the_policy(model):
     assert -1e-12 < got.force[0, 1] < 0
 
 
-def test_pair_forces_look_up_the_table_at_the_calls_thickness_and_value(monkeypatch):
+def test_pair_forces_look_up_a_5_axis_table_at_the_calls_thickness(monkeypatch):
     # All pairs of a call share the thickness: a 5-axis table is looked up at it
     # (ForceTable.at, four axes) and gives the full table's forces. A 4-axis table is
     # looked up as it is (the general path over three axes is slower).
@@ -177,10 +177,14 @@ def test_pair_forces_look_up_the_table_at_the_calls_thickness_and_value(monkeypa
                              thickness=thickness * debye, out_of_range="nan")
 
     fixed = [forces(t) for t in (0.37, 0.8)]
-    # The last one kept: four axes, the kernel's fast path.
-    assert tuple(m._fixed[1].axes) == ("length", "gap", "angle", "potential")
-    assert m._fixed[1].fixed["thickness"] == pytest.approx(0.8)
-    monkeypatch.setattr(pbgrid.DEMForceModel, "_fixed_table", lambda self, t, v: self.table)
+    # Both kept, four axes each (the kernel's fast path), and reused.
+    kept = list(m._fixed.values())
+    assert [tuple(t.axes) for t in kept] == [("length", "gap", "angle", "potential")] * 2
+    assert [t.fixed["thickness"] for t in kept] == pytest.approx([0.37, 0.8])
+    assert m._fixed_table(kept[1].fixed["thickness"]) is kept[1]
+    # Outside the thickness axis the table itself serves (its policy applies).
+    assert m._fixed_table(1.5) is m.table
+    monkeypatch.setattr(pbgrid.DEMForceModel, "_fixed_table", lambda self, t: self.table)
     for t, got in zip((0.37, 0.8), fixed):
         want = forces(t)
         np.testing.assert_array_equal(got.status, want.status)
@@ -193,4 +197,9 @@ def test_pair_forces_look_up_the_table_at_the_calls_thickness_and_value(monkeypa
                                    atol=1e-12 * scale * L)
     four = pbgrid.DEMForceModel(table(), pbgrid.Electrolyte(1e-3))
     four.pair_forces(centers, directions, pairs, L, potential=0.08, out_of_range="nan")
-    assert four._fixed is None
+    assert four._fixed == {}
+    # A table with a missing entry is looked up as it is (the fixed table would spread it).
+    data = smooth_data(THICK)
+    data["F_total"][0, 0, 0, 0, 0] = np.nan
+    partial = pbgrid.DEMForceModel(table(THICK, data=data), pbgrid.Electrolyte(1e-3))
+    assert partial._fixed_table(0.5) is partial.table

@@ -551,6 +551,28 @@ def test_a_table_at_one_surface_value_and_thickness():
     np.testing.assert_allclose(got.x_center, want.x_center, rtol=1e-12)
 
 
+def test_a_table_at_a_surface_value_keeps_the_other_axes_rule():
+    # A rule of mixed orders and transforms, the fixed axis not the last: each kept axis
+    # must keep its own transform and order.
+    rule = InterpolationRule(tuple(THICK), ("reciprocal", "log", "linear", "asinh", "linear"),
+                             (1, 3, 3, 1, 3), (1.0, 1.0, 1.0, 2.0, 1.0), cubic="hermite")
+    full = table(THICK, rule=rule)
+    sliced = full.at(potential=3.3)
+    assert sliced.rule.transforms == ("reciprocal", "log", "linear", "linear")
+    assert sliced.rule.orders == (1, 3, 3, 3) and sliced.rule.cubic == "hermite"
+    rng = np.random.default_rng(8)
+    points = random_points(THICK, 300, rng)
+    del points["potential"]
+    points["gap"][:30] = rng.uniform(10.5, 14.0, 30)      # beyond the largest gap
+    want = full.force(**points, potential=3.3, out_of_range="extrapolate")
+    got = sliced.force(**points, out_of_range="extrapolate")
+    np.testing.assert_array_equal(got.status, want.status)
+    np.testing.assert_allclose(got.total, want.total, rtol=1e-12)
+    np.testing.assert_allclose(got.x_center, want.x_center, rtol=1e-12)
+    # A value a rounding away from the end node is the end node.
+    assert full.at(thickness=1.0 + 1e-15).fixed["thickness"] == 1.0
+
+
 def test_a_table_at_a_value_input_errors():
     full = table(THICK)
     with pytest.raises(ValueError, match="give the value of an axis to fix"):
@@ -568,3 +590,7 @@ def test_a_table_at_a_value_input_errors():
         full.at(thickness=[0.5, 0.6])
     with pytest.raises(TypeError, match="thickness must be a real number"):
         full.at(thickness="thick")
+    data = smooth_data(THICK)
+    data["F_total"][0, 0, 0, 0, 0] = np.nan
+    with pytest.raises(ValueError, match="entries without a force"):
+        table(THICK, data=data).at(thickness=0.5)

@@ -162,11 +162,14 @@ def test_twins_of_a_failed_solve_are_solved_on_their_own(tmp_path, monkeypatch):
     assert len(calls) == 2 and len(calls[0]) == 2 and len(calls[1]) == 1
     assert calls[1][0][1] == 120.0 and calls[1][0] not in calls[0]
     assert any("solving 1 entries on their own" in line for line in said), said
-    assert report.twins == 1 and report.computed == 3 and len(report.failures) == 1
+    assert any("failed: worker lost" in line for line in said), said
+    # The failed solve then takes its twin's result, as a resumed build would.
+    assert report.twins == 2 and report.computed == 3 and report.failures == []
     ds = open_table(tmp_path / "t.nc")
-    status = ds["status"].sel(angle=120.0).values.ravel()
-    assert sorted(status.tolist()) == [STATUS["ok"], STATUS["failed"]]
-    assert np.all(ds["status"].sel(angle=150.0).values == STATUS["ok"])
+    assert np.all(ds["status"].values == STATUS["ok"])
+    six, eight = (ds.sel(length=L, angle=120.0).squeeze() for L in (6.0, 8.0))
+    assert float(six["F_total"]) == float(eight["F_total"])
+    assert {float(six["seconds"]), float(eight["seconds"])} == {0.0, 1.0}
 
 
 def test_a_resumed_journal_keeps_its_copies_and_counts_them(tmp_path, monkeypatch):

@@ -697,14 +697,18 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _reader_gone() -> bool:
-    """Whether stdout is a pipe whose reader has closed it (poll's POLLERR), rather than
-    some other pipe having broken."""
+    """Whether stdout is a pipe whose reader has closed it (poll's POLLERR on Linux,
+    POLLHUP elsewhere), rather than some other pipe having broken. Without poll
+    (Windows) it cannot tell, and says yes: a quiet end, as before it could."""
     import select
 
+    if not hasattr(select, "poll"):
+        return True
     try:
         poller = select.poll()
         poller.register(sys.stdout.fileno(), select.POLLOUT)
-        return any(event & select.POLLERR for _, event in poller.poll(0))
+        gone = select.POLLERR | select.POLLHUP
+        return any(event & gone for _, event in poller.poll(0))
     except (AttributeError, OSError, ValueError):
         return False
 

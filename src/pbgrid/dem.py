@@ -25,6 +25,8 @@ from .units import Electrolyte
 __all__ = ["DEMForceModel", "DEMForce", "PairForces"]
 
 ANGLE_UNITS = ("degree", "radian")
+# Tables at one thickness that a model keeps (one per plate species, say).
+FIXED_TABLES = 4
 
 
 @dataclass(frozen=True)
@@ -112,7 +114,7 @@ class DEMForceModel:
             raise TypeError(f"electrolyte must be a pbgrid.Electrolyte, got {electrolyte!r}")
         self.table = table
         self.electrolyte = electrolyte
-        self._fixed = None      # (the values fixed, the table at them), see `_fixed_table`
+        self._fixed = {}        # (table, thickness) -> the table at it, `_fixed_table`
 
     def __repr__(self) -> str:
         e = self.electrolyte
@@ -234,7 +236,7 @@ class DEMForceModel:
         status = np.empty(len(pairs), dtype=np.int8)
         P.pair_forces(centers, directions, pairs, L, t, value, out, status,
                       np.empty(K.NPARAM), np.empty(K.NOUT), np.empty(P.NPAIR), codes,
-                      *self._fixed_table(t, value).arrays)
+                      *self._fixed_table(t).arrays)
         if np.any(codes == K.RAISE) and np.any(status == K.OUT_OF_RANGE):
             k = int(np.flatnonzero(status == K.OUT_OF_RANGE)[0])
             self.table.force(length=out[k, P.MAPPED_LENGTH], gap=out[k, P.MAPPED_GAP],
@@ -248,22 +250,29 @@ class DEMForceModel:
                           gap=e.from_length(out[:, P.MAPPED_GAP]),
                           angle=out[:, P.MAPPED_ANGLE].copy(), status=status)
 
-    def _fixed_table(self, thickness: float, value: float) -> ForceTable:
-        """A 5-axis table at the thickness (or else the surface value) that all pairs of
-        a call share, where it lies inside the axis (`ForceTable.at`: the same forces to
-        rounding, from the kernel's 4-axis path, 20 times faster); the table itself
-        otherwise (fewer axes than four go the general path, which is slower than the
-        4-axis one). The last one is kept, since a DEM run asks for it every step."""
-        if len(self.table.axes) != 5:
-            return self.table
-        for name, x in (("thickness", thickness), (self.table.surface, abs(value))):
-            nodes = self.table.axes[name]
-            if nodes[0] <= x <= nodes[-1]:
-                key = (name, x)
-                if self._fixed is None or self._fixed[0] != key:
-                    self._fixed = (key, self.table.at(**{name: x}))
-                return self._fixed[1]
-        return self.table
+    def _fixed_table(self, thickness: float) -> ForceTable:
+        """A complete 5-axis table at the thickness that all pairs of a call share, where
+        it lies inside the thickness axis (`ForceTable.at`: the same forces to rounding,
+        from the kernel's 4-axis path, 20 times faster); the table itself otherwise.
+        Kept for the next calls, since a DEM run asks for the same thickness every step
+        (a few, for runs that alternate plate species)."""
+        table = self.table
+        nodes = table.axes.get("thickness")
+        if len(table.axes) != 5:
+            return table
+        slack = K.RANGE_TOLERANCE * max(abs(nodes[0]), abs(nodes[-1]), 1.0)
+        if not nodes[0] - slack <= thickness <= nodes[-1] + slack:
+            return table
+        x = min(max(thickness, nodes[0]), nodes[-1])
+        key = (id(table), x)
+        fixed = self._fixed.get(key)
+        if fixed is None:
+            for old in list(self._fixed)[:max(0, len(self._fixed) - FIXED_TABLES + 1)]:
+                self._fixed.pop(old, None)      # the oldest
+            # A missing entry would spread along the thickness axis in the fixed table.
+            complete = all(np.isfinite(v).all() for v in table.data.values())
+            fixed = self._fixed[key] = table.at(thickness=x) if complete else table
+        return fixed
 
     def _surface_value(self, potential, charge) -> float:
         e = self.electrolyte

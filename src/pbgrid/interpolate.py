@@ -604,6 +604,12 @@ class ForceTable:
         ForceTable
             With the value among its fixed parameters; ``path`` None, and none of the
             file's interpolation or validation attributes.
+
+        Raises
+        ------
+        ValueError
+            For a name that is not an axis, a value outside its range, or a table with
+            missing entries (which the interpolation would spread).
         """
         given = {"thickness": thickness, "potential": potential, "charge": charge}
         given = {name: value for name, value in given.items() if value is not None}
@@ -623,10 +629,16 @@ class ForceTable:
                                  f"{arr.shape}")
             x = abs(float(arr)) if name == self.surface else float(arr)
             nodes = self.axes[name]
-            if not nodes[0] <= x <= nodes[-1]:
+            slack = K.RANGE_TOLERANCE * max(abs(nodes[0]), abs(nodes[-1]), 1.0)
+            if not nodes[0] - slack <= x <= nodes[-1] + slack:
                 raise ValueError(f"{name} = {x:g} is outside the table's range "
                                  f"{_range(nodes)}")
-            values[name] = x
+            values[name] = min(max(x, nodes[0]), nodes[-1])
+        if not all(np.isfinite(v).all() for v in self.data.values()):
+            raise ValueError("the table has entries without a force (a partial table): "
+                             "at() interpolates along the fixed axes and would spread "
+                             "each missing entry over its neighbours; use the table as "
+                             "it is")
         kept = [name for name in self.axes if name not in values]
         if not kept:
             raise ValueError("fixing every axis leaves no table; keep at least one axis")

@@ -185,7 +185,7 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
                                 sum("twin_of" in r for r in book.entries.values()))
             write_table(table_dataset(spec.axes, spec.fixed, values, attrs), out)
 
-        orphans = []    # entries that were to copy a solve that failed
+        orphans = {}    # entry that was to copy a solve that failed -> that solve
 
         def finish(index, record):
             nonlocal twinned
@@ -196,7 +196,7 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
                     take_twin(twin, index, record)
                     twinned += 1
             else:
-                orphans.extend(waiting.get(index, ()))
+                orphans.update(dict.fromkeys(waiting.get(index, ()), index))
             if record["status"] == STATUS["failed"]:
                 log(f"entry {_describe(spec.parameters(index))} failed: "
                     f"{record['message']}")
@@ -228,6 +228,14 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
                 with _sigterm_as_interrupt(), contextlib.closing(results):
                     for position, record in results:
                         finish(again[position], record)
+                # A failed solve takes the result of a twin that succeeded, as a resumed
+                # build would.
+                for leader in dict.fromkeys(orphans.values()):
+                    done = [i for i in waiting[leader]
+                            if book.entries[i]["status"] in FINISHED]
+                    if done:
+                        take_twin(leader, done[0], book.entries[done[0]])
+                        twinned += 1
         except KeyboardInterrupt:
             write(complete=False)
             done = int(np.count_nonzero(values["status"]))
