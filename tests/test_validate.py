@@ -1,5 +1,6 @@
 """Table validation: off-node samples stored in the file, their summary, real solves."""
 
+import json
 import math
 
 import numpy as np
@@ -262,6 +263,9 @@ def test_tighter_references_reach_the_solves_and_keep_the_tables_floor(
                  "2e-4"]) == 0
     assert given and all(o["accuracy"] == 2e-4 and o["atol"] == 1e-3 for o in given)
     capsys.readouterr()
+    assert main(["table", "info", str(path), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["validation"]["reference"] == {"accuracy": 2e-4, "atol": 1e-3}
 
 
 @pytest.mark.parametrize("options, message", [
