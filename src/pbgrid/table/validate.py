@@ -322,7 +322,8 @@ def validation_summary(source) -> dict:
     -------
     dict
         ``samples``, ``solved`` (samples whose solve succeeded), ``floor``,
-        ``above_floor``, ``F_total`` (``median``, ``p90``, ``max`` of |relative error|
+        ``above_floor``, ``short`` (solved samples that stopped at the node budget short
+        of their accuracy), ``reference`` (the accuracy and atol they were solved to), ``F_total`` (``median``, ``p90``, ``max`` of |relative error|
         over the samples above the floor, and ``max_below_floor``, the largest absolute
         error of the others), ``x_center`` (``median``, ``max`` of |error| / length),
         ``targets``, ``met`` and ``worst`` (the sample of the largest relative error above
@@ -349,6 +350,8 @@ def validation_summary(source) -> dict:
     summary = {
         "samples": int(solved.size), "solved": int(np.count_nonzero(ok)), "floor": floor,
         "above_floor": int(np.count_nonzero(above)),
+        # References that stopped at the node budget, short of their accuracy.
+        "short": int(np.count_nonzero(ok & (status == STATUS["accuracy_not_met"]))),
         "F_total": {"median": stat(rel, np.median),
                     "p90": stat(rel, lambda v: np.percentile(v, 90)),
                     "max": stat(rel, np.max),
@@ -399,7 +402,9 @@ def format_validation(summary: dict) -> list[str]:
     lines = [
         f"  validation     {summary['samples']} off-node samples, {summary['solved']} solved, "
         f"{summary['above_floor']} above the floor {summary['floor']:g}",
-        f"  references     solved to {_reference_text(summary.get('reference'))}",
+        f"  references     solved to {_reference_text(summary.get('reference'))}"
+        + (f"; {summary['short']} stopped short of it at the node budget"
+           if summary.get("short") else ""),
         f"  F_total error  median {pct(F['median'])}, 90th percentile {pct(F['p90'])}, "
         f"max {pct(F['max'])} (targets: median {pct(t['median_relative'])}, "
         f"max {pct(t['max_relative'])})",
