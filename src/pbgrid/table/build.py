@@ -208,33 +208,37 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
 
         results = run(todo)
         last = began = time.monotonic()
-        try:
+        done = 0
+
+        def take(results, indices):
+            nonlocal done, last
             # closing: an interrupt stops the workers at once, not when garbage collected.
             with _sigterm_as_interrupt(), contextlib.closing(results):
-                for done, (position, record) in enumerate(results, start=1):
-                    finish(todo[position], record)
+                for position, record in results:
+                    finish(indices[position], record)
+                    done += 1
                     if checkpoint is not None and time.monotonic() - last > checkpoint:
                         write(complete=False)
                         last = time.monotonic()
                         # A line per checkpoint: a build in a batch job has no progress bar.
                         log(_progress(int(np.count_nonzero(values["status"])), spec.size,
                                       done, len(todo) - done, last - began))
+
+        try:
+            take(results, todo)
             if orphans:
                 log(f"solving {len(orphans)} entries on their own: the solve they were to "
                     "copy failed")
                 again = tuple(orphans)
                 todo += again
-                results = run(again)
-                with _sigterm_as_interrupt(), contextlib.closing(results):
-                    for position, record in results:
-                        finish(again[position], record)
+                take(run(again), again)
                 # A failed solve takes the result of a twin that succeeded, as a resumed
                 # build would.
                 for leader in dict.fromkeys(orphans.values()):
-                    done = [i for i in waiting[leader]
-                            if book.entries[i]["status"] in FINISHED]
-                    if done:
-                        take_twin(leader, done[0], book.entries[done[0]])
+                    solved = [i for i in waiting[leader]
+                              if book.entries[i]["status"] in FINISHED]
+                    if solved:
+                        take_twin(leader, solved[0], book.entries[solved[0]])
                         twinned += 1
         except KeyboardInterrupt:
             write(complete=False)
