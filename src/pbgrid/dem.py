@@ -19,7 +19,7 @@ import numpy as np
 
 from ._kernels import lookup as K
 from ._kernels import pairs as P
-from .interpolate import ForceTable, kernel_array, load_table
+from .interpolate import ForceTable, kernel_array, load_table, snapped
 from .units import Electrolyte
 
 __all__ = ["DEMForceModel", "DEMForce", "PairForces"]
@@ -257,13 +257,9 @@ class DEMForceModel:
         Kept for the next calls, since a DEM run asks for the same thickness every step
         (a few, for runs that alternate plate species)."""
         table = self.table
-        nodes = table.axes.get("thickness")
-        if len(table.axes) != 5:
+        x = snapped(table.axes["thickness"], thickness) if len(table.axes) == 5 else None
+        if x is None:
             return table
-        slack = K.RANGE_TOLERANCE * max(abs(nodes[0]), abs(nodes[-1]), 1.0)
-        if not nodes[0] - slack <= thickness <= nodes[-1] + slack:
-            return table
-        x = min(max(thickness, nodes[0]), nodes[-1])
         key = (id(table), x)
         fixed = self._fixed.get(key)
         if fixed is None:

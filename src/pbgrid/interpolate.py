@@ -629,11 +629,10 @@ class ForceTable:
                                  f"{arr.shape}")
             x = abs(float(arr)) if name == self.surface else float(arr)
             nodes = self.axes[name]
-            slack = K.RANGE_TOLERANCE * max(abs(nodes[0]), abs(nodes[-1]), 1.0)
-            if not nodes[0] - slack <= x <= nodes[-1] + slack:
+            values[name] = snapped(nodes, x)
+            if values[name] is None:
                 raise ValueError(f"{name} = {x:g} is outside the table's range "
                                  f"{_range(nodes)}")
-            values[name] = min(max(x, nodes[0]), nodes[-1])
         if not all(np.isfinite(v).all() for v in self.data.values()):
             raise ValueError("the table has entries without a force (a partial table): "
                              "at() interpolates along the fixed axes and would spread "
@@ -710,6 +709,14 @@ def _policy_code(policy, what) -> int:
 
 def _range(nodes) -> str:
     return f"{nodes[0]:g} to {nodes[-1]:g}"
+
+
+def snapped(nodes, x: float) -> float | None:
+    """x within an axis' range (a value a rounding outside an end is that end, as the
+    kernel's range checks take it), or None outside it."""
+    lo, hi = float(nodes[0]), float(nodes[-1])
+    slack = K.RANGE_TOLERANCE * max(abs(lo), abs(hi), 1.0)
+    return min(max(x, lo), hi) if lo - slack <= x <= hi + slack else None
 
 
 def kernel_array(a) -> np.ndarray:

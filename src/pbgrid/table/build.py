@@ -206,7 +206,6 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
                                scheduler=scheduler, cluster=cluster, progress=progress,
                                log=log)
 
-        results = run(todo)
         last = began = time.monotonic()
         done = 0
 
@@ -225,7 +224,7 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
                                       done, len(todo) - done, last - began))
 
         try:
-            take(results, todo)
+            take(run(todo), todo)
             if orphans:
                 log(f"solving {len(orphans)} entries on their own: the solve they were to "
                     "copy failed")
@@ -242,8 +241,8 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
                         twinned += 1
         except KeyboardInterrupt:
             write(complete=False)
-            done = int(np.count_nonzero(values["status"]))
-            log(f"interrupted: wrote the {done} of {spec.size} entries finished so far to "
+            finished = int(np.count_nonzero(values["status"]))
+            log(f"interrupted: wrote the {finished} of {spec.size} entries finished so far to "
                 f"{out} (complete = 0); run the same command again to resume")
             raise
         write(complete=True)
