@@ -319,10 +319,10 @@ CHECKS = {
                                      None),
     "force_order_thin_cc_inclined": (
         lambda q: check_force_order(q, "thin_cc_inclined"),
-        "tests/test_charge.py::test_thin_inclined_force_converges_at_order_one_and_a_half"),
+        "tests/test_charge.py::test_thin_inclined_force_converges_at_second_order"),
     "force_order_thick_cc_inclined": (
         lambda q: check_force_order(q, "thick_cc_inclined"),
-        "tests/test_charge.py::test_thick_inclined_force_converges_at_order_one_and_a_half"),
+        "tests/test_charge.py::test_thick_inclined_force_converges_at_second_order"),
     "contour_cp": (lambda q: check_contour(q, charged=False),
                    "tests/test_force.py::test_midplane_force_equals_contour_force"),
     "contour_cc": (lambda q: check_contour(q, charged=True),

@@ -97,6 +97,18 @@ class Version:
         self.proc.wait()
 
 
+def _commit(src: Path) -> str:
+    """The git commit of a src directory ("+dirty" with uncommitted changes), for the record:
+    a path would name one machine's directories."""
+    def git(*args):
+        return subprocess.run(["git", "-C", str(src), *args], capture_output=True,
+                              text=True, check=True).stdout.strip()
+    try:
+        return git("rev-parse", "HEAD") + ("+dirty" if git("status", "--porcelain", ".") else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown (not a git checkout)"
+
+
 def summary(rows) -> dict:
     s = [r["seconds"] for r in rows]
     return {"entries": len(s), "mean": statistics.fmean(s), "median": statistics.median(s),
@@ -136,7 +148,7 @@ def main(argv=None) -> int:
     for v in versions:
         v.close()
 
-    result = {"before": str(args.before), "after": str(args.after),
+    result = {"before": _commit(args.before), "after": _commit(args.after),
               "numerics_versions": {v.name: v.info["numerics_version"] for v in versions},
               "rows": rows, "probe": {k: min(t) for k, t in probe.items()},
               "wall_seconds": time.perf_counter() - start, "kinds": {}}

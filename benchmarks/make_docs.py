@@ -453,7 +453,7 @@ def _full_run_time(records) -> str:
     walls = [r.get("wall_seconds") for r in records.values() if r is not None]
     if not walls or None in walls or len(walls) < len(SUITES):
         return ""
-    return f"; the run below took {sum(walls) / 60:.1f} minutes in all"
+    return f" (the full run below took {sum(walls) / 60:.1f} minutes in all)"
 
 
 def performance_page(records, uniform, charge) -> str:
@@ -467,9 +467,8 @@ def performance_page(records, uniform, charge) -> str:
            "default) from an installed package and writes into DIR (default `./pbgrid-bench`): "
            "one `SUITE.json` per suite, `summary.md` (the tables below) and, with matplotlib, "
            "`solver_time.png` (seconds against unknowns, log axes), `lookup_throughput.png` "
-           "and `entry_cost.png`. `--quick` uses small sizes and a few entries (aimed at two "
-           "minutes on two idle cores, the full run at twenty" + _full_run_time(records)
-           + "). Every timing is the best "
+           "and `entry_cost.png`. `--quick` uses small sizes and a few entries, to check that "
+           "every suite runs" + _full_run_time(records) + ". Every timing is the best "
            "and median of several runs after a warm-up whose time (numba compilation or cache "
            "loading) is reported apart, and records how many CPUs other processes kept busy "
            "meanwhile (`other_cores`; above 0.2 a figure is marked disturbed).", "",

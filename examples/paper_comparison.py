@@ -106,7 +106,7 @@ def main(argv=None) -> int:
     """Run the comparison; returns the exit status (0 on success)."""
     args = parse_args(argv)
     if (args.plot or args.force_plot) and importlib.util.find_spec("matplotlib") is None:
-        print("error: --plot/--force-plot need matplotlib: pip install 'pbgrid[plot]'",
+        print("error: --plot/--force-plot need matplotlib: pip install matplotlib",
               file=sys.stderr)
         return 2
     rows = []

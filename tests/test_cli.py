@@ -211,7 +211,7 @@ def test_plot_without_matplotlib(capsys, monkeypatch):
     monkeypatch.setattr(cli, "_have_matplotlib", lambda: False)
     code, out, err = run(capsys, *FAST, "--plot", "f.png")
     assert code == 2 and out == ""
-    assert err.count("\n") == 1 and "pip install 'pbgrid[plot]'" in err
+    assert err.count("\n") == 1 and "pip install matplotlib" in err
 
 
 @pytest.mark.slow

@@ -104,3 +104,21 @@ def test_generated_docs_match_benchmark_json():
     make_docs = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(make_docs)
     assert make_docs.main(["--check"]) == 0
+
+
+def test_tests_named_in_the_docs_exist():
+    """Every `test_file.py::test_name` that README.md, docs/ or the package's docstrings
+    cite as a guard is a test function of that file (a rename leaves no dead reference)."""
+    import re
+    cited = re.compile(r"(?:tests/)?(test_\w+\.py)::(test_\w+)")
+    texts = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")),
+             *sorted((ROOT / "src" / "pbgrid").rglob("*.py"))]
+    missing, seen = [], 0
+    for path in texts:
+        for file, name in cited.findall(path.read_text()):
+            seen += 1
+            source = ROOT / "tests" / file
+            if not source.exists() or f"def {name}(" not in source.read_text():
+                missing.append(f"{path.relative_to(ROOT)}: {file}::{name}")
+    assert seen > 50
+    assert not missing, "\n".join(missing)

@@ -120,7 +120,7 @@ def _build_parser() -> argparse.ArgumentParser:
                       help="largest grid (nodes) to use; inputs that need more are refused "
                            "before any work, naming the input (default "
                            f"{_default_budget():.3g}, about "
-                           f"{_default_budget() * _bytes_per_node() / 2**30:.0f} GiB)")
+                           f"{_default_budget() * _bytes_per_node() / 2**30:.1f} GiB)")
     salt = force.add_argument_group("physical units")
     salt.add_argument("--concentration", metavar="C",
                       help="salt concentration in mol/L (or e.g. '1mM'); switches to SI "
@@ -137,7 +137,7 @@ def _build_parser() -> argparse.ArgumentParser:
                           + " (dimensionless)")
     out.add_argument("--plot", metavar="FILE.png",
                      help="also write a figure of the potential and the mid-plane traction "
-                          "(needs matplotlib: pip install 'pbgrid[plot]')")
+                          "(needs matplotlib)")
     force.set_defaults(run=_run_force)
 
     from .bench.runner import add_arguments as add_bench_arguments
@@ -526,12 +526,12 @@ def _check_plot(path_text: str) -> Path:
         raise UsageError(f"--plot {path_text!r}: directory {str(parent)!r} does not exist")
     if not _have_matplotlib():
         raise UsageError("--plot needs matplotlib, which is not installed: "
-                         "pip install 'pbgrid[plot]'")
+                         "pip install matplotlib")
     try:
         from . import plot  # noqa: F401
     except ImportError as exc:
         raise UsageError(f"--plot is not available in this installation ({exc}); "
-                         "pip install 'pbgrid[plot]'") from None
+                         "pip install matplotlib") from None
     return path
 
 
@@ -594,7 +594,7 @@ def _plot(inputs: _Inputs, solution, path: Path, force) -> None:
         plot.plot_force(solution, path, title=title, force=force)
     except ImportError:
         raise UsageError("--plot needs matplotlib, which is not installed: "
-                         "pip install 'pbgrid[plot]'") from None
+                         "pip install matplotlib") from None
     except OSError as exc:
         raise _Failure(f"cannot write --plot {str(path)!r}: {exc.strerror or exc}") from None
 

@@ -1,6 +1,6 @@
 """Figures: the potential and mid-plane traction of a solution, and force-vs-angle sweeps.
 
-matplotlib is an optional extra (``pip install 'pbgrid[plot]'``) and is imported only
+matplotlib is optional (the ``[plot]`` extra) and is imported only
 inside the functions. Figures are drawn on a `matplotlib.figure.Figure` with an Agg
 canvas, so plotting never switches the pyplot backend of an interactive program.
 """
@@ -25,7 +25,7 @@ def _figure(**kwargs):
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
     except ImportError as exc:
-        raise ImportError("pbgrid's plots need matplotlib: pip install 'pbgrid[plot]'") from exc
+        raise ImportError("pbgrid's plots need matplotlib: pip install matplotlib") from exc
     fig = Figure(**kwargs)
     FigureCanvasAgg(fig)
     return fig

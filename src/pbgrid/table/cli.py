@@ -51,7 +51,7 @@ def add_table_commands(commands) -> argparse.ArgumentParser:
     where = build.add_mutually_exclusive_group()
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="run on an existing dask.distributed cluster "
-                            "(pip install 'pbgrid[cluster]')")
+                            "(pip install 'dask[distributed]')")
     where.add_argument("--cluster", choices=("local",),
                        help="run on a dask LocalCluster started for this build")
     build.add_argument("--fresh", action="store_true",
@@ -213,7 +213,7 @@ def _plot(args) -> int:
         raise TableInputError(f"--out {args.out!r}: directory {str(parent)!r} does not exist")
     if importlib.util.find_spec("matplotlib") is None:
         raise TableInputError("table plot needs matplotlib, which is not installed: "
-                              "pip install 'pbgrid[plot]'")
+                              "pip install matplotlib")
     from .plot import plot_table
 
     try:

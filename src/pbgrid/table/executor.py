@@ -62,7 +62,7 @@ def map_entries(jobs, *, workers: int | None = None, scheduler: str | None = Non
         Worker processes of the local pool, or of ``cluster="local"``; default: one per
         core. Not with ``scheduler``.
     scheduler : str, optional
-        Address of a running dask.distributed scheduler (``pip install 'pbgrid[cluster]'``).
+        Address of a running dask.distributed scheduler (``pip install 'dask[distributed]'``).
     cluster : {"local"}, optional
         Start a dask `LocalCluster` on the loopback interface for this run.
     chunk_size : int, optional
@@ -320,7 +320,7 @@ class _Dask:
             import distributed
         except ImportError:
             raise TableInputError("a dask cluster needs dask.distributed: "
-                                  "pip install 'pbgrid[cluster]'") from None
+                                  "pip install 'dask[distributed]'") from None
         self.lost_errors = (distributed.KilledWorker,)
         self._distributed = distributed
         self._cluster = None

@@ -44,7 +44,7 @@ def plot_table(path, out) -> None:
         from matplotlib.figure import Figure
         from matplotlib.ticker import NullFormatter
     except ImportError as exc:
-        raise ImportError("table plots need matplotlib: pip install 'pbgrid[plot]'") from exc
+        raise ImportError("table plots need matplotlib: pip install matplotlib") from exc
 
     ds = open_table(path)
     value = ds.attrs["surface"]
