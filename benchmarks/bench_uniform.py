@@ -37,7 +37,7 @@ def best_of(fn, repeats):
     return t.best, t.median, t.value
 
 
-def measure(label, coords, repeats):
+def measure_grid(label, coords, repeats):
     fas = {}
     for threads in (numba.config.NUMBA_NUM_THREADS, 1):
         numba.set_num_threads(threads)
@@ -75,9 +75,9 @@ def main(argv=None) -> int:
     env = C.environment()
     print(f"pbgrid {pbgrid.__version__}, numba {numba.__version__}, threading layer "
           f"{numba.config.THREADING_LAYER}, threads {numba.config.NUMBA_NUM_THREADS}")
-    rows = [measure("default graded grid, spacing 1/68.05",
+    rows = [measure_grid("default graded grid, spacing 1/68.05",
                     make_coordinates(PAIR, 1 / 68.05), args.repeats),
-            measure("uniform grid, spacing 1/45", make_coordinates(PAIR, 1 / 45, fine=1 / 45,
+            measure_grid("uniform grid, spacing 1/45", make_coordinates(PAIR, 1 / 45, fine=1 / 45,
                                                                   far_factor=1.0), args.repeats)]
     env["numba_threading_layer"] = C.threading_layer()
     env["load_average_end"] = C.load_average()
