@@ -283,9 +283,11 @@ def smooth_lines_serial(u, f, cE, cW, cN, cS, cC, b, active, sweeps, maxstep, cp
                 i = 2 * k + parity
                 if 0 < i < nx - 1:
                     _column(u, f, cE, cW, cN, cS, cC, b, active, maxstep, i, cp, dp)
-        # All rows in one block (the last row, the box edge, is not solved).
+        # All rows in one block (the last row, the box edge, is not solved). The first row is
+        # ny - ny, not 0: a constant would compile _rows again for the type Literal[int](0).
         for parity in range(2):
-            _rows(u, f, cE, cW, cN, cS, cC, b, active, maxstep, 0, ny - 1, parity, cp, dp)
+            _rows(u, f, cE, cW, cN, cS, cC, b, active, maxstep, ny - ny, ny - 1, parity, cp,
+                  dp)
 
 
 @njit

@@ -54,6 +54,8 @@ def second_order_couplings(pair: PlatePair, x, y, active, arms: NeumannArms):
     tests/test_charge.py::test_thin_inclined_force_converges_at_second_order). Returns
     None when no arm needs it (plates aligned with the grid, where the two agree).
     """
+    # A coarse level's lines are a strided view of the fine ones; the kernel takes C arrays.
+    x, y = np.ascontiguousarray(x), np.ascontiguousarray(y)
     nx, ny = x.size, y.size
     te = arms.ex * (-arms.ny) + arms.ey * arms.nx           # tau . e, tau = (-n_y, n_x)
     hloc = arms.length

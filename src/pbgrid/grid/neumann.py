@@ -414,15 +414,17 @@ def _band(level: Level, corr) -> Band:
     rows = np.flatnonzero(band & (level.active != 0)).astype(np.int64)
     counts = np.zeros(rows.size, dtype=np.int64)
     c0 = np.zeros(rows.size)
-    indices, data = np.zeros(0, dtype=np.int64), np.zeros(0)
+    # The CSR index type of the couplings matrix, so that relax_rows compiles once for both.
+    index = np.int32 if corr is None else corr.matrix.indices.dtype
+    indices, data = np.zeros(0, dtype=index), np.zeros(0)
     if corr is not None:
         # Both row lists are sorted, so the rows' couplings stay in CSR order.
         at = np.searchsorted(rows, corr.rows)
         counts[at] = np.diff(corr.matrix.indptr)
         c0[at] = corr.c0
-        indices = corr.matrix.indices.astype(np.int64)
+        indices = corr.matrix.indices
         data = corr.matrix.data
-    indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    indptr = np.concatenate([[0], np.cumsum(counts)]).astype(index)
     return Band(rows=rows, indptr=indptr, indices=indices, data=data, c0=c0)
 
 
