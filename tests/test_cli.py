@@ -389,6 +389,16 @@ def test_another_broken_pipe_is_reported(monkeypatch, capsys):
         raise BrokenPipeError(32, "Broken pipe")
 
     monkeypatch.setattr(cli, "_run_force", broken)
-    code = main(["force", "--length", "2", "--gap", "1", "--potential", "2"])
+    # stdout a real pipe whose reader is still there (capsys' stdout has no descriptor,
+    # which would leave the poll untried).
+    read, write = os.pipe()
+    out = os.fdopen(write, "w")
+    try:
+        with monkeypatch.context() as m:
+            m.setattr(sys, "stdout", out)
+            code = main(["force", "--length", "2", "--gap", "1", "--potential", "2"])
+    finally:
+        out.close()
+        os.close(read)
     assert code == 1
     assert "BrokenPipeError" in capsys.readouterr().err

@@ -176,7 +176,17 @@ def test_pair_forces_look_up_a_5_axis_table_at_the_calls_thickness(monkeypatch):
         return m.pair_forces(centers, directions, pairs, L, potential=0.08,
                              thickness=thickness * debye, out_of_range="nan")
 
+    # The number of axes of the table the pair kernel is given (its `axes` rows).
+    from pbgrid import dem
+    kernel, dims = dem.P.pair_forces, []
+
+    def spy(*args):
+        dims.append(args[-5].shape[0])
+        return kernel(*args)
+
+    monkeypatch.setattr(dem.P, "pair_forces", spy)
     fixed = [forces(t) for t in (0.37, 0.8)]
+    assert dims == [4, 4]
     # Both kept, four axes each (the kernel's fast path), and reused.
     kept = list(m._fixed.values())
     assert [tuple(t.axes) for t in kept] == [("length", "gap", "angle", "potential")] * 2
@@ -187,6 +197,7 @@ def test_pair_forces_look_up_a_5_axis_table_at_the_calls_thickness(monkeypatch):
     monkeypatch.setattr(pbgrid.DEMForceModel, "_fixed_table", lambda self, t: self.table)
     for t, got in zip((0.37, 0.8), fixed):
         want = forces(t)
+        assert dims[-1] == 5
         np.testing.assert_array_equal(got.status, want.status)
         assert np.count_nonzero(got.status == OK) > 20
         ok = got.status == OK

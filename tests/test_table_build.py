@@ -491,8 +491,9 @@ def test_each_checkpoint_logs_the_entries_finished_and_the_time_left(spec_file, 
     build_table(spec_file, tmp_path / "t.nc", workers=1, checkpoint=1e-9, log=lines.append,
                 progress=False)
     said = [line for line in lines if line.startswith("checkpoint: ")]
-    # A checkpoint after every entry but the last (the finished file replaces it).
-    assert len(said) >= 6 and all("of 8 entries finished" in line for line in said)
+    # A checkpoint after every entry, each counting one more.
+    assert [int(line.split()[1]) for line in said] == list(range(1, 9))
+    assert all("of 8 entries finished" in line for line in said)
     first = said[0]
     assert first.startswith("checkpoint: 1 of 8 entries finished (1 by this run, ")
     assert "per minute); about " in first and first.endswith(" left at this run's rate")

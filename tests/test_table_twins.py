@@ -56,15 +56,19 @@ def test_twins_plan_the_same_ladder_when_the_budget_coarsens_it():
     from pbgrid.settings import NUMERICS
 
     s = pbgrid.ConstantCharge(2.0)
-    # 80,000 nodes coarsen the ladder and still pass compute_force's budget check.
-    for budget, spacing in ((16_000_000, 0.25), (80_000, 0.5)):
+    start = default_start_spacing(pbgrid.PlatePair(8.0, 1.0, 120.0, 0.2))
+    # 80,000 nodes coarsen the ladder (a start coarser than the default) and still pass
+    # compute_force's budget check; the default budget keeps the default start.
+    for budget, coarsened in ((16_000_000, False), (80_000, True)):
         plans = []
         for L in (8.0, 12.0):
             pair = pbgrid.PlatePair(L, 1.0, 120.0, 0.2)
             assert key(L, angle=120.0, thickness=0.2, surface=s) is not None
-            plans.append(_plan(pair, s, default_start_spacing(pair), budget, NUMERICS.margin,
+            assert default_start_spacing(pair) == start
+            plans.append(_plan(pair, s, start, budget, NUMERICS.margin,
                                crop_height(pair, crop_distance(1e-3))))
-        assert plans[0].h == plans[1].h == spacing
+        assert plans[0].h == plans[1].h
+        assert plans[0].h > start if coarsened else plans[0].h == start
         np.testing.assert_allclose(plans[0].x, plans[1].x, rtol=0, atol=1e-9)
         np.testing.assert_allclose(plans[0].y, plans[1].y, rtol=0, atol=1e-9)
         keys = {cropped_problem_key(pbgrid.PlatePair(L, 1.0, 120.0, 0.2), s,

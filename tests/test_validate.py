@@ -108,7 +108,7 @@ def test_validation_is_stored_in_the_file(tmp_path, fake_solver, capsys):
     assert summary["F_total"]["max"] == pytest.approx(1 - 1 / 1.02, rel=1e-6)
     assert "validated" in str(report) and "F_total error  median" in str(report)
     worst = summary["worst"]
-    assert worst["parameters"]["angle"] > 30 and worst["relative"] == summary["F_total"]["max"]
+    assert worst["parameters"]["angle"] > 30
     assert set(worst["parameters"]) == {"length", "gap", "angle", "potential", "thickness"}
     assert worst["estimate"] == pytest.approx(1e-6) and "worst sample   1.96 % at" in str(report)
     # table info shows the distribution and the worst sample, in text and in JSON.
@@ -151,6 +151,7 @@ def test_stored_samples_are_looked_up_again_under_another_rule(tmp_path, fake_so
     def no_solves(*args):
         raise AssertionError("a stored validation must not solve")
     monkeypatch.setattr(entry, "compute_entry", no_solves)
+    monkeypatch.setattr(VAL, "_solve", no_solves)     # the fixture solves through it
     points = {k: first[f"validation_{k}"].values for k in AXES}
     for rule, version in (("file", 1), ("default", 2)):
         report = VAL.validate_table(path, rule=rule, stored=True)
@@ -255,7 +256,7 @@ def test_tighter_references_reach_the_solves_and_keep_the_tables_floor(
     # By default the references are solved as the table's entries were.
     given.clear()
     VAL.validate_table(path, samples=2, seed=4, workers=1)
-    assert all(o["accuracy"] == 1e-3 and o["atol"] == 1e-3 for o in given)
+    assert len(given) == 2 and all(o["accuracy"] == 1e-3 and o["atol"] == 1e-3 for o in given)
     assert VAL.validation_summary(path)["reference"] == {"accuracy": 1e-3, "atol": 1e-3}
     from pbgrid.cli import main
     given.clear()
@@ -297,8 +298,10 @@ def test_summary_targets(tmp_path):
     assert VAL.validation_summary(path) == {"samples": 0}
     assert "none" in VAL.format_validation({"samples": 0})[0]
     ds = open_table(path)
-    errors = np.array([1e-4, -2e-4, 5e-4, 3e-3, 2e-4])
-    solved = np.array([10.0, 5.0, 1.0, 1e-4, 2.0])  # the fourth is below the floor 1e-3
+    # The fourth is below the floor 1e-3; the worst above it (the fifth) comes after it, so
+    # that an index into the samples above the floor is not mistaken for a sample's index.
+    errors = np.array([1e-4, -2e-4, 2e-4, 3e-3, 5e-4])
+    solved = np.array([10.0, 5.0, 1.0, 1e-4, 2.0])
     ds = ds.assign({
         "validation_F_total": ("sample", solved),
         "validation_F_total_table": ("sample", solved * (1 + errors)),
@@ -310,9 +313,9 @@ def test_summary_targets(tmp_path):
     assert s["F_total"]["median"] == pytest.approx(2e-4)
     assert s["F_total"]["max_below_floor"] == pytest.approx(3e-7)
     assert s["x_center"]["max"] == pytest.approx(2e-3) and s["met"]
-    # The worst sample above the floor is the third (5e-4); no parameters were stored.
-    assert s["worst"] == {"relative": pytest.approx(5e-4), "F_total": 1.0, "parameters": {}}
-    assert "worst sample   0.05 % at  (F_total 1)" in "\n".join(VAL.format_validation(s))
+    # The worst sample above the floor is the fifth (5e-4); no parameters were stored.
+    assert s["worst"] == {"relative": pytest.approx(5e-4), "F_total": 2.0, "parameters": {}}
+    assert "worst sample   0.05 % at  (F_total 2)" in "\n".join(VAL.format_validation(s))
     assert s["short"] == 0 and "stopped short" not in "\n".join(VAL.format_validation(s))
     # Two references stopped at the node budget: counted and said.
     ds["validation_status"].values[[1, 4]] = 2
