@@ -8,6 +8,7 @@ from pbgrid.errors import ConvergenceError
 
 # Factors count only while the residual is this many times above its floor.
 ABOVE_FLOOR = 10.0
+STALL = 1e-7      # the smallest residual relative to the first that a converging solve reaches
 
 
 def fitted_order(hs, errors):
@@ -35,6 +36,9 @@ def cycle_factors(pair, surface, h, cycles=16, floor=True, **options):
     ratios = hist[1:] / hist[:-1]
     if not floor:
         return ratios
+    # A solver that stalls early would leave only its good first factors above the floor it
+    # stalls at; every case here reaches below 6e-9 of the first residual.
+    assert hist.min() <= STALL * hist[0], f"the residual stalled above round-off: {hist}"
     keep = hist[1:] > ABOVE_FLOOR * hist.min()
     assert keep.sum() >= 3, f"too few cycles above the floor: {hist}"
     return ratios[keep]

@@ -74,11 +74,12 @@ def test_quadratic_convergence(pair, u0):
     _, _, history = newton_direct(level)
     r = np.asarray(history)
     # Quadratic convergence: each contraction factor is about the square of the previous
-    # one (linear convergence would keep it constant, which this bound rejects once q1
-    # is small).
-    q1, q2 = r[-2] / r[-3], r[-1] / r[-2]
-    assert q1 < 1e-1
-    assert q2 <= 100.0 * q1 ** 2
+    # one. Over the last three steps each factor is at most the previous one to the power
+    # 1.5 (linear convergence, a constant factor, fails that whatever the factor; the
+    # measured margins are 2.5x to 40x).
+    q = r[-3:] / r[-4:-1]
+    assert q[0] < 1e-1
+    assert q[1] <= q[0] ** 1.5 and q[2] <= q[1] ** 1.5, q
 
 
 def test_large_potential_converges():

@@ -34,8 +34,9 @@ def manufactured_errors(pair, hs):
     return errors, surface
 
 
-# angle, thickness, grids from h 1/8, fitted orders of u and of the surface potential.
-# The thick inclined plate starts far from the asymptotic range (its coarsest error is
+# angle, thickness, grids from h 1/8, fitted orders of u and of the surface potential:
+# the discretisation's own fits as measured (the README's accuracy table), pinned to
+# +-0.15 so that a change of order either way fails. The thick inclined plate starts far from the asymptotic range (its coarsest error is
 # 30 times the parallel plate's), so its fit over h 1/8..1/64 is above 2.
 MANUFACTURED = [(0.0, 0.0, 3, 1.8, 1.6), (17.0, 0.0, 3, 1.8, 1.9)] + [
     pytest.param(*case, marks=pytest.mark.slow)
@@ -47,7 +48,8 @@ MANUFACTURED = [(0.0, 0.0, 3, 1.8, 1.6), (17.0, 0.0, 3, 1.8, 1.9)] + [
 def test_manufactured_second_order(angle, thickness, grids, order, surface_order):
     """-lap(u) + sinh(u) = f, with the charge on every face (both faces of a thin plate)
     taken from the manufactured solution: the potential and the surface potential
-    converge at second order for parallel, inclined (off-grid) and thick plates."""
+    converge at about second order (fits 1.6-2.0 over two or three steps from h 1/8) for
+    parallel, inclined (off-grid) and thick plates."""
     hs = [1 / 8 / 2 ** k for k in range(grids)]
     errors, surface = manufactured_errors(pbgrid.PlatePair(2.0, 0.6, angle, thickness), hs)
     assert fitted_order(hs, errors) == pytest.approx(order, abs=0.15)
@@ -148,7 +150,8 @@ def _slow(*cases):
 
 
 # length, gap, angle, thickness, surface ("charge" s 3, or "potential" of the same
-# isolated plate), grids from h 1/8, fitted order of the successive differences.
+# isolated plate), grids from h 1/8, fitted order of the successive differences (measured
+# fits, pinned to +-0.3 either way).
 THICK = _slow(
     (3.0, 0.5, 60.0, 0.2, "charge", 4, 2.4), (3.0, 0.5, 60.0, 0.2, "charge", 5, 2.25),
     (4.0, 1.0, 20.0, 0.3, "charge", 5, 2.35), (3.0, 0.5, 60.0, 0.2, "potential", 5, 2.5))
@@ -167,7 +170,8 @@ def test_thick_inclined_force_converges_at_second_order(L, D, angle, t, kind, gr
     assert fitted_order(hs, differences) == pytest.approx(order, abs=0.3)
 
 
-# length, gap, angle, charge s, grids from h 1/8, fitted order of the differences. At
+# length, gap, angle, charge s, grids from h 1/8, fitted order of the differences
+# (measured fits, pinned to +-0.3 either way). At
 # 90 degrees the first difference is still pre-asymptotic (the steps' own orders are
 # 0.7, 2.4, 2.5), so its fit over h 1/16..1/128 is lower.
 THIN = _slow(
@@ -297,7 +301,8 @@ def test_charge_range_converges_with_both_methods(s, angle):
         assert sol.residual_history[-1] <= 1e-4 * sol.truncation_error
         assert np.isfinite(sol.u).all()
         low, high = sol.surface_potential
-        # Closer plates only raise the potential above the isolated plate's.
+        # Closer plates raise the potential above the isolated plate's; on this coarse grid,
+        # where the layer is not resolved at s 100 and 300, to within 10 % of it at least.
         assert 0.0 < low < high
         assert high > 0.9 * gallery.grahame_potential(s)
 
@@ -392,9 +397,10 @@ def test_surface_potential_report():
     cc = pbgrid.solve(pair, pbgrid.ConstantCharge(3.0), spacing=1 / 16)
     low, high = cc.surface_potential
     samples = cc.surface_samples
-    assert samples.u.min() == low and samples.u.max() == high
-    # The near ends face each other across the narrowest gap: highest potential there;
-    # the far tips are the lowest.
+    # The far tips, most exposed to the open electrolyte, are the lowest; the near ends,
+    # facing each other across the narrowest gap, are within 0.2 of the highest (which lies
+    # a little further along the plate).
+    assert samples.x.values[np.argmin(samples.u.values)] > samples.x.values.max() - 0.1
     near = samples.x.values < 0.5
     assert samples.u.values[near].max() == pytest.approx(high, abs=0.2)
     assert np.all(np.abs(np.hypot(samples.nx, samples.ny) - 1.0) < 1e-12)

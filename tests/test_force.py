@@ -161,11 +161,21 @@ def test_absolute_floor_stops_the_ladder_early():
         pbgrid.compute_force(pair, surface, atol=-1.0)
 
 
-def test_ladder_tolerance_follows_the_accuracy():
+def test_ladder_tolerance_follows_the_accuracy(monkeypatch):
     """On bisected grids the ladder solves to the accuracy (1e-3), not to 1e-5: the force
     and its estimate stay those of tightly solved grids, to 2e-5 and 10 %."""
+    from pbgrid import refine
+
     pair, surface = pbgrid.PlatePair(4.0, 0.5, 30.0), pbgrid.ConstantPotential(4.0)
+    given, real = [], refine.refinements
+
+    def recording(pair, surface, coords, method, rtol, margin):
+        given.append((coords.nested, rtol))
+        return real(pair, surface, coords, method, rtol, margin)
+
+    monkeypatch.setattr(refine, "refinements", recording)
     loose = pbgrid.compute_force(pair, surface)
+    assert given == [(True, 1e-3)]
     tight = pbgrid.compute_force(pair, surface, rtol=1e-7)
     assert loose.spacing == tight.spacing
     assert abs(loose.total - tight.total) <= 2e-5 * tight.total
@@ -199,20 +209,31 @@ def _failing_after(grids, monkeypatch):
     return seen
 
 
-def test_a_grid_that_does_not_converge_after_the_estimate_stops_the_ladder(monkeypatch):
-    """Like the budget running out: the grids below it stand, with their estimate."""
-    from pbgrid import refine
+@pytest.mark.parametrize("charged", [False, True])
+def test_a_grid_that_does_not_converge_after_the_estimate_stops_the_ladder(monkeypatch,
+                                                                           charged):
+    """Like the budget running out: the grids below it stand, with their estimate, which
+    is the one compute_force documents, worked out here from the grids' own forces: the
+    extrapolation's change when the finest grid is left out, at least 2 % of the finest
+    grid's distance from it, and at constant charge at least a third of the last step."""
+    from pbgrid.refine import extrapolate_second_order
 
-    pair, surface = pbgrid.PlatePair(2.0, 1.0, 30.0), pbgrid.ConstantPotential(2.0)
-    seen = _failing_after(4, monkeypatch)          # the fourth grid makes the estimate
+    pair = pbgrid.PlatePair(2.0, 1.0, 30.0)
+    surface = pbgrid.ConstantCharge(2.0) if charged else pbgrid.ConstantPotential(2.0)
+    # The estimate is ready on the fourth bisected grid, or the third corner-graded one.
+    grids, limit = (3, extrapolate_second_order) if charged else (4, extrapolate)
+    seen = _failing_after(grids, monkeypatch)
     with pytest.warns(RuntimeWarning, match="exceeds accuracy.*did not converge.*injected"):
         f = pbgrid.compute_force(pair, surface, accuracy=1e-9, atol=0.0)
-    assert len(seen) == 4
-    ladder = refine._Ladder(extrapolate)
-    for _, sol in seen:
-        ladder.record(sol)
-    best, estimate = ladder.estimate(charged=False)
-    assert (f.total, f.error_estimate) == (best, estimate)
+    assert len(seen) == grids
+    h = [sol.spacing for _, sol in seen]
+    F = [pbgrid.midplane_force(sol).total for _, sol in seen]
+    best = limit(h, F)
+    estimate = max(abs(best - limit(h[:-1], F[:-1])), 0.02 * abs(F[-1] - best))
+    if charged:
+        estimate = max(estimate, abs(F[-1] - F[-2]) / 3.0)
+    assert f.total == best
+    assert f.error_estimate == pytest.approx(estimate, rel=1e-12)
     assert f.spacing == seen[-1][1].spacing and f.unknowns == seen[-1][1].unknowns
     assert f.error_estimate > 1e-9 * f.total
 
@@ -261,7 +282,8 @@ def test_default_accuracy_met_across_the_range(config):
 @pytest.mark.parametrize("angle", [0.0, 30.0])
 def test_thick_plates(angle):
     """Thick constant-potential plates: the contour force agrees with the mid-plane force,
-    the force grows with thickness, and tends to the thin plate's as thickness -> 0."""
+    the force grows with thickness, and at thickness 0.025 is within 1 % of the thin
+    plate's."""
     forces = []
     for t in (0.0, 0.025, 0.1):
         pair = pbgrid.PlatePair(4.0, 0.5, angle, thickness=t)

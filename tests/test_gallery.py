@@ -118,7 +118,7 @@ def test_grahame_values():
     # Montmorillonite-like s ~ 60 gives an isolated-plate potential of ~8.2.
     assert G.grahame_potential(60.0) == pytest.approx(2.0 * math.log(30.0 + math.sqrt(901.0)))
     np.testing.assert_allclose(G.grahame_potential(np.array([-60.0, 60.0])),
-                               [-8.1886, 8.1886], rtol=1e-4)
+                               [-8.189244, 8.189244], rtol=1e-6)
 
 
 # -------------------------------------------------------- parallel plates, constant potential

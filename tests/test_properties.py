@@ -63,8 +63,8 @@ def test_line_of_action_lies_on_the_plate(length, gap, angle, u0):
     f = force(length, gap, angle, u0)
     end = length * math.cos(math.radians(angle) / 2)
     assert 0.0 <= f.x_center <= end
-    # The moment about the centroid follows from the line of action.
-    assert f.moment == pytest.approx((f.x_center - end / 2) * f.total, rel=1e-9, abs=1e-12)
+    # (The moment is defined from the line of action; test_force.py checks it against the
+    # contour integral's.)
 
 
 @SETTINGS
