@@ -61,15 +61,21 @@ def test_contour_rejects_bad_rectangles():
 
 @pytest.mark.slow
 def test_long_parallel_plates_tend_to_langmuir_pressure():
-    """F_total / L -> P, and F_total - L P (the two ends) stays bounded as L grows."""
+    """F_total / L -> P, and F_total - L P (the two ends) stays bounded as L grows. The
+    estimates are honest against the exact pressure: differencing L and 2 L leaves
+    (F(2 L) - F(L)) / L - P, the ends' change over L, within the two estimates over L."""
     u0, gap = 4.0, 1.0
     P = gallery.parallel_plates_pressure(gap, u0)
-    ends = []
+    ends, forces = [], []
     for L in (5.0, 10.0, 20.0, 40.0):
         f = pbgrid.compute_force(pbgrid.PlatePair(L, gap), pbgrid.ConstantPotential(u0),
                                  accuracy=3e-3)
         ends.append(f.total - L * P)
+        forces.append(f)
         assert f.osmotic < f.total
+    for L, short, long in zip((5.0, 10.0, 20.0), forces, forces[1:]):
+        bound = (short.error_estimate + long.error_estimate) / L
+        assert abs((long.total - short.total) / L - P) <= bound
     ends = np.array(ends)
     assert np.all(ends > 0)                               # the ends add repulsion
     assert ends.max() - ends.min() < 0.05 * ends.mean()   # and do not grow with L
