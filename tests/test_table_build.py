@@ -356,6 +356,8 @@ def test_bad_table_files_one_line_exit_2(built, tmp_path, capsys, kind):
     (["build", "S", "--out", "t.nc", "--scheduler", "tcp://x:1", "--cluster", "local"],
      "not allowed with argument"),
     (["build", "S", "--out", "nowhere/t.nc"], "does not exist"),
+    (["build", "S", "--out", "S"], "must end in .nc"),       # would overwrite the spec
+    (["build", "S", "--out", "t.txt"], "must end in .nc"),
     (["build", "S", "--out", "t.nc", "--checkpoint", "soon"], "--checkpoint"),
     (["plot", "t.nc", "--out", "t.gif"], "must end in one of"),
     ([], "give a table command"),
@@ -363,10 +365,11 @@ def test_bad_table_files_one_line_exit_2(built, tmp_path, capsys, kind):
 def test_command_line_errors(spec_file, tmp_path, monkeypatch, capsys, argv, words):
     monkeypatch.chdir(tmp_path)
     argv = [str(spec_file) if a == "S" else a for a in argv]
+    spec_text = spec_file.read_text()
     code = main(["table", *argv])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and words in err, err
-    assert not (tmp_path / "t.nc.journal").exists()
+    assert not (tmp_path / "t.nc.journal").exists() and spec_file.read_text() == spec_text
 
 
 # ---------------------------------------------------------------- heavier: slow

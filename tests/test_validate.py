@@ -288,6 +288,12 @@ def test_reference_flags_are_one_line_errors(tmp_path, capsys):
     from pbgrid.cli import main
 
     path = small_table(tmp_path / "t.nc")
+    for flags, words in ((["--reference-accuracy", "0"], "reference_accuracy = 0"),
+                         (["--reference-atol", "nan"], "reference_atol = nan"),
+                         (["--samples", str(10**13)], "samples = 10000000000000 must be <=")):
+        assert main(["table", "validate", str(path), *flags]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and words in err, err
     assert main(["table", "validate", str(path), "--reference-atol", "tight"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--reference-atol 'tight' is not a number" in err

@@ -45,8 +45,8 @@ def real(name: str, value, *, positive: bool = False, nonnegative: bool = False,
     return value
 
 
-def integer(name: str, value, *, low: int = 0) -> int:
-    """Return ``value`` as an int >= ``low``."""
+def integer(name: str, value, *, low: int = 0, high: int | None = None) -> int:
+    """Return ``value`` as an int >= ``low`` (and <= ``high`` when given)."""
     if isinstance(value, bool) or not isinstance(value, int):
         try:
             import numpy as np
@@ -58,6 +58,8 @@ def integer(name: str, value, *, low: int = 0) -> int:
             raise TypeError(f"{name} must be an integer, got {value!r}") from None
     if value < low:
         raise ValueError(f"{name} = {value} must be >= {low}")
+    if high is not None and value > high:
+        raise ValueError(f"{name} = {value} must be <= {high}")
     return int(value)
 
 

@@ -262,6 +262,9 @@ def _check_out(out: Path) -> None:
     if out.is_dir():
         raise TableInputError(f"--out {str(out)!r} is a directory; give a file name such as "
                               f"{str(out / 'table.nc')!r}")
+    if out.suffix != ".nc":
+        raise TableInputError(f"--out {str(out)!r} must end in .nc (a netCDF file; the "
+                              "journal goes beside it)")
 
 
 def _empty(shape) -> dict:

@@ -29,6 +29,9 @@ __all__ = ["validate_table", "validation_summary", "format_validation", "Validat
 # Share of the entries to solve again off the nodes, and bounds on the count.
 SAMPLE_FRACTION = 0.03
 MIN_SAMPLES, MAX_SAMPLES = 10, 2000
+# Each sample is a solve of seconds: more than this would run for weeks (and the sample
+# arrays alone could exhaust memory), so it is refused as a mistake.
+SAMPLES_LIMIT = 1_000_000
 TARGETS = {"max_relative": 0.01, "median_relative": 0.001, "x_center": 0.01}
 PARAMETERS = ("length", "gap", "angle", "potential", "charge", "thickness")
 # Per sample: the point, the solve, the lookup, and the errors.
@@ -177,8 +180,11 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
         if stored:
             raise TableInputError(f"reference_{key} = {value!r} sets new solves; stored = "
                                   "True (--stored) keeps the stored ones")
-        value = V.real(f"reference_{key}", value, positive=key == "accuracy",
-                       nonnegative=key == "atol", high=1.0 if key == "accuracy" else None)
+        try:
+            value = V.real(f"reference_{key}", value, positive=key == "accuracy",
+                           nonnegative=key == "atol", high=1.0 if key == "accuracy" else None)
+        except ValueError as exc:
+            raise TableInputError(str(exc)) from None
         if value > options[key]:
             raise TableInputError(f"reference_{key} = {value:g} is looser than the table's "
                                   f"{key} {options[key]:g}; give at most that")
@@ -201,8 +207,11 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
         records = [{**{name: float(ds[f"validation_{name}"].values[i]) for name in _SOLVED},
                     "status": int(ds["validation_status"].values[i])} for i in range(count)]
     else:
-        count = default_samples(int(ds["status"].size)) if samples is None else V.integer(
-            "samples", samples, low=1)
+        try:
+            count = default_samples(int(ds["status"].size)) if samples is None else V.integer(
+                "samples", samples, low=1, high=SAMPLES_LIMIT)
+        except ValueError as exc:
+            raise TableInputError(str(exc)) from None
         seed = V.integer("seed", seed, low=0)
         points = sample_points(table, count, seed, along)
         jobs = []
