@@ -145,6 +145,36 @@ def test_touching_and_crossing_pairs_carry_no_force(model):
     assert np.all(got.force == 0) and np.all(got.torque == 0)
 
 
+@pytest.mark.parametrize("given, error, words", [
+    ({"centers": [[0.0, float("nan")], [0.0, 2e-8]]}, ValueError, "centers must be finite"),
+    ({"directions": [[1.0, 0.0], [float("inf"), 0.0]]}, ValueError, "directions must be finite"),
+    ({"length": float("nan")}, ValueError, "length = nan must be positive and finite"),
+    ({"length": 0.0}, ValueError, "length = 0.0 must be positive"),
+    ({"length": [4e-8, 5e-8]}, ValueError, "length must be one value for all plates"),
+    ({"potential": float("nan")}, ValueError, "potential = nan must be finite"),
+    ({"potential": [0.07, 0.08]}, ValueError, "potential must be one value"),
+    ({"thickness": float("nan")}, ValueError, "thickness = nan must be finite"),
+    ({"pairs": [[0.7, 1.2]]}, ValueError, "whole plate indices, got 0.7"),
+    ({"pairs": [[0, 1e20]]}, ValueError, "whole plate indices, got 1e+20"),
+    ({"pairs": [[0, "1"]]}, TypeError, "pairs must be an (n, 2) array of plate indices"),
+])
+def test_pair_forces_input_errors(model, given, error, words):
+    # Refused with the value named, never a zero force with a status or a numba error.
+    d = model.electrolyte.debye_length
+    args = {"centers": [[0.0, 0.0], [0.0, 2 * d]], "directions": [[1.0, 0.0], [1.0, 0.0]],
+            "pairs": [[0, 1]], "length": 10 * d, "potential": 0.08, **given}
+    with pytest.raises(error) as raised:
+        model.pair_forces(**args)
+    assert words in str(raised.value) and "\n" not in str(raised.value)
+
+
+def test_pair_forces_take_a_potential_with_its_unit(model):
+    d = model.electrolyte.debye_length
+    args = ([[0.0, 0.0], [0.0, 2 * d]], [[1.0, 0.0], [1.0, 0.0]], [[0, 1]], 10 * d)
+    np.testing.assert_array_equal(model.pair_forces(*args, potential="80mV").force,
+                                  model.pair_forces(*args, potential=0.08).force)
+
+
 def test_far_pairs_follow_the_policy(model):
     L = 20 * model.electrolyte.debye_length
     centers = np.array([[0.0, 0.0], [0.0, 50 * model.electrolyte.debye_length]])

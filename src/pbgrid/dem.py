@@ -215,9 +215,9 @@ class DEMForceModel:
         PairForces
         """
         e = self.electrolyte
-        centers = kernel_array(np.asarray(centers, dtype=float) / e.debye_length)
-        directions = kernel_array(np.asarray(directions, dtype=float))
-        pairs = kernel_array(np.asarray(pairs, dtype=np.int64))
+        centers = kernel_array(_finite_array("centers", centers) / e.debye_length)
+        directions = kernel_array(_finite_array("directions", directions))
+        pairs = kernel_array(_index_pairs(pairs))
         if centers.ndim != 2 or centers.shape[1] != 2 or directions.shape != centers.shape:
             raise ValueError(f"centers and directions must both be (m, 2) arrays, got "
                              f"{centers.shape} and {directions.shape}")
@@ -229,8 +229,9 @@ class DEMForceModel:
         if not np.allclose(norms, 1.0, rtol=1e-9):
             raise ValueError("directions must be unit vectors")
         value = self._surface_value(potential, charge)
-        L = e.to_length(length)
-        t = e.to_length(thickness)
+        # One length and thickness for every plate of the call (the kernel's contract).
+        L = _one_value("length", e.to_length(length), positive=True)
+        t = _one_value("thickness", e.to_length(thickness))
         codes = self.table.policy_codes(out_of_range)
         out = np.empty((len(pairs), P.NFORCE))
         status = np.empty(len(pairs), dtype=np.int8)
@@ -278,8 +279,45 @@ class DEMForceModel:
             if potential is None:
                 raise ValueError("this table is for constant potential: pass potential= "
                                  "(V), not charge=")
-            return float(e.to_potential(float(potential)))
+            return _one_value("potential", e.to_potential(potential))
         if charge is None:
             raise ValueError("this table is for constant charge: pass charge= (C/m^2), "
                              "not potential=")
-        return float(e.to_charge(float(charge)))
+        return _one_value("charge", e.to_charge(charge))
+
+
+def _finite_array(name: str, value) -> np.ndarray:
+    """``value`` as a float array of finite numbers, or a ValueError/TypeError naming it."""
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be an array of numbers, got {value!r}") from None
+    if not np.all(np.isfinite(a)):
+        bad = a[~np.isfinite(a)].flat[0]
+        raise ValueError(f"{name} must be finite, got {bad} in it")
+    return a
+
+
+def _index_pairs(value) -> np.ndarray:
+    """Pairs of plate indices as int64, refusing values that are not whole numbers."""
+    a = np.asarray(value)
+    if a.size == 0 or a.dtype.kind in "iu":
+        return a.astype(np.int64)
+    if a.dtype.kind == "f":
+        whole = np.isfinite(a) & (a == np.round(a)) & (np.abs(a) < 2.0**62)
+        if whole.all():
+            return a.astype(np.int64)
+        raise ValueError(f"pairs must hold whole plate indices, got {float(a[~whole].flat[0])}")
+    raise TypeError(f"pairs must be an (n, 2) array of plate indices, got {value!r}")
+
+
+def _one_value(name: str, value, positive: bool = False) -> float:
+    """A finite scalar (a per-call value shared by every pair), or an error naming it."""
+    a = np.asarray(value, dtype=float)
+    if a.ndim != 0:
+        raise ValueError(f"{name} must be one value for all plates of the call, got an "
+                         f"array of shape {a.shape}")
+    x = float(a)
+    if not math.isfinite(x) or (positive and x <= 0.0):
+        raise ValueError(f"{name} = {x} must be {'positive and ' if positive else ''}finite")
+    return x
