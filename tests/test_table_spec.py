@@ -200,3 +200,19 @@ def test_shipped_specs_load_and_the_charge_spec_keeps_its_first_nodes():
         nodes = charge.axes[name]
         assert all(np.min(np.abs(nodes - v)) <= 1e-12 * max(v, 1.0) for v in values), name
     assert charge.size == 114912
+
+
+@pytest.mark.parametrize("axes, words", [
+    ("length = [0.1, 2]\ngap = [1]\nangle = [0]\npotential = [2]",
+     "axes.length: 0.1 is outside the range compute_force solves (length >= 0.5"),
+    ("length = [2]\ngap = [1]\nangle = [0]\npotential = [4, 20]",
+     "axes.potential: 20 is outside the range compute_force solves"),
+    ("length = [2]\ngap = {start = 1, stop = 2, num = 10000000000000}\nangle = [0]\n"
+     "potential = [2]", "axes.gap.num = 10000000000000: at most 10000 nodes per axis"),
+    ("length = {start = 1, stop = 2, num = 2000}\ngap = {start = 1, stop = 2, num = 2000}\n"
+     "angle = {start = 0, stop = 90, num = 2000}\npotential = [2]",
+     "axes: 8e+09 entries, more than 10,000,000"),
+])
+def test_spec_refuses_what_every_entry_would_fail_or_no_machine_could_hold(axes, words):
+    found = problems(f"[axes]\n{axes}\n")
+    assert any(words in p for p in found), found

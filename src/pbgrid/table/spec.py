@@ -40,6 +40,10 @@ TOP_KEYS = ("surface", "title", "thickness", "axes", "solver")
 SOLVER_KEYS = ("accuracy", "atol", "max_unknowns")
 RANGE_KEYS = ("start", "stop", "num", "spacing")
 SPACINGS = ("linear", "log")
+# Beyond these a spec is a mistake (a node count that would not fit in memory, a build of
+# years); a real table of that size would be split into several.
+MAX_NODES = 10_000
+MAX_ENTRIES = 10_000_000
 DEFAULT_ACCURACY = 1e-3
 # compute_force refuses smaller grid budgets than this.
 MIN_UNKNOWNS = 1000
@@ -219,6 +223,10 @@ def parse_spec(text: str, source: str = "<spec>") -> TableSpec:
         fixed["thickness"] = 0.0
 
     _check_ranges(axes, fixed, problems)
+    entries = math.prod(len(nodes) for nodes in axes.values() if nodes is not None)
+    if entries > MAX_ENTRIES:
+        problems.append(f"axes: {entries:.3g} entries, more than {MAX_ENTRIES:,} (each is a "
+                        "solve of about a second: split the table)")
     solver = _table(raw, "solver", problems)
     options = _solver(solver, problems)
     if problems:
@@ -290,6 +298,8 @@ def _range(key: str, value: dict, problems: list[str]) -> np.ndarray | None:
     if num is not None and (not isinstance(num, int) or isinstance(num, bool) or num < 2):
         problems.append(f"{key}.num = {num!r}: must be an integer >= 2 (a single value is "
                         "a list of one)")
+    elif num is not None and num > MAX_NODES:
+        problems.append(f"{key}.num = {num}: at most {MAX_NODES} nodes per axis")
     if spacing not in SPACINGS:
         problems.append(f'{key}.spacing = {spacing!r}: must be "linear" or "log"')
     if len(problems) > count:
@@ -335,6 +345,18 @@ def _check_ranges(axes: dict, fixed: dict, problems: list[str]) -> None:
                             f"|{name}|")
         else:
             first_error(f"axes.{name}", axes[name], cls)
+    # The ranges compute_force accepts (pbgrid.ranges): outside them every entry would fail.
+    from pbgrid.ranges import MAX_CHARGE, MAX_POTENTIAL, MIN_LENGTH
+
+    for name, bad, limit in (("length", lambda v: v < MIN_LENGTH, f">= {MIN_LENGTH:g}"),
+                             ("potential", lambda v: abs(v) > MAX_POTENTIAL,
+                              f"<= {MAX_POTENTIAL:g} in magnitude"),
+                             ("charge", lambda v: abs(v) > MAX_CHARGE,
+                              f"<= {MAX_CHARGE:g} in magnitude")):
+        outside = [float(v) for v in axes.get(name, ()) if bad(float(v))]
+        if outside and not any(p.startswith(f"axes.{name}") for p in problems):
+            problems.append(f"axes.{name}: {outside[0]:g} is outside the range compute_force "
+                            f"solves ({name} {limit}, docs/limits.md)")
     # The thickness must stay below the shortest length (when the lengths are valid).
     key = "axes.thickness" if "thickness" in axes else "thickness"
     thickness = axes.get("thickness", [fixed.get("thickness", 0.0)])
