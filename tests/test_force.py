@@ -146,6 +146,15 @@ def test_compute_force_bad_input():
         pbgrid.compute_force(pair, surface, max_unknowns=1000)
     with pytest.raises(TypeError, match="surface must be pbgrid.ConstantPotential"):
         pbgrid.compute_force(pair, 1.0)
+    # Refused before the ladder (a spacing the hierarchy cannot coarsen had been an
+    # IndexError from inside multigrid).
+    with pytest.raises(ValueError, match="spacing = 1 is too coarse for this plate; give "
+                                         "at most 0.5"):
+        pbgrid.compute_force(pair, surface, spacing=1.0)
+    with pytest.raises(TypeError, match="margin must be a real number, got '8'"):
+        pbgrid.compute_force(pair, surface, margin="8")
+    with pytest.raises(TypeError, match="crop must be True or False, got 'no'"):
+        pbgrid.compute_force(pair, surface, crop="no")
 
 
 def test_absolute_floor_stops_the_ladder_early():

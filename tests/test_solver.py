@@ -209,6 +209,13 @@ def test_bad_surface_and_options():
         pbgrid.solve(pair, surface, method="newton")
     with pytest.raises(ValueError, match="needs about .* grid nodes"):
         pbgrid.solve(pbgrid.PlatePair(50.0, 1.0), surface, spacing=1e-3)
+    # The sweep counts and the callback, before any work (a million sweeps would hang).
+    for options, error, words in (({"presmooth": -1}, ValueError, "presmooth = -1 must be >= 0"),
+                                  ({"postsmooth": 2.5}, TypeError, "must be an integer"),
+                                  ({"presmooth": 10**6}, ValueError, "give at most 100"),
+                                  ({"callback": 5}, TypeError, "callback must be callable")):
+        with pytest.raises(error, match=words):
+            pbgrid.solve(pair, surface, spacing=0.25, **options)
 
 
 def test_small_potential_is_linear_regime():

@@ -354,6 +354,17 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
                   hint="an absolute force in n0 kT lambda_D per unit depth")
     h = default_start_spacing(pair) if spacing is None else V.real("spacing", spacing,
                                                                       positive=True)
+    if spacing is not None and h > coarsest_spacing_limit(pair) / 2.0:
+        raise ValueError(f"spacing = {h:g} is too coarse for this plate; give at most "
+                         f"{coarsest_spacing_limit(pair) / 2.0:g} (half of min(1, length/2))")
+    if margin is not None:
+        margin = V.real("margin", margin, low=2.0, high=1e3,
+                        hint="the distance from the plates to the outer boundary in Debye "
+                        "lengths")
+    for name, flag in (("crop", crop), ("far_field", far_field),
+                       ("check_ranges", check_ranges)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise TypeError(f"{name} must be True or False, got {flag!r}")
     quick = before_ladder(pair, surface, accuracy, spacing, margin, method, max_unknowns, atol,
                           far_field, check_ranges)
     if quick is not None:

@@ -169,8 +169,17 @@ def check_inputs(pair, surface) -> None:
     V.pair_and_surface(pair, surface)
 
 
-def _check_options(pair, surface, spacing, method, rtol, atol, maxiter, margin):
+def _check_options(pair, surface, spacing, method, rtol, atol, maxiter, margin,
+                   presmooth=NUMERICS.presmooth, postsmooth=NUMERICS.postsmooth,
+                   callback=None):
     check_inputs(pair, surface)
+    # A sweep count is cheap to check and expensive to get wrong (a million sweeps hang).
+    for name, sweeps in (("presmooth", presmooth), ("postsmooth", postsmooth)):
+        if V.integer(name, sweeps, low=0) > 100:
+            raise ValueError(f"{name} = {sweeps} sweeps per V-cycle: give at most 100")
+    if callback is not None and not callable(callback):
+        raise TypeError(f"callback must be callable(iteration, residual) or None, got "
+                        f"{callback!r}")
     if method not in METHODS:
         raise ValueError(f"method = {method!r} is not one of {METHODS}")
     if spacing is None:
@@ -252,7 +261,8 @@ def solve(pair: PlatePair, surface: Surface, spacing: float | None = None, metho
     True
     """
     spacing, margin, maxiter = _check_options(pair, surface, spacing, method, rtol, atol,
-                                              maxiter, margin)
+                                              maxiter, margin, presmooth, postsmooth,
+                                              callback)
     start = time.perf_counter()
     given = isinstance(spacing, Coordinates)
     if not given:
