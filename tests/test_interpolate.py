@@ -594,3 +594,23 @@ def test_a_table_at_a_value_input_errors():
     data["F_total"][0, 0, 0, 0, 0] = np.nan
     with pytest.raises(ValueError, match="entries without a force"):
         table(THICK, data=data).at(thickness=0.5)
+
+
+@pytest.mark.parametrize("gap, words", [
+    (np.array([1 + 1j]), "gap must be a real number"),       # not its real part, silently
+    ("5", "gap must be a real number"),
+    (True, "gap must be a real number"),
+    (np.datetime64(1, "D"), "gap must be a real number"),
+    ([1.0, None], "gap must be a real number"),
+])
+def test_force_refuses_what_is_not_a_real_number(gap, words):
+    t = table()
+    with pytest.raises(TypeError, match=words):
+        t.force(length=5.0, gap=gap, angle=30.0, potential=3.0)
+
+
+def test_force_names_the_arguments_that_do_not_broadcast():
+    t = table()
+    with pytest.raises(ValueError, match=r"do not broadcast together: length \(3,\), gap "
+                                         r"\(2,\), angle \(\)"):
+        t.force(length=[3.0, 4.0, 5.0], gap=[1.0, 2.0], angle=30.0, potential=3.0)

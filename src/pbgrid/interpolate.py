@@ -560,7 +560,11 @@ class ForceTable:
                                      f"give {name}=")
                 value = self.fixed.get(name, 0.0)
             columns.append(_real_array(name, value))
-        shape = np.broadcast_shapes(*(c.shape for c in columns))
+        try:
+            shape = np.broadcast_shapes(*(c.shape for c in columns))
+        except ValueError:
+            shapes = ", ".join(f"{name} {c.shape}" for name, c in zip(names, columns))
+            raise ValueError(f"the arguments do not broadcast together: {shapes}") from None
         policy = self.policy_codes(out_of_range)
         n = math.prod(shape)
         flat = [kernel_array(c.reshape(-1) if c.shape == shape else
@@ -729,10 +733,15 @@ def kernel_array(a) -> np.ndarray:
 
 
 def _real_array(name, value) -> np.ndarray:
+    # Only integer and float kinds: numpy would also turn booleans, strings of digits and
+    # dates into floats, and drop an imaginary part with a mere warning.
     try:
-        arr = np.asarray(value, dtype=float)
+        kind = np.asarray(value).dtype.kind
+        arr = np.asarray(value, dtype=float) if kind in "iuf" else None
     except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a real number or array of them, got {value!r}") from None
+        arr = None
+    if arr is None:
+        raise TypeError(f"{name} must be a real number or array of them, got {value!r}")
     return arr
 
 
