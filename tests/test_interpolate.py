@@ -494,6 +494,29 @@ def test_partial_table_refused_unless_allowed(tmp_path):
     assert far.status == K.OK and far.total > 0
 
 
+def test_a_force_without_its_line_of_action_is_a_missing_entry(tmp_path):
+    data = {k: v.copy() for k, v in smooth_data(AXES).items()}
+    data["x_center"][1, 2, 0, 1] = np.nan
+    path = write_table(tmp_path / "p.nc", AXES, data, fixed={"thickness": 0.0})
+    with pytest.raises(ValueError, match="is partial: 1 of 360 entries have no force"):
+        load_table(path)
+
+
+def test_files_with_impossible_axes_or_rule_attributes(tmp_path):
+    import netCDF4
+
+    axes = dict(AXES, gap=np.array([0.0, 0.3, 1.0, 2.0, 4.0, 10.0]))
+    path = write_table(tmp_path / "g.nc", axes, smooth_data(axes), fixed={"thickness": 0.0})
+    with pytest.raises(ValueError, match="table axis 'gap' starts at 0; its nodes must be > 0"):
+        load_table(path)
+    path = write_table(tmp_path / "v.nc", AXES, smooth_data(AXES), fixed={"thickness": 0.0},
+                       attrs=default_rule(tuple(AXES), nodes=AXES).attributes())
+    with netCDF4.Dataset(path, "a") as nc:
+        nc.setncattr("interpolation_version", "two")
+    with pytest.raises(ValueError, match="interpolation_version = 'two' is not an integer"):
+        load_table(path)
+
+
 def test_charge_table_and_bad_files(tmp_path):
     axes = {"length": AXES["length"], "gap": AXES["gap"], "charge": np.array([1.0, 10.0])}
     path = write_table(tmp_path / "c.nc", axes, smooth_data(axes), surface="charge",

@@ -237,7 +237,11 @@ class InterpolationRule:
         the axes and their ``nodes``) if it has none."""
         if "interpolation_version" not in attrs:
             return default_rule(axes, float(attrs.get("atol", 0.0) or 0.0), nodes)
-        version = int(np.asarray(attrs["interpolation_version"]).item())
+        raw = np.asarray(attrs["interpolation_version"]).item()
+        try:
+            version = int(raw)
+        except (TypeError, ValueError):
+            raise ValueError(f"interpolation_version = {raw!r} is not an integer") from None
         if version not in RULE_VERSIONS:
             raise ValueError(f"interpolation_version = {version} is not supported by this "
                              f"pbgrid (it reads versions "
@@ -334,6 +338,18 @@ class ForceTable:
                 raise ValueError(f"table axis {name!r} must be a 1D array of finite values")
             if np.any(np.diff(nodes) <= 0):
                 raise ValueError(f"table axis {name!r} is not strictly increasing: {nodes}")
+            # The interpolation works in ln(length), ln(gap), ln(value): those are > 0.
+            low, valid = ((0.0, "> 0") if name in ("length", "gap", "potential", "charge")
+                          else (None, None))
+            if low is not None and nodes[0] <= low:
+                raise ValueError(f"table axis {name!r} starts at {nodes[0]:g}; its nodes "
+                                 f"must be {valid}")
+            if name == "angle" and (nodes[0] < 0.0 or nodes[-1] > 180.0):
+                raise ValueError(f"table axis 'angle' runs from {nodes[0]:g} to "
+                                 f"{nodes[-1]:g}; its nodes must lie in 0..180 degrees")
+            if name == "thickness" and nodes[0] < 0.0:
+                raise ValueError(f"table axis 'thickness' starts at {nodes[0]:g}; its "
+                                 "nodes must be >= 0")
         self.rule = rule or default_rule(tuple(self.axes),
                                          float(self.attrs.get("atol", 0) or 0), self.axes)
         if self.rule.axes != tuple(self.axes):
@@ -812,7 +828,12 @@ def table_from_dataset(ds, allow_partial: bool = False, path: Path | None = None
     status = np.asarray(ds["status"].values)
     F = np.asarray(ds["F_total"].values, dtype=float)
     complete = int(np.asarray(ds.attrs.get("complete", 1)).item())
-    missing = int(np.count_nonzero(~np.isfinite(F)))
+    # An entry is there only when every interpolated variable is (a force without its
+    # line of action would make lookups near it NaN).
+    finite = np.isfinite(F)
+    for name in ("F_maxwell", "x_center"):
+        finite &= np.isfinite(np.asarray(ds[name].values, dtype=float))
+    missing = int(np.count_nonzero(~finite))
     if (missing or not complete) and not allow_partial:
         counts = {k: int(np.count_nonzero(status == v)) for k, v in
                   (("not computed", 0), ("failed", 3))}
