@@ -438,7 +438,7 @@ def test_domain_errors_and_sign_symmetry():
     assert a == b
     with pytest.raises(ValueError, match="pass potential=, not charge="):
         t.force(length=5, gap=1, angle=0, charge=3.0)
-    with pytest.raises(ValueError, match="has a 'gap' axis"):
+    with pytest.raises(ValueError, match="has an axis 'gap'"):
         t.force(length=5, angle=0, potential=3.0)
     with pytest.raises(ValueError, match="out_of_range = 'wrap' is not one of"):
         t.force(**point, out_of_range="wrap")

@@ -36,8 +36,11 @@ def test_table_output_and_policies(path, capsys):
 
 
 @pytest.mark.parametrize("args,message", [
-    (["--gap", "12"], "gap = 12 is outside the table's range 0.1 to 10"),
-    (["--charge", "2"], "pass potential=, not charge="),
+    # The advice names this command's options, not the Python API's keywords.
+    (["--gap", "12"], "gap = 12 is outside the table's range 0.1 to 10; pass --out-of-range "
+                      "clip, nan or extrapolate to allow it"),
+    (["--charge", "2"], "pass --potential, not --charge"),
+    (["--angle", None], "the table has an axis 'angle' (0 to 180): give --angle"),
     (["--gap", "one"], "--gap 'one' is not a number"),
     (["--angle", "-5"], "angle = -5 must be in degrees"),
 ])
@@ -47,6 +50,8 @@ def test_bad_input_is_one_line_exit_2(path, capsys, args, message):
         base.pop("--potential")
     for flag, value in zip(args[::2], args[1::2]):
         base[flag] = value
+        if value is None:
+            base.pop(flag)
     argv = ["query", str(path)] + [x for kv in base.items() for x in kv]
     assert main(argv) == 2
     err = capsys.readouterr().err

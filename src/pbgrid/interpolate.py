@@ -569,7 +569,7 @@ class ForceTable:
             value = given[name]
             if value is None:
                 if name in self.axes:
-                    raise ValueError(f"the table has a {name!r} axis "
+                    raise ValueError(f"the table has an axis {name!r} "
                                      f"({_range(self.axes[name])}): give {name}=")
                 if name not in self.fixed and name != "thickness":
                     raise ValueError(f"the table does not say which {name} it holds: "

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 __all__ = ["add_arguments", "run", "JSON_KEYS"]
 
@@ -58,14 +59,26 @@ def _number(flag: str, text):
     return value
 
 
+def _in_options(message: str) -> str:
+    """The Python API's advice in the words of this command's options."""
+    message = message.replace("pass out_of_range='clip', 'nan' or 'extrapolate' (or a "
+                              "mapping per axis)", "pass --out-of-range clip, nan or "
+                              "extrapolate")
+    message = message.replace("allow_partial=True (--allow-partial)", "--allow-partial")
+    return re.sub(r"\b(length|gap|angle|potential|charge|thickness)=", r"--\1", message)
+
+
 def run(args) -> int:
     """Look up one entry and print it; returns the exit status (0)."""
     from .interpolate import load_table
 
     values = {name: _number(f"--{name}", getattr(args, name)) for name in
               ("length", "gap", "angle", "potential", "charge", "thickness")}
-    table = load_table(args.file, allow_partial=args.allow_partial)
-    f = table.force(**values, out_of_range=args.out_of_range)
+    try:
+        table = load_table(args.file, allow_partial=args.allow_partial)
+        f = table.force(**values, out_of_range=args.out_of_range)
+    except ValueError as exc:
+        raise ValueError(_in_options(str(exc))) from None
     record = {"F_total": f.total, "F_osmotic": f.osmotic, "F_maxwell": f.maxwell,
               "x_center": f.x_center, "moment": f.moment, "status": f.status}
     if args.json:
