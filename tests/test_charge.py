@@ -459,3 +459,10 @@ def test_patch_build_equals_whole_grid_build(pair, monkeypatch):
                             vars(getattr(w.charge, part)).values()):
                 np.testing.assert_array_equal(a, b, err_msg=part)
         np.testing.assert_allclose(p.charge.volume_ratio, w.charge.volume_ratio, rtol=1e-15)
+
+
+def test_a_layer_too_thin_for_any_float_is_reported_not_divided_by():
+    # s = 1e6: the screening length at the surface underflows to 0; the warning says the
+    # layer is unresolved (it had been a ZeroDivisionError).
+    with pytest.warns(RuntimeWarning, match="inf screening lengths"):
+        pbgrid.solve(pbgrid.PlatePair(2.0, 1.0), pbgrid.ConstantCharge(1e6), spacing=0.25)

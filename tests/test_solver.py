@@ -187,6 +187,7 @@ def test_nonconvergence_raises():
     (dict(length=1.0, gap=1.0, angle=-5.0), "angle = -5 is outside"),
     (dict(length=1.0, gap=1.0, thickness=1.0), "thickness = 1 must be smaller than length = 1"),
     (dict(length=1.0, gap=1.0, thickness=-0.1), "thickness = -0.1 must be >= 0"),
+    (dict(length=1.0, gap=1.0, thickness=1e-300), "thickness = 1e-300 is below 1e-06"),
 ])
 def test_bad_geometry(kwargs, match):
     with pytest.raises(ValueError, match=match):

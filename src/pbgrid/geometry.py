@@ -18,6 +18,8 @@ from . import _validate as V
 __all__ = ["PlatePair", "ConstantPotential", "ConstantCharge", "Surface"]
 
 MAX_ANGLE = 180.0
+# Thinner than this a plate is a slit (give 0): its two faces would share grid lines.
+MIN_THICKNESS = 1e-6
 
 
 @dataclass(frozen=True)
@@ -57,6 +59,10 @@ class PlatePair:
         t = V.real("thickness", self.thickness, nonnegative=True)
         if t >= L:
             raise ValueError(f"thickness = {t:g} must be smaller than length = {L:g}")
+        if 0.0 < t < MIN_THICKNESS:
+            # Two faces closer than any grid line can be to another: the lines collapse.
+            raise ValueError(f"thickness = {t:g} is below {MIN_THICKNESS:g} Debye lengths; "
+                             "give 0 for a thin plate")
         for name, value in (("length", L), ("gap", D), ("angle", a), ("thickness", t)):
             object.__setattr__(self, name, value)
 

@@ -65,7 +65,8 @@ def resolution(solution) -> float:
     potential of the solution; above `RESOLUTION_LIMIT` the layer is not resolved."""
     low, high = solution.surface_potential
     u = max(abs(low), abs(high))
-    return plate_cell(solution.grid) / screening_length(u)
+    layer = screening_length(u)
+    return plate_cell(solution.grid) / layer if layer > 0.0 else math.inf
 
 
 def warn_unresolved(solution) -> None:
@@ -82,8 +83,9 @@ def warn_unresolved(solution) -> None:
         f"solve: the cells next to the plate are {ratio:.3g} screening lengths "
         f"({plate_cell(solution.grid):.3g} against {screening_length(u):.3g} at surface "
         f"potential {u:.3g}): the layer is not resolved and the force can be off by tens "
-        "of per cent; use compute_force, or a spacing below "
-        f"{RESOLUTION_LIMIT / ratio * solution.spacing:.2g}", RuntimeWarning, stacklevel=3)
+        "of per cent; use compute_force" + (
+            f", or a spacing below {RESOLUTION_LIMIT / ratio * solution.spacing:.2g}"
+            if math.isfinite(ratio) else ""), RuntimeWarning, stacklevel=3)
 
 
 def check_bounds(surface, u: np.ndarray, level) -> None:
