@@ -123,6 +123,8 @@ def test_electrolyte_is_frozen_and_normalises_types():
      "relative_permittivity = 0 must be > 0"),
     (dict(concentration=1e-3, relative_permittivity=float("inf")), ValueError,
      "relative_permittivity = inf is not finite"),
+    (dict(concentration=1e-3, relative_permittivity=1e-300), ValueError,
+     r"relative_permittivity = 1e-300 is outside the valid range \[1, 1000\]"),
 ])
 def test_invalid_electrolyte(kwargs, exc, match):
     with pytest.raises(exc, match=match) as info:
@@ -202,3 +204,23 @@ def test_from_length_converts_positions_of_either_sign():
 def test_conversions_reject_non_numbers(value):
     with pytest.raises(TypeError, match="must be a number"):
         Electrolyte(1e-3).to_length(value)
+
+
+@pytest.mark.parametrize("convert, value, exc, words", [
+    ("to_length", float("nan"), ValueError, "length = nan is not finite"),
+    ("to_potential", float("inf"), ValueError, "potential = inf is not finite"),
+    ("to_charge", [0.1, float("nan")], ValueError, "charge = nan is not finite"),
+    ("to_length", True, TypeError, "length must be a number"),
+    ("force_to_si", None, TypeError, "force must be a number"),         # not NaN
+    ("force_to_si", "10", TypeError, "force must be a number"),         # not 10 N/m
+    ("moment_to_si", [1.0, None], TypeError, "moment must be a number"),
+])
+def test_conversions_refuse_what_is_no_quantity(convert, value, exc, words):
+    with pytest.raises(exc, match=words):
+        getattr(Electrolyte(1e-3), convert)(value)
+
+
+def test_conversions_of_results_keep_nan():
+    # A lookup outside the table with the "nan" policy gives NaN: converted, it stays NaN.
+    out = Electrolyte(1e-3).force_to_si(np.array([1.0, np.nan]))
+    assert out[0] > 0 and np.isnan(out[1])

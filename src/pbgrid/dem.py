@@ -137,9 +137,10 @@ class DEMForceModel:
             surface["potential"] = e.to_potential(potential)
         if charge is not None:
             surface["charge"] = e.to_charge(charge)
-        return dict(length=None if length is None else e.to_length(length),
-                    gap=None if gap is None else e.to_length(gap), angle=degrees,
-                    thickness=None if thickness is None else e.to_length(thickness),
+        return dict(length=None if length is None else _si_length(e, "length", length),
+                    gap=None if gap is None else _si_length(e, "gap", gap), angle=degrees,
+                    thickness=None if thickness is None else _si_length(e, "thickness",
+                                                                        thickness),
                     **surface)
 
     # ------------------------------------------------------------------ lookups
@@ -230,8 +231,8 @@ class DEMForceModel:
             raise ValueError("directions must be unit vectors")
         value = self._surface_value(potential, charge)
         # One length and thickness for every plate of the call (the kernel's contract).
-        L = _one_value("length", e.to_length(length), positive=True)
-        t = _one_value("thickness", e.to_length(thickness))
+        L = _one_value("length", _si_length(e, "length", length), positive=True)
+        t = _one_value("thickness", _si_length(e, "thickness", thickness))
         codes = self.table.policy_codes(out_of_range)
         out = np.empty((len(pairs), P.NFORCE))
         status = np.empty(len(pairs), dtype=np.int8)
@@ -284,6 +285,14 @@ class DEMForceModel:
             raise ValueError("this table is for constant charge: pass charge= (C/m^2), "
                              "not potential=")
         return _one_value("charge", e.to_charge(charge))
+
+
+def _si_length(e: Electrolyte, name: str, value):
+    """`Electrolyte.to_length` of the argument ``name``, its errors naming that argument."""
+    try:
+        return e.to_length(value)
+    except (TypeError, ValueError) as exc:
+        raise type(exc)(str(exc).replace("length", name, 1)) from None
 
 
 def _finite_array(name: str, value) -> np.ndarray:

@@ -23,10 +23,19 @@ __all__ = ["Electrolyte", "parse_quantity"]
 
 MAX_CONCENTRATION = 10.0  # mol/L
 MIN_TEMPERATURE, MAX_TEMPERATURE = 150.0, 1000.0  # K
+# Vacuum to the most polar liquids (water 78.5, formamide 110, N-methylformamide ~190).
+MIN_PERMITTIVITY, MAX_PERMITTIVITY = 1.0, 1000.0
 
 
-def _scaled(value: ArrayLike, factor: float) -> float | np.ndarray:
-    """value * factor, keeping floats as floats and array-likes as arrays."""
+def _scaled(value: ArrayLike, factor: float, name: str = "value") -> float | np.ndarray:
+    """value * factor, keeping floats as floats and array-likes as arrays; only integer and
+    float values (numpy would read None as NaN and a string of digits as a number)."""
+    try:
+        kind = np.asarray(value).dtype.kind
+    except (TypeError, ValueError):
+        kind = "O"
+    if kind not in "iuf":
+        raise TypeError(f"{name} must be a number or an array of numbers, got {value!r}")
     out = np.asarray(value, dtype=float) * factor
     return float(out) if out.ndim == 0 else out
 
@@ -43,6 +52,8 @@ def _si_value(value, kind: str, name: str, nonnegative: bool = False):
     except (TypeError, ValueError):
         raise TypeError(f"{name} must be a number, an array of numbers or a string with a "
                         f"unit such as {_EXAMPLES[kind]!r}, got {value!r}") from None
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} = {float(a[~np.isfinite(a)].flat[0])} is not finite")
     if nonnegative and np.any(a < 0):
         bad = float(a[a < 0].flat[0])
         raise ValueError(f"{name} = {bad:g} is negative; lengths must be >= 0")
@@ -91,6 +102,8 @@ class Electrolyte:
         V.real("temperature", T, low=MIN_TEMPERATURE, high=MAX_TEMPERATURE,
                hint="temperature is in kelvin (25 C = 298.15 K)")
         er = V.real("relative_permittivity", self.relative_permittivity, positive=True)
+        V.real("relative_permittivity", er, low=MIN_PERMITTIVITY, high=MAX_PERMITTIVITY,
+               hint="relative to vacuum (water: 78.5)")
         for name, value in (("concentration", c), ("valence", z), ("temperature", T),
                             ("relative_permittivity", er)):
             object.__setattr__(self, name, value)
@@ -158,7 +171,7 @@ class Electrolyte:
         20.79
         """
         return _scaled(_si_value(value_m, "length", "length", nonnegative=True),
-                       1.0 / self.debye_length)
+                       1.0 / self.debye_length, "length")
 
     def from_length(self, dimensionless: ArrayLike) -> float | np.ndarray:
         """Debye lengths to metres (any sign: positions such as a line of action or a
@@ -171,7 +184,7 @@ class Electrolyte:
         >>> round(e.from_length(1.0) * 1e9, 3)
         0.962
         """
-        return _scaled(dimensionless, self.debye_length)
+        return _scaled(dimensionless, self.debye_length, "length")
 
     def to_potential(self, volts: ArrayLike | str) -> float | np.ndarray:
         """Volts (or a string with a unit, e.g. "25mV") to u = z e psi / kT.
@@ -181,7 +194,8 @@ class Electrolyte:
         >>> round(Electrolyte(1e-3, valence=2).to_potential(0.1), 3)
         7.784
         """
-        return _scaled(_si_value(volts, "potential", "potential"), 1.0 / self.thermal_voltage)
+        return _scaled(_si_value(volts, "potential", "potential"), 1.0 / self.thermal_voltage,
+                       "potential")
 
     def from_potential(self, dimensionless: ArrayLike) -> float | np.ndarray:
         """u = z e psi / kT to volts.
@@ -191,7 +205,7 @@ class Electrolyte:
         >>> f"{Electrolyte(1e-3).from_potential(1.0) * 1e3:.2f} mV"   # kT/e at 25 C
         '25.69 mV'
         """
-        return _scaled(dimensionless, self.thermal_voltage)
+        return _scaled(dimensionless, self.thermal_voltage, "potential")
 
     def to_charge(self, sigma_C_per_m2: ArrayLike | str) -> float | np.ndarray:
         """Surface charge density in C/m^2 (or a string with a unit, e.g. "0.1 C/m^2") to
@@ -202,7 +216,8 @@ class Electrolyte:
         >>> round(Electrolyte(1e-3).to_charge(0.1), 1)
         53.9
         """
-        return _scaled(_si_value(sigma_C_per_m2, "charge", "charge"), 1.0 / self.charge_scale)
+        return _scaled(_si_value(sigma_C_per_m2, "charge", "charge"), 1.0 / self.charge_scale,
+                       "charge")
 
     def from_charge(self, dimensionless: ArrayLike) -> float | np.ndarray:
         """s to surface charge density in C/m^2.
@@ -213,7 +228,7 @@ class Electrolyte:
         >>> round(e.from_charge(e.to_charge(0.1)), 12)
         0.1
         """
-        return _scaled(dimensionless, self.charge_scale)
+        return _scaled(dimensionless, self.charge_scale, "charge")
 
     def pressure_to_si(self, P: ArrayLike) -> float | np.ndarray:
         """Dimensionless pressure (units of n0 kT) to Pa.
@@ -224,7 +239,7 @@ class Electrolyte:
         >>> round(e.pressure_to_si(1.0), 1), e.pressure_to_si(2.0) == 2 * e.pressure_scale
         (2479.0, True)
         """
-        return _scaled(P, self.pressure_scale)
+        return _scaled(P, self.pressure_scale, "pressure")
 
     def force_to_si(self, F: ArrayLike) -> float | np.ndarray:
         """Dimensionless force per unit depth (units of n0 kT lambda_D) to N/m.
@@ -235,7 +250,7 @@ class Electrolyte:
         >>> bool(abs(e.force_to_si(1.0) - e.pressure_scale * e.debye_length) < 1e-18)
         True
         """
-        return _scaled(F, self.force_scale)
+        return _scaled(F, self.force_scale, "force")
 
     def moment_to_si(self, M: ArrayLike) -> float | np.ndarray:
         """Dimensionless moment per unit depth (units of n0 kT lambda_D^2) to N.
@@ -247,7 +262,7 @@ class Electrolyte:
         >>> bool(abs(arm - e.debye_length) < 1e-20)
         True
         """
-        return _scaled(M, self.moment_scale)
+        return _scaled(M, self.moment_scale, "moment")
 
 
 # ------------------------------------------------------------------ parsing
