@@ -168,6 +168,18 @@ def test_pair_forces_input_errors(model, given, error, words):
     assert words in str(raised.value) and "\n" not in str(raised.value)
 
 
+@pytest.mark.parametrize("given, words", [
+    ({"angle": "30deg"}, "angle must be a number or an array of numbers"),
+    ({"width": [1e-6, 2e-6]}, "width must be a real number"),
+    ({"width": "1e-6"}, "width must be a real number"),
+    ({"width": True}, "width must be a real number"),
+])
+def test_force_input_type_errors(model, given, words):
+    args = {"length": 40e-9, "gap": 15e-9, "angle": 30.0, "potential": 0.077, **given}
+    with pytest.raises(TypeError, match=words):
+        model.force(**args)
+
+
 def test_pair_forces_take_a_potential_with_its_unit(model):
     d = model.electrolyte.debye_length
     args = ([[0.0, 0.0], [0.0, 2 * d]], [[1.0, 0.0], [1.0, 0.0]], [[0, 1]], 10 * d)

@@ -528,6 +528,9 @@ def test_charge_table_and_bad_files(tmp_path):
         t.force(length=3.0, gap=1.0, potential=2.0)
     with pytest.raises(ValueError, match="not the table's fixed thickness 1"):
         t.force(length=3.0, gap=1.0, charge=2.0, thickness=2.0)
+    for path in (None, 5, ""):
+        with pytest.raises(TypeError, match="path must name a table file"):
+            load_table(path)
     junk = tmp_path / "junk.nc"
     junk.write_text("not a table")
     with pytest.raises(ValueError, match="not a netCDF file"):

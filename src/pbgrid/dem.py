@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import _validate as V
 from ._kernels import lookup as K
 from ._kernels import pairs as P
 from .interpolate import ForceTable, kernel_array, load_table, snapped
@@ -129,7 +130,7 @@ class DEMForceModel:
                              f"{', '.join(ANGLE_UNITS)}")
         degrees = None
         if angle is not None:
-            degrees = np.asarray(angle, dtype=float)
+            degrees = _finite_array("angle", angle)
             if angle_unit == "radian":
                 degrees = np.degrees(degrees)
         surface = {}
@@ -175,9 +176,7 @@ class DEMForceModel:
         f = self.table.force(**args, out_of_range=out_of_range)
         depth = 1.0
         if width is not None:
-            depth = float(width)
-            if not (math.isfinite(depth) and depth > 0):
-                raise ValueError(f"width = {width!r} must be a finite length > 0 in m")
+            depth = V.real("width", width, positive=True, hint="the plate width in m")
         angle_deg = args["angle"] if args["angle"] is not None else self.table.fixed.get(
             "angle", 0.0)
         half = np.radians(angle_deg) / 2.0
@@ -298,9 +297,11 @@ def _si_length(e: Electrolyte, name: str, value):
 def _finite_array(name: str, value) -> np.ndarray:
     """``value`` as a float array of finite numbers, or a ValueError/TypeError naming it."""
     try:
-        a = np.asarray(value, dtype=float)
+        a = np.asarray(value, dtype=float) if np.asarray(value).dtype.kind in "iuf" else None
     except (TypeError, ValueError):
-        raise TypeError(f"{name} must be an array of numbers, got {value!r}") from None
+        a = None
+    if a is None:
+        raise TypeError(f"{name} must be a number or an array of numbers, got {value!r}")
     if not np.all(np.isfinite(a)):
         bad = a[~np.isfinite(a)].flat[0]
         raise ValueError(f"{name} must be finite, got {bad} in it")

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import threading
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -806,6 +807,8 @@ def load_table(path, allow_partial: bool = False) -> ForceTable:
     """
     from .table.schema import open_table
 
+    if not isinstance(path, (str, os.PathLike)) or not str(path):
+        raise TypeError(f"path must name a table file (a str or Path), got {path!r}")
     path = Path(path)
     return table_from_dataset(open_table(path), allow_partial=allow_partial, path=path)
 
