@@ -155,6 +155,9 @@ def test_compute_force_bad_input():
         pbgrid.compute_force(pair, surface, margin="8")
     with pytest.raises(TypeError, match="crop must be True or False, got 'no'"):
         pbgrid.compute_force(pair, surface, crop="no")
+    # Also where no grid is solved (the far field from gap 12 or so).
+    with pytest.raises(ValueError, match="rtol = -1 must be > 0"):
+        pbgrid.compute_force(pbgrid.PlatePair(2.0, 20.0), surface, rtol=-1.0)
 
 
 def test_absolute_floor_stops_the_ladder_early():

@@ -357,6 +357,8 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
     if spacing is not None and h > coarsest_spacing_limit(pair) / 2.0:
         raise ValueError(f"spacing = {h:g} is too coarse for this plate; give at most "
                          f"{coarsest_spacing_limit(pair) / 2.0:g} (half of min(1, length/2))")
+    if rtol is not None:
+        rtol = V.real("rtol", rtol, positive=True)
     if margin is not None:
         margin = V.real("margin", margin, low=2.0, high=1e3,
                         hint="the distance from the plates to the outer boundary in Debye "
