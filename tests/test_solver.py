@@ -210,6 +210,9 @@ def test_bad_surface_and_options():
         pbgrid.solve(pair, surface, method="newton")
     with pytest.raises(ValueError, match="needs about .* grid nodes"):
         pbgrid.solve(pbgrid.PlatePair(50.0, 1.0), surface, spacing=1e-3)
+    # Without a spacing the default one follows the plate: the plate is named, not it.
+    with pytest.raises(ValueError, match="length = 1e-06 needs about .* grid nodes"):
+        pbgrid.solve(pbgrid.PlatePair(1e-6, 1.0), surface)
     # The sweep counts and the callback, before any work (a million sweeps would hang).
     for options, error, words in (({"presmooth": -1}, ValueError, "presmooth = -1 must be >= 0"),
                                   ({"postsmooth": 2.5}, TypeError, "must be an integer"),

@@ -260,11 +260,12 @@ _RAISE = ("raise the budget with max_unknowns (--max-unknowns on the command lin
 
 def check_budget(pair: PlatePair, surface, spacing: float | None = None,
                  max_unknowns: int = DEFAULT_MAX_UNKNOWNS, margin: float | None = None,
-                 remedy: str = _RAISE) -> Estimate:
+                 remedy: str = _RAISE, spacing_of=None) -> Estimate:
     """Refuse, before any grid is built, a computation whose grid exceeds the budget.
 
     With ``spacing`` the estimate is of one `pbgrid.solve`; without, of `compute_force`'s
-    first ladder (`ladder_plan`). Returns the `Estimate`; raises `BudgetError` (a
+    first ladder (`ladder_plan`), or with ``spacing_of`` of one solve at the spacing
+    ``spacing_of(pair)`` (a default the user did not give, so never the one named). Returns the `Estimate`; raises `BudgetError` (a
     ValueError) with one line that names the input making the grid big, the nearest
     value that fits, and ``remedy`` (by default, how to raise the budget).
 
@@ -283,6 +284,8 @@ def check_budget(pair: PlatePair, surface, spacing: float | None = None,
     inputs = {"pair": pair, "surface": surface, "spacing": spacing}
 
     def estimate(pair, surface, spacing):
+        if spacing is None and spacing_of is not None:
+            return solve_estimate(pair, surface, spacing_of(pair), margin)
         if spacing is None:
             return ladder_estimate(pair, surface, margin, max_unknowns)
         return solve_estimate(pair, surface, spacing, margin)

@@ -173,6 +173,7 @@ def _check_options(pair, surface, spacing, method, rtol, atol, maxiter, margin,
                    presmooth=NUMERICS.presmooth, postsmooth=NUMERICS.postsmooth,
                    callback=None):
     check_inputs(pair, surface)
+    defaulted = spacing is None
     # A sweep count is cheap to check and expensive to get wrong (a million sweeps hang).
     for name, sweeps in (("presmooth", presmooth), ("postsmooth", postsmooth)):
         if V.integer(name, sweeps, low=0) > 100:
@@ -202,8 +203,9 @@ def _check_options(pair, surface, spacing, method, rtol, atol, maxiter, margin,
                                      f"{MAX_NODES:.3g} a solve allows")
     else:
         # Counted from the geometry before any line is built (pbgrid.budget).
-        budget.check_budget(pair, surface, spacing, MAX_NODES, margin,
-                            remedy=f"a single solve allows at most {MAX_NODES:.3g} nodes")
+        budget.check_budget(pair, surface, None if defaulted else spacing, MAX_NODES, margin,
+                            remedy=f"a single solve allows at most {MAX_NODES:.3g} nodes",
+                            spacing_of=default_spacing if defaulted else None)
     return spacing, margin, maxiter
 
 
