@@ -169,7 +169,7 @@ def test_pair_forces_input_errors(model, given, error, words):
 
 
 @pytest.mark.parametrize("given, words", [
-    ({"angle": "30deg"}, "angle must be a number or an array of numbers"),
+    ({"angle": "30deg"}, "angle must be a real number or array of them"),
     ({"width": [1e-6, 2e-6]}, "width must be a real number"),
     ({"width": "1e-6"}, "width must be a real number"),
     ({"width": True}, "width must be a real number"),

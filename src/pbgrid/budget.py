@@ -265,8 +265,8 @@ def check_budget(pair: PlatePair, surface, spacing: float | None = None,
 
     With ``spacing`` the estimate is of one `pbgrid.solve`; without, of `compute_force`'s
     first ladder (`ladder_plan`), or with ``spacing_of`` of one solve at the spacing
-    ``spacing_of(pair)`` (a default the user did not give, so never the one named). Returns the `Estimate`; raises `BudgetError` (a
-    ValueError) with one line that names the input making the grid big, the nearest
+    ``spacing_of(pair)`` (a default the user did not give, so never the one named).
+    Returns the `Estimate`; raises `BudgetError` (a ValueError) with one line that names the input making the grid big, the nearest
     value that fits, and ``remedy`` (by default, how to raise the budget).
 
     Examples

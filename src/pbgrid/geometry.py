@@ -60,7 +60,6 @@ class PlatePair:
         if t >= L:
             raise ValueError(f"thickness = {t:g} must be smaller than length = {L:g}")
         if 0.0 < t < MIN_THICKNESS:
-            # Two faces closer than any grid line can be to another: the lines collapse.
             raise ValueError(f"thickness = {t:g} is below {MIN_THICKNESS:g} Debye lengths; "
                              "give 0 for a thin plate")
         for name, value in (("length", L), ("gap", D), ("angle", a), ("thickness", t)):

@@ -340,11 +340,9 @@ class ForceTable:
             if np.any(np.diff(nodes) <= 0):
                 raise ValueError(f"table axis {name!r} is not strictly increasing: {nodes}")
             # The interpolation works in ln(length), ln(gap), ln(value): those are > 0.
-            low, valid = ((0.0, "> 0") if name in ("length", "gap", "potential", "charge")
-                          else (None, None))
-            if low is not None and nodes[0] <= low:
+            if name in ("length", "gap", "potential", "charge") and nodes[0] <= 0.0:
                 raise ValueError(f"table axis {name!r} starts at {nodes[0]:g}; its nodes "
-                                 f"must be {valid}")
+                                 "must be > 0")
             if name == "angle" and (nodes[0] < 0.0 or nodes[-1] > 180.0):
                 raise ValueError(f"table axis 'angle' runs from {nodes[0]:g} to "
                                  f"{nodes[-1]:g}; its nodes must lie in 0..180 degrees")
@@ -576,7 +574,7 @@ class ForceTable:
                     raise ValueError(f"the table does not say which {name} it holds: "
                                      f"give {name}=")
                 value = self.fixed.get(name, 0.0)
-            columns.append(_real_array(name, value))
+            columns.append(real_array(name, value))
         try:
             shape = np.broadcast_shapes(*(c.shape for c in columns))
         except ValueError:
@@ -644,7 +642,7 @@ class ForceTable:
                         else f"has no {name}")
                 raise ValueError(f"{name} = {value!r}: the table {held}; its axes are "
                                  f"{', '.join(self.axes)}")
-            arr = _real_array(name, value)
+            arr = real_array(name, value)
             if arr.ndim:
                 raise ValueError(f"{name} must be one number, got an array of shape "
                                  f"{arr.shape}")
@@ -749,7 +747,8 @@ def kernel_array(a) -> np.ndarray:
     return a if a.flags.writeable else a.copy()
 
 
-def _real_array(name, value) -> np.ndarray:
+def real_array(name, value) -> np.ndarray:
+    """``value`` as a float array, refusing what is not an integer or float (TypeError)."""
     # Only integer and float kinds: numpy would also turn booleans, strings of digits and
     # dates into floats, and drop an imaginary part with a mere warning.
     try:
