@@ -90,6 +90,12 @@ def built(spec_file, tmp_path_factory):
     return report, out, open_table(out)
 
 
+def test_the_history_names_the_spec_by_its_file_name(built, spec_file):
+    # Not its directory, which is one machine's.
+    history = built[2].attrs["history"]
+    assert ": table build tiny.toml" in history and str(spec_file.parent) not in history
+
+
 def test_every_entry_equals_a_direct_compute_force_call(built):
     report, _, ds = built
     spec = parse_spec(TINY)

@@ -313,7 +313,8 @@ def _attributes(spec: TableSpec, values: dict, entries: dict, complete: bool,
     from pbgrid.settings import NUMERICS
 
     now = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
-    history = f"{now} pbgrid {pbgrid.__version__}: table build {spec.source}"
+    # The spec's file name, as for the files reused: a directory would name one machine's.
+    history = f"{now} pbgrid {pbgrid.__version__}: table build {Path(spec.source).name}"
     if reused:
         history += f", resumed with {reused} entries from its journal"
     for name, count in copied.items():
