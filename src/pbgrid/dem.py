@@ -254,7 +254,7 @@ class DEMForceModel:
     def _fixed_table(self, thickness: float) -> ForceTable:
         """A complete 5-axis table at the thickness that all pairs of a call share, where
         it lies inside the thickness axis (`ForceTable.at`: the same forces to rounding,
-        from the kernel's 4-axis path, 20 times faster); the table itself otherwise.
+        from the kernel's 4-axis path, about 9 times faster); the table itself otherwise.
         Kept for the next calls, since a DEM run asks for the same thickness every step
         (a few, for runs that alternate plate species)."""
         table = self.table

@@ -603,7 +603,7 @@ class ForceTable:
 
         A DEM run holds its platelets' thickness, and often their charge, fixed. A
         5-axis table at one thickness has four axes, which the kernel's fast path
-        serves: its lookups cost a twentieth of the 5-axis table's (docs/lookup.md);
+        serves: its lookups cost about a ninth of the 5-axis table's (docs/lookup.md);
         fixed further, a table goes the general path, which is slower than the 4-axis
         one.
         The node values of the new table are this table's interpolation at the value,
