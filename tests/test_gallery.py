@@ -135,6 +135,13 @@ def test_physics_md_sample_values(u0, gap, um, P):
     assert G.parallel_plates_pressure(gap, -u0) == G.parallel_plates_pressure(gap, u0)
 
 
+def test_physics_md_charge_sample_values():
+    # docs/physics.md: s = 2, D = 1 gives u_m = 1.937155, u0 = 2.397178 and P = 5.083092.
+    um, u0 = G.parallel_plates_charge(1.0, 2.0)
+    assert um == pytest.approx(1.937155, abs=5e-7) and u0 == pytest.approx(2.397178, abs=5e-7)
+    assert G.parallel_plates_pressure_charge(1.0, 2.0) == pytest.approx(5.083092, rel=5e-7)
+
+
 @pytest.mark.parametrize("gap", [0.01, 0.3, 3.0, 20.0, 50.0])
 @pytest.mark.parametrize("u0", [0.01, 1.0, 4.0, 20.0])
 def test_midplane_potential_against_quadrature(gap, u0):
