@@ -199,14 +199,15 @@ def test_far_pairs_follow_the_policy(model):
     assert -1e-12 < got.force[0, 1] < 0
 
 
-def test_pair_forces_look_up_a_5_axis_table_at_the_calls_thickness(monkeypatch):
-    # All pairs of a call share the thickness: a 5-axis table is looked up at it
-    # (ForceTable.at, four axes) and gives the full table's forces. A 4-axis table is
-    # looked up as it is (the general path over three axes is slower).
+def test_pair_forces_look_up_the_table_at_the_calls_thickness_and_potential(monkeypatch):
+    # All pairs of a call share the thickness and the potential: a table is looked up at
+    # them (ForceTable.at, three axes, the kernel's written-out sums) and gives the full
+    # table's forces.
     from test_interpolate import THICK
 
     m = pbgrid.DEMForceModel(table(THICK), pbgrid.Electrolyte(1e-3))
     debye = m.electrolyte.debye_length
+    u = m.electrolyte.to_potential(0.08)
     rng = np.random.default_rng(2)
     centers = rng.uniform(0.0, 40.0, (30, 2)) * debye
     angles = rng.uniform(0.0, math.pi, 30)
@@ -214,9 +215,9 @@ def test_pair_forces_look_up_a_5_axis_table_at_the_calls_thickness(monkeypatch):
     pairs = np.array([(i, j) for i in range(30) for j in range(i + 1, 30)])
     L = 12.0 * debye
 
-    def forces(thickness):
-        return m.pair_forces(centers, directions, pairs, L, potential=0.08,
-                             thickness=thickness * debye, out_of_range="nan")
+    def forces(model, thickness):
+        return model.pair_forces(centers, directions, pairs, L, potential=0.08,
+                                 thickness=thickness * debye, out_of_range="nan")
 
     # The number of axes of the table the pair kernel is given (its `axes` rows).
     from pbgrid import dem
@@ -227,19 +228,27 @@ def test_pair_forces_look_up_a_5_axis_table_at_the_calls_thickness(monkeypatch):
         return kernel(*args)
 
     monkeypatch.setattr(dem.P, "pair_forces", spy)
-    fixed = [forces(t) for t in (0.37, 0.8)]
-    assert dims == [4, 4]
-    # Both kept, four axes each (the kernel's fast path), and reused.
+    fixed = [forces(m, t) for t in (0.37, 0.8)]
+    assert dims == [3, 3]
+    # Both kept, three axes each, and reused.
     kept = list(m._fixed.values())
-    assert [tuple(t.axes) for t in kept] == [("length", "gap", "angle", "potential")] * 2
+    assert [tuple(t.axes) for t in kept] == [("length", "gap", "angle")] * 2
     assert [t.fixed["thickness"] for t in kept] == pytest.approx([0.37, 0.8])
-    assert m._fixed_table(kept[1].fixed["thickness"]) is kept[1]
-    # Outside the thickness axis the table itself serves (its policy applies).
-    assert m._fixed_table(1.5) is m.table
-    monkeypatch.setattr(pbgrid.DEMForceModel, "_fixed_table", lambda self, t: self.table)
-    for t, got in zip((0.37, 0.8), fixed):
-        want = forces(t)
-        assert dims[-1] == 5
+    assert [t.fixed["potential"] for t in kept] == pytest.approx([u, u])
+    assert m._fixed_table(kept[1].fixed["thickness"], u) is kept[1]
+    # Outside the thickness axis only the potential is fixed (the thickness axis' policy
+    # applies); outside both the table itself serves.
+    assert tuple(m._fixed_table(1.5, u).axes) == ("length", "gap", "angle", "thickness")
+    assert m._fixed_table(1.5, 20.0) is m.table
+    four = pbgrid.DEMForceModel(table(), pbgrid.Electrolyte(1e-3))
+    fixed_four = forces(four, 0.0)
+    assert dims[-1] == 3 and [tuple(t.axes) for t in four._fixed.values()] == [
+        ("length", "gap", "angle")]
+    monkeypatch.setattr(pbgrid.DEMForceModel, "_fixed_table", lambda self, t, v: self.table)
+    for model, t, got, axes in ((m, 0.37, fixed[0], 5), (m, 0.8, fixed[1], 5),
+                                (four, 0.0, fixed_four, 4)):
+        want = forces(model, t)
+        assert dims[-1] == axes
         np.testing.assert_array_equal(got.status, want.status)
         assert np.count_nonzero(got.status == OK) > 20
         ok = got.status == OK
@@ -248,11 +257,9 @@ def test_pair_forces_look_up_a_5_axis_table_at_the_calls_thickness(monkeypatch):
                                    atol=1e-12 * scale)
         np.testing.assert_allclose(got.torque[ok], want.torque[ok], rtol=1e-12,
                                    atol=1e-12 * scale * L)
-    four = pbgrid.DEMForceModel(table(), pbgrid.Electrolyte(1e-3))
-    four.pair_forces(centers, directions, pairs, L, potential=0.08, out_of_range="nan")
-    assert four._fixed == {}
+    monkeypatch.undo()
     # A table with a missing entry is looked up as it is (the fixed table would spread it).
     data = smooth_data(THICK)
     data["F_total"][0, 0, 0, 0, 0] = np.nan
     partial = pbgrid.DEMForceModel(table(THICK, data=data), pbgrid.Electrolyte(1e-3))
-    assert partial._fixed_table(0.5) is partial.table
+    assert partial._fixed_table(0.5, u) is partial.table

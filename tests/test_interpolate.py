@@ -178,18 +178,29 @@ def test_cubic_beats_linear_on_smooth_data(cubic, want):
 
 
 # ---------------------------------------------------------------- twins
+# Each shape has its own path in the kernel (general loop, 4-axis sums, their 3- and 5-axis
+# variants); the twin has one.
+SHAPES = {"5 axes": (THICK, {}), "4 axes": (AXES, {"thickness": 0.0}),
+          "3 axes": ({k: AXES[k] for k in ("length", "gap", "angle")},
+                     {"potential": 4.0, "thickness": 0.0}),
+          "2 axes": ({k: AXES[k] for k in ("length", "gap")},
+                     {"angle": 30.0, "potential": 4.0, "thickness": 0.0})}
+
+
+@pytest.mark.parametrize("shape", list(SHAPES))
 @pytest.mark.parametrize("cubic", ["spline", "hermite"])
 @pytest.mark.parametrize("policy", ["clip", "nan", "extrapolate"])
-def test_kernel_matches_numpy_twin(policy, cubic):
+def test_kernel_matches_numpy_twin(policy, cubic, shape):
     rng = np.random.default_rng(3)
-    rule = dataclasses.replace(default_rule(tuple(THICK), nodes=THICK), cubic=cubic)
-    t = table(THICK, rule=rule)
-    points = random_points(THICK, 60, rng, margin=0.15)
+    axes, fixed = SHAPES[shape]
+    rule = dataclasses.replace(default_rule(tuple(axes), nodes=axes), cubic=cubic)
+    t = table(axes, rule=rule, fixed=fixed)
+    points = random_points(axes, 60, rng, margin=0.15)
     codes = t.policy_codes(policy)
     out = np.empty(K.NOUT)
     seen = set()
     for i in range(60):
-        q = np.array([points[p][i] for p in PARAMS])
+        q = np.array([points[p][i] if p in points else fixed[p] for p in PARAMS])
         q[3] *= -1 if i % 2 else 1  # sign symmetry
         status = K.lookup(q, out, codes, *t.arrays)
         want, want_status = R.lookup(q, codes, t.arrays)

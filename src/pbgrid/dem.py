@@ -115,7 +115,7 @@ class DEMForceModel:
             raise TypeError(f"electrolyte must be a pbgrid.Electrolyte, got {electrolyte!r}")
         self.table = table
         self.electrolyte = electrolyte
-        self._fixed = {}        # (table, thickness) -> the table at it, `_fixed_table`
+        self._fixed = {}        # (table, thickness, value) -> the table there, `_fixed_table`
 
     def __repr__(self) -> str:
         e = self.electrolyte
@@ -237,7 +237,7 @@ class DEMForceModel:
         status = np.empty(len(pairs), dtype=np.int8)
         P.pair_forces(centers, directions, pairs, L, t, value, out, status,
                       np.empty(K.NPARAM), np.empty(K.NOUT), np.empty(P.NPAIR), codes,
-                      *self._fixed_table(t).arrays)
+                      *self._fixed_table(t, value).arrays)
         if np.any(codes == K.RAISE) and np.any(status == K.OUT_OF_RANGE):
             k = int(np.flatnonzero(status == K.OUT_OF_RANGE)[0])
             self.table.force(length=out[k, P.MAPPED_LENGTH], gap=out[k, P.MAPPED_GAP],
@@ -251,24 +251,29 @@ class DEMForceModel:
                           gap=e.from_length(out[:, P.MAPPED_GAP]),
                           angle=out[:, P.MAPPED_ANGLE].copy(), status=status)
 
-    def _fixed_table(self, thickness: float) -> ForceTable:
-        """A complete 5-axis table at the thickness that all pairs of a call share, where
-        it lies inside the thickness axis (`ForceTable.at`: the same forces to rounding,
-        from the kernel's 4-axis path, about 9 times faster); the table itself otherwise.
-        Kept for the next calls, since a DEM run asks for the same thickness every step
-        (a few, for runs that alternate plate species)."""
+    def _fixed_table(self, thickness: float, value: float) -> ForceTable:
+        """A complete table at the thickness and surface value that all pairs of a call
+        share, where they lie inside those axes (`ForceTable.at`: the same forces to
+        rounding, except the long-plate extrapolation, which takes the exact 1D pressure
+        at the value; faster lookups, docs/lookup.md); the table itself otherwise. Kept
+        for the next calls, since a DEM run asks for the same values every step (a few,
+        for runs that alternate plate species)."""
         table = self.table
-        x = snapped(table.axes["thickness"], thickness) if len(table.axes) == 5 else None
-        if x is None:
+        fix = {}
+        for name, given in (("thickness", thickness), (table.surface, abs(value))):
+            x = snapped(table.axes[name], given) if name in table.axes else None
+            if x is not None:
+                fix[name] = x
+        if not fix:
             return table
-        key = (id(table), x)
+        key = (id(table), fix.get("thickness"), fix.get(table.surface))
         fixed = self._fixed.get(key)
         if fixed is None:
             for old in list(self._fixed)[:max(0, len(self._fixed) - FIXED_TABLES + 1)]:
                 self._fixed.pop(old, None)      # the oldest
-            # A missing entry would spread along the thickness axis in the fixed table.
+            # A missing entry would spread along a fixed axis in the fixed table.
             complete = all(np.isfinite(v).all() for v in table.data.values())
-            fixed = self._fixed[key] = table.at(thickness=x) if complete else table
+            fixed = self._fixed[key] = table.at(**fix) if complete else table
         return fixed
 
     def _surface_value(self, potential, charge) -> float:

@@ -603,9 +603,9 @@ class ForceTable:
 
         A DEM run holds its platelets' thickness, and often their charge, fixed. A
         5-axis table at one thickness has four axes, which the kernel's fast path
-        serves: its lookups cost about a ninth of the 5-axis table's (docs/lookup.md);
-        fixed further, a table goes the general path, which is slower than the 4-axis
-        one.
+        serves: its lookups cost about a sixth of the 5-axis table's (docs/lookup.md);
+        fixed at the surface value too, it has three, whose lookups run at 1.5 times the
+        4-axis rate.
         The node values of the new table are this table's interpolation at the value,
         so the tensor-product rule gives the same forces there as `ForceTable.force`
         with that value, to rounding, inside the table and beyond it; with the surface

@@ -682,6 +682,27 @@ def _interpolate4(xe, nodes, coords, cells, axes, constants, values, rows):
 
 
 @_inline
+def _interpolate3(xe, nodes, coords, cells, axes, constants, values):
+    """(q0, q1, q2) at xe (inside the table) for a table of three dimensions (a table at
+    one surface value and thickness): the 4-axis path's sums one level shorter."""
+    o0, w0, e0, l0, r0, c0 = _slots(0, xe[axes[0, PARAM]], nodes, coords, cells,
+                                    axes, constants)
+    o1, w1, e1, l1, r1, c1 = _slots(1, xe[axes[1, PARAM]], nodes, coords, cells,
+                                    axes, constants)
+    o2, w2, e2, l2, r2, c2 = _slots(2, xe[axes[2, PARAM]], nodes, coords, cells,
+                                    axes, constants)
+    u1 = np.uint64(values.shape[0] // NQUANT)
+    u2 = np.uint64(2) * u1
+    zero = np.uint64(0)
+    q1 = _box1(values, u1, e0, l0, e1, l1, e2, l2)
+    if max(axes[0, WINDOW], axes[1, WINDOW], axes[2, WINDOW]) <= 2:
+        return (_box1(values, zero, e0, l0, e1, l1, e2, l2), q1,
+                _box1(values, u2, e0, l0, e1, l1, e2, l2))
+    q0, q2 = _cube(values, zero, o0, w0, o1, w1, o2, w2, u2)
+    return q0, q1, q2
+
+
+@_inline
 def _interpolate5(xe, nodes, coords, cells, axes, constants, values):
     """(q0, q1, q2) at xe (inside the table) for a table of five dimensions: the 4-axis
     path's written-out sums over the last four axes, once per slot of the first axis'
@@ -924,6 +945,9 @@ def lookup(query, out, policy, nodes, coords, cells, axes, constants, values, pr
                                    constants, values, rows)
     elif axes.shape[0] == 5:
         q0, q1, q2 = _interpolate5((x0, x1, x2, x3, x4), nodes, coords, cells, axes,
+                                   constants, values)
+    elif axes.shape[0] == 3:
+        q0, q1, q2 = _interpolate3((x0, x1, x2, x3, x4), nodes, coords, cells, axes,
                                    constants, values)
     else:
         q0, q1, q2 = _interpolate((x0, x1, x2, x3, x4), nodes, coords, cells, axes,
