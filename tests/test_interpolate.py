@@ -178,8 +178,8 @@ def test_cubic_beats_linear_on_smooth_data(cubic, want):
 
 
 # ---------------------------------------------------------------- twins
-# Each shape has its own path in the kernel (general loop, 4-axis sums, their 3- and 5-axis
-# variants); the twin has one.
+# Each shape has its own path in the kernel (the general loop for 2 and 5 axes, the 4-axis
+# sums and their 3-axis variant); the twin has one.
 SHAPES = {"5 axes": (THICK, {}), "4 axes": (AXES, {"thickness": 0.0}),
           "3 axes": ({k: AXES[k] for k in ("length", "gap", "angle")},
                      {"potential": 4.0, "thickness": 0.0}),

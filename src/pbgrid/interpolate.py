@@ -603,7 +603,7 @@ class ForceTable:
 
         A DEM run holds its platelets' thickness, and often their charge, fixed. A
         5-axis table at one thickness has four axes, which the kernel's fast path
-        serves: its lookups cost about a sixth of the 5-axis table's (docs/lookup.md);
+        serves: its lookups cost about a fourteenth of the 5-axis table's (docs/lookup.md);
         fixed at the surface value too, it has three, whose lookups run at 1.5 times the
         4-axis rate.
         The node values of the new table are this table's interpolation at the value,

@@ -703,45 +703,6 @@ def _interpolate3(xe, nodes, coords, cells, axes, constants, values):
 
 
 @_inline
-def _interpolate5(xe, nodes, coords, cells, axes, constants, values):
-    """(q0, q1, q2) at xe (inside the table) for a table of five dimensions: the 4-axis
-    path's written-out sums over the last four axes, once per slot of the first axis'
-    window (a loop rather than a fifth unrolled level, which would quadruple the code)."""
-    o0, w0, e0, l0, r0, c0 = _slots(0, xe[axes[0, PARAM]], nodes, coords, cells,
-                                    axes, constants)
-    o1, w1, e1, l1, r1, c1 = _slots(1, xe[axes[1, PARAM]], nodes, coords, cells,
-                                    axes, constants)
-    o2, w2, e2, l2, r2, c2 = _slots(2, xe[axes[2, PARAM]], nodes, coords, cells,
-                                    axes, constants)
-    o3, w3, e3, l3, r3, c3 = _slots(3, xe[axes[3, PARAM]], nodes, coords, cells,
-                                    axes, constants)
-    o4, w4, e4, l4, r4, c4 = _slots(4, xe[axes[4, PARAM]], nodes, coords, cells,
-                                    axes, constants)
-    u1 = np.uint64(values.shape[0] // NQUANT)
-    u2 = np.uint64(2) * u1
-    q1 = 0.0
-    for k in range(2):
-        q1 = _fma(l0[k], _multilinear1(values, e1, l1, e2, l2, e3, l3, e4, l4, u1 + e0[k]),
-                  q1)
-    q0 = 0.0
-    q2 = 0.0
-    if max(axes[0, WINDOW], axes[1, WINDOW], axes[2, WINDOW], axes[3, WINDOW],
-           axes[4, WINDOW]) <= 2:
-        for k in range(2):
-            q0 = _fma(l0[k], _multilinear1(values, e1, l1, e2, l2, e3, l3, e4, l4, e0[k]), q0)
-            q2 = _fma(l0[k], _multilinear1(values, e1, l1, e2, l2, e3, l3, e4, l4,
-                                           u2 + e0[k]), q2)
-        return q0, q1, q2
-    for k in range(4):
-        b = o0[k]
-        x, y = _hermite4(values, (o1[0] + b, o1[1] + b, o1[2] + b, o1[3] + b), w1, o2, w2,
-                         o3, w3, o4, w4, u2)
-        q0 = _fma(w0[k], x, q0)
-        q2 = _fma(w0[k], y, q2)
-    return q0, q1, q2
-
-
-@_inline
 def _policy(x, lo, hi, policy, param):
     """Apply an out-of-range policy: (value to interpolate at, status, excess above hi).
     Values within RANGE_TOLERANCE of the range (rounding in a unit conversion) are in it."""
@@ -943,9 +904,6 @@ def lookup(query, out, policy, nodes, coords, cells, axes, constants, values, pr
     if axes.shape[0] == 4:
         q0, q1, q2 = _interpolate4((x0, x1, x2, x3, x4), nodes, coords, cells, axes,
                                    constants, values, rows)
-    elif axes.shape[0] == 5:
-        q0, q1, q2 = _interpolate5((x0, x1, x2, x3, x4), nodes, coords, cells, axes,
-                                   constants, values)
     elif axes.shape[0] == 3:
         q0, q1, q2 = _interpolate3((x0, x1, x2, x3, x4), nodes, coords, cells, axes,
                                    constants, values)
