@@ -45,6 +45,20 @@ def real(name: str, value, *, positive: bool = False, nonnegative: bool = False,
     return value
 
 
+def real_array(name: str, value, what: str = "a real number or array of them"):
+    """``value`` as a float array, refusing what is not of an integer or float kind
+    (TypeError naming it): numpy would also turn booleans, strings of digits, dates and
+    None into floats, and drop an imaginary part with a mere warning."""
+    import numpy as np
+
+    try:
+        if np.asarray(value).dtype.kind in "iuf":
+            return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        pass
+    raise TypeError(f"{name} must be {what}, got {value!r}")
+
+
 def integer(name: str, value, *, low: int = 0, high: int | None = None) -> int:
     """Return ``value`` as an int >= ``low`` (and <= ``high`` when given)."""
     if isinstance(value, bool) or not isinstance(value, int):

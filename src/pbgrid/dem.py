@@ -20,7 +20,7 @@ import numpy as np
 from . import _validate as V
 from ._kernels import lookup as K
 from ._kernels import pairs as P
-from .interpolate import ForceTable, kernel_array, load_table, real_array, snapped
+from .interpolate import ForceTable, kernel_array, load_table, snapped
 from .units import Electrolyte
 
 __all__ = ["DEMForceModel", "DEMForce", "PairForces"]
@@ -301,7 +301,7 @@ def _si_length(e: Electrolyte, name: str, value):
 
 def _finite_array(name: str, value) -> np.ndarray:
     """``value`` as a float array of finite numbers, or a ValueError/TypeError naming it."""
-    a = real_array(name, value)
+    a = V.real_array(name, value)
     if not np.all(np.isfinite(a)):
         bad = a[~np.isfinite(a)].flat[0]
         raise ValueError(f"{name} must be finite, got {bad} in it")

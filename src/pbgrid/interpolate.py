@@ -31,6 +31,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import _validate as V
 from ._kernels import lookup as K
 
 __all__ = ["load_table", "ForceTable", "TableForce", "InterpolationRule", "LookupArrays",
@@ -574,7 +575,7 @@ class ForceTable:
                     raise ValueError(f"the table does not say which {name} it holds: "
                                      f"give {name}=")
                 value = self.fixed.get(name, 0.0)
-            columns.append(real_array(name, value))
+            columns.append(V.real_array(name, value))
         try:
             shape = np.broadcast_shapes(*(c.shape for c in columns))
         except ValueError:
@@ -642,7 +643,7 @@ class ForceTable:
                         else f"has no {name}")
                 raise ValueError(f"{name} = {value!r}: the table {held}; its axes are "
                                  f"{', '.join(self.axes)}")
-            arr = real_array(name, value)
+            arr = V.real_array(name, value)
             if arr.ndim:
                 raise ValueError(f"{name} must be one number, got an array of shape "
                                  f"{arr.shape}")
@@ -745,20 +746,6 @@ def kernel_array(a) -> np.ndarray:
     again, about half a minute, for that mix of arguments."""
     a = np.ascontiguousarray(a)
     return a if a.flags.writeable else a.copy()
-
-
-def real_array(name, value) -> np.ndarray:
-    """``value`` as a float array, refusing what is not an integer or float (TypeError)."""
-    # Only integer and float kinds: numpy would also turn booleans, strings of digits and
-    # dates into floats, and drop an imaginary part with a mere warning.
-    try:
-        kind = np.asarray(value).dtype.kind
-        arr = np.asarray(value, dtype=float) if kind in "iuf" else None
-    except (TypeError, ValueError):
-        arr = None
-    if arr is None:
-        raise TypeError(f"{name} must be a real number or array of them, got {value!r}")
-    return arr
 
 
 def _check_domain(names, columns) -> None:

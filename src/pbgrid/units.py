@@ -29,14 +29,8 @@ MIN_PERMITTIVITY, MAX_PERMITTIVITY = 1.0, 1000.0
 
 def _scaled(value: ArrayLike, factor: float, name: str = "value") -> float | np.ndarray:
     """value * factor, keeping floats as floats and array-likes as arrays; only integer and
-    float values (numpy would read None as NaN and a string of digits as a number)."""
-    try:
-        kind = np.asarray(value).dtype.kind
-    except (TypeError, ValueError):
-        kind = "O"
-    if kind not in "iuf":
-        raise TypeError(f"{name} must be a number or an array of numbers, got {value!r}")
-    out = np.asarray(value, dtype=float) * factor
+    float values (`pbgrid._validate.real_array`)."""
+    out = V.real_array(name, value, "a number or an array of numbers") * factor
     return float(out) if out.ndim == 0 else out
 
 
