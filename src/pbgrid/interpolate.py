@@ -436,8 +436,7 @@ class ForceTable:
         values = np.ascontiguousarray(values.reshape(-1, K.NQUANT).T).reshape(-1)
         rows = np.zeros(K.ROW_WIDTH)
         if len(dims) == 4 and axes[3, K.WINDOW] == 4:
-            rows = K.cell_rows(values, slots[3], shape[3], spans[3],
-                               q1_nodes=self.node_quantities()[..., 1])
+            rows = K.cell_rows(values, slots[3], shape[3], spans[3])
             width = (shape[3] - 1) * K.ROW_WIDTH
             axes[:3, K.ROWS] = strides[:3] // slots[3] * width
             axes[3, K.ROWS] = K.ROW_WIDTH

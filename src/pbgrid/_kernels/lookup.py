@@ -78,10 +78,7 @@ AXIS_COLUMNS = BUCKET
 # row of slots of the first three dimensions and per cell of the last, the window's four
 # slots of q0 then the same four of q2, eight doubles on one 64-byte cache line. The
 # 4^4 stencil then reads 64 lines instead of about 160 (q0 and q2 in separate rows,
-# windows straddling lines): random lookups a fifth faster, with the same sums. After
-# the lines come q1's values at the nodes alone, C order: on spline axes `values` holds
-# a slope beside every value, so its q1 is 16 times larger than the nodes' (2 MB rather
-# than 128 kB for the default table) and its 16 corners are reached in L2 rather than L3.
+# windows straddling lines): random lookups a fifth faster, with the same sums.
 ROW_WIDTH = 8
 # At most this many buckets per axis: about one per narrowest cell, so a located bucket
 # is at most a step from the cell (an axis with a much narrower cell than the rest takes
@@ -209,25 +206,21 @@ def first_node(i: int, n: int, width: int, span: int = 1) -> int:
     return min(max(i - 1, 0), n - width)
 
 
-def cell_rows(values, last_slots: int, last_nodes: int, last_span: int,
-              q1_nodes=None) -> np.ndarray:
+def cell_rows(values, last_slots: int, last_nodes: int, last_span: int) -> np.ndarray:
     """`rows` from `values` (q0, q1, q2 one after the other) of a table whose last
     dimension holds ``last_slots`` slots per row and has a window of four: (rows of
-    slots, cells of the last dimension, ROW_WIDTH) flattened, on a 64-byte boundary,
-    then ``q1_nodes`` (q1 at the nodes, any shape, taken in C order) if given."""
+    slots, cells of the last dimension, ROW_WIDTH) flattened, on a 64-byte boundary."""
     cells = last_nodes - 1
     first = [first_node(i, last_nodes, 4, last_span) for i in range(cells)]
     window = np.asarray(first)[:, None] + np.arange(4)
     q = values.reshape(NQUANT, -1, last_slots)
-    block = np.concatenate([q[0][:, window], q[2][:, window]], axis=-1).reshape(-1)
-    tail = np.zeros(0) if q1_nodes is None else np.asarray(q1_nodes, dtype=float).reshape(-1)
-    size = block.size + tail.size
+    block = np.concatenate([q[0][:, window], q[2][:, window]], axis=-1)
+    size = block.size
     # Over-allocate and start the view on a 64-byte boundary.
     raw = np.empty(size + ROW_WIDTH)
     skip = (-raw.ctypes.data % 64) // 8
     out = raw[skip:skip + size]
-    out[:block.size] = block
-    out[block.size:] = tail
+    out[:] = block.reshape(-1)
     return out
 
 
@@ -511,7 +504,7 @@ def _interpolate(xe, nodes, coords, cells, axes, constants, values):
 def _slots(d, x, nodes, coords, cells, axes, constants):
     """Dimension d at x: offsets (into the flattened values) and weights of its four
     window slots, then of the two corners of its cell (for the multilinear sums), then
-    the window's offsets into `rows`, and the cell's index."""
+    the window's offsets into `rows` and the cell's (used for the last dimension)."""
     s = np.uint64(axes[d, STRIDE])
     r = np.uint64(axes[d, ROWS])
     if axes[d, SIZE] == 1:
@@ -524,7 +517,7 @@ def _slots(d, x, nodes, coords, cells, axes, constants):
                       np.uint64(min(o + 3, last)))
     return ((k0 * s, k1 * s, k2 * s, k3 * s), w,
             (np.uint64(h * i) * s, np.uint64(h * (i + 1)) * s), (1.0 - t, t),
-            (k0 * r, k1 * r, k2 * r, k3 * r), np.uint64(i))
+            (k0 * r, k1 * r, k2 * r, k3 * r), np.uint64(i) * r)
 
 
 @_inline
@@ -678,33 +671,14 @@ def _interpolate4(xe, nodes, coords, cells, axes, constants, values, rows):
     if max(axes[0, WINDOW], axes[1, WINDOW], axes[2, WINDOW], axes[3, WINDOW]) <= 2:
         return _multilinear4(values, e0, l0, e1, l1, e2, l2, e3, l3, u1, u2)
     # A cubic table interpolates only the Maxwell share q1 multilinearly.
+    q1 = _multilinear1(values, e0, l0, e1, l1, e2, l2, e3, l3, u1)
     if axes[3, ROWS] != 0:
-        # The last window is four slots (`rows` holds it on one cache line, and q1 at
-        # the nodes after the lines): the same values summed in the same order.
-        n1, n2, n3 = (np.uint64(axes[1, SIZE]), np.uint64(axes[2, SIZE]),
-                      np.uint64(axes[3, SIZE]))
-        s2 = n3
-        s1 = n2 * s2
-        s0 = n1 * s1
-        base = np.uint64(rows.shape[0]) - np.uint64(axes[0, SIZE]) * s0
-        q1 = _multilinear1(rows, _corners(c0, s0, axes[0, SIZE]), l0,
-                           _corners(c1, s1, axes[1, SIZE]), l1,
-                           _corners(c2, s2, axes[2, SIZE]), l2,
-                           _corners(c3, np.uint64(1), axes[3, SIZE]), l3, base)
-        q0, q2 = _hermite4_vector(rows, r0, w0, r1, w1, r2, w2,
-                                  c3 * np.uint64(axes[3, ROWS]), w3,
+        # The last window is four slots (`rows` holds it on one cache line).
+        q0, q2 = _hermite4_vector(rows, r0, w0, r1, w1, r2, w2, c3, w3,
                                   np.uint64(ROW_WIDTH // 2))
     else:
-        q1 = _multilinear1(values, e0, l0, e1, l1, e2, l2, e3, l3, u1)
         q0, q2 = _hermite4(values, o0, w0, o1, w1, o2, w2, o3, w3, u2)
     return q0, q1, q2
-
-
-@_inline
-def _corners(i, stride, n):
-    """Offsets of cell i's two nodes along a dimension of n nodes in an array of the
-    nodes alone (both the first node's for a single node, whose weight is one)."""
-    return i * stride, (i + np.uint64(n > 1)) * stride
 
 
 @_inline
