@@ -1,0 +1,105 @@
+"""The ladder's solver tolerance against the entry sample's cost and forces.
+
+    python benchmarks/sweep_rtol.py [--rtol R ...] [--only I,J,..] [--out PATH]
+
+`compute_force` solves each grid of its ladder to a tolerance relative to the grid's
+truncation-error estimate (`pbgrid.refine.ladder_rtol`: the accuracy, at most 1e-3).
+This script solves the 40 constant-potential entries of `pbgrid.bench.sample` with the
+default and with each given tolerance (default 1e-2, 3e-2, 0.1), one numba thread, and
+prints per tolerance the mean and worst seconds, and per entry how far the total moved
+from the default's in units of the default's error estimate (moved / estimate) and the
+ratio of the estimates. A looser tolerance is only a saving if the forces stay put well
+inside their estimates and the estimates stay what they were. Writes
+benchmarks/results/sweep_rtol.json.
+"""
+
+from __future__ import annotations
+
+import os
+
+if __name__ == "__main__":
+    os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import statistics  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+import warnings  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import RESULTS, environment, write_json  # noqa: E402
+
+OUT = RESULTS / "sweep_rtol.json"
+
+
+def solve(entry, rtol) -> dict:
+    import pbgrid
+    from pbgrid.bench.sample import inputs
+
+    pair, surface = inputs(entry)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        t0 = time.perf_counter()
+        f = pbgrid.compute_force(pair, surface, rtol=rtol)
+    return {"seconds": time.perf_counter() - t0, "total": f.total,
+            "error_estimate": f.error_estimate, "unknowns": f.unknowns}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--rtol", type=float, nargs="+", default=[1e-2, 3e-2, 0.1])
+    p.add_argument("--only", default=None, help="comma-separated sample indices (0-39)")
+    p.add_argument("--out", type=Path, default=OUT)
+    args = p.parse_args(argv)
+    if any(not 0 < r < 1 for r in args.rtol):
+        p.error(f"--rtol {args.rtol}: each tolerance must lie between 0 and 1")
+    import pbgrid
+    from pbgrid.bench.sample import label, sample
+
+    entries = [e for e in sample() if e["kind"] == "potential"]
+    if args.only:
+        keep = {int(i) for i in args.only.split(",")}
+        entries = [e for e in entries if e["index"] in keep]
+        if not entries:
+            p.error(f"--only {args.only}: no constant-potential entry (indices 0-39)")
+    # Compile once, outside the timings.
+    pbgrid.compute_force(pbgrid.PlatePair(4.0, 1.0, 30.0), pbgrid.ConstantPotential(2.0))
+    rows = []
+    for e in entries:
+        base = solve(e, None)
+        rec = {"index": e["index"], "label": label(e), "default": base, "loose": {}}
+        for r in args.rtol:
+            got = solve(e, r)
+            got["moved_over_estimate"] = abs(got["total"] - base["total"]) / base[
+                "error_estimate"]
+            got["estimate_ratio"] = got["error_estimate"] / base["error_estimate"]
+            rec["loose"][repr(r)] = got
+        rows.append(rec)
+        print(rec["label"], "  ".join(
+            f"{k}: {v['seconds']:.2f} s, moved {v['moved_over_estimate']:.2f} est"
+            for k, v in rec["loose"].items()), flush=True)
+    summary = {"default": {"seconds_mean": statistics.fmean(r["default"]["seconds"]
+                                                             for r in rows),
+                           "seconds_worst": max(r["default"]["seconds"] for r in rows)}}
+    for k in map(repr, args.rtol):
+        got = [r["loose"][k] for r in rows]
+        summary[k] = {"seconds_mean": statistics.fmean(g["seconds"] for g in got),
+                      "seconds_worst": max(g["seconds"] for g in got),
+                      "moved_over_estimate_max": max(g["moved_over_estimate"] for g in got),
+                      "estimate_ratio_min": min(g["estimate_ratio"] for g in got),
+                      "estimate_ratio_max": max(g["estimate_ratio"] for g in got)}
+    for k, s in summary.items():
+        extra = "" if k == "default" else (
+            f", moved up to {s['moved_over_estimate_max']:.2f} estimates, estimates "
+            f"{s['estimate_ratio_min']:.2f}-{s['estimate_ratio_max']:.2f} times the default's")
+        print(f"rtol {k}: mean {s['seconds_mean']:.3f} s, worst {s['seconds_worst']:.2f} s"
+              + extra)
+    write_json({"environment": environment(), "summary": summary, "entries": rows},
+               args.out)
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
