@@ -51,6 +51,22 @@ def busy_note(rows: list[dict], env: dict) -> str | None:
     return None
 
 
+def check_out(parser, path: Path) -> None:
+    """Refuse (parser.error, one line) an output path the results could not be written
+    to, before the run rather than after it."""
+    existed = path.exists()
+    try:
+        if path.is_dir():
+            raise IsADirectoryError(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "a"):
+            pass
+    except OSError as exc:
+        parser.error(f"--out {path}: cannot write a file there ({exc.strerror or exc})")
+    if not existed:
+        path.unlink()
+
+
 def write_json(result: dict, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(result, indent=2, default=json_default))

@@ -16,7 +16,9 @@ counting like the kernel itself:
 
 Prints nanoseconds per lookup (best of R) and writes them to JSON (default
 benchmarks/results/bench_lookup_parts.json). The differences between rows are what each
-part adds; "lookup call" minus "same query" is what random queries wait on memory.
+part adds; "lookup call" minus "same query" is what random queries cost beyond one
+query repeated, whose cache lines are all warm and whose branches are all predicted.
+Each row's first call (its compilation) is timed too.
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import RESULTS, environment, write_json  # noqa: E402
+from _common import RESULTS, check_out, environment, write_json  # noqa: E402
 
 OUT = RESULTS / "bench_lookup_parts.json"
 
@@ -49,7 +51,7 @@ def loops() -> dict:
     slots, interpolate4 = K._slots, K._interpolate4
     vector, hermite, half = K._hermite4_vector, K._hermite4, np.uint64(K.ROW_WIDTH // 2)
     lookup = K.lookup
-    rows_column = K.ROWS
+    rows_column, param = K.ROWS, K.PARAM
     lookup_inline = inline(K.lookup.py_func)
 
     @fast
@@ -57,23 +59,35 @@ def loops() -> dict:
                 rows):
         for i in range(q.shape[0]):
             x = q[i]
-            _, w0, _, l0, r0, _ = slots(0, x[0], nodes, coords, cells, axes, constants)
-            _, w1, _, l1, r1, _ = slots(1, x[1], nodes, coords, cells, axes, constants)
-            _, w2, _, l2, r2, _ = slots(2, x[2], nodes, coords, cells, axes, constants)
-            _, w3, _, l3, _, c3 = slots(3, x[3], nodes, coords, cells, axes, constants)
-            out[i, 0] = (w0[0] + w1[1]) + (w2[2] + w3[3])
-            out[i, 1] = (l0[0] + l1[1]) + (l2[0] + l3[1])
-            out[i, 2] = float(r0[1] + r1[2] + r2[3] + c3)
+            # Every output of the windows is stored, so that none can be optimised away.
+            o0, w0, e0, l0, r0, _ = slots(0, x[axes[0, param]], nodes, coords, cells, axes,
+                                          constants)
+            o1, w1, e1, l1, r1, _ = slots(1, x[axes[1, param]], nodes, coords, cells, axes,
+                                          constants)
+            o2, w2, e2, l2, r2, _ = slots(2, x[axes[2, param]], nodes, coords, cells, axes,
+                                          constants)
+            o3, w3, e3, l3, _, c3 = slots(3, x[axes[3, param]], nodes, coords, cells, axes,
+                                          constants)
+            out[i, 0] = ((w0[0] + w0[1]) + (w0[2] + w0[3])) + ((w1[0] + w1[1]) + (w1[2] + w1[3]))
+            out[i, 1] = ((w2[0] + w2[1]) + (w2[2] + w2[3])) + ((w3[0] + w3[1]) + (w3[2] + w3[3]))
+            out[i, 2] = (l0[0] + l1[0]) + (l2[0] + l3[0]) + (l0[1] + l1[1]) + (l2[1] + l3[1])
+            out[i, 3] = float((o0[0] + o0[3] + o1[0] + o1[3] + o2[0] + o2[3] + o3[0] + o3[3])
+                              + (e0[1] + e1[1] + e2[1] + e3[1])
+                              + (r0[0] + r0[3] + r1[0] + r1[3] + r2[0] + r2[3] + c3))
 
     @fast
     def sums(q, out, policy, nodes, coords, cells, axes, constants, values, pressure, rows):
         u2 = np.uint64(2) * np.uint64(values.shape[0] // 3)
         for i in range(q.shape[0]):
             x = q[i]
-            o0, w0, _, _, r0, _ = slots(0, x[0], nodes, coords, cells, axes, constants)
-            o1, w1, _, _, r1, _ = slots(1, x[1], nodes, coords, cells, axes, constants)
-            o2, w2, _, _, r2, _ = slots(2, x[2], nodes, coords, cells, axes, constants)
-            o3, w3, _, _, _, c3 = slots(3, x[3], nodes, coords, cells, axes, constants)
+            o0, w0, _, _, r0, _ = slots(0, x[axes[0, param]], nodes, coords, cells, axes,
+                                        constants)
+            o1, w1, _, _, r1, _ = slots(1, x[axes[1, param]], nodes, coords, cells, axes,
+                                        constants)
+            o2, w2, _, _, r2, _ = slots(2, x[axes[2, param]], nodes, coords, cells, axes,
+                                        constants)
+            o3, w3, _, _, _, c3 = slots(3, x[axes[3, param]], nodes, coords, cells, axes,
+                                        constants)
             if axes[3, rows_column] != 0:
                 a, b = vector(rows, r0, w0, r1, w1, r2, w2, c3, w3, half)
             else:
@@ -124,6 +138,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     if args.queries < 1000 or args.repeats < 1:
         p.error("--queries must be at least 1000 and --repeats at least 1")
+    check_out(p, args.out)
     from pbgrid.bench.lookups import model_table, queries
 
     table = model_table()

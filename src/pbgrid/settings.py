@@ -123,9 +123,9 @@ class Numerics:
     constant-potential cases across the entry sample's range, for one or two V-cycles
     fewer per grid than 1e-5 (`pbgrid.refine.ladder_rtol`). Looser is not worth it
     (benchmarks/sweep_rtol.py, the 40 constant-potential entries of the entry sample):
-    1e-2 cuts their mean time by 28 % but moves totals by up to a third of their error
-    estimate, and 3e-2 or 0.1 make the ladder erratic (estimates 0.1-12 times the
-    default's, totals moved by up to five estimates, no time saved)."""
+    all on bisected grids, 1e-2 cuts their mean time by 22 % but moves totals by up to a
+    third of their error estimate, and 3e-2 or 0.1 make the ladder erratic (estimates
+    0.08-12 times the default's, totals moved by up to five estimates, no time saved)."""
     estimate_floor: float = 0.02
     """Least error estimate, as a fraction of the distance between the finest grid and
     the extrapolation."""
