@@ -435,6 +435,44 @@ def test_extrapolation_beyond_length_saturates_for_inclined_plates():
     assert got.x_center == pytest.approx(edge.x_center, rel=1e-12)
 
 
+@pytest.mark.parametrize("cubic", ["spline", "hermite"])
+def test_the_pressure_grid_is_made_once_and_only_for_the_long_plate_extrapolation(
+        cubic, monkeypatch):
+    """Loading and every lookup that does not extrapolate the length skip the exact 1D
+    solves of the pressure grid, with the same bits as the kernel given the full arrays."""
+    calls = []
+    oracle = gallery.parallel_plates_pressure
+    monkeypatch.setattr(gallery, "parallel_plates_pressure",
+                        lambda *a: calls.append(1) or oracle(*a))
+    t = table(rule=dataclasses.replace(default_rule(tuple(AXES)), cubic=cubic))
+    rng = np.random.default_rng(3)
+    # Inside and beyond every axis, within what plate pairs can be.
+    q = {"length": rng.uniform(1.5, 60.0, 200), "gap": rng.uniform(0.08, 12.0, 200),
+         "angle": rng.uniform(0.0, 180.0, 200), "potential": rng.uniform(0.5, 9.0, 200)}
+    for policy in ("clip", "nan", {"gap": "extrapolate", "angle": "clip",
+                                   "potential": "clip", "length": "clip"}):
+        got = t.force(**q, out_of_range=policy)
+        assert not calls
+        codes = t.policy_codes(policy)
+        full = t.arrays
+        assert calls == [1] and full.pressure.shape == t.arrays_for(codes).pressure.shape
+        assert np.all(np.isfinite(full.pressure))
+        for k in range(50):
+            query = np.array([q["length"][k], q["gap"][k], q["angle"][k], q["potential"][k],
+                              0.0])
+            out = np.empty(K.NOUT)
+            status = K.lookup(query, out, codes, *full)
+            assert status == got.status[k]
+            np.testing.assert_array_equal(out, [got.total[k], got.osmotic[k], got.maxwell[k],
+                                                got.x_center[k], got.moment[k]])
+        t = table(rule=t.rule)
+        calls.clear()
+    for L in (80.0, 90.0):
+        f = t.force(length=L, gap=1.0, angle=0.0, potential=4.0, out_of_range="extrapolate")
+        assert f.status == K.EXTRAPOLATED and np.isfinite(f.total)
+    assert calls == [1]
+
+
 def test_domain_errors_and_sign_symmetry():
     t = table()
     point = inside(AXES)

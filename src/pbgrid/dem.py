@@ -237,7 +237,7 @@ class DEMForceModel:
         status = np.empty(len(pairs), dtype=np.int8)
         P.pair_forces(centers, directions, pairs, L, t, value, out, status,
                       np.empty(K.NPARAM), np.empty(K.NOUT), np.empty(P.NPAIR), codes,
-                      *self._fixed_table(t, value).arrays)
+                      *self._fixed_table(t, value).arrays_for(codes))
         if np.any(codes == K.RAISE) and np.any(status == K.OUT_OF_RANGE):
             k = int(np.flatnonzero(status == K.OUT_OF_RANGE)[0])
             self.table.force(length=out[k, P.MAPPED_LENGTH], gap=out[k, P.MAPPED_GAP],

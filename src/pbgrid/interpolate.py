@@ -317,7 +317,9 @@ class ForceTable:
     attrs : dict
         The file's global attributes.
     arrays : LookupArrays
-        What the numba kernel `pbgrid._kernels.lookup.lookup` takes.
+        What the numba kernel `pbgrid._kernels.lookup.lookup` takes; made on first
+        access (its pressure grid, for the long-plate extrapolation, takes ~1 s on a
+        table of eight surface nodes).
     """
 
     def __init__(self, axes: Mapping[str, np.ndarray], data: Mapping[str, np.ndarray],
@@ -363,7 +365,10 @@ class ForceTable:
                 raise ValueError(f"table variable {name} has shape {value.shape}, expected "
                                  f"{shape} from the axes")
             self.data[name] = value
-        self.arrays = self._build_arrays()
+        # Without the pressure grid of the long-plate extrapolation, which costs ~1 ms
+        # of exact 1D solves per surface node and gap column: it is made on first use.
+        self._bare = self._build_arrays()
+        self._full: LookupArrays | None = None
 
     # --------------------------------------------------------------- building
     def _parameter_names(self) -> tuple[str, ...]:
@@ -420,18 +425,14 @@ class ForceTable:
         constants[K.SCALES:K.SCALES + len(dims)] = self.rule.scales
         constants[K.SCALES + len(dims):K.SCALES + 2 * len(dims)] = [
             inverse for _, inverse in index]
-        pressure, grid = self._pressure_grid()
+        _, grid = self._pressure_columns()
         constants[K.SCALES + 2 * len(dims):] = grid
         values = self.node_quantities()
         for k, d in enumerate(dims):
             if spans[k] == 2:
                 values = K.with_slopes(values, k, coordinates[k])
-                if d == self.surface:
-                    # The pressure grid's rows follow the surface axis' rule (a grid of
-                    # NaN, for a table without gaps, keeps a row per slot).
-                    pressure = (K.with_slopes(pressure, 0, coordinates[k])
-                                if pressure.shape[0] == shape[k]
-                                else np.full((2 * shape[k], pressure.shape[1]), np.nan))
+        # NaN until `arrays` fills it in; same shape, so the kernels see one type.
+        pressure = np.full(self._pressure_shape(), np.nan)
         # Quantity by quantity, so that a window's four slots of q0 (or q2) are adjacent.
         values = np.ascontiguousarray(values.reshape(-1, K.NQUANT).T).reshape(-1)
         rows = np.zeros(K.ROW_WIDTH)
@@ -465,30 +466,76 @@ class ForceTable:
             raise ValueError("the table has no length axis and no fixed length")
         return np.full(shape, self.fixed["length"])
 
-    def _pressure_grid(self) -> tuple[np.ndarray, tuple[float, float, float]]:
-        """ln of the exact 1D pressure on the table's surface nodes (rows) and on
-        `PRESSURE_COLUMNS` gaps in equal steps of ln gap from the table's smallest gap to
-        `PRESSURE_TOP_GAP` (columns, one more at each end for the cubic), with the grid's
-        constants for the kernel (`pbgrid._kernels.lookup._ln_pressure`). The strips
-        beyond the longest plate integrate it at their local gaps."""
-        from . import gallery
+    @property
+    def arrays(self) -> LookupArrays:
+        """What the numba kernel `pbgrid._kernels.lookup.lookup` takes (made once)."""
+        if self._full is None:
+            self._full = self._bare._replace(pressure=self._pressure_rows())
+        return self._full
 
-        gaps = self.axes.get("gap", np.array([self.fixed.get("gap", np.nan)]))
-        values = self.axes.get(self.surface,
-                               np.array([self.fixed.get(self.surface, np.nan)]))
-        n = PRESSURE_COLUMNS
+    def arrays_for(self, policy) -> LookupArrays:
+        """`arrays`, or without the pressure grid when ``policy`` (`policy_codes`) does
+        not extrapolate the length, the only lookups that read it: the same forces,
+        without the grid's ~1 ms per surface node of exact 1D solves."""
+        if policy[K.LENGTH] == K.EXTRAPOLATE:
+            return self.arrays
+        return self._full if self._full is not None else self._bare
+
+    def _pressure_columns(self) -> tuple[np.ndarray | None, tuple[float, float, float]]:
+        """ln gap of the pressure grid's columns, `PRESSURE_COLUMNS` in equal steps from
+        the table's smallest gap to `PRESSURE_TOP_GAP` and one more at each end for the
+        cubic (None for a table without gaps or surface values), and the grid's
+        constants for the kernel (`pbgrid._kernels.lookup._ln_pressure`)."""
+        gaps, values = self._pressure_axes()
         if not (np.all(np.isfinite(gaps)) and np.all(np.isfinite(values))):
-            return np.full((1, n + 2), np.nan), (0.0, 1.0, 1.0)
+            return None, (0.0, 1.0, 1.0)
+        n = PRESSURE_COLUMNS
         low = float(gaps[0])
         high = max(PRESSURE_TOP_GAP, 2.0 * low)
         step = math.log(high / low) / (n - 1)
         ln_gaps = math.log(low) + step * np.arange(-1, n + 1)
+        return ln_gaps, (float(ln_gaps[0]), 1.0 / step, high)
+
+    def _pressure_axes(self) -> tuple[np.ndarray, np.ndarray]:
+        gaps = self.axes.get("gap", np.array([self.fixed.get("gap", np.nan)]))
+        values = self.axes.get(self.surface,
+                               np.array([self.fixed.get(self.surface, np.nan)]))
+        return gaps, values
+
+    def _pressure_shape(self) -> tuple[int, int]:
+        """Rows: one per surface node, two (value and slope) on a spline surface axis,
+        also for the grid of NaN of a table without gaps."""
+        _, values = self._pressure_axes()
+        dims = list(self.axes)
+        rows = values.size
+        if self.surface in self.axes:
+            k = dims.index(self.surface)
+            spline = self.rule.cubic == "spline"
+            rows *= K.span(values.size, self.rule.orders[k], spline)
+        return rows, PRESSURE_COLUMNS + 2
+
+    def _pressure_rows(self) -> np.ndarray:
+        """ln of the exact 1D pressure on the table's surface nodes (rows, with the
+        spline slopes along the surface axis where it has them) and the gaps of
+        `_pressure_columns`: the strips beyond the longest plate integrate it at their
+        local gaps."""
+        from . import gallery
+
+        ln_gaps, _ = self._pressure_columns()
+        if ln_gaps is None:
+            return np.full(self._pressure_shape(), np.nan)
+        _, values = self._pressure_axes()
         G, S = np.meshgrid(np.exp(ln_gaps), values, indexing="ij")
         oracle = (gallery.parallel_plates_pressure if self.surface == "potential"
                   else gallery.parallel_plates_pressure_charge)
         with np.errstate(divide="ignore"):
             P = np.log(np.asarray(oracle(G, S), dtype=float)).T
-        return np.ascontiguousarray(P), (float(ln_gaps[0]), 1.0 / step, high)
+        if P.shape[0] != self._pressure_shape()[0]:
+            # The pressure grid's rows follow the surface axis' rule.
+            k = list(self.axes).index(self.surface)
+            start = self._bare.axes[k, K.START]
+            P = K.with_slopes(P, 0, self._bare.coords[start:start + values.size])
+        return np.ascontiguousarray(P)
 
     # --------------------------------------------------------------- lookups
     def policy_codes(self, out_of_range="raise") -> np.ndarray:
@@ -588,7 +635,7 @@ class ForceTable:
                              c.reshape(1)) for c in columns]
         out = np.empty((n, K.NOUT))
         status = np.empty(n, dtype=np.int8)
-        worst = _lookup_many(flat, out, status, policy, self.arrays)
+        worst = _lookup_many(flat, out, status, policy, self.arrays_for(policy))
         # The kernel flags every query these checks would refuse (a thickness the table
         # does not constrain aside), so they run, to name the value, only when it has.
         if worst >= K.OUT_OF_RANGE or not np.isfinite(columns[4]).all():
