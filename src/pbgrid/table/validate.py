@@ -66,13 +66,15 @@ def sample_points(table, samples: int, seed: int, along: str | None = None) -> d
         if along is not None and name != along:
             points[name] = nodes[rng.integers(0, nodes.size, samples)]
             continue
-        kind = table.arrays.axes[k, K.TRANSFORM]
-        start = table.arrays.axes[k, K.START]
-        X = table.arrays.coords[start:start + nodes.size]
+        # The kernel's coordinates (the arrays of any policy hold the same).
+        arrays = table.arrays_for(table.policy_codes("raise"))
+        kind = arrays.axes[k, K.TRANSFORM]
+        start = arrays.axes[k, K.START]
+        X = arrays.coords[start:start + nodes.size]
         cell = rng.integers(0, nodes.size - 1, samples)
         t = rng.uniform(0.0, 1.0, samples)
         Xs = X[cell] + t * (X[cell + 1] - X[cell])
-        scale = table.arrays.constants[K.SCALES + k]
+        scale = arrays.constants[K.SCALES + k]
         x = {K.LINEAR: Xs, K.LOG: np.exp(Xs), K.RECIPROCAL: 1.0 / Xs,
              K.ASINH: scale * np.sinh(Xs)}[int(kind)]
         # Rounding in the back-transform must not step outside the cell's range.
