@@ -8,6 +8,7 @@ from scipy import constants as C
 
 import pbgrid
 from pbgrid._kernels import pairs as P
+from pbgrid._kernels import lookup as K
 from pbgrid._kernels.lookup import OK
 
 from test_interpolate import AXES, smooth_data, table
@@ -73,6 +74,23 @@ def test_bad_inputs(model):
         pbgrid.DEMForceModel(model.table, 1e-3)
     with pytest.raises(ValueError, match="give one of potential="):
         model.pair_forces([[0, 0], [0, 1e-8]], [[1, 0], [1, 0]], [[0, 1]], 1e-7)
+
+
+def test_errors_say_the_tables_units(model):
+    e = model.electrolyte
+    with pytest.raises(ValueError, match=r"potential = 11.67\d* is outside the table's range "
+                                         r"1 to 8; .* \(in the table's units: lengths in Debye "
+                                         r"lengths of 9.62e-09 m, potentials in kT/e = 0.02569 "
+                                         r"V, angles in degrees\)"):
+        model.force(length=100e-9, gap=5e-9, angle=10, potential=0.3)
+    below = np.array([[0.0, 0.0], [0.0, 0.05 * e.debye_length + 1e-30]])
+    args = (below, np.array([[1.0, 0.0], [1.0, 0.0]]), [[0, 1]], 10 * e.debye_length)
+    with pytest.raises(ValueError, match=r"gap = 0.05\d* is outside .*Debye lengths of"):
+        model.pair_forces(*args, potential=0.1)
+    # Below the smallest gap "extrapolate" has no physics: status 5 and zero force, as
+    # documented, rather than an exception in the middle of a DEM step.
+    got = model.pair_forces(*args, potential=0.1, out_of_range="extrapolate")
+    assert got.status[0] == K.NO_EXTRAPOLATION and np.all(got.force == 0.0)
 
 
 def symmetric_plates(L, D, theta, rotation=0.0, shift=(0.0, 0.0)):

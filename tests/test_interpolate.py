@@ -504,6 +504,43 @@ def test_broadcasting_and_scalars():
     assert isinstance(one.total, float) and one.total == got.total[1, 1]
 
 
+def test_empty_and_oversized_broadcasts():
+    t = table()
+    got = t.force(length=np.empty((0, 1)), gap=[1.0, 2.0, 3.0], angle=30.0, potential=4.0)
+    assert got.total.shape == (0, 3) and got.status.shape == (0, 3)
+    # 1e10 queries: refused before anything is allocated.
+    with pytest.raises(ValueError, match=r"broadcast to shape \(100000, 100000\), 1e\+10 "
+                                         r"queries, about .* GiB against .*; look them up"):
+        t.force(length=np.full((100000, 1), 10.0), gap=np.full((1, 100000), 1.0),
+                angle=30.0, potential=4.0)
+
+
+def test_errors_show_the_value_that_was_given():
+    t = table()
+    with pytest.raises(ValueError, match=r"length = 50.0000001 is outside the table's range "
+                                         r"2 to 50"):
+        t.force(length=50.0000001, gap=1.0, angle=30.0, potential=4.0)
+    with pytest.raises(ValueError, match=r"angle = 180.00000000000003 must be in degrees"):
+        t.force(length=5.0, gap=1.0, angle=180.00000000000003, potential=4.0)
+    with pytest.raises(ValueError, match=r"out_of_range\['gap'\] = \['clip'\] is not one of "
+                                         r"raise, clip, nan, extrapolate"):
+        t.force(length=5.0, gap=1.0, angle=30.0, potential=4.0,
+                out_of_range={"gap": ["clip"]})
+
+
+def test_arrays_for_takes_policies_as_force_does():
+    t = table()
+    for policy in ("extrapolate", {"length": "extrapolate"}, t.policy_codes("extrapolate")):
+        assert np.all(np.isfinite(t.arrays_for(policy).pressure))
+    out = np.empty(K.NOUT)
+    codes = t.policy_codes("extrapolate")
+    status = K.lookup(np.array([100.0, 1.0, 10.0, 4.0, 0.0]), out, codes,
+                      *t.arrays_for("extrapolate"))
+    assert status == K.EXTRAPOLATED and np.all(np.isfinite(out))
+    with pytest.raises(ValueError, match="out_of_range = 'sideways' is not one of"):
+        t.arrays_for("sideways")
+
+
 # ---------------------------------------------------------------- files
 def test_load_table_round_trip(tmp_path):
     data = smooth_data(AXES)
@@ -536,6 +573,8 @@ def test_partial_table_refused_unless_allowed(tmp_path):
     path = write_table(tmp_path / "p.nc", AXES, data, fixed={"thickness": 0.0})
     with pytest.raises(ValueError, match="is partial: 1 of 360 entries have no force"):
         load_table(path)
+    with pytest.raises(TypeError, match="allow_partial must be True or False, got 'no'"):
+        load_table(path, allow_partial="no")
     t = load_table(path, allow_partial=True)
     corner = t.force(length=2.1, gap=0.11, angle=1.0, potential=1.1)
     assert corner.status == K.MISSING and math.isnan(corner.total)

@@ -125,6 +125,13 @@ def test_electrolyte_is_frozen_and_normalises_types():
      "relative_permittivity = inf is not finite"),
     (dict(concentration=1e-3, relative_permittivity=1e-300), ValueError,
      r"relative_permittivity = 1e-300 is outside the valid range \[1, 1000\]"),
+    # Values whose scales would underflow or overflow.
+    (dict(concentration=5e-324), ValueError,
+     r"concentration = 4.94066e-324 is outside the valid range \[1e-12, 10\]"),
+    (dict(concentration=1e-3, valence=10**400), ValueError,
+     r"valence = 100000000000\.\.\. \(401 digits\) must be <= 10"),
+    (dict(concentration=10**400), ValueError,
+     r"concentration = 100000000000\.\.\. \(401 digits\) is too large"),
 ])
 def test_invalid_electrolyte(kwargs, exc, match):
     with pytest.raises(exc, match=match) as info:
@@ -218,6 +225,11 @@ def test_conversions_reject_non_numbers(value):
 def test_conversions_refuse_what_is_no_quantity(convert, value, exc, words):
     with pytest.raises(exc, match=words):
         getattr(Electrolyte(1e-3), convert)(value)
+
+
+def test_conversions_refuse_integers_too_large_for_a_float():
+    with pytest.raises(ValueError, match=r"length = 1000.* is too large for a float"):
+        Electrolyte(1e-3).to_length(10**400)
 
 
 def test_conversions_of_results_keep_nan():

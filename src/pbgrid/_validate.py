@@ -25,7 +25,10 @@ def real(name: str, value, *, positive: bool = False, nonnegative: bool = False,
                 raise TypeError
         except TypeError:
             raise TypeError(f"{name} must be a real number, got {value!r}") from None
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:
+        raise ValueError(f"{name} = {_digits(value)} is too large for a float") from None
     if not math.isfinite(value):
         raise ValueError(f"{name} = {value} is not finite; give a finite number")
     if positive and not value > 0:
@@ -71,10 +74,17 @@ def integer(name: str, value, *, low: int = 0, high: int | None = None) -> int:
         except TypeError:
             raise TypeError(f"{name} must be an integer, got {value!r}") from None
     if value < low:
-        raise ValueError(f"{name} = {value} must be >= {low}")
+        raise ValueError(f"{name} = {_digits(value)} must be >= {low}")
     if high is not None and value > high:
-        raise ValueError(f"{name} = {value} must be <= {high}")
+        raise ValueError(f"{name} = {_digits(value)} must be <= {high}")
     return int(value)
+
+
+def _digits(n: int) -> str:
+    """n, or its first digits and their count when it is too long to read."""
+    text = str(n)
+    return text if len(text) <= 20 else f"{text[:12]}... ({len(text)} digits)"
+
 
 
 def pair_and_surface(pair, surface) -> None:

@@ -173,7 +173,7 @@ class DEMForceModel:
         e = self.electrolyte
         args = self._dimensionless(length, gap, angle, potential, charge, thickness,
                                    angle_unit)
-        f = self.table.force(**args, out_of_range=out_of_range)
+        f = self._table_force(**args, out_of_range=out_of_range)
         depth = 1.0
         if width is not None:
             depth = V.real("width", width, positive=True, hint="the plate width in m")
@@ -208,7 +208,10 @@ class DEMForceModel:
         potential, charge : float
             Surface potential (V) or charge density (C/m^2), whichever the table holds.
         out_of_range : str or mapping
-            As for `ForceTable.force`; "raise" raises for the first pair out of range.
+            As for `ForceTable.force`, except that only "raise" raises (for the first
+            pair out of range): a pair for which "extrapolate" has no physics (closer
+            than the table's smallest gap) gets status 5 and, like touching pairs, zero
+            force, so that one close pair does not stop a DEM step. Check ``status``.
 
         Returns
         -------
@@ -240,16 +243,30 @@ class DEMForceModel:
                       *self._fixed_table(t, value).arrays_for(codes))
         if np.any(codes == K.RAISE) and np.any(status == K.OUT_OF_RANGE):
             k = int(np.flatnonzero(status == K.OUT_OF_RANGE)[0])
-            self.table.force(length=out[k, P.MAPPED_LENGTH], gap=out[k, P.MAPPED_GAP],
-                             angle=out[k, P.MAPPED_ANGLE],
-                             **{self.table.surface: value}, thickness=t,
-                             out_of_range=out_of_range)  # raises with the axis named
+            self._table_force(length=out[k, P.MAPPED_LENGTH], gap=out[k, P.MAPPED_GAP],
+                              angle=out[k, P.MAPPED_ANGLE],
+                              **{self.table.surface: value}, thickness=t,
+                              out_of_range=out_of_range)  # raises with the axis named
         return PairForces(force=e.force_to_si(out[:, [P.FX, P.FY]]),
                           contact=e.from_length(out[:, [P.CX, P.CY]]),
                           torque=e.moment_to_si(out[:, [P.TORQUE1, P.TORQUE2]]),
                           length=e.from_length(out[:, P.MAPPED_LENGTH]),
                           gap=e.from_length(out[:, P.MAPPED_GAP]),
                           angle=out[:, P.MAPPED_ANGLE].copy(), status=status)
+
+    def _table_force(self, **args):
+        """`ForceTable.force`, its errors saying the table's units: they quote the
+        converted values."""
+        try:
+            return self.table.force(**args)
+        except ValueError as exc:
+            e = self.electrolyte
+            surface = (f"potentials in kT/e = {e.thermal_voltage:.4g} V"
+                       if self.table.surface == "potential" else
+                       f"charges in {e.charge_scale:.4g} C/m^2")
+            raise ValueError(f"{exc} (in the table's units: lengths in Debye lengths of "
+                             f"{e.debye_length:.4g} m, {surface}, angles in degrees)"
+                             ) from None
 
     def _fixed_table(self, thickness: float, value: float) -> ForceTable:
         """A complete table at the thickness and surface value that all pairs of a call
@@ -266,7 +283,7 @@ class DEMForceModel:
                 fix[name] = x
         if not fix:
             return table
-        key = (id(table), fix.get("thickness"), fix.get(table.surface))
+        key = (table, fix.get("thickness"), fix.get(table.surface))
         fixed = self._fixed.get(key)
         if fixed is None:
             for old in list(self._fixed)[:max(0, len(self._fixed) - FIXED_TABLES + 1)]:

@@ -79,6 +79,8 @@ DEFAULT_ORDERS = {"length": 3, "gap": 3, "angle": 3, "potential": 3, "charge": 3
 # From this many queries on, `ForceTable.force` runs them on numba's threads, in blocks
 # of at least this many (fewer would cost more in starting the threads than they save).
 THREADED_QUERIES = 20_000
+# Memory per query of `ForceTable.force`: five inputs, five outputs and a status.
+QUERY_BYTES = 8 * (5 + 5) + 1
 _THREADED = threading.Lock()
 
 
@@ -473,10 +475,13 @@ class ForceTable:
             self._full = self._bare._replace(pressure=self._pressure_rows())
         return self._full
 
-    def arrays_for(self, policy) -> LookupArrays:
-        """`arrays`, or without the pressure grid when ``policy`` (`policy_codes`) does
-        not extrapolate the length, the only lookups that read it: the same forces,
-        without the grid's ~1 ms per surface node of exact 1D solves."""
+    def arrays_for(self, policy="raise") -> LookupArrays:
+        """`arrays`, or without the pressure grid when ``policy`` does not extrapolate
+        the length, the only lookups that read it: the same forces, without the grid's
+        ~1 ms per surface node of exact 1D solves. ``policy``: what `policy_codes` takes,
+        or the codes it returns."""
+        if not isinstance(policy, np.ndarray):
+            policy = self.policy_codes(policy)
         if policy[K.LENGTH] == K.EXTRAPOLATE:
             return self.arrays
         return self._full if self._full is not None else self._bare
@@ -630,8 +635,9 @@ class ForceTable:
             raise ValueError(f"the arguments do not broadcast together: {shapes}") from None
         policy = self.policy_codes(out_of_range)
         n = math.prod(shape)
+        _check_query_count(n, shape)
         flat = [kernel_array(c.reshape(-1) if c.shape == shape else
-                             np.broadcast_to(c, shape).reshape(-1) if c.size > 1 else
+                             np.broadcast_to(c, shape).reshape(-1) if c.size != 1 else
                              c.reshape(1)) for c in columns]
         out = np.empty((n, K.NOUT))
         status = np.empty(n, dtype=np.int8)
@@ -742,15 +748,15 @@ class ForceTable:
             where = (f"outside the table's range {_range(self.axes[name])}"
                      if name in self.axes else f"not the table's fixed {name} {lo:g}")
             if policy[p] == K.RAISE:
-                raise ValueError(f"{name} = {bad:g} is {where}; pass out_of_range='clip', "
+                raise ValueError(f"{name} = {_shown(bad)} is {where}; pass out_of_range='clip', "
                                  "'nan' or 'extrapolate' (or a mapping per axis) to allow it")
             if policy[p] == K.EXTRAPOLATE:
                 physical = name in ("gap", "length")
                 if not physical or below.any():
                     side = "below" if (below.any() and physical) else "outside"
                     raise ValueError(
-                        f"{name} = {bad:g} is {where}, and out_of_range='extrapolate' has no "
-                        f"physical model {side} it (only beyond the largest gap and the "
+                        f"{name} = {_shown(bad)} is {where}, and out_of_range='extrapolate' "
+                        f"has no physical model {side} it (only beyond the largest gap and the "
                         f"longest plate); use 'clip' or 'nan' for {name!r}")
 
     # --------------------------------------------------------------- info
@@ -769,7 +775,7 @@ class ForceTable:
 
 
 def _policy_code(policy, what) -> int:
-    if policy not in _POLICY_CODES:
+    if not isinstance(policy, str) or policy not in _POLICY_CODES:
         raise ValueError(f"{what} = {policy!r} is not one of {', '.join(POLICIES)}")
     return _POLICY_CODES[policy]
 
@@ -778,12 +784,32 @@ def _range(nodes) -> str:
     return f"{nodes[0]:g} to {nodes[-1]:g}"
 
 
+def _shown(x: float) -> str:
+    """x in few digits, all of them where fewer would round it onto a valid value
+    (50.0000001 is not 50)."""
+    short = f"{x:g}"
+    return short if float(short) == x else repr(float(x))
+
+
 def snapped(nodes, x: float) -> float | None:
     """x within an axis' range (a value a rounding outside an end is that end, as the
     kernel's range checks take it), or None outside it."""
     lo, hi = float(nodes[0]), float(nodes[-1])
     slack = K.RANGE_TOLERANCE * max(abs(lo), abs(hi), 1.0)
     return min(max(x, lo), hi) if lo - slack <= x <= hi + slack else None
+
+
+def _check_query_count(n: int, shape) -> None:
+    """Refuse a broadcast whose inputs and outputs would not fit in half this machine's
+    memory (about `QUERY_BYTES` per query) before allocating them."""
+    try:
+        memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, OSError, ValueError):
+        return
+    if n * QUERY_BYTES > memory / 2:
+        raise ValueError(f"the arguments broadcast to shape {shape}, {n:.3g} queries, "
+                         f"about {n * QUERY_BYTES / 2**30:.3g} GiB against "
+                         f"{memory / 2**30:.3g} GiB of memory; look them up in chunks")
 
 
 def kernel_array(a) -> np.ndarray:
@@ -808,7 +834,7 @@ def _check_domain(names, columns) -> None:
                                 "in degrees, 0 (parallel) to 180"),
                                ("thickness", thickness, ~(thickness < 0), ">= 0")):
         if not np.all(ok):
-            raise ValueError(f"{name} = {x[~ok].flat[0]:g} must be {valid}")
+            raise ValueError(f"{name} = {_shown(float(x[~ok].flat[0]))} must be {valid}")
 
 
 # ---------------------------------------------------------------------- files
@@ -842,6 +868,8 @@ def load_table(path, allow_partial: bool = False) -> ForceTable:
 
     if not isinstance(path, (str, os.PathLike)) or not str(path):
         raise TypeError(f"path must name a table file (a str or Path), got {path!r}")
+    if not isinstance(allow_partial, (bool, np.bool_)):
+        raise TypeError(f"allow_partial must be True or False, got {allow_partial!r}")
     path = Path(path)
     return table_from_dataset(open_table(path), allow_partial=allow_partial, path=path)
 

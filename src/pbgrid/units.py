@@ -22,6 +22,10 @@ __all__ = ["Electrolyte", "parse_quantity"]
 
 
 MAX_CONCENTRATION = 10.0  # mol/L
+# Below the ions of water itself (1e-7 mol/L) by far; lower ones underflow the scales.
+MIN_CONCENTRATION = 1e-12  # mol/L
+# Multivalent ions go up to about 4; the scales overflow far beyond.
+MAX_VALENCE = 10
 MIN_TEMPERATURE, MAX_TEMPERATURE = 150.0, 1000.0  # K
 # Vacuum to the most polar liquids (water 78.5, formamide 110, N-methylformamide ~190).
 MIN_PERMITTIVITY, MAX_PERMITTIVITY = 1.0, 1000.0
@@ -43,6 +47,8 @@ def _si_value(value, kind: str, name: str, nonnegative: bool = False):
         if value is None:
             raise TypeError
         a = np.asarray(value, dtype=float)
+    except OverflowError:
+        raise ValueError(f"{name} = {str(value)[:12]}... is too large for a float") from None
     except (TypeError, ValueError):
         raise TypeError(f"{name} must be a number, an array of numbers or a string with a "
                         f"unit such as {_EXAMPLES[kind]!r}, got {value!r}") from None
@@ -61,13 +67,14 @@ class Electrolyte:
     Parameters
     ----------
     concentration : float
-        Bulk salt concentration c in mol/L, 0 < c <= 10 (each ion has n0 = 1000 N_A c).
+        Bulk salt concentration c in mol/L, 1e-12 <= c <= 10 (each ion has
+        n0 = 1000 N_A c).
     valence : int
-        Ion valence z, a positive integer (1 for NaCl, 2 for CaSO4-like salts).
+        Ion valence z, an integer 1 to 10 (1 for NaCl, 2 for CaSO4-like salts).
     temperature : float
         Temperature in kelvin, 150 to 1000.
     relative_permittivity : float
-        Relative permittivity of the solvent, finite and > 0 (78.5 for water at 25 C).
+        Relative permittivity of the solvent, 1 to 1000 (78.5 for water at 25 C).
 
     Examples
     --------
@@ -89,9 +96,9 @@ class Electrolyte:
         c = V.real("concentration", self.concentration, positive=True)
         # Catch unit slips (mM given as mol/L, Celsius as kelvin) with a hint; the bounds
         # are far outside where Poisson-Boltzmann theory is used.
-        V.real("concentration", c, low=0.0, high=MAX_CONCENTRATION,
+        V.real("concentration", c, low=MIN_CONCENTRATION, high=MAX_CONCENTRATION,
                hint="concentration is in mol/L (1 mM = 1e-3); no salt dissolves that far")
-        z = V.integer("valence", self.valence, low=1)
+        z = V.integer("valence", self.valence, low=1, high=MAX_VALENCE)
         T = V.real("temperature", self.temperature, positive=True)
         V.real("temperature", T, low=MIN_TEMPERATURE, high=MAX_TEMPERATURE,
                hint="temperature is in kelvin (25 C = 298.15 K)")
