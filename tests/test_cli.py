@@ -181,6 +181,10 @@ BAD = [
     (SMALL + ["--thickness", "-1"], "-1"),
     (SMALL + ["--spacing", "0"], "spacing = 0"),
     (SMALL + ["--spacing", "1e-5"], "spacing = 1e-05"),
+    # Sizes whose grids would not fit any machine: the budget refuses them, rather than
+    # an overflow in estimating them.
+    (["--length", "1e305", "--gap", "1", "--potential", "2"], "length = 1e+305 needs about inf"),
+    (SMALL + ["--spacing", "1e-320"], "needs about inf grid nodes"),
     (SMALL + ["--accuracy", "2"], "accuracy = 2"),
     (SMALL + ["--accuracy", "1e-3", "--spacing", "0.125"], "--accuracy"),
     (SMALL + ["--atol", "-1"], "atol = -1"),
@@ -402,3 +406,21 @@ def test_another_broken_pipe_is_reported(monkeypatch, capsys):
         os.close(read)
     assert code == 1
     assert "BrokenPipeError" in capsys.readouterr().err
+
+
+def test_files_that_cannot_be_used_are_one_line_errors(capsys, tmp_path):
+    """Refused before any computing, naming the file and the machine's reason."""
+    spec = Path(__file__).resolve().parents[1] / "tables" / "quick.toml"
+    long = str(tmp_path / ("a" * 300 + ".nc"))
+    code, out, err = run(capsys, "table", "build", str(spec), "--out", long, "--workers", "1")
+    assert code == 2 and err.count("\n") == 1 and "cannot write it (File name too long)" in err
+    code, out, err = run(capsys, "query", long, "--length", "3", "--gap", "1", "--angle", "0",
+                         "--potential", "2")
+    assert code == 1 and err.count("\n") == 1 and "File name too long" in err
+    assert "a bug" not in err
+    code, out, err = run(capsys, "table", "plot", long, "--out", str(tmp_path / "f.png"))
+    assert code == 2 and err.count("\n") == 1 and "cannot read" in err
+    for flags, words in ((["--seed", str(2**63)], "--seed 9223372036854775808 must be <="),
+                         (["--samples", str(10**7)], "--samples 10000000 must be <= 1,000,000")):
+        code, out, err = run(capsys, "table", "validate", long, *flags)
+        assert code == 2 and err.count("\n") == 1 and words in err

@@ -528,6 +528,13 @@ def test_errors_show_the_value_that_was_given():
                 out_of_range={"gap": ["clip"]})
 
 
+def test_a_table_needs_every_parameter_as_an_axis_or_a_fixed_value():
+    axes = {"length": AXES["length"], "gap": AXES["gap"]}
+    with pytest.raises(ValueError, match="no angle axis and no fixed angle: a lookup would "
+                                         "ignore the value given for it"):
+        ForceTable(axes, smooth_data(axes), "potential", fixed={"potential": 4.0})
+
+
 def test_arrays_for_takes_policies_as_force_does():
     t = table()
     for policy in ("extrapolate", {"length": "extrapolate"}, t.policy_codes("extrapolate")):

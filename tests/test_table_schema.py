@@ -126,6 +126,20 @@ def test_bad_files_give_one_line_errors(tmp_path, table_file, kind):
     assert expected in message
 
 
+@pytest.mark.parametrize("change, words", [
+    (lambda ds: ds.attrs.update(accuracy="high"), "attribute accuracy = 'high' is not a number"),
+    (lambda ds: ds.attrs.update(failures="[1, 2]"), "attribute failures is not a list"),
+    (lambda ds: ds.isel(gap=0, drop=True), "no gap axis and no fixed gap"),
+])
+def test_attributes_and_parameters_a_lookup_needs(tmp_path, change, words):
+    ds = synthetic_table()
+    ds = change(ds) or ds
+    path = tmp_path / "m.nc"
+    write_table(ds, path)
+    with pytest.raises(TableFileError, match=words):
+        open_table(path)
+
+
 def test_malformed_table_names_its_problems(tmp_path):
     ds = synthetic_table()
     ds["status"].values[0, 1, 0] = 7

@@ -129,6 +129,9 @@ tolerance = 1
     ("gap = [1, 'two']", "axes.gap[1]", "not a finite number"),
     ("gap = [1, nan]", "axes.gap[1]", "not a finite number"),
     ("gaps = [1]", "axes.gaps", "unknown axis"),
+    ("gap = [" + ", ".join(str(1 + k) for k in range(10_001)) + "]", "axes.gap",
+     "10001 values; at most 10000 nodes per axis"),
+    ("gap = {start = -1.7e308, stop = 1.7e308, num = 3}", "axes.gap", "is not a finite"),
 ])
 def test_axis_problems(axes, key, words):
     base = {"length": "length = [2]", "gap": "gap = [1]", "angle": "angle = [0]",

@@ -63,8 +63,10 @@ def _axis_count(lo: float, hi: float, h: float, foci, extent, far_factor: float)
     `_lines` turns into lines), on points that step geometrically away from every focus."""
     from .grid.coordinates import _spacing
 
-    pts = [np.linspace(lo, hi, 1001)]
     span = hi - lo
+    if not math.isfinite(1e4 * span / min([h] + [cell for _, _, cell, _ in foci])):
+        return math.inf     # an absurd size: the budget refuses it
+    pts = [np.linspace(lo, hi, 1001)]
     for a, b, cell, _rate in foci:
         # Steps of at most 20 % in the distance: the cell size, fine + rate h d, is
         # integrated to about 1 %.
@@ -102,10 +104,18 @@ def count_lines(pair: PlatePair, spacing: float, margin: float | None = None,
     (x0, x1), (_, y1) = f.extent_x, f.extent_y
     # The cell counts are padded to a multiple of 2^k for k coarsenings, as
     # make_coordinates does (1.25: its allowance for aligned pieces).
-    block = 2.0 ** max(0, math.floor(math.log2(1.25 * coarsest_spacing_limit(pair) / f.h)))
-    counts = (_axis_count(x0 - margin, x1 + margin, f.h, f.foci_x, f.extent_x, far_factor),
-              _axis_count(0.0, y1 + margin, f.h, f.foci_y, f.extent_y, far_factor))
-    nx, ny = (math.ceil(c / block) * block + 1.0 for c in counts)
+    # An absurd size (a length of 1e305, a spacing of 1e-320) counts as infinite lines,
+    # which the budget then refuses, rather than overflowing here.
+    with np.errstate(over="ignore", invalid="ignore"):
+        levels = math.log2(1.25 * coarsest_spacing_limit(pair) / f.h)
+        if not math.isfinite(levels):
+            return math.inf, math.inf
+        block = 2.0 ** min(max(0, math.floor(levels)), 64)
+        counts = (_axis_count(x0 - margin, x1 + margin, f.h, f.foci_x, f.extent_x,
+                              far_factor),
+                  _axis_count(0.0, y1 + margin, f.h, f.foci_y, f.extent_y, far_factor))
+    nx, ny = (math.ceil(c / block) * block + 1.0 if math.isfinite(c) else math.inf
+              for c in counts)
     return nx, ny
 
 

@@ -724,6 +724,9 @@ def _failure(exc: Exception) -> int:
                "or a smaller --potential)")
     elif isinstance(exc, (ArithmeticError, MemoryError, RuntimeError, ValueError)):
         _error(f"the computation failed: {type(exc).__name__}: {exc}")
+    elif isinstance(exc, OSError) and exc.strerror and exc.filename:
+        # A file that cannot be read or written: the machine's answer, not a bug.
+        _error(f"cannot use {str(exc.filename)!r}: {exc.strerror}")
     else:
         if os.environ.get("PBGRID_TRACEBACK"):
             raise exc

@@ -354,6 +354,10 @@ class ForceTable:
             if name == "thickness" and nodes[0] < 0.0:
                 raise ValueError(f"table axis 'thickness' starts at {nodes[0]:g}; its "
                                  "nodes must be >= 0")
+        for name in names[:4]:
+            if name not in self.axes and name not in self.fixed:
+                raise ValueError(f"the table has no {name} axis and no fixed {name}: a "
+                                 "lookup would ignore the value given for it")
         self.rule = rule or default_rule(tuple(self.axes),
                                          float(self.attrs.get("atol", 0) or 0), self.axes)
         if self.rule.axes != tuple(self.axes):

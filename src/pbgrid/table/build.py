@@ -256,6 +256,14 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
 
 
 def _check_out(out: Path) -> None:
+    try:
+        _check_out_path(out)
+    except OSError as exc:  # a name too long to look up, say
+        raise TableInputError(f"--out {str(out)!r}: cannot write it "
+                              f"({exc.strerror or exc})") from None
+
+
+def _check_out_path(out: Path) -> None:
     parent = out.parent if str(out.parent) else Path(".")
     if not parent.is_dir():
         raise TableInputError(f"--out {str(out)!r}: directory {str(parent)!r} does not exist")
@@ -265,6 +273,22 @@ def _check_out(out: Path) -> None:
     if out.suffix != ".nc":
         raise TableInputError(f"--out {str(out)!r} must end in .nc (a netCDF file; the "
                               "journal goes beside it)")
+    for path in (out, out.with_name(out.name + ".journal")):
+        _check_writable("--out", path)
+
+
+def _check_writable(flag: str, path: Path) -> None:
+    """Open ``path`` for appending (creating and removing it if it was not there), so
+    that a file that cannot be written is refused before the computing, not after."""
+    existed = path.exists()
+    try:
+        with open(path, "ab"):
+            pass
+    except OSError as exc:
+        raise TableInputError(f"{flag} {str(path)!r}: cannot write it "
+                              f"({exc.strerror or exc})") from None
+    if not existed:
+        path.unlink()
 
 
 def _empty(shape) -> dict:

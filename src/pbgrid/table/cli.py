@@ -120,7 +120,11 @@ def run_table(args) -> int:
     return command(args)
 
 
-def _integer(flag: str, text: str | None, low: int) -> int | None:
+# numpy's largest seed, checked (like the sample limit) before any solve, not after.
+SEED_LIMIT = 2**63 - 1
+
+
+def _integer(flag: str, text: str | None, low: int, high: int | None = None) -> int | None:
     if text is None:
         return None
     try:
@@ -129,7 +133,16 @@ def _integer(flag: str, text: str | None, low: int) -> int | None:
         raise TableInputError(f"{flag} {text!r} is not an integer") from None
     if value < low:
         raise TableInputError(f"{flag} {value} must be >= {low}")
+    if high is not None and value > high:
+        raise TableInputError(f"{flag} {text} must be <= {high:,}")
     return value
+
+
+def _samples_limit() -> int | None:
+    """The validation's largest sample count, where the lookup side is installed."""
+    if importlib.util.find_spec(VALIDATE_MODULE) is None:
+        return None
+    return getattr(importlib.import_module(VALIDATE_MODULE), "SAMPLES_LIMIT", None)
 
 
 def _say(message: str) -> None:
@@ -143,7 +156,7 @@ def _build(args) -> int:
     from .build import build_table
 
     workers = _integer("--workers", args.workers, 1)
-    samples = _integer("--validate-samples", args.validate_samples, 1)
+    samples = _integer("--validate-samples", args.validate_samples, 1, _samples_limit())
     try:
         checkpoint = float(args.checkpoint)
     except ValueError:
@@ -219,6 +232,8 @@ def _plot(args) -> int:
     try:
         plot_table(args.file, path)
     except OSError as exc:
+        if exc.filename is not None and str(exc.filename) != str(path):
+            raise TableInputError(f"cannot read {args.file!r}: {exc.strerror or exc}") from None
         raise TableFailure(f"cannot write --out {args.out!r}: {exc.strerror or exc}") from None
     print(f"wrote {path}")
     return 0
@@ -230,8 +245,17 @@ def _validate(args) -> int:
     if args.stored and (args.samples is not None or args.seed != "0"):
         raise TableInputError("--stored looks up the stored samples again; it takes no "
                               "--samples or --seed")
-    _run_validation(args.file, _integer("--samples", args.samples, 1),
-                    _integer("--seed", args.seed, 0), rule=args.rule, stored=args.stored,
+    samples = _integer("--samples", args.samples, 1, _samples_limit())
+    seed = _integer("--seed", args.seed, 0, SEED_LIMIT)
+    if args.along is None and Path(args.file).is_file():
+        # The results go into the file: refuse one that cannot be written before solving.
+        try:
+            with open(args.file, "r+b"):
+                pass
+        except OSError as exc:
+            raise TableInputError(f"{args.file}: cannot write the validation into it "
+                                  f"({exc.strerror or exc})") from None
+    _run_validation(args.file, samples, seed, rule=args.rule, stored=args.stored,
                     along=args.along,
                     reference_accuracy=_real("--reference-accuracy", args.reference_accuracy),
                     reference_atol=_real("--reference-atol", args.reference_atol))

@@ -264,8 +264,24 @@ def _check_layout(path: Path, ds) -> None:
     for name in ("numerics", "failures"):
         if name in ds.attrs:
             try:
-                json.loads(ds.attrs[name])
+                value = json.loads(ds.attrs[name])
             except (TypeError, ValueError):
                 problems.append(f"attribute {name} is not JSON")
+                continue
+            if name == "failures" and not (isinstance(value, list)
+                                           and all(isinstance(v, dict) for v in value)):
+                problems.append("attribute failures is not a list of entries")
+    for name in ("accuracy", "atol", "max_unknowns"):
+        if name in ds.attrs:
+            try:
+                float(ds.attrs[name])
+            except (TypeError, ValueError):
+                problems.append(f"attribute {name} = {ds.attrs[name]!r} is not a number")
+    # What a lookup needs: each parameter an axis or one fixed value (thickness may be
+    # neither: a thin-plate table).
+    for name in ("length", "gap", "angle", surface):
+        if name in AXES and name not in dims and not (name in ds.variables
+                                                       and ds[name].ndim == 0):
+            problems.append(f"no {name} axis and no fixed {name}")
     if problems:
         raise TableFileError(f"{path}: not a valid pbgrid table: {'; '.join(problems)}")

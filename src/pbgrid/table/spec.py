@@ -267,6 +267,9 @@ def _axis(key: str, value, problems: list[str]) -> np.ndarray | None:
     if bad:
         problems.append(f"{bad[0]}: not a finite number")
         return None
+    if len(value) > MAX_NODES:
+        problems.append(f"{key}: {len(value)} values; at most {MAX_NODES} nodes per axis")
+        return None
     values = np.array(value, dtype=np.float64)
     steps = np.diff(values)
     if np.any(steps == 0):
@@ -312,6 +315,9 @@ def _range(key: str, value: dict, problems: list[str]) -> np.ndarray | None:
             problems.append(f'{key}: spacing = "log" needs start > 0, got {start:g}')
             return None
         return np.geomspace(float(start), float(stop), num)
+    if not math.isfinite(float(stop) - float(start)):
+        problems.append(f"{key}: stop - start = {stop:g} - ({start:g}) is not a finite number")
+        return None
     return np.linspace(float(start), float(stop), num)
 
 
