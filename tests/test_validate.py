@@ -290,7 +290,8 @@ def test_reference_flags_are_one_line_errors(tmp_path, capsys):
     path = small_table(tmp_path / "t.nc")
     for flags, words in ((["--reference-accuracy", "0"], "reference_accuracy = 0"),
                          (["--reference-atol", "nan"], "reference_atol = nan"),
-                         (["--samples", str(10**13)], "--samples 10000000000000 must be <= 1,000,000")):
+                         (["--samples", str(10**13)],
+                          "--samples 10000000000000 must be <= 1,000,000")):
         assert main(["table", "validate", str(path), *flags]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and words in err, err
