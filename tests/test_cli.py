@@ -424,3 +424,22 @@ def test_files_that_cannot_be_used_are_one_line_errors(capsys, tmp_path):
                          (["--samples", str(10**7)], "--samples 10000000 must be <= 1,000,000")):
         code, out, err = run(capsys, "table", "validate", long, *flags)
         assert code == 2 and err.count("\n") == 1 and words in err
+
+
+def test_a_reader_that_goes_away_does_not_cancel_the_plot(tmp_path, monkeypatch):
+    pytest.importorskip("matplotlib")
+    read, write = os.pipe()
+    os.close(read)
+    stream = os.fdopen(write, "w")
+    figure = tmp_path / "f.png"
+    try:
+        with monkeypatch.context() as m:
+            m.setattr(sys, "stdout", stream)
+            code = main(["force", "--length", "2", "--gap", "1", "--potential", "2",
+                         "--spacing", "0.125", "--plot", str(figure)])
+    finally:
+        try:
+            stream.close()
+        except BrokenPipeError:
+            pass
+    assert code == 141 and figure.stat().st_size > 0

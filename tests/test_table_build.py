@@ -516,3 +516,30 @@ def test_progress_line_names_the_time_left_in_sensible_units():
         "about 3 min left at this run's rate")
     assert _progress(40, 40320, 30, 36000, 60.0).endswith("about 20.0 h left at this run's rate")
     assert _progress(100, 100, 5, 0, 9.0).endswith("(5 by this run, 33.3 per minute)")
+
+
+def test_a_reader_that_goes_away_does_not_cancel_the_validation(built, spec_file, tmp_path,
+                                                                 monkeypatch, capsys):
+    """`pbgrid table build ... | head -c1`: the build still validates its file, and still
+    reports its failed entries (the tiny spec has four) on stderr, with status 1."""
+    import os
+    import sys
+
+    calls = fake_validation(monkeypatch)
+    out = tmp_path / "again.nc"
+    read, write = os.pipe()
+    os.close(read)
+    stream = os.fdopen(write, "w")
+    try:
+        with monkeypatch.context() as m:
+            m.setattr(sys, "stdout", stream)
+            code = main(["table", "build", str(spec_file), "--out", str(out), "--workers",
+                         "1", "--reuse", str(built[1]), "--no-progress"])
+    finally:
+        try:
+            stream.close()
+        except BrokenPipeError:
+            pass
+    assert calls == [(str(out), None, 0, 1)]
+    assert code == 1
+    assert "4 of 8 entries failed" in capsys.readouterr().err.splitlines()[-1]

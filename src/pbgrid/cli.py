@@ -553,6 +553,27 @@ def _compute(inputs: _Inputs):
     return pbgrid.midplane_force(solution), solution
 
 
+class Output:
+    """stdout for a command that has work left after printing (a figure to draw, a
+    table to validate): if the reader goes away (`| head`), the work goes on, and the
+    broken pipe is raised once it is done, for `main` to end quietly."""
+
+    def __init__(self):
+        self.broken: BrokenPipeError | None = None
+
+    def print(self, text: str) -> None:
+        if self.broken is not None:
+            return
+        try:
+            print(text, flush=True)
+        except BrokenPipeError as exc:
+            self.broken = exc
+
+    def close(self) -> None:
+        if self.broken is not None:
+            raise self.broken
+
+
 def _run_force(args) -> int:
     inputs = _Inputs(args)
     plot_path = None if args.plot is None else _check_plot(args.plot)
@@ -565,13 +586,13 @@ def _run_force(args) -> int:
     finally:
         _report_warnings(caught)
     record = _record(force)
-    if args.json:
-        print(json.dumps(record, allow_nan=False))
-    else:
-        print(_table(inputs, force, record))
+    out = Output()
+    out.print(json.dumps(record, allow_nan=False) if args.json
+              else _table(inputs, force, record))
     if plot_path is not None:
         with inputs.library_errors():
             _plot(inputs, solution, plot_path, force)
+    out.close()
     return 0
 
 

@@ -153,6 +153,7 @@ def _say(message: str) -> None:
 
 
 def _build(args) -> int:
+    from ..cli import Output
     from .build import build_table
 
     workers = _integer("--workers", args.workers, 1)
@@ -172,19 +173,22 @@ def _build(args) -> int:
                          checkpoint=checkpoint or None,
                          progress=False if args.no_progress else None, log=_say,
                          reuse=args.reuse, twins=not args.no_twins)
-    print(report.summary())
+    # A reader that stops reading (`| head`) does not cancel the validation.
+    out = Output()
+    out.print(report.summary())
     if report.missed:
-        print(f"{len(report.missed)} entries missed the accuracy within max_unknowns (status "
-              f"accuracy_not_met), e.g.: {report.missed[0]['message']}")
+        out.print(f"{len(report.missed)} entries missed the accuracy within max_unknowns "
+                  f"(status accuracy_not_met), e.g.: {report.missed[0]['message']}")
     for failure in report.failures[:10]:
         where = " ".join(f"{k}={v:g}" for k, v in failure.items() if k != "message")
-        print(f"failed: {where}: {failure['message']}")
+        out.print(f"failed: {where}: {failure['message']}")
     if not args.no_validate and importlib.util.find_spec(VALIDATE_MODULE) is not None:
-        _run_validation(args.out, samples, 0)
+        _run_validation(args.out, samples, 0, tell=out.print)
     if report.failures:
         raise TableFailure(f"{len(report.failures)} of {report.entries} entries failed; the "
                            f"table {args.out} records them (status failed, attribute "
                            "failures)")
+    out.close()
     return 0
 
 
@@ -271,10 +275,10 @@ def _real(flag: str, text: str | None) -> float | None:
         raise TableInputError(f"{flag} {text!r} is not a number") from None
 
 
-def _run_validation(path, samples: int | None, seed: int, **options) -> None:
+def _run_validation(path, samples: int | None, seed: int, tell=print, **options) -> None:
     import importlib
 
     validate_table = importlib.import_module(VALIDATE_MODULE).validate_table
     result = validate_table(path, samples=samples, seed=seed, **options)
     if result is not None:
-        print(result)
+        tell(result)
