@@ -443,3 +443,13 @@ def test_a_reader_that_goes_away_does_not_cancel_the_plot(tmp_path, monkeypatch)
         except BrokenPipeError:
             pass
     assert code == 141 and figure.stat().st_size > 0
+
+
+def test_more_workers_than_the_machine_can_hold_are_refused(capsys, tmp_path):
+    spec = Path(__file__).resolve().parents[1] / "tables" / "quick.toml"
+    out_file = tmp_path / "never.nc"
+    code, out, err = run(capsys, "table", "build", str(spec), "--out", str(out_file),
+                         "--workers", str(10**9))
+    assert code == 2 and err.count("\n") == 1
+    assert "--workers 1000000000: each worker process takes about 0.25 GiB" in err
+    assert not out_file.exists()

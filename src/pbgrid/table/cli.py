@@ -122,6 +122,9 @@ def run_table(args) -> int:
 
 # numpy's largest seed, checked (like the sample limit) before any solve, not after.
 SEED_LIMIT = 2**63 - 1
+# Memory of a worker process with pbgrid imported, before its first solve (measured
+# 0.2-0.3 GB; solves add more): a --workers count this machine cannot hold is refused.
+WORKER_BYTES = 0.25 * 2**30
 
 
 def _integer(flag: str, text: str | None, low: int, high: int | None = None) -> int | None:
@@ -136,6 +139,20 @@ def _integer(flag: str, text: str | None, low: int, high: int | None = None) -> 
     if high is not None and value > high:
         raise TableInputError(f"{flag} {text} must be <= {high:,}")
     return value
+
+
+def _check_workers(workers: int | None) -> None:
+    import os
+
+    try:
+        memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, OSError, ValueError):
+        return
+    if workers is not None and workers * WORKER_BYTES > memory:
+        raise TableInputError(f"--workers {workers}: each worker process takes about "
+                              f"{WORKER_BYTES / 2**30:g} GiB before its first solve, and "
+                              f"this machine's {memory / 2**30:.3g} GiB hold at most "
+                              f"{int(memory // WORKER_BYTES)}")
 
 
 def _samples_limit() -> int | None:
@@ -157,6 +174,7 @@ def _build(args) -> int:
     from .build import build_table
 
     workers = _integer("--workers", args.workers, 1)
+    _check_workers(workers)
     samples = _integer("--validate-samples", args.validate_samples, 1, _samples_limit())
     try:
         checkpoint = float(args.checkpoint)
