@@ -52,6 +52,17 @@ def test_si_against_a_hand_computed_conversion(model):
     assert arrays.total.shape == (2,) and arrays.total[0] == pytest.approx(got.total)
 
 
+def test_a_clipped_angle_puts_the_point_of_application_on_the_clipped_plates():
+    axes = dict(AXES, angle=np.array([0.0, 30.0, 60.0]))
+    m = pbgrid.DEMForceModel(table(axes), pbgrid.Electrolyte(1e-3))
+    L, D = 40 * m.electrolyte.debye_length, m.electrolyte.debye_length
+    got = m.force(length=L, gap=D, angle=120.0, potential=0.1, out_of_range="clip")
+    edge = m.force(length=L, gap=D, angle=60.0, potential=0.1)
+    assert got.x_center == edge.x_center
+    assert got.application == pytest.approx(got.x_center / math.cos(math.radians(30.0)),
+                                            rel=1e-12)
+
+
 def test_charge_table_in_si():
     axes = {"length": AXES["length"], "gap": AXES["gap"], "charge": np.array([1.0, 10.0])}
     t = pbgrid.ForceTable(axes, smooth_data(axes), "charge",

@@ -179,7 +179,9 @@ class DEMForceModel:
             depth = V.real("width", width, positive=True, hint="the plate width in m")
         angle_deg = args["angle"] if args["angle"] is not None else self.table.fixed.get(
             "angle", 0.0)
-        half = np.radians(angle_deg) / 2.0
+        # The angle of the point looked up: the table's nearest one when clipped.
+        lo, hi = self.table.ranges.get("angle", (-np.inf, np.inf))
+        half = np.radians(np.clip(angle_deg, lo, hi)) / 2.0
         cosine = np.cos(half)
         with np.errstate(divide="ignore", invalid="ignore"):
             arc = np.where(cosine > 1e-9, np.asarray(f.x_center) / cosine, 0.0)
