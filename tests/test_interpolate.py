@@ -477,11 +477,19 @@ def test_domain_errors_and_sign_symmetry():
     t = table()
     point = inside(AXES)
     for name, value, match in (("length", -1.0, "length = -1 must be > 0"),
+                               ("length", 1e200, "length = 1e\\+200 must be > 0 and at "
+                                                 "most 1e\\+12 Debye lengths"),
                                ("gap", 0.0, "gap = 0 must be > 0"),
                                ("angle", 200.0, "angle = 200 must be in degrees"),
                                ("gap", np.nan, "gap = nan is not finite")):
         with pytest.raises(ValueError, match=match):
             t.force(**dict(point, **{name: value}), out_of_range="clip")
+    # The kernel, which does not raise, calls such lengths bad input, also when it would
+    # extrapolate them (force times length would overflow).
+    out = np.empty(K.NOUT)
+    for L in (1e200, math.inf):
+        assert K.lookup(np.array([L, 1.0, 0.0, 4.0, 0.0]), out, t.policy_codes("extrapolate"),
+                        *t.arrays) == K.BAD_INPUT
     a = t.force(**dict(point, potential=-3.0))
     b = t.force(**dict(point, potential=3.0))
     assert a == b

@@ -832,7 +832,8 @@ def _check_domain(names, columns) -> None:
             bad = x[~np.isfinite(x)].flat[0]
             raise ValueError(f"{name} = {bad} is not finite; give finite numbers")
     length, gap, angle, _, thickness = columns
-    for name, x, ok, valid in (("length", length, length > 0, "> 0"),
+    for name, x, ok, valid in (("length", length, (length > 0) & (length <= K.MAX_LENGTH),
+                                f"> 0 and at most {K.MAX_LENGTH:g} Debye lengths"),
                                ("gap", gap, gap > 0, "> 0"),
                                ("angle", angle, (angle >= 0) & (angle <= 180),
                                 "in degrees, 0 (parallel) to 180"),

@@ -110,8 +110,8 @@ def lookup(query, policy, arrays):
     q[K.SURFACE] = abs(q[K.SURFACE])
     L, D, theta, v, t = q
     nan = np.full(K.NOUT, np.nan)
-    if not (L > 0 and D > 0 and 0 <= theta <= 180 and np.isfinite([L, D, v]).all()
-            and not t < 0):
+    if not (0 < L <= K.MAX_LENGTH and D > 0 and 0 <= theta <= 180
+            and np.isfinite([L, D, v]).all() and not t < 0):
         return nan, K.BAD_INPUT
     xe = q.copy()
     status, dl, dd = K.OK, 0.0, 0.0

@@ -99,6 +99,9 @@ RAISE, CLIP, NAN, EXTRAPOLATE = 0, 1, 2, 3
 # Status codes, larger is worse; the outputs are usable below OUT_OF_RANGE and NaN from it.
 OK, CLIPPED, EXTRAPOLATED, OUT_OF_RANGE, NAN_POLICY, NO_EXTRAPOLATION, BAD_INPUT, MISSING = (
     0, 1, 2, 3, 4, 5, 6, 7)
+# Longest plate a lookup takes, in Debye lengths (a kilometre at 1 mM): beyond it the
+# long-plate extrapolation's force times length overflows, and no platelet is that long.
+MAX_LENGTH = 1e12
 # Relative slack of the range checks: a fixed thickness of 0.5 given in metres comes back
 # from the conversion as 0.5000000000000001.
 RANGE_TOLERANCE = 1e-9
@@ -864,7 +867,7 @@ def lookup(query, out, policy, nodes, coords, cells, axes, constants, values, pr
     theta = query[ANGLE]
     v = abs(query[SURFACE])
     t = query[THICKNESS]
-    if not (L > 0.0 and D > 0.0 and 0.0 <= theta <= 180.0 and math.isfinite(L)
+    if not (0.0 < L <= MAX_LENGTH and D > 0.0 and 0.0 <= theta <= 180.0
             and math.isfinite(D) and math.isfinite(v) and not t < 0.0):
         _fill(out, np.nan)
         return BAD_INPUT
