@@ -87,6 +87,13 @@ def test_bad_inputs(model):
         model.pair_forces([[0, 0], [0, 1e-8]], [[1, 0], [1, 0]], [[0, 1]], 1e-7)
 
 
+def test_a_plate_paired_with_itself_is_refused(model):
+    d = model.electrolyte.debye_length
+    with pytest.raises(ValueError, match=r"pairs\[1\] = \(1, 1\) pairs a plate with itself"):
+        model.pair_forces([[0.0, 0.0], [0.0, 2 * d]], [[1.0, 0.0], [1.0, 0.0]],
+                          [[0, 1], [1, 1]], 10 * d, potential=0.1)
+
+
 def test_errors_say_the_tables_units(model):
     e = model.electrolyte
     with pytest.raises(ValueError, match=r"potential = 11.67\d* is outside the table's range "

@@ -227,6 +227,15 @@ def test_conversions_refuse_what_is_no_quantity(convert, value, exc, words):
         getattr(Electrolyte(1e-3), convert)(value)
 
 
+def test_conversions_refuse_results_that_overflow_and_masked_values():
+    with pytest.raises(ValueError, match=r"length = 1e\+308 is too large to convert"):
+        Electrolyte(1e-3).to_length(1e308)
+    masked = np.ma.masked_array([1e-9, 2e-9], mask=[False, True])
+    with pytest.raises(ValueError, match="length has masked values"):
+        Electrolyte(1e-3).to_length(masked)
+    assert np.isnan(Electrolyte(1e-3).from_length(np.nan))
+
+
 def test_conversions_refuse_integers_too_large_for_a_float():
     with pytest.raises(ValueError, match=r"length = 1000.* is too large for a float"):
         Electrolyte(1e-3).to_length(10**400)

@@ -54,6 +54,9 @@ def real_array(name: str, value, what: str = "a real number or array of them"):
     None into floats, and drop an imaginary part with a mere warning."""
     import numpy as np
 
+    if np.ma.isMaskedArray(value) and np.ma.getmaskarray(value).any():
+        raise ValueError(f"{name} has masked values, which a computation would use as "
+                         "they are; fill them (numpy.ma.filled) or drop them first")
     try:
         if np.asarray(value).dtype.kind in "iuf":
             return np.asarray(value, dtype=float)

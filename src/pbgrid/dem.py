@@ -230,6 +230,11 @@ class DEMForceModel:
                 pairs.min() < 0 or pairs.max() >= len(centers)):
             raise ValueError(f"pairs must be an (n, 2) array of plate indices in "
                              f"[0, {len(centers)}), got shape {pairs.shape}")
+        same = np.flatnonzero(pairs[:, 0] == pairs[:, 1])
+        if same.size:
+            k = int(same[0])
+            raise ValueError(f"pairs[{k}] = ({pairs[k, 0]}, {pairs[k, 1]}) pairs a plate with "
+                             "itself")
         norms = np.hypot(directions[:, 0], directions[:, 1])
         if not np.allclose(norms, 1.0, rtol=1e-9):
             raise ValueError("directions must be unit vectors")

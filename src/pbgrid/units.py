@@ -34,7 +34,13 @@ MIN_PERMITTIVITY, MAX_PERMITTIVITY = 1.0, 1000.0
 def _scaled(value: ArrayLike, factor: float, name: str = "value") -> float | np.ndarray:
     """value * factor, keeping floats as floats and array-likes as arrays; only integer and
     float values (`pbgrid._validate.real_array`)."""
-    out = V.real_array(name, value, "a number or an array of numbers") * factor
+    x = V.real_array(name, value, "a number or an array of numbers")
+    with np.errstate(over="ignore"):
+        out = x * factor
+    overflow = np.isinf(out) & np.isfinite(x)
+    if np.any(overflow):
+        raise ValueError(f"{name} = {float(np.asarray(x)[overflow].flat[0]):g} is too large "
+                         "to convert: the result overflows")
     return float(out) if out.ndim == 0 else out
 
 
