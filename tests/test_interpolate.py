@@ -544,9 +544,12 @@ def test_a_table_needs_every_parameter_as_an_axis_or_a_fixed_value():
 
 
 def test_arrays_for_takes_policies_as_force_does():
+    for policy in ("extrapolate", {"length": "extrapolate"},
+                   table().policy_codes("extrapolate")):
+        assert np.all(np.isfinite(table().arrays_for(policy).pressure))
+    for policy in ("clip", {"gap": "extrapolate"}, table().policy_codes("nan")):
+        assert np.all(np.isnan(table().arrays_for(policy).pressure))
     t = table()
-    for policy in ("extrapolate", {"length": "extrapolate"}, t.policy_codes("extrapolate")):
-        assert np.all(np.isfinite(t.arrays_for(policy).pressure))
     out = np.empty(K.NOUT)
     codes = t.policy_codes("extrapolate")
     status = K.lookup(np.array([100.0, 1.0, 10.0, 4.0, 0.0]), out, codes,

@@ -543,3 +543,27 @@ def test_a_reader_that_goes_away_does_not_cancel_the_validation(built, spec_file
     assert calls == [(str(out), None, 0, 1)]
     assert code == 1
     assert "4 of 8 entries failed" in capsys.readouterr().err.splitlines()[-1]
+
+
+def test_an_out_that_cannot_take_the_table_is_refused_before_the_solves(spec_file, tmp_path,
+                                                                      monkeypatch, capsys):
+    """The table is written beside its name and renamed over it: a directory that takes no
+    new file is refused at once (/proc, even for root), and so is a table to validate."""
+    import pbgrid.table.schema as schema
+
+    calls = fake_validation(monkeypatch)
+    code = main(["table", "build", str(spec_file), "--out", "/proc/pbgrid-never.nc",
+                 "--workers", "1"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "cannot write it" in err
+
+    path = tmp_path / "t.nc"
+    path.write_bytes(b"")
+
+    def refuse(where):
+        raise PermissionError(13, "Permission denied", str(where))
+
+    monkeypatch.setattr(schema, "check_writable", refuse)
+    assert main(["table", "validate", str(path), "--samples", "5"]) == 2
+    err = capsys.readouterr().err
+    assert "cannot write the validation into it (Permission denied)" in err and not calls

@@ -127,7 +127,9 @@ def test_bad_files_give_one_line_errors(tmp_path, table_file, kind):
 
 
 @pytest.mark.parametrize("change, words", [
-    (lambda ds: ds.attrs.update(accuracy="high"), "attribute accuracy = 'high' is not a number"),
+    (lambda ds: ds.attrs.update(accuracy="high"), "attribute accuracy = 'high' is not a"),
+    (lambda ds: ds.attrs.update(max_unknowns="1.5"), "max_unknowns = '1.5' is not a finite "
+                                                     "whole number"),
     (lambda ds: ds.attrs.update(failures="[1, 2]"), "attribute failures is not a list"),
     (lambda ds: ds.isel(gap=0, drop=True), "no gap axis and no fixed gap"),
 ])

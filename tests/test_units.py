@@ -129,9 +129,11 @@ def test_electrolyte_is_frozen_and_normalises_types():
     (dict(concentration=5e-324), ValueError,
      r"concentration = 4.94066e-324 is outside the valid range \[1e-12, 10\]"),
     (dict(concentration=1e-3, valence=10**400), ValueError,
-     r"valence = 100000000000\.\.\. \(401 digits\) must be <= 10"),
+     r"valence = about 10\^400 must be <= 10"),
     (dict(concentration=10**400), ValueError,
-     r"concentration = 100000000000\.\.\. \(401 digits\) is too large"),
+     r"concentration = about 10\^400 is too large for a float"),
+    (dict(concentration=10**5000), ValueError, r"concentration = about 10\^5000 is too large"),
+    (dict(concentration=1e-13), ValueError, r"\[1e-12, 10\]; .* water alone holds 1e-7"),
 ])
 def test_invalid_electrolyte(kwargs, exc, match):
     with pytest.raises(exc, match=match) as info:
@@ -237,8 +239,9 @@ def test_conversions_refuse_results_that_overflow_and_masked_values():
 
 
 def test_conversions_refuse_integers_too_large_for_a_float():
-    with pytest.raises(ValueError, match=r"length = 1000.* is too large for a float"):
-        Electrolyte(1e-3).to_length(10**400)
+    for n, words in ((10**400, "about 10\\^400"), ([10**5000], "a number too long to print")):
+        with pytest.raises(ValueError, match=f"length = {words} is too large for a float"):
+            Electrolyte(1e-3).to_length(n)
 
 
 def test_conversions_of_results_keep_nan():

@@ -28,7 +28,7 @@ def real(name: str, value, *, positive: bool = False, nonnegative: bool = False,
     try:
         value = float(value)
     except OverflowError:
-        raise ValueError(f"{name} = {_digits(value)} is too large for a float") from None
+        raise ValueError(f"{name} = {digits(value)} is too large for a float") from None
     if not math.isfinite(value):
         raise ValueError(f"{name} = {value} is not finite; give a finite number")
     if positive and not value > 0:
@@ -77,17 +77,22 @@ def integer(name: str, value, *, low: int = 0, high: int | None = None) -> int:
         except TypeError:
             raise TypeError(f"{name} must be an integer, got {value!r}") from None
     if value < low:
-        raise ValueError(f"{name} = {_digits(value)} must be >= {low}")
+        raise ValueError(f"{name} = {digits(value)} must be >= {low}")
     if high is not None and value > high:
-        raise ValueError(f"{name} = {_digits(value)} must be <= {high}")
+        raise ValueError(f"{name} = {digits(value)} must be <= {high}")
     return int(value)
 
 
-def _digits(n: int) -> str:
-    """n, or its first digits and their count when it is too long to read."""
-    text = str(n)
-    return text if len(text) <= 20 else f"{text[:12]}... ({len(text)} digits)"
-
+def digits(n) -> str:
+    """n for a message: an integer too long to read by its size (str() of one beyond
+    4300 digits is itself an error), anything else cut to 40 characters."""
+    if isinstance(n, int) and abs(n) >= 10**20:
+        return f"about 10^{int(abs(n).bit_length() * 0.30103)}"
+    try:
+        text = str(n)
+    except ValueError:
+        return "a number too long to print"
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def pair_and_surface(pair, surface) -> None:

@@ -267,6 +267,8 @@ class DEMForceModel:
         try:
             return self.table.force(**args)
         except ValueError as exc:
+            if str(exc).split(" = ")[0] not in self.table._parameter_names():
+                raise       # quotes no converted value
             e = self.electrolyte
             surface = (f"potentials in kT/e = {e.thermal_voltage:.4g} V"
                        if self.table.surface == "potential" else

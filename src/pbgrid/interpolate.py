@@ -482,8 +482,8 @@ class ForceTable:
     def arrays_for(self, policy="raise") -> LookupArrays:
         """`arrays`, or without the pressure grid when ``policy`` does not extrapolate
         the length, the only lookups that read it: the same forces, without the grid's
-        ~1 ms per surface node of exact 1D solves. ``policy``: what `policy_codes` takes,
-        or the codes it returns."""
+        exact 1D solves (~1 ms per surface node and gap column). ``policy``: what
+        `policy_codes` takes, or the codes it returns."""
         if not isinstance(policy, np.ndarray):
             policy = self.policy_codes(policy)
         if policy[K.LENGTH] == K.EXTRAPOLATE:

@@ -22,7 +22,8 @@ __all__ = ["Electrolyte", "parse_quantity"]
 
 
 MAX_CONCENTRATION = 10.0  # mol/L
-# Below the ions of water itself (1e-7 mol/L) by far; lower ones underflow the scales.
+# Far below the ions of water itself (1e-7 mol/L): a smaller value is a unit slip, and
+# near 1e-300 the scales underflow.
 MIN_CONCENTRATION = 1e-12  # mol/L
 # Multivalent ions go up to about 4; the scales overflow far beyond.
 MAX_VALENCE = 10
@@ -54,7 +55,7 @@ def _si_value(value, kind: str, name: str, nonnegative: bool = False):
             raise TypeError
         a = np.asarray(value, dtype=float)
     except OverflowError:
-        raise ValueError(f"{name} = {str(value)[:12]}... is too large for a float") from None
+        raise ValueError(f"{name} = {V.digits(value)} is too large for a float") from None
     except (TypeError, ValueError):
         raise TypeError(f"{name} must be a number, an array of numbers or a string with a "
                         f"unit such as {_EXAMPLES[kind]!r}, got {value!r}") from None
@@ -103,7 +104,9 @@ class Electrolyte:
         # Catch unit slips (mM given as mol/L, Celsius as kelvin) with a hint; the bounds
         # are far outside where Poisson-Boltzmann theory is used.
         V.real("concentration", c, low=MIN_CONCENTRATION, high=MAX_CONCENTRATION,
-               hint="concentration is in mol/L (1 mM = 1e-3); no salt dissolves that far")
+               hint="concentration is in mol/L (1 mM = 1e-3); " + (
+                   "no salt dissolves that far" if c > MAX_CONCENTRATION
+                   else "water alone holds 1e-7 of ions"))
         z = V.integer("valence", self.valence, low=1, high=MAX_VALENCE)
         T = V.real("temperature", self.temperature, positive=True)
         V.real("temperature", T, low=MIN_TEMPERATURE, high=MAX_TEMPERATURE,

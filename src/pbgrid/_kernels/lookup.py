@@ -99,8 +99,9 @@ RAISE, CLIP, NAN, EXTRAPOLATE = 0, 1, 2, 3
 # Status codes, larger is worse; the outputs are usable below OUT_OF_RANGE and NaN from it.
 OK, CLIPPED, EXTRAPOLATED, OUT_OF_RANGE, NAN_POLICY, NO_EXTRAPOLATION, BAD_INPUT, MISSING = (
     0, 1, 2, 3, 4, 5, 6, 7)
-# Longest plate a lookup takes, in Debye lengths (a kilometre at 1 mM): beyond it the
-# long-plate extrapolation's force times length overflows, and no platelet is that long.
+# Longest plate a lookup takes, in Debye lengths (about 10 km at 1 mM): a margin far
+# beyond any platelet and far below where the long-plate extrapolation overflows
+# (force times length, near 1e150).
 MAX_LENGTH = 1e12
 # Relative slack of the range checks: a fixed thickness of 0.5 given in metres comes back
 # from the conversion as 0.5000000000000001.

@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import datetime as _dt
 import json
+import os
 import signal
 import threading
 import time
@@ -22,8 +23,8 @@ import numpy as np
 from .errors import TableInputError
 from .journal import Journal
 from .reuse import reusable_entries
-from .schema import (FINISHED, FORMULA, STATUS, VARIABLES, status_counts, table_dataset,
-                     write_table)
+from .schema import (FINISHED, FORMULA, STATUS, VARIABLES, check_writable, status_counts,
+                     table_dataset, write_table)
 from .spec import TableSpec, load_spec
 from .twins import twin_plan, twin_record
 
@@ -139,7 +140,7 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
     if not isinstance(spec, TableSpec):
         spec = load_spec(spec)
     out = Path(out)
-    _check_out(out)
+    _check_out(out, Path(journal or journal_path(out)))
     check_options(workers=workers, scheduler=scheduler, cluster=cluster)  # before a journal
     header = {"spec": spec.fingerprint, "numerics_version": NUMERICS.version,
               "numerics": NUMERICS.fingerprint, "pbgrid_version": pbgrid.__version__}
@@ -255,10 +256,19 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
                        twins=twinned)
 
 
-def _check_out(out: Path) -> None:
+def _check_out(out: Path, journal: Path) -> None:
+    """Refuse an --out that the table or its journal could not be written to, before
+    the computing rather than after it."""
     try:
         _check_out_path(out)
-    except OSError as exc:  # a name too long to look up, say
+        check_writable(out)
+        if os.path.lexists(journal):
+            # Appended to in place.
+            with open(journal, "ab"):
+                pass
+        else:
+            check_writable(journal)
+    except OSError as exc:  # a name too long, a directory that takes no new files, ...
         raise TableInputError(f"--out {str(out)!r}: cannot write it "
                               f"({exc.strerror or exc})") from None
 
@@ -273,22 +283,6 @@ def _check_out_path(out: Path) -> None:
     if out.suffix != ".nc":
         raise TableInputError(f"--out {str(out)!r} must end in .nc (a netCDF file; the "
                               "journal goes beside it)")
-    for path in (out, out.with_name(out.name + ".journal")):
-        _check_writable("--out", path)
-
-
-def _check_writable(flag: str, path: Path) -> None:
-    """Open ``path`` for appending (creating and removing it if it was not there), so
-    that a file that cannot be written is refused before the computing, not after."""
-    existed = path.exists()
-    try:
-        with open(path, "ab"):
-            pass
-    except OSError as exc:
-        raise TableInputError(f"{flag} {str(path)!r}: cannot write it "
-                              f"({exc.strerror or exc})") from None
-    if not existed:
-        path.unlink()
 
 
 def _empty(shape) -> dict:

@@ -120,7 +120,8 @@ def run_table(args) -> int:
     return command(args)
 
 
-# numpy's largest seed, checked (like the sample limit) before any solve, not after.
+# The largest seed the file can store with the samples (an int64), checked like the
+# sample limit before any solve rather than after them.
 SEED_LIMIT = 2**63 - 1
 # Memory of a worker process with pbgrid imported, before its first solve (measured
 # 0.2-0.3 GB; solves add more): a --workers count this machine cannot hold is refused.
@@ -174,7 +175,6 @@ def _build(args) -> int:
     from .build import build_table
 
     workers = _integer("--workers", args.workers, 1)
-    _check_workers(workers)
     samples = _integer("--validate-samples", args.validate_samples, 1, _samples_limit())
     try:
         checkpoint = float(args.checkpoint)
@@ -186,6 +186,7 @@ def _build(args) -> int:
     if args.scheduler is not None and workers is not None:
         raise TableInputError("--workers applies to the local pool and --cluster local; a "
                               "--scheduler's workers are its own")
+    _check_workers(workers)
     report = build_table(args.spec, args.out, workers=workers, scheduler=args.scheduler,
                          cluster=args.cluster, fresh=args.fresh,
                          checkpoint=checkpoint or None,
@@ -270,10 +271,11 @@ def _validate(args) -> int:
     samples = _integer("--samples", args.samples, 1, _samples_limit())
     seed = _integer("--seed", args.seed, 0, SEED_LIMIT)
     if args.along is None and Path(args.file).is_file():
-        # The results go into the file: refuse one that cannot be written before solving.
+        # The results are written into the file: refuse it before the solves, not after.
+        from .schema import check_writable
+
         try:
-            with open(args.file, "r+b"):
-                pass
+            check_writable(args.file)
         except OSError as exc:
             raise TableInputError(f"{args.file}: cannot write the validation into it "
                                   f"({exc.strerror or exc})") from None

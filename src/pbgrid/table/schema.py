@@ -9,6 +9,7 @@ table, raising a one-line `TableFileError` otherwise.
 from __future__ import annotations
 
 import json
+import math
 import os
 from pathlib import Path
 
@@ -138,6 +139,18 @@ def _encoding(ds) -> dict:
             # Coordinates have no missing values (CF); status and unknowns use 0.
             encoding[name] = {"_FillValue": None}
     return encoding
+
+
+def check_writable(path) -> None:
+    """Raise the OSError that `write_table` would meet at ``path``: it writes a file in
+    the same directory and renames it over ``path``, so the directory must take a new
+    file (whether ``path`` itself is writable does not matter)."""
+    path = Path(path)
+    directory = path.parent if str(path.parent) else Path(".")
+    probe = directory / f".{path.name}.probe-{os.getpid()}"
+    with open(probe, "xb"):
+        pass
+    probe.unlink()
 
 
 def write_table(ds, path) -> Path:
@@ -274,9 +287,12 @@ def _check_layout(path: Path, ds) -> None:
     for name in ("accuracy", "atol", "max_unknowns"):
         if name in ds.attrs:
             try:
-                float(ds.attrs[name])
+                value = float(ds.attrs[name])
             except (TypeError, ValueError):
-                problems.append(f"attribute {name} = {ds.attrs[name]!r} is not a number")
+                value = math.nan
+            if not math.isfinite(value) or name == "max_unknowns" and value != int(value):
+                problems.append(f"attribute {name} = {ds.attrs[name]!r} is not a finite "
+                                + ("whole " if name == "max_unknowns" else "") + "number")
     # What a lookup needs: each parameter an axis or one fixed value (thickness may be
     # neither: a thin-plate table).
     for name in ("length", "gap", "angle", surface):
