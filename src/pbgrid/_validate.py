@@ -2,11 +2,23 @@
 
 from __future__ import annotations
 
+import functools
 import math
+import os
 from numbers import Real
 
 # Largest |u| for which cosh(u) stays finite in float64 (cosh overflows near 710.5).
 MAX_POTENTIAL = 700.0
+
+
+@functools.lru_cache(maxsize=1)
+def physical_memory() -> float | None:
+    """This machine's memory in bytes (None where the system does not say), the bound
+    of allocations that inputs ask for (the machine does not change while pbgrid runs)."""
+    try:
+        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, OSError, ValueError):
+        return None
 
 
 def real(name: str, value, *, positive: bool = False, nonnegative: bool = False,

@@ -806,11 +806,8 @@ def snapped(nodes, x: float) -> float | None:
 def _check_query_count(n: int, shape) -> None:
     """Refuse a broadcast whose inputs and outputs would not fit in half this machine's
     memory (about `QUERY_BYTES` per query) before allocating them."""
-    try:
-        memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (AttributeError, OSError, ValueError):
-        return
-    if n * QUERY_BYTES > memory / 2:
+    memory = V.physical_memory()
+    if memory is not None and n * QUERY_BYTES > memory / 2:
         raise ValueError(f"the arguments broadcast to shape {shape}, {n:.3g} queries, "
                          f"about {n * QUERY_BYTES / 2**30:.3g} GiB against "
                          f"{memory / 2**30:.3g} GiB of memory; look them up in chunks")

@@ -143,13 +143,10 @@ def _integer(flag: str, text: str | None, low: int, high: int | None = None) -> 
 
 
 def _check_workers(workers: int | None) -> None:
-    import os
+    from .._validate import physical_memory
 
-    try:
-        memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (AttributeError, OSError, ValueError):
-        return
-    if workers is not None and workers * WORKER_BYTES > memory:
+    memory = physical_memory()
+    if workers is not None and memory is not None and workers * WORKER_BYTES > memory:
         raise TableInputError(f"--workers {workers}: each worker process takes about "
                               f"{WORKER_BYTES / 2**30:g} GiB before its first solve, and "
                               f"this machine's {memory / 2**30:.3g} GiB hold at most "
