@@ -7,6 +7,7 @@ the inclined pairs do not fit and fail), so a build is dominated by starting its
 
 import contextlib
 import json
+import re
 import shutil
 import subprocess
 import warnings
@@ -365,6 +366,7 @@ def test_bad_table_files_one_line_exit_2(built, tmp_path, capsys, kind):
     (["build", "S", "--out", "S"], "must end in .nc"),       # would overwrite the spec
     (["build", "S", "--out", "t.txt"], "must end in .nc"),
     (["build", "S", "--out", "t.nc", "--checkpoint", "soon"], "--checkpoint"),
+    (["build", "S", "--out", "t.nc", "--slice-by", "size"], "'size' is not an axis"),
     (["plot", "t.nc", "--out", "t.gif"], "must end in one of"),
     ([], "give a table command"),
 ])
@@ -506,6 +508,40 @@ def test_each_checkpoint_logs_the_entries_finished_and_the_time_left(spec_file, 
     first = said[0]
     assert first.startswith("checkpoint: 1 of 8 entries finished (1 by this run, ")
     assert "per minute); about " in first and first.endswith(" left at this run's rate")
+
+
+def test_slice_by_finishes_and_writes_one_node_of_the_axis_at_a_time(built, spec_file,
+                                                                     tmp_path):
+    out = tmp_path / "t.nc"
+    seen = []
+
+    def log(line):
+        if line.startswith("slice "):
+            # The file as the slice's message is given: that slice and the ones before.
+            status = open_table(out)["status"].transpose("gap", ...).values
+            seen.append((line, [bool(np.all(status[k] != 0)) for k in range(2)],
+                         [bool(np.any(status[k] != 0)) for k in range(2)]))
+
+    build_table(spec_file, out, workers=1, checkpoint=None, log=log, progress=False,
+                slice_by="gap", twins=False)
+    assert [line.split(" finished")[0] for line, _, _ in seen] == ["slice gap = 1",
+                                                                   "slice gap = 2"]
+    assert seen[0][0].endswith(f"(4 of 8 entries finished); written to {out}")
+    assert seen[0][1:] == ([True, False], [True, False])
+    assert seen[1][1] == [True, True]
+    # The order changes nothing of what is computed.
+    assert_same_entries(open_table(out), built[2])
+
+
+@pytest.mark.parametrize("axis, words", [("charge", "is not an axis of the spec; its axes "
+                                                   "are length, gap, angle, potential"),
+                                         ("thickness", "(thickness is fixed)")])
+def test_slice_by_names_an_axis_of_the_spec(spec_file, tmp_path, axis, words):
+    from pbgrid.table.errors import TableInputError
+
+    with pytest.raises(TableInputError, match=re.escape(words)):
+        build_table(spec_file, tmp_path / "t.nc", workers=1, slice_by=axis)
+    assert not journal_path(tmp_path / "t.nc").exists()
 
 
 def test_progress_line_names_the_time_left_in_sensible_units():

@@ -120,6 +120,22 @@ def test_build_solves_each_cropped_problem_once(built):
                 (float(e["x_center"]) - centroid) * float(e["F_total"]), rel=1e-12)
 
 
+def test_a_slice_by_length_holds_its_copies_when_its_slice_is_finished(tmp_path):
+    # The second length's entries copy the first's solves, so they are finished with
+    # the first slice and no second slice is computed.
+    out = tmp_path / "t.nc"
+    finished = []
+
+    def log(line):
+        if line.startswith("slice "):
+            finished.append((line.split(" finished")[0],
+                             int(np.count_nonzero(open_table(out)["status"].values))))
+
+    report = build_table(parse_spec(TWINS), out, workers=1, checkpoint=None, log=log,
+                         progress=False, slice_by="length")
+    assert finished == [("slice length = 6", 4)] and report.twins == 2
+
+
 def test_copies_agree_with_solves_of_their_own(built):
     _, ds = built
     spec = parse_spec(TWINS)

@@ -88,7 +88,8 @@ def journal_path(out) -> Path:
 def build_table(spec, out, *, workers: int | None = None, scheduler: str | None = None,
                 cluster: str | None = None, journal=None, fresh: bool = False,
                 checkpoint: float | None = DEFAULT_CHECKPOINT, progress: bool | None = None,
-                log=None, reuse=(), twins: bool = True) -> BuildReport:
+                log=None, reuse=(), twins: bool = True,
+                slice_by: str | None = None) -> BuildReport:
     """Compute every entry of a spec and write the table file.
 
     Parameters
@@ -120,6 +121,12 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
         Solve each cropped problem that plates of several lengths share once and copy its
         force to the others, with each plate's own moment (`pbgrid.table.twins`); False
         solves every entry on its own.
+    slice_by : str, optional
+        An axis of the spec: compute the entries one node of it at a time, in the axis's
+        order, and write the file (``complete = 0``) as each slice is finished, so that
+        a partial table is whole slice by slice. A finished slice is a table of its own
+        without a solve: build the spec with that value fixed and ``reuse`` this file.
+        Default: the cheapest order for the workers, across the whole table.
 
     Returns
     -------
@@ -142,6 +149,7 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
     out = Path(out)
     _check_out(out, Path(journal or journal_path(out)))
     check_options(workers=workers, scheduler=scheduler, cluster=cluster)  # before a journal
+    _check_slice_by(spec, slice_by)
     header = {"spec": spec.fingerprint, "numerics_version": NUMERICS.version,
               "numerics": NUMERICS.fingerprint, "pbgrid_version": pbgrid.__version__}
     values = _empty(spec.shape)
@@ -160,6 +168,10 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
             copied[copies[i][0]] += 1
         taken.update(new)
         todo = [i for i in range(spec.size) if i not in taken]
+        slice_of = _slicer(spec, slice_by)
+        # Twins copy from the first of them in this order, so a slice never waits on a
+        # later one.
+        todo.sort(key=slice_of)
         copies, waiting = twin_plan(spec, book.entries, todo) if twins else ({}, {})
         twinned = len(copies)
 
@@ -225,7 +237,14 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
                                       done, len(todo) - done, last - began))
 
         try:
-            take(run(todo), todo)
+            for position, group in _groups(todo, slice_of):
+                take(run(group), group)
+                if slice_by is not None:
+                    write(complete=False)
+                    last = time.monotonic()
+                    log(f"slice {slice_by} = {spec.axes[slice_by][position]:g} finished "
+                        f"({int(np.count_nonzero(values['status']))} of {spec.size} entries "
+                        f"finished); written to {out}")
             if orphans:
                 log(f"solving {len(orphans)} entries on their own: the solve they were to "
                     "copy failed")
@@ -254,6 +273,29 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
                        counts=status_counts(values["status"]), failures=failures,
                        missed=missed, seconds=time.perf_counter() - start, copied=copied,
                        twins=twinned)
+
+
+def _check_slice_by(spec: TableSpec, slice_by) -> None:
+    if slice_by is not None and slice_by not in spec.axes:
+        fixed = f" ({slice_by} is fixed)" if slice_by in spec.fixed else ""
+        raise TableInputError(f"slice_by = {slice_by!r} is not an axis of the spec{fixed}; "
+                              f"its axes are {', '.join(spec.axes)}")
+
+
+def _slicer(spec: TableSpec, slice_by):
+    """Flat index -> its node along ``slice_by`` (0 for every entry without one)."""
+    if slice_by is None:
+        return lambda index: 0
+    axis = list(spec.axes).index(slice_by)
+    return lambda index: int(np.unravel_index(index, spec.shape)[axis])
+
+
+def _groups(todo, slice_of):
+    """(node, entries) of ``todo`` (sorted by ``slice_of``) per node, in order."""
+    groups = {}
+    for index in todo:
+        groups.setdefault(slice_of(index), []).append(index)
+    return groups.items()
 
 
 def _check_out(out: Path, journal: Path) -> None:

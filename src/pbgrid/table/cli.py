@@ -62,6 +62,9 @@ def add_table_commands(commands) -> argparse.ArgumentParser:
     build.add_argument("--no-twins", action="store_true",
                        help="solve every entry on its own, also those whose cropped problem "
                             "another length already solves")
+    build.add_argument("--slice-by", metavar="AXIS",
+                       help="compute one node of AXIS at a time, in its order, writing the "
+                            "file as each slice is finished")
     build.add_argument("--checkpoint", metavar="SECONDS", default="600",
                        help="also write the file, marked incomplete, every SECONDS "
                             "(default 600; 0: only at the end)")
@@ -188,7 +191,8 @@ def _build(args) -> int:
                          cluster=args.cluster, fresh=args.fresh,
                          checkpoint=checkpoint or None,
                          progress=False if args.no_progress else None, log=_say,
-                         reuse=args.reuse, twins=not args.no_twins)
+                         reuse=args.reuse, twins=not args.no_twins,
+                         slice_by=args.slice_by)
     # A reader that stops reading (`| head`) does not cancel the validation.
     out = Output()
     out.print(report.summary())
