@@ -150,8 +150,8 @@ def test_file_records_provenance_and_reads_back(built):
 def test_interrupted_build_writes_a_partial_file_and_one_worker_resumes(
         built, spec_file, tmp_path, monkeypatch, capsys):
     """Stopped after 6 entries (Ctrl-C), the file says it is incomplete; the same command
-    resumes with one worker, reuses the finished entries and ends with the values of the
-    two-worker build."""
+    resumes with one worker (and slice by slice: the order may change on resuming), reuses
+    the finished entries and ends with the values of the two-worker build."""
     real = executor_module.map_entries
 
     def stopped_after_six(*args, **kwargs):
@@ -178,7 +178,7 @@ def test_interrupted_build_writes_a_partial_file_and_one_worker_resumes(
     monkeypatch.setattr(executor_module, "map_entries", real)
     calls = fake_validation(monkeypatch)
     code = main(["table", "build", str(spec_file), "--out", str(out), "--workers", "1",
-                 "--validate-samples", "7"])
+                 "--validate-samples", "7", "--slice-by", "angle"])
     stdout, stderr = capsys.readouterr()
     # The build validates the finished file with the lookup side's validate_table.
     assert calls == [(str(out), 7, 0, 1)] and "validated" in stdout
