@@ -117,6 +117,25 @@ def test_chunks_in_flight_stay_bounded():
     assert len(results) == 20 and backend.most_in_flight == 3
 
 
+def test_groups_are_submitted_in_order_and_never_share_a_chunk(monkeypatch):
+    import contextlib
+
+    backend = Scripted()
+    monkeypatch.setattr(executor, "_backend",
+                        contextlib.contextmanager(lambda *args: (yield backend)))
+    monkeypatch.setattr(executor, "expected_cost", lambda cost: cost)
+    costs = [5, 1, 9, 3, 7, 2, 8]
+    groups = [1, 0, 1, 0, 0, 1, 2]
+    results = dict(executor.map_entries([(c,) for c in costs], groups=groups, chunk_size=2,
+                                        progress=False))
+    assert sorted(results) == list(range(7))
+    # Group 0 costliest first (7, 3, 1), then group 1 (9, 5, 2), then group 2; a chunk
+    # stops where its group does.
+    assert backend.submitted == [[4, 3], [1], [2, 0], [5], [6]]
+    with pytest.raises(TableInputError, match="groups has 2 numbers for 7 jobs"):
+        executor.map_entries([(c,) for c in costs], groups=[0, 1])
+
+
 def test_results_of_another_pbgrid_are_refused():
     backend = Scripted(provenance=("9.9", "other"))
     with pytest.raises(ExecutorError, match="install the same pbgrid on every worker"):

@@ -122,7 +122,7 @@ def test_build_solves_each_cropped_problem_once(built):
 
 def test_a_slice_by_length_holds_its_copies_when_its_slice_is_finished(tmp_path):
     # The second length's entries copy the first's solves, so they are finished with
-    # the first slice and no second slice is computed.
+    # the first slice: both slices end as its last solve does.
     out = tmp_path / "t.nc"
     finished = []
 
@@ -133,7 +133,8 @@ def test_a_slice_by_length_holds_its_copies_when_its_slice_is_finished(tmp_path)
 
     report = build_table(parse_spec(TWINS), out, workers=1, checkpoint=None, log=log,
                          progress=False, slice_by="length")
-    assert finished == [("slice length = 6", 4)] and report.twins == 2
+    assert finished == [("slice length = 6", 4), ("slice length = 8", 4)]
+    assert report.twins == 2 and report.computed == 2
 
 
 def test_copies_agree_with_solves_of_their_own(built):

@@ -8,6 +8,7 @@ atomically. Rerunning a killed build resumes from its journal.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import datetime as _dt
 import json
@@ -184,6 +185,9 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
             take_twin(index, source, book.entries[source])
         followers = {i for group in waiting.values() for i in group}
         todo = [i for i in todo if i not in copies and i not in followers]
+        # Entries of each slice still to be recorded: solves and the copies waiting on them.
+        left = collections.Counter(slice_of(i) for i in (*todo, *followers))
+        sliced = []     # slices whose last entry was just recorded
         said = [f"resuming from {book.path}: reusing {len(reused)}"] if reused else []
         said += [f"taking {count} from {name}" for name, count in copied.items()]
         if copies or followers:
@@ -200,13 +204,21 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
 
         orphans = {}    # entry that was to copy a solve that failed -> that solve
 
+        def recorded(index):
+            k = slice_of(index)
+            left[k] -= 1
+            if left[k] == 0:
+                sliced.append(k)
+
         def finish(index, record):
             nonlocal twinned
             book.append(index, record)
             _store(values, index, record)
+            recorded(index)
             if record["status"] in FINISHED:
                 for twin in waiting.get(index, ()):
                     take_twin(twin, index, record)
+                    recorded(twin)
                     twinned += 1
             else:
                 orphans.update(dict.fromkeys(waiting.get(index, ()), index))
@@ -217,7 +229,7 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
         def run(indices):
             return map_entries([spec.job(i) for i in indices], workers=workers,
                                scheduler=scheduler, cluster=cluster, progress=progress,
-                               log=log)
+                               log=log, groups=[slice_of(i) for i in indices])
 
         last = began = time.monotonic()
         done = 0
@@ -229,6 +241,14 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
                 for position, record in results:
                     finish(indices[position], record)
                     done += 1
+                    if slice_by is not None and sliced:
+                        write(complete=False)
+                        last = time.monotonic()
+                        for k in sliced:
+                            log(f"slice {slice_by} = {spec.axes[slice_by][k]:g} finished "
+                                f"({int(np.count_nonzero(values['status']))} of "
+                                f"{spec.size} entries finished); written to {out}")
+                        sliced.clear()
                     if checkpoint is not None and time.monotonic() - last > checkpoint:
                         write(complete=False)
                         last = time.monotonic()
@@ -237,14 +257,7 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
                                       done, len(todo) - done, last - began))
 
         try:
-            for position, group in _groups(todo, slice_of):
-                take(run(group), group)
-                if slice_by is not None:
-                    write(complete=False)
-                    last = time.monotonic()
-                    log(f"slice {slice_by} = {spec.axes[slice_by][position]:g} finished "
-                        f"({int(np.count_nonzero(values['status']))} of {spec.size} entries "
-                        f"finished); written to {out}")
+            take(run(todo), todo)
             if orphans:
                 log(f"solving {len(orphans)} entries on their own: the solve they were to "
                     "copy failed")
@@ -288,14 +301,6 @@ def _slicer(spec: TableSpec, slice_by):
         return lambda index: 0
     axis = list(spec.axes).index(slice_by)
     return lambda index: int(np.unravel_index(index, spec.shape)[axis])
-
-
-def _groups(todo, slice_of):
-    """(node, entries) of ``todo`` (sorted by ``slice_of``) per node, in order."""
-    groups = {}
-    for index in todo:
-        groups.setdefault(slice_of(index), []).append(index)
-    return groups.items()
 
 
 def _check_out(out: Path, journal: Path) -> None:

@@ -1,7 +1,7 @@
 """Run many entries in parallel: a local pool of worker processes, or a dask cluster.
 
 One code path (`map_entries`) over two backends. Entries are sorted longest expected
-first, grouped into chunks, and submitted with a bounded number of chunks in flight (a
+first (within each of the caller's groups, if it gives them), grouped into chunks, and submitted with a bounded number of chunks in flight (a
 scheduler holding hundreds of thousands of futures stalls). A chunk whose worker dies is
 resubmitted, split into single entries so that an entry that kills its worker only fails
 itself; after ``retries`` resubmissions its entries are recorded as failed.
@@ -51,7 +51,8 @@ def default_workers() -> int:
 def map_entries(jobs, *, workers: int | None = None, scheduler: str | None = None,
                 cluster: str | None = None, chunk_size: int | None = None,
                 max_in_flight: int | None = None, retries: int = 2,
-                progress: bool | None = None, description: str = "entries", log=None):
+                progress: bool | None = None, description: str = "entries", log=None,
+                groups=None):
     """Compute entries in parallel and yield them as they finish.
 
     Parameters
@@ -77,6 +78,9 @@ def map_entries(jobs, *, workers: int | None = None, scheduler: str | None = Non
         The progress bar's label.
     log : callable, optional
         Called with one-line messages (a worker died, a chunk was resubmitted).
+    groups : sequence of int, optional
+        Per job, a group number: the jobs are submitted group by group, lowest first
+        (each group's longest expected first), and no chunk mixes two groups.
 
     Returns
     -------
@@ -95,22 +99,32 @@ def map_entries(jobs, *, workers: int | None = None, scheduler: str | None = Non
     """
     jobs = list(jobs)
     check_options(workers, scheduler, cluster, chunk_size, max_in_flight, retries)
+    groups = [0] * len(jobs) if groups is None else list(groups)
+    if len(groups) != len(jobs):
+        raise TableInputError(f"groups has {len(groups)} numbers for {len(jobs)} jobs")
     # Checked now, run when iterated.
-    return _map(jobs, workers, scheduler, cluster, chunk_size, max_in_flight, retries,
-                progress, description, log or (lambda message: None))
+    return _map(jobs, groups, workers, scheduler, cluster, chunk_size, max_in_flight,
+                retries, progress, description, log or (lambda message: None))
 
 
-def _map(jobs, workers, scheduler, cluster, chunk_size, max_in_flight, retries, progress,
-         description, log):
+def _map(jobs, groups, workers, scheduler, cluster, chunk_size, max_in_flight, retries,
+         progress, description, log):
     if not jobs:
         return
-    order = sorted(range(len(jobs)), key=lambda i: -expected_cost(*jobs[i]))
+    order = sorted(range(len(jobs)), key=lambda i: (groups[i], -expected_cost(*jobs[i])))
     expected = provenance()
     with _backend(workers, scheduler, cluster, log) as backend:
         size = chunk_size or max(1, min(MAX_CHUNK, len(jobs) //
                                         (CHUNKS_PER_THREAD * backend.capacity)))
-        chunks = deque(_Chunk([(i, jobs[i]) for i in order[k:k + size]])
-                       for k in range(0, len(order), size))
+        chunks, start = deque(), 0
+        while start < len(order):
+            # Up to size entries, ending where their group does.
+            end = start + 1
+            while (end < len(order) and end - start < size
+                   and groups[order[end]] == groups[order[start]]):
+                end += 1
+            chunks.append(_Chunk([(i, jobs[i]) for i in order[start:end]]))
+            start = end
         limit = max_in_flight or 2 * backend.capacity
         with _progress_bar(len(jobs), description, progress) as bar:
             for key, record in _run(backend, chunks, limit, retries, expected, log):
