@@ -724,8 +724,32 @@ def test_a_table_at_a_value_input_errors():
         full.at(thickness="thick")
     data = smooth_data(THICK)
     data["F_total"][0, 0, 0, 0, 0] = np.nan
-    with pytest.raises(ValueError, match="entries without a force"):
-        table(THICK, data=data).at(thickness=0.5)
+    with pytest.raises(ValueError, match="at\\(\\) between nodes interpolates"):
+        table(THICK, data=data).at(thickness=0.7)
+    with pytest.raises(ValueError, match=r"the table at thickness = 0, potential = 1 has 1 "
+                                         r"entries without a force \(a partial table"):
+        table(THICK, data=data).at(thickness=0.0, potential=1.0)
+
+
+def test_a_partial_tables_finished_slice_is_a_whole_table():
+    # As a build by slices leaves it: thickness 0 finished, the rest missing.
+    data = smooth_data(THICK)
+    whole = table(THICK, data={k: v.copy() for k, v in data.items()})
+    for v in data.values():
+        v[..., 1:] = np.nan
+    partial = table(THICK, data=data)
+    sliced = partial.at(thickness=0.0)
+    assert sliced.fixed["thickness"] == 0.0 and tuple(sliced.axes) == tuple(AXES)
+    for name in ("F_total", "F_maxwell", "x_center"):     # the entries as they are
+        np.testing.assert_array_equal(sliced.data[name], data[name][..., 0], err_msg=name)
+    rng = np.random.default_rng(12)
+    points = random_points(AXES, 300, rng)
+    got = sliced.force(**points)
+    want = whole.force(**points, thickness=0.0)
+    assert np.all(np.isfinite(got.total)) and np.all(got.status == want.status)
+    np.testing.assert_allclose(got.total, want.total, rtol=1e-12)
+    np.testing.assert_allclose(got.x_center, want.x_center, rtol=1e-12)
+    assert np.all(np.isnan(partial.force(**points, thickness=0.3).total))
 
 
 @pytest.mark.parametrize("gap, words", [

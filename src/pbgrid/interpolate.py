@@ -664,9 +664,11 @@ class ForceTable:
         serves: its lookups cost about a fourteenth of the 5-axis table's (docs/lookup.md);
         fixed at the surface value too, it has three, whose lookups run at 1.5 times the
         4-axis rate.
-        The node values of the new table are this table's interpolation at the value,
-        so the tensor-product rule gives the same forces there as `ForceTable.force`
-        with that value, to rounding, inside the table and beyond it; with the surface
+        The node values of the new table are this table's interpolation at the value
+        (at a node, its entries there as they are, so a partial table whose slice at the
+        value is finished gives a whole table), and the tensor-product rule gives the
+        same forces there as `ForceTable.force` with that value, to rounding, inside the
+        table and beyond it; with the surface
         value fixed, the long-plate extrapolation takes the exact 1D pressure at that
         value rather than its interpolation between the surface nodes.
 
@@ -685,8 +687,9 @@ class ForceTable:
         Raises
         ------
         ValueError
-            For a name that is not an axis, a value outside its range, or a table with
-            missing entries (which the interpolation would spread).
+            For a name that is not an axis, a value outside its range, or missing
+            entries: in the slice at a node value, or anywhere in the table for a value
+            between nodes (the interpolation would spread them).
         """
         given = {"thickness": thickness, "potential": potential, "charge": charge}
         given = {name: value for name, value in given.items() if value is not None}
@@ -710,16 +713,31 @@ class ForceTable:
             if values[name] is None:
                 raise ValueError(f"{name} = {x:g} is outside the table's range "
                                  f"{_range(nodes)}")
-        if not all(np.isfinite(v).all() for v in self.data.values()):
-            raise ValueError("the table has entries without a force (a partial table): "
-                             "at() interpolates along the fixed axes and would spread "
-                             "each missing entry over its neighbours; use the table as "
-                             "it is")
         kept = [name for name in self.axes if name not in values]
         if not kept:
             raise ValueError("fixing every axis leaves no table; keep at least one axis")
-        grids = np.meshgrid(*(self.axes[name] for name in kept), indexing="ij")
-        f = self.force(**dict(zip(kept, grids)), **values)
+        nodes = {name: np.flatnonzero(self.axes[name] == x) for name, x in values.items()}
+        if all(k.size for k in nodes.values()):
+            # At nodes the table's values are the forces: a slice taken as it is, so a
+            # partial table's finished slice is a whole table.
+            where = tuple(int(nodes[name][0]) if name in values else slice(None)
+                          for name in self.axes)
+            data = {name: np.array(v[where]) for name, v in self.data.items()}
+            missing = int(np.count_nonzero(~np.isfinite(data["F_total"])
+                                           | ~np.isfinite(data["x_center"])))
+            if missing:
+                at = ", ".join(f"{name} = {x:g}" for name, x in values.items())
+                raise ValueError(f"the table at {at} has {missing} entries without a force "
+                                 "(a partial table whose slice is not finished)")
+        else:
+            if not all(np.isfinite(v).all() for v in self.data.values()):
+                raise ValueError("the table has entries without a force (a partial table): "
+                                 "at() between nodes interpolates along the fixed axes and "
+                                 "would spread each missing entry over its neighbours; use "
+                                 "the table as it is, or a value on a node")
+            grids = np.meshgrid(*(self.axes[name] for name in kept), indexing="ij")
+            f = self.force(**dict(zip(kept, grids)), **values)
+            data = {"F_total": f.total, "F_maxwell": f.maxwell, "x_center": f.x_center}
         keep = [k for k, name in enumerate(self.rule.axes) if name in kept]
         rule = dataclasses.replace(
             self.rule, axes=tuple(kept),
@@ -728,9 +746,7 @@ class ForceTable:
             scales=tuple(self.rule.scales[k] for k in keep))
         attrs = {k: v for k, v in self.attrs.items()
                  if not k.startswith(("interpolation_", "validation_"))}
-        return ForceTable({name: self.axes[name] for name in kept},
-                          {"F_total": f.total, "F_maxwell": f.maxwell,
-                           "x_center": f.x_center},
+        return ForceTable({name: self.axes[name] for name in kept}, data,
                           self.surface, fixed={**self.fixed, **values}, rule=rule,
                           attrs=attrs)
 
