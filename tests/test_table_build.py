@@ -329,6 +329,10 @@ def test_info_and_plot(built, tmp_path, capsys):
     ok = ds["status"].values == STATUS["ok"]
     relative = np.abs(ds["error_estimate"].values / ds["F_total"].values)[ok]
     assert summary["worst_error"]["relative"] == pytest.approx(relative.max(), rel=1e-12)
+    # The inclined pairs fail, so the parallel ones are the one slice with every force.
+    assert np.all(ds["status"].sel(angle=0.0).values == STATUS["ok"]) and failed
+    assert summary["whole_slices"] == {"angle": [0.0]}
+    assert "whole slices   angle 0\n" in text
     pytest.importorskip("matplotlib")
     figure = tmp_path / "tiny.png"
     assert main(["table", "plot", str(out), "--out", str(figure)]) == 0

@@ -101,6 +101,9 @@ def built(tmp_path_factory):
 def test_build_solves_each_cropped_problem_once(built):
     report, ds = built
     assert report.twins == 2 and report.computed == 2
+    from pbgrid.table.info import table_summary
+
+    assert table_summary(out)["whole_slices"] is None       # every entry has its force
     assert "2 entries copied from the same cropped problem" in ds.attrs["history"]
     assert "2 copied from the same cropped problem" in report.summary()
     assert any("copying 0 from finished entries of the same cropped problem (and 2 from "
@@ -135,6 +138,9 @@ def test_a_slice_by_length_holds_its_copies_when_its_slice_is_finished(tmp_path)
                          progress=False, slice_by="length")
     assert finished == [("slice length = 6", 4), ("slice length = 8", 4)]
     assert report.twins == 2 and report.computed == 2
+    from pbgrid.table.info import table_summary
+
+    assert table_summary(out)["whole_slices"] is None       # every entry has its force
 
 
 def test_copies_agree_with_solves_of_their_own(built):

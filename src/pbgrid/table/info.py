@@ -19,8 +19,10 @@ def table_summary(path) -> dict:
     ``worst_error`` (the largest relative error estimate and its entry),
     ``solver`` (accuracy, atol, max_unknowns), ``seconds`` (sum over entries),
     ``provenance`` (pbgrid version, numerics version and fingerprint, date, history),
-    ``failures`` (parameters and message of each failed entry), and any
-    ``interpolation_*`` / ``validation_*`` attributes the file carries.
+    ``failures`` (parameters and message of each failed entry), ``whole_slices`` (for a
+    table with entries missing or failed: per axis, the nodes at which every entry has
+    a force, each a whole table by `ForceTable.at`; None when every entry has one), and
+    any ``interpolation_*`` / ``validation_*`` attributes the file carries.
     """
     ds = open_table(path)
     dims = [name for name in AXES if name in ds.dims]
@@ -62,8 +64,21 @@ def table_summary(path) -> dict:
                        "date_created": str(attrs["date_created"]),
                        "history": str(attrs["history"])},
         "failures": json.loads(attrs["failures"]),
+        "whole_slices": _whole_slices(ds, dims, status),
         **extra,
     }
+
+
+def _whole_slices(ds, dims, status):
+    usable = np.isin(status, [STATUS["ok"], STATUS["accuracy_not_met"]])
+    if usable.all():
+        return None
+    out = {}
+    for k, d in enumerate(dims):
+        whole = usable.all(axis=tuple(j for j in range(len(dims)) if j != k))
+        if whole.any():
+            out[d] = ds[d].values[whole].tolist()
+    return out
 
 
 def _plain(value):
@@ -101,6 +116,10 @@ def format_summary(summary: dict) -> str:
     e = summary["entries"]
     lines.append(f"  entries        {e['total']}: {e['ok']} ok, {e['accuracy_not_met']} "
                  f"accuracy not met, {e['failed']} failed, {e['not_computed']} not computed")
+    if summary.get("whole_slices"):
+        lines.append("  whole slices   " + "; ".join(
+            f"{name} " + ", ".join(f"{v:g}" for v in values)
+            for name, values in summary["whole_slices"].items()))
     worst = summary["worst_error"]
     if worst is not None:
         where = " ".join(f"{k}={v:g}" for k, v in worst["entry"].items())
