@@ -727,8 +727,13 @@ def test_a_table_at_a_value_input_errors():
     with pytest.raises(ValueError, match="at\\(\\) between nodes interpolates"):
         table(THICK, data=data).at(thickness=0.7)
     with pytest.raises(ValueError, match=r"the table at thickness = 0, potential = 1 has 1 "
-                                         r"entries without a force \(a partial table"):
+                                         r"entries without a force \(not computed or "
+                                         r"failed\)"):
         table(THICK, data=data).at(thickness=0.0, potential=1.0)
+    data = smooth_data(THICK)
+    data["F_maxwell"][0, 0, 0, 0, 0] = np.nan           # a force without its Maxwell part
+    with pytest.raises(ValueError, match="the table at thickness = 0 has 1 entries"):
+        table(THICK, data=data).at(thickness=0.0)
 
 
 def test_a_partial_tables_finished_slice_is_a_whole_table():
@@ -750,6 +755,15 @@ def test_a_partial_tables_finished_slice_is_a_whole_table():
     np.testing.assert_allclose(got.total, want.total, rtol=1e-12)
     np.testing.assert_allclose(got.x_center, want.x_center, rtol=1e-12)
     assert np.all(np.isnan(partial.force(**points, thickness=0.3).total))
+    # A rounding off the node is the node.
+    for t in (np.nextafter(0.0, 1.0), 1e-17, -1e-17):
+        assert partial.at(thickness=t).fixed["thickness"] == 0.0
+    # On a node and between nodes at once: the slice, then the interpolation in it.
+    both = partial.at(thickness=0.0, potential=2.5)
+    assert both.fixed == {"thickness": 0.0, "potential": 2.5}
+    del points["potential"]
+    want = whole.force(**points, thickness=0.0, potential=2.5)
+    np.testing.assert_allclose(both.force(**points).total, want.total, rtol=1e-12)
 
 
 @pytest.mark.parametrize("gap, words", [

@@ -530,16 +530,36 @@ def test_slice_by_finishes_and_writes_one_node_of_the_axis_at_a_time(built, spec
                 slice_by="gap", twins=False)
     assert [line.split(" finished")[0] for line, _, _ in seen] == ["slice gap = 1",
                                                                    "slice gap = 2"]
-    assert seen[0][0].endswith(f"(4 of 8 entries finished); written to {out}")
+    failed = int(np.count_nonzero(built[2]["status"].sel(gap=1.0).values
+                                  == STATUS["failed"]))
+    assert seen[0][0].endswith(f"(4 of 8 entries finished; {failed} of the slice failed: "
+                               f"not a whole table); written to {out}")
     assert seen[0][1:] == ([True, False], [True, False])
-    assert seen[1][1] == [True, True]
+    # The last slice is left to the build's own write, which follows at once.
+    assert not seen[1][0].endswith(str(out)) and seen[1][1:] == seen[0][1:]
+    assert open_table(out).attrs["complete"] == 1
     # The order changes nothing of what is computed.
     assert_same_entries(open_table(out), built[2])
 
 
+def test_a_slice_with_failed_entries_is_said_not_whole(built, spec_file, tmp_path):
+    lines = []
+    build_table(spec_file, tmp_path / "t.nc", workers=1, checkpoint=None, log=lines.append,
+                progress=False, slice_by="angle")
+    failed = int(np.count_nonzero(built[2]["status"].sel(angle=30.0).values
+                                  == STATUS["failed"]))
+    said = [line for line in lines if line.startswith("slice ")]
+    assert failed and not np.any(built[2]["status"].sel(angle=0.0).values == STATUS["failed"])
+    assert said[0].startswith("slice angle = 0 finished (4 of 8 entries finished); written")
+    # The last slice is written by the build's end, at once.
+    assert said[1] == (f"slice angle = 30 finished (8 of 8 entries finished; {failed} of the "
+                       "slice failed: not a whole table)")
+
+
 @pytest.mark.parametrize("axis, words", [("charge", "is not an axis of the spec; its axes "
                                                    "are length, gap, angle, potential"),
-                                         ("thickness", "(thickness is fixed)")])
+                                         ("thickness", "(thickness is fixed)"),
+                                         (["gap"], "(--slice-by) = ['gap'] is not an axis")])
 def test_slice_by_names_an_axis_of_the_spec(spec_file, tmp_path, axis, words):
     from pbgrid.table.errors import TableInputError
 

@@ -101,9 +101,6 @@ def built(tmp_path_factory):
 def test_build_solves_each_cropped_problem_once(built):
     report, ds = built
     assert report.twins == 2 and report.computed == 2
-    from pbgrid.table.info import table_summary
-
-    assert table_summary(out)["whole_slices"] is None       # every entry has its force
     assert "2 entries copied from the same cropped problem" in ds.attrs["history"]
     assert "2 copied from the same cropped problem" in report.summary()
     assert any("copying 0 from finished entries of the same cropped problem (and 2 from "
@@ -124,20 +121,22 @@ def test_build_solves_each_cropped_problem_once(built):
 
 
 def test_a_slice_by_length_holds_its_copies_when_its_slice_is_finished(tmp_path):
-    # The second length's entries copy the first's solves, so they are finished with
-    # the first slice: both slices end as its last solve does.
+    # The second length's inclined entries copy the first's solves, so they are finished
+    # with the first slice; its parallel entry is a solve of its own, in its own slice.
     out = tmp_path / "t.nc"
-    finished = []
+    seen = []
 
     def log(line):
         if line.startswith("slice "):
-            finished.append((line.split(" finished")[0],
-                             int(np.count_nonzero(open_table(out)["status"].values))))
+            status = open_table(out)["status"].squeeze().values    # (length, angle)
+            seen.append((line.split(" (")[0], (status != 0).tolist()))
 
-    report = build_table(parse_spec(TWINS), out, workers=1, checkpoint=None, log=log,
-                         progress=False, slice_by="length")
-    assert finished == [("slice length = 6", 4), ("slice length = 8", 4)]
-    assert report.twins == 2 and report.computed == 2
+    spec = parse_spec(TWINS.replace("angle = [120, 150]", "angle = [0, 120, 150]"))
+    report = build_table(spec, out, workers=1, checkpoint=None, log=log, progress=False,
+                         slice_by="length")
+    assert seen == [("slice length = 6 finished", [[True, True, True], [False, True, True]]),
+                    ("slice length = 8 finished", [[True, True, True], [False, True, True]])]
+    assert report.twins == 2 and report.computed == 4
     from pbgrid.table.info import table_summary
 
     assert table_summary(out)["whole_slices"] is None       # every entry has its force
@@ -197,6 +196,42 @@ def test_twins_of_a_failed_solve_are_solved_on_their_own(tmp_path, monkeypatch):
     six, eight = (ds.sel(length=L, angle=120.0).squeeze() for L in (6.0, 8.0))
     assert float(six["F_total"]) == float(eight["F_total"])
     assert {float(six["seconds"]), float(eight["seconds"])} == {0.0, 1.0}
+
+
+def test_a_slice_whose_copy_source_failed_is_whole_when_it_is_said_finished(tmp_path,
+                                                                           monkeypatch):
+    # As above, by angle: the 120-degree slice waits for its twin's own solve, after the
+    # other slice, and ends whole, the failed solve given that result.
+    from pbgrid.table import executor as executor_module
+    from pbgrid.table.entry import failed_record
+
+    calls = []
+
+    def fake_map(jobs, **kwargs):
+        calls.append(len(jobs))
+        for position, (pair, _, _) in enumerate(jobs):
+            if len(calls) == 1 and pair.angle == 120.0:
+                yield position, failed_record("worker lost")
+                continue
+            yield position, fake_record(pair)
+
+    monkeypatch.setattr(executor_module, "map_entries", fake_map)
+    out = tmp_path / "t.nc"
+    seen = []
+
+    def log(line):
+        if line.startswith("slice "):
+            status = open_table(out)["status"].sel(angle=120.0).squeeze().values
+            seen.append((line.split(" (")[0], status.tolist()))
+
+    build_table(parse_spec(TWINS), out, workers=1, checkpoint=None, log=log,
+                slice_by="angle")
+    # At the first message the failed solve is in the file, its twin not yet solved; the
+    # second is the last slice, left to the build's own write.
+    assert [line for line, _ in seen] == ["slice angle = 150 finished",
+                                         "slice angle = 120 finished"]
+    assert [status for _, status in seen] == [[STATUS["failed"], 0]] * 2
+    assert np.all(open_table(out)["status"].values == STATUS["ok"])
 
 
 def test_a_resumed_journal_keeps_its_copies_and_counts_them(tmp_path, monkeypatch):

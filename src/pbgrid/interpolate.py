@@ -713,31 +713,44 @@ class ForceTable:
             if values[name] is None:
                 raise ValueError(f"{name} = {x:g} is outside the table's range "
                                  f"{_range(nodes)}")
-        kept = [name for name in self.axes if name not in values]
-        if not kept:
+        if len(values) == len(self.axes):
             raise ValueError("fixing every axis leaves no table; keep at least one axis")
-        nodes = {name: np.flatnonzero(self.axes[name] == x) for name, x in values.items()}
-        if all(k.size for k in nodes.values()):
+        on = {}         # values on a node (within a rounding): their slice as it is
+        for name, x in values.items():
+            nodes = self.axes[name]
+            close = np.flatnonzero(np.abs(nodes - x) <= K.RANGE_TOLERANCE * max(abs(x), 1.0))
+            if close.size:
+                on[name] = float(nodes[close[0]])
+        if on:
             # At nodes the table's values are the forces: a slice taken as it is, so a
             # partial table's finished slice is a whole table.
-            where = tuple(int(nodes[name][0]) if name in values else slice(None)
-                          for name in self.axes)
+            where = tuple(int(np.flatnonzero(self.axes[name] == on[name])[0])
+                          if name in on else slice(None) for name in self.axes)
             data = {name: np.array(v[where]) for name, v in self.data.items()}
-            missing = int(np.count_nonzero(~np.isfinite(data["F_total"])
-                                           | ~np.isfinite(data["x_center"])))
+            missing = int(np.count_nonzero(~np.all([np.isfinite(v) for v in data.values()],
+                                                   axis=0)))
             if missing:
-                at = ", ".join(f"{name} = {x:g}" for name, x in values.items())
+                at = ", ".join(f"{name} = {x:g}" for name, x in on.items())
                 raise ValueError(f"the table at {at} has {missing} entries without a force "
-                                 "(a partial table whose slice is not finished)")
-        else:
-            if not all(np.isfinite(v).all() for v in self.data.values()):
-                raise ValueError("the table has entries without a force (a partial table): "
-                                 "at() between nodes interpolates along the fixed axes and "
-                                 "would spread each missing entry over its neighbours; use "
-                                 "the table as it is, or a value on a node")
-            grids = np.meshgrid(*(self.axes[name] for name in kept), indexing="ij")
-            f = self.force(**dict(zip(kept, grids)), **values)
-            data = {"F_total": f.total, "F_maxwell": f.maxwell, "x_center": f.x_center}
+                                 "(not computed or failed)")
+            sliced = self._fixed(on, data)
+            between = {name: x for name, x in values.items() if name not in on}
+            return sliced.at(**between) if between else sliced
+        if not all(np.isfinite(v).all() for v in self.data.values()):
+            raise ValueError("the table has entries without a force (not computed or "
+                             "failed): at() between nodes interpolates along the fixed "
+                             "axes and would spread each missing entry over its "
+                             "neighbours; use the table as it is, or a value on a node")
+        kept = [name for name in self.axes if name not in values]
+        grids = np.meshgrid(*(self.axes[name] for name in kept), indexing="ij")
+        f = self.force(**dict(zip(kept, grids)), **values)
+        return self._fixed(values, {"F_total": f.total, "F_maxwell": f.maxwell,
+                                    "x_center": f.x_center})
+
+    def _fixed(self, values: dict, data: dict) -> ForceTable:
+        """The table with the axes ``values`` fixed and node values ``data`` on the
+        others."""
+        kept = [name for name in self.axes if name not in values]
         keep = [k for k, name in enumerate(self.rule.axes) if name in kept]
         rule = dataclasses.replace(
             self.rule, axes=tuple(kept),

@@ -170,9 +170,6 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
         taken.update(new)
         todo = [i for i in range(spec.size) if i not in taken]
         slice_of = _slicer(spec, slice_by)
-        # Twins copy from the first of them in this order, so a slice never waits on a
-        # later one.
-        todo.sort(key=slice_of)
         copies, waiting = twin_plan(spec, book.entries, todo) if twins else ({}, {})
         twinned = len(copies)
 
@@ -185,7 +182,9 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
             take_twin(index, source, book.entries[source])
         followers = {i for group in waiting.values() for i in group}
         todo = [i for i in todo if i not in copies and i not in followers]
-        # Entries of each slice still to be recorded: solves and the copies waiting on them.
+        # Entries of each slice still to be recorded: solves and the copies waiting on them
+        # (twins differ only in length, the first axis, and copy the first of them, so
+        # the solve is in their slice or, by length, an earlier one).
         left = collections.Counter(slice_of(i) for i in (*todo, *followers))
         sliced = []     # slices whose last entry was just recorded
         said = [f"resuming from {book.path}: reusing {len(reused)}"] if reused else []
@@ -214,7 +213,6 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
             nonlocal twinned
             book.append(index, record)
             _store(values, index, record)
-            recorded(index)
             if record["status"] in FINISHED:
                 for twin in waiting.get(index, ()):
                     take_twin(twin, index, record)
@@ -222,9 +220,34 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
                     twinned += 1
             else:
                 orphans.update(dict.fromkeys(waiting.get(index, ()), index))
+            leader = orphans.get(index)
+            if leader is not None and all(i in book.entries for i in waiting[leader]):
+                # A failed solve takes the result of the first of its twins that
+                # succeeded on their own, as a resumed build would.
+                solved = [i for i in waiting[leader] if book.entries[i]["status"] in FINISHED]
+                if solved:
+                    take_twin(leader, solved[0], book.entries[solved[0]])
+                    twinned += 1
+            recorded(index)
             if record["status"] == STATUS["failed"]:
                 log(f"entry {_describe(spec.parameters(index))} failed: "
                     f"{record['message']}")
+
+        def slices_finished():
+            # The last slice is written by the end of the build, at once.
+            written = any(left.values())
+            if written:
+                write(complete=False)
+            axis = list(spec.axes).index(slice_by)
+            for k in sliced:
+                failed = int(np.count_nonzero(np.take(values["status"], k, axis=axis)
+                                              == STATUS["failed"]))
+                log(f"slice {slice_by} = {spec.axes[slice_by][k]:g} finished "
+                    f"({int(np.count_nonzero(values['status']))} of {spec.size} entries "
+                    "finished" + (f"; {failed} of the slice failed: not a whole table"
+                                  if failed else "")
+                    + (f"); written to {out}" if written else ")"))
+            sliced.clear()
 
         def run(indices):
             return map_entries([spec.job(i) for i in indices], workers=workers,
@@ -242,13 +265,7 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
                     finish(indices[position], record)
                     done += 1
                     if slice_by is not None and sliced:
-                        write(complete=False)
-                        last = time.monotonic()
-                        for k in sliced:
-                            log(f"slice {slice_by} = {spec.axes[slice_by][k]:g} finished "
-                                f"({int(np.count_nonzero(values['status']))} of "
-                                f"{spec.size} entries finished); written to {out}")
-                        sliced.clear()
+                        slices_finished()
                     if checkpoint is not None and time.monotonic() - last > checkpoint:
                         write(complete=False)
                         last = time.monotonic()
@@ -264,14 +281,6 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
                 again = tuple(orphans)
                 todo += again
                 take(run(again), again)
-                # A failed solve takes the result of a twin that succeeded, as a resumed
-                # build would.
-                for leader in dict.fromkeys(orphans.values()):
-                    solved = [i for i in waiting[leader]
-                              if book.entries[i]["status"] in FINISHED]
-                    if solved:
-                        take_twin(leader, solved[0], book.entries[solved[0]])
-                        twinned += 1
         except KeyboardInterrupt:
             write(complete=False)
             finished = int(np.count_nonzero(values["status"]))
@@ -289,10 +298,13 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
 
 
 def _check_slice_by(spec: TableSpec, slice_by) -> None:
-    if slice_by is not None and slice_by not in spec.axes:
-        fixed = f" ({slice_by} is fixed)" if slice_by in spec.fixed else ""
-        raise TableInputError(f"slice_by = {slice_by!r} is not an axis of the spec{fixed}; "
-                              f"its axes are {', '.join(spec.axes)}")
+    if slice_by is None:
+        return
+    if not isinstance(slice_by, str) or slice_by not in spec.axes:
+        fixed = (f" ({slice_by} is fixed)" if isinstance(slice_by, str)
+                 and slice_by in spec.fixed else "")
+        raise TableInputError(f"slice_by (--slice-by) = {slice_by!r} is not an axis of the "
+                              f"spec{fixed}; its axes are {', '.join(spec.axes)}")
 
 
 def _slicer(spec: TableSpec, slice_by):

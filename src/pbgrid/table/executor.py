@@ -1,10 +1,11 @@
 """Run many entries in parallel: a local pool of worker processes, or a dask cluster.
 
 One code path (`map_entries`) over two backends. Entries are sorted longest expected
-first (within each of the caller's groups, if it gives them), grouped into chunks, and submitted with a bounded number of chunks in flight (a
-scheduler holding hundreds of thousands of futures stalls). A chunk whose worker dies is
-resubmitted, split into single entries so that an entry that kills its worker only fails
-itself; after ``retries`` resubmissions its entries are recorded as failed.
+first (within each of the caller's groups, if it gives them), grouped into chunks, and
+submitted with a bounded number of chunks in flight (a scheduler holding hundreds of
+thousands of futures stalls). A chunk whose worker dies is resubmitted, split into single
+entries so that an entry that kills its worker only fails itself; after ``retries``
+resubmissions its entries are recorded as failed.
 
 Local pool: processes started with "spawn" (no forked numba or thread state), each with
 one numba thread (NUMBA_NUM_THREADS=1) and the same on-disk JIT cache as this process

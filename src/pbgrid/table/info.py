@@ -26,12 +26,12 @@ def table_summary(path) -> dict:
     """
     ds = open_table(path)
     dims = [name for name in AXES if name in ds.dims]
-    status = ds["status"].values
+    status = ds["status"].transpose(*dims).values
     entries = {name: int(np.count_nonzero(status == code)) for name, code in STATUS.items()}
     entries["total"] = int(status.size)
     worst = None
-    total = ds["F_total"].values
-    estimate = ds["error_estimate"].values
+    total = ds["F_total"].transpose(*dims).values
+    estimate = ds["error_estimate"].transpose(*dims).values
     with np.errstate(divide="ignore", invalid="ignore"):
         relative = np.abs(estimate) / np.abs(total)
     finite = np.isfinite(relative) & (status != STATUS["not_computed"])
@@ -70,7 +70,10 @@ def table_summary(path) -> dict:
 
 
 def _whole_slices(ds, dims, status):
+    # A force where every interpolated variable is, as `load_table` counts entries.
     usable = np.isin(status, [STATUS["ok"], STATUS["accuracy_not_met"]])
+    for name in ("F_total", "F_maxwell", "x_center"):
+        usable &= np.isfinite(ds[name].transpose(*dims).values)
     if usable.all():
         return None
     out = {}
@@ -116,10 +119,10 @@ def format_summary(summary: dict) -> str:
     e = summary["entries"]
     lines.append(f"  entries        {e['total']}: {e['ok']} ok, {e['accuracy_not_met']} "
                  f"accuracy not met, {e['failed']} failed, {e['not_computed']} not computed")
-    if summary.get("whole_slices"):
-        lines.append("  whole slices   " + "; ".join(
+    if summary.get("whole_slices") is not None:
+        lines.append("  whole slices   " + ("; ".join(
             f"{name} " + ", ".join(f"{v:g}" for v in values)
-            for name, values in summary["whole_slices"].items()))
+            for name, values in summary["whole_slices"].items()) or "none"))
     worst = summary["worst_error"]
     if worst is not None:
         where = " ".join(f"{k}={v:g}" for k, v in worst["entry"].items())
