@@ -1,6 +1,7 @@
 """Honest ranges and the checks that keep an unresolved solve from returning a number."""
 
 import math
+import re
 import warnings
 
 import numpy as np
@@ -75,6 +76,30 @@ def test_range_limits(surface, ok):
     assert "\n" not in str(info.value) and "check_ranges=False" in str(info.value)
     with pytest.raises(ranges.RangeError):
         pbgrid.compute_force(pair, surface)
+
+
+@pytest.mark.parametrize("surface, words", [
+    (pbgrid.ConstantPotential(1e-12), "potential u0 = 1e-12 is below the range |u0| >= 1e-8"),
+    (pbgrid.ConstantCharge(-1e-9), "charge s = -1e-09 is below the range |s| >= 1e-8"),
+])
+def test_values_that_sink_into_the_rounding_are_refused(surface, words):
+    # Such a solve stopped short of its target (FAS did not converge) instead of naming
+    # the input.
+    pair = pbgrid.PlatePair(2.0, 1.0)
+    with pytest.raises(ranges.RangeError, match=re.escape(words)) as info:
+        pbgrid.compute_force(pair, surface)
+    assert "quadratic" in str(info.value) and "\n" not in str(info.value)
+    assert pbgrid.compute_force(pair, type(surface)(0.0)).total == 0.0
+    ranges.check_ranges(pair, type(surface)(1e-8))
+
+
+@pytest.mark.parametrize("cls", [pbgrid.ConstantPotential, pbgrid.ConstantCharge])
+def test_the_force_is_quadratic_in_a_small_value_as_the_range_error_says(cls):
+    pair = pbgrid.PlatePair(2.0, 1.0)
+    small, smaller = (pbgrid.compute_force(pair, cls(v), atol=0.0) for v in (0.01, 0.001))
+    ratio = (small.total / 0.01**2) / (smaller.total / 0.001**2) - 1.0
+    estimates = small.error_estimate / small.total + smaller.error_estimate / smaller.total
+    assert abs(ratio) <= 0.01**2 + estimates, (ratio, estimates)
 
 
 def test_far_apart_is_zero_whatever_the_potential():

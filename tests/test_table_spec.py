@@ -132,6 +132,10 @@ tolerance = 1
     ("gap = [" + ", ".join(str(1 + k) for k in range(10_001)) + "]", "axes.gap",
      "10001 values; at most 10000 nodes per axis"),
     ("gap = {start = -1.7e308, stop = 1.7e308, num = 3}", "axes.gap", "is not a finite"),
+    # Entries without a force, whose missing line of action would spread over lookups.
+    ("potential = [0, 2]", "axes.potential", "0 gives no force"),
+    ("gap = [1, 900]", "axes.gap", "900 is beyond gap 800"),
+    ("potential = [1e-9, 2]", "axes.potential", "potential >= 1e-8 in magnitude"),
 ])
 def test_axis_problems(axes, key, words):
     base = {"length": "length = [2]", "gap": "gap = [1]", "angle": "angle = [0]",

@@ -107,6 +107,11 @@ def digits(n) -> str:
     return text if len(text) <= 40 else text[:37] + "..."
 
 
+def short(x: float) -> str:
+    """x as :g gives it, without a leading zero in the exponent (1e-8, not 1e-08)."""
+    return f"{x:g}".replace("e-0", "e-").replace("e+0", "e+")
+
+
 def pair_and_surface(pair, surface) -> None:
     """Check the two leading arguments of `solve` and `compute_force` (TypeError naming
     what was given, with a hint when they look swapped)."""

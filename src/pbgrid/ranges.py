@@ -25,8 +25,11 @@ import math
 
 import numpy as np
 
+from . import _validate as V
+
 __all__ = ["screening_length", "resolution", "warn_unresolved", "check_bounds", "check_ranges", "RangeError",
-           "RESOLUTION_LIMIT", "MAX_POTENTIAL", "MAX_CHARGE", "MIN_LENGTH", "RANGES_TEXT"]
+           "RESOLUTION_LIMIT", "MAX_POTENTIAL", "MAX_CHARGE", "MIN_POTENTIAL", "MIN_CHARGE",
+           "MIN_LENGTH", "RANGES_TEXT"]
 
 # Cells at the plate up to this many screening lengths count as resolving the layer:
 # compute_force's fine cells are twice the screening length at the surface.
@@ -132,12 +135,20 @@ def check_bounds(surface, u: np.ndarray, level) -> None:
 # force should take. Below the length bound the grids fit but take minutes.
 MAX_POTENTIAL = 10.0
 MAX_CHARGE = 100.0
+# Below these (0 aside, whose force is 0) the potential sinks into the solver's rounding:
+# FAS stopped short of its target at |u0| or |s| 1e-12 on three of three plates, and
+# reached it at 1e-10. The force is quadratic in the value there, so these cost nothing.
+MIN_POTENTIAL = 1e-8
+MIN_CHARGE = 1e-8
 # A short plate gets cells of length/16 over a box of 14 + length Debye lengths: length
 # 0.5 reached 1e-3 on 2.5 million nodes (and at gap 0.05, 90 degrees, on 4.4 million),
 # 0.25 needs about 10 million and minutes. Clay platelets are at least about one Debye
 # length long (50 nm at 30 nm).
 MIN_LENGTH = 0.5
-RANGES_TEXT = (f"|potential| <= {MAX_POTENTIAL:g}, |charge| <= {MAX_CHARGE:g}, length >= "
+
+
+RANGES_TEXT = (f"{V.short(MIN_POTENTIAL)} <= |potential| <= {MAX_POTENTIAL:g}, "
+               f"{V.short(MIN_CHARGE)} <= |charge| <= {MAX_CHARGE:g} (or 0), length >= "
                f"{MIN_LENGTH:g}; measured at the default accuracy within the budget: "
                "length up to 1000 at gap 1 (to about "
                "300 at gap 0.05, 90 degrees), gap from 0.02, and any gap from about 12 on "
@@ -179,6 +190,17 @@ def check_ranges(pair, surface, remedy: str | None = _BEYOND,
             "double about every 2 kT/e above 10 (while the force saturates: F(u0) / "
             "F(infinity) - 1 is about -(8 / gap + 4) exp(-u0 / 2) for parallel plates)"
             f"{tail}")
+    value = abs(surface.value)
+    smallest = MIN_POTENTIAL if surface.kind == "constant_potential" else MIN_CHARGE
+    if 0.0 < value < smallest:
+        name, symbol = (("potential", "u0") if surface.kind == "constant_potential"
+                        else ("charge", "s"))
+        raise RangeError(
+            f"{name} {symbol} = {surface.value:g}{named(name)} is below the range "
+            f"|{symbol}| >= {V.short(smallest)} (or 0) in which compute_force converges: "
+            "the potential sinks into the solver's rounding. The force is quadratic in "
+            f"{symbol} there: F({symbol}) = ({symbol} / v)^2 F(v) for any v up to about "
+            f"0.1, to about v^2 relative (solve at 0.01 with atol = 0 and scale){tail}")
     if surface.kind == "constant_charge" and abs(surface.s) > MAX_CHARGE:
         raise RangeError(
             f"charge s = {surface.s:g}{named('charge')} is outside the range "

@@ -352,17 +352,38 @@ def _check_ranges(axes: dict, fixed: dict, problems: list[str]) -> None:
         else:
             first_error(f"axes.{name}", axes[name], cls)
     # The ranges compute_force accepts (pbgrid.ranges): outside them every entry would fail.
-    from pbgrid.ranges import MAX_CHARGE, MAX_POTENTIAL, MIN_LENGTH
+    from pbgrid import _validate as V
+    from pbgrid.ranges import MAX_CHARGE, MAX_POTENTIAL, MIN_CHARGE, MIN_LENGTH, MIN_POTENTIAL
 
     for name, bad, limit in (("length", lambda v: v < MIN_LENGTH, f">= {MIN_LENGTH:g}"),
                              ("potential", lambda v: abs(v) > MAX_POTENTIAL,
                               f"<= {MAX_POTENTIAL:g} in magnitude"),
                              ("charge", lambda v: abs(v) > MAX_CHARGE,
-                              f"<= {MAX_CHARGE:g} in magnitude")):
+                              f"<= {MAX_CHARGE:g} in magnitude"),
+                             ("potential", lambda v: 0 < abs(v) < MIN_POTENTIAL,
+                              f">= {V.short(MIN_POTENTIAL)} in magnitude"),
+                             ("charge", lambda v: 0 < abs(v) < MIN_CHARGE,
+                              f">= {V.short(MIN_CHARGE)} in magnitude")):
         outside = [float(v) for v in axes.get(name, ()) if bad(float(v))]
         if outside and not any(p.startswith(f"axes.{name}") for p in problems):
             problems.append(f"axes.{name}: {outside[0]:g} is outside the range compute_force "
                             f"solves ({name} {limit}, docs/limits.md)")
+    # Entries without a force have no line of action either, and their NaN would spread
+    # over every lookup near them.
+    from pbgrid.settings import NUMERICS
+
+    for name in ("potential", "charge"):
+        if name in axes and np.any(axes[name] == 0) and not any(
+                p.startswith(f"axes.{name}") for p in problems):
+            problems.append(f"axes.{name}: 0 gives no force and no line of action to "
+                            f"interpolate; start the axis above 0 (queries below its first "
+                            "node follow out_of_range)")
+    far = [float(g) for g in axes.get("gap", ()) if g >= NUMERICS.zero_gap]
+    if far and not any(p.startswith("axes.gap") for p in problems):
+        problems.append(f"axes.gap: {far[0]:g} is beyond gap {NUMERICS.zero_gap:g}, from "
+                        "which the force is 0 with no line of action; end the axis below "
+                        "it (out_of_range='extrapolate' follows the exponential decay "
+                        "beyond the largest gap)")
     # The thickness must stay below the shortest length (when the lengths are valid).
     key = "axes.thickness" if "thickness" in axes else "thickness"
     thickness = axes.get("thickness", [fixed.get("thickness", 0.0)])
