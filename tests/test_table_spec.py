@@ -134,7 +134,7 @@ tolerance = 1
     ("gap = {start = -1.7e308, stop = 1.7e308, num = 3}", "axes.gap", "is not a finite"),
     # Entries without a force, whose missing line of action would spread over lookups.
     ("potential = [0, 2]", "axes.potential", "0 gives no force"),
-    ("gap = [1, 900]", "axes.gap", "900 is beyond gap 800"),
+    ("gap = [1, 601]", "axes.gap", "601 is beyond gap 600, from which the force"),
     ("potential = [1e-9, 2]", "axes.potential", "potential >= 1e-8 in magnitude"),
 ])
 def test_axis_problems(axes, key, words):
