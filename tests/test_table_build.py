@@ -568,6 +568,19 @@ def test_slice_by_names_an_axis_of_the_spec(spec_file, tmp_path, axis, words):
     assert not journal_path(tmp_path / "t.nc").exists()
 
 
+def test_a_checkpoint_by_slices_says_where_the_current_slice_stands(spec_file, tmp_path):
+    lines = []
+    build_table(spec_file, tmp_path / "t.nc", workers=1, checkpoint=1e-9, log=lines.append,
+                progress=False, slice_by="gap", twins=False)
+    said = [line.split("; slice ")[1] for line in lines if line.startswith("checkpoint: ")
+            if "; slice " in line]
+    # Four entries per slice: the first slice counts up to 3, the second from 0 (the
+    # checkpoint after the last entry of a slice names the next one).
+    assert [text.split(" finished")[0] for text in said] == (
+        [f"gap = 1: {k} of 4" for k in (1, 2, 3)] + [f"gap = 2: {k} of 4" for k in range(4)])
+    assert said[0].endswith(" left at this rate")
+
+
 def test_progress_line_names_the_time_left_in_sensible_units():
     from pbgrid.table.build import _progress
 

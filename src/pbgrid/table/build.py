@@ -186,6 +186,7 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
         # (twins differ only in length, the first axis, and copy the first of them, so
         # the solve is in their slice or, by length, an earlier one).
         left = collections.Counter(slice_of(i) for i in (*todo, *followers))
+        solves = collections.Counter(slice_of(i) for i in todo)     # its solves to come
         sliced = []     # slices whose last entry was just recorded
         said = [f"resuming from {book.path}: reusing {len(reused)}"] if reused else []
         said += [f"taking {count} from {name}" for name, count in copied.items()]
@@ -213,6 +214,7 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
             nonlocal twinned
             book.append(index, record)
             _store(values, index, record)
+            solves[slice_of(index)] -= 1
             if record["status"] in FINISHED:
                 for twin in waiting.get(index, ()):
                     take_twin(twin, index, record)
@@ -249,6 +251,17 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
                     + (f"); written to {out}" if written else ")"))
             sliced.clear()
 
+        def slice_progress():
+            k = min((k for k, n in left.items() if n > 0), default=None)
+            if k is None:
+                return ""
+            size = spec.size // len(spec.axes[slice_by])
+            rate = done / (last - began) if last > began else 0.0
+            eta = (f", about {_duration(max(solves[k], 0) / rate)} left at this rate"
+                   if rate else "")
+            return (f"; slice {slice_by} = {spec.axes[slice_by][k]:g}: {size - left[k]} of "
+                    f"{size} finished{eta}")
+
         def run(indices):
             return map_entries([spec.job(i) for i in indices], workers=workers,
                                scheduler=scheduler, cluster=cluster, progress=progress,
@@ -271,7 +284,8 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
                         last = time.monotonic()
                         # A line per checkpoint: a build in a batch job has no progress bar.
                         log(_progress(int(np.count_nonzero(values["status"])), spec.size,
-                                      done, len(todo) - done, last - began))
+                                      done, len(todo) - done, last - began)
+                            + (slice_progress() if slice_by is not None else ""))
 
         try:
             take(run(todo), todo)
@@ -279,6 +293,7 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
                 log(f"solving {len(orphans)} entries on their own: the solve they were to "
                     "copy failed")
                 again = tuple(orphans)
+                solves.update(slice_of(i) for i in again)
                 todo += again
                 take(run(again), again)
         except KeyboardInterrupt:
