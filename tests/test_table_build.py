@@ -530,6 +530,14 @@ def test_slice_by_finishes_and_writes_one_node_of_the_axis_at_a_time(built, spec
                 slice_by="gap", twins=False)
     assert [line.split(" finished")[0] for line, _, _ in seen] == ["slice gap = 1",
                                                                    "slice gap = 2"]
+    # A finer spec of the parallel pairs (the others fail), reusing this table, finds the
+    # old gaps' slices finished.
+    lines = []
+    finer = TINY.replace("gap = [1, 2]", "gap = [1, 1.5, 2]").replace("angle = [0, 30]",
+                                                                     "angle = [0]")
+    build_table(parse_spec(finer), tmp_path / "finer.nc", workers=1, checkpoint=None,
+                log=lines.append, progress=False, slice_by="gap", reuse=[out])
+    assert "slices of gap finished before this run: 1, 2" in lines
     failed = int(np.count_nonzero(built[2]["status"].sel(gap=1.0).values
                                   == STATUS["failed"]))
     assert seen[0][0].endswith(f"(4 of 8 entries finished; {failed} of the slice failed: "

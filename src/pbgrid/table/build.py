@@ -195,6 +195,10 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
                         f"problem (and {len(followers)} from solves to come)")
         if said:
             log(f"{', '.join(said)} of {spec.size} entries, {len(todo)} to compute")
+        if slice_by is not None and (len(todo) or followers):
+            ready = [f"{x:g}" for k, x in enumerate(spec.axes[slice_by]) if not left[k]]
+            if ready:
+                log(f"slices of {slice_by} finished before this run: {', '.join(ready)}")
 
         def write(complete: bool):
             # Every copy the journal holds, earlier runs' included.
