@@ -550,6 +550,49 @@ def test_slice_by_finishes_and_writes_one_node_of_the_axis_at_a_time(built, spec
     assert_same_entries(open_table(out), built[2])
 
 
+def test_a_finished_slice_of_an_interrupted_build_is_a_table_of_its_own(tmp_path,
+                                                                       monkeypatch):
+    """The route docs/tables.md gives: build by thickness, stop after the first slice;
+    the partial file's slice is a whole table through `at`, and a spec at that thickness
+    built with --reuse of it computes nothing and holds the same entries."""
+    sliced = TINY.replace("gap = [1, 2]", "gap = [1]").replace("angle = [0, 30]",
+                                                               "angle = [0]")
+    real = executor_module.map_entries
+
+    def stopped_after_two(*args, **kwargs):
+        with contextlib.closing(real(*args, **kwargs)) as results:
+            for count, item in enumerate(results):
+                if count == 2:
+                    raise KeyboardInterrupt
+                yield item
+
+    monkeypatch.setattr(executor_module, "map_entries", stopped_after_two)
+    full = tmp_path / "full.nc"
+    with pytest.raises(KeyboardInterrupt):
+        build_table(parse_spec(sliced.replace("[axes]", "[axes]\nthickness = [0, 0.5]")),
+                    full, workers=1, checkpoint=None, slice_by="thickness", progress=False)
+    monkeypatch.setattr(executor_module, "map_entries", real)
+    partial = open_table(full)
+    assert partial.attrs["complete"] == 0
+    assert np.all(partial["status"].sel(thickness=0.0).values == STATUS["ok"])
+    assert np.all(partial["status"].sel(thickness=0.5).values == STATUS["not_computed"])
+    report = build_table(parse_spec(sliced), tmp_path / "thin.nc", workers=1,
+                         checkpoint=None, reuse=[full], progress=False)
+    assert report.computed == 0 and report.copied == {str(full): 2}
+    thin = open_table(tmp_path / "thin.nc")
+    for name in COMPARED:
+        np.testing.assert_array_equal(thin[name].values,
+                                      partial[name].sel(thickness=0.0).values, err_msg=name)
+    from pbgrid import load_table
+
+    direct = load_table(full, allow_partial=True).at(thickness=0.0)
+    table = load_table(tmp_path / "thin.nc")
+    for u0 in (1.0, 1.5, 2.0):
+        a = direct.force(length=2.0, gap=1.0, angle=0.0, potential=u0)
+        b = table.force(length=2.0, gap=1.0, angle=0.0, potential=u0)
+        assert a.total == pytest.approx(b.total, rel=1e-14)
+
+
 def test_a_slice_with_failed_entries_is_said_not_whole(built, spec_file, tmp_path):
     lines = []
     build_table(spec_file, tmp_path / "t.nc", workers=1, checkpoint=None, log=lines.append,
