@@ -668,9 +668,9 @@ class ForceTable:
         (at a node, its entries there as they are, so a partial table whose slice at the
         value is finished gives a whole table), and the tensor-product rule gives the
         same forces there as `ForceTable.force` with that value, to rounding, inside the
-        table and beyond it; with the surface
-        value fixed, the long-plate extrapolation takes the exact 1D pressure at that
-        value rather than its interpolation between the surface nodes.
+        table and beyond it; with the surface value fixed, the long-plate extrapolation
+        takes the exact 1D pressure at that value rather than its interpolation between
+        the surface nodes.
 
         Parameters
         ----------

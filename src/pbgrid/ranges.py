@@ -145,8 +145,6 @@ MIN_CHARGE = 1e-8
 # 0.25 needs about 10 million and minutes. Clay platelets are at least about one Debye
 # length long (50 nm at 30 nm).
 MIN_LENGTH = 0.5
-
-
 RANGES_TEXT = (f"{V.short(MIN_POTENTIAL)} <= |potential| <= {MAX_POTENTIAL:g}, "
                f"{V.short(MIN_CHARGE)} <= |charge| <= {MAX_CHARGE:g} (or 0), length >= "
                f"{MIN_LENGTH:g}; measured at the default accuracy within the budget: "

@@ -379,7 +379,7 @@ def _check_ranges(axes: dict, fixed: dict, problems: list[str]) -> None:
         if name in axes and np.any(axes[name] == 0) and not any(
                 p.startswith(f"axes.{name}") for p in problems):
             problems.append(f"axes.{name}: 0 gives no force and no line of action to "
-                            f"interpolate; start the axis above 0 (queries below its first "
+                            "interpolate; start the axis above 0 (queries below its first "
                             "node follow out_of_range)")
     far = [float(g) for g in axes.get("gap", ()) if g > MAX_GAP]
     if far and not any(p.startswith("axes.gap") for p in problems):
