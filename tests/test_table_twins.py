@@ -234,6 +234,49 @@ def test_a_slice_whose_copy_source_failed_is_whole_when_it_is_said_finished(tmp_
     assert np.all(open_table(out)["status"].values == STATUS["ok"])
 
 
+def test_a_resumed_build_reads_the_plans_keys_instead_of_computing_them(tmp_path,
+                                                                        monkeypatch):
+    # Interrupted before any entry: the plan's keys are beside the journal, and the
+    # resumed build plans the same copies without computing a key; they go with the
+    # journal at the end.
+    import pbgrid.refine
+    from pbgrid.table import executor as executor_module
+    from pbgrid.table.build import _keys_path
+    from pbgrid.table.twins import read_keys, write_keys
+
+    def interrupted(jobs, **kwargs):
+        raise KeyboardInterrupt
+        yield
+
+    monkeypatch.setattr(executor_module, "map_entries", interrupted)
+    out = tmp_path / "t.nc"
+    with pytest.raises(KeyboardInterrupt):
+        build_table(parse_spec(TWINS), out, workers=1, checkpoint=None)
+    keys_file = _keys_path(journal_path(out))
+    header = json.loads(journal_path(out).read_text().splitlines()[0])
+    keys = read_keys(keys_file, header)
+    assert len(keys) == 4 and len(set(keys.values())) == 2       # one problem per angle
+    assert read_keys(keys_file, {**header, "spec": "another"}) == {}
+
+    def no_key(*args, **kwargs):
+        raise AssertionError("a key was computed again")
+
+    monkeypatch.setattr(pbgrid.refine, "cropped_problem_key", no_key)
+    monkeypatch.setattr(executor_module, "map_entries",
+                        lambda jobs, **kwargs: ((k, fake_record(pair))
+                                                for k, (pair, _, _) in enumerate(jobs)))
+    said = []
+    report = build_table(parse_spec(TWINS), out, workers=1, checkpoint=None, log=said.append)
+    assert report.computed == 2 and report.twins == 2
+    assert any("reading 4 cropped-problem keys from t.nc.journal.keys" in line
+               for line in said), said
+    assert not keys_file.exists() and not journal_path(out).exists()
+    # A file cut short is no keys, not an error.
+    write_keys(keys_file, header, keys)
+    keys_file.write_text(keys_file.read_text()[:-20])
+    assert read_keys(keys_file, header) == {}
+
+
 def test_a_resumed_journal_keeps_its_copies_and_counts_them(tmp_path, monkeypatch):
     # Interrupted after the first solve (its twin copied into the journal), then resumed:
     # the copy is read back with its source, not solved again, and the history counts

@@ -27,7 +27,7 @@ from .reuse import reusable_entries
 from .schema import (FINISHED, FORMULA, STATUS, VARIABLES, check_writable, status_counts,
                      table_dataset, write_table)
 from .spec import TableSpec, load_spec
-from .twins import twin_plan, twin_record
+from .twins import read_keys, twin_plan, twin_record, write_keys
 
 __all__ = ["build_table", "BuildReport", "journal_path"]
 
@@ -170,7 +170,14 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
         taken.update(new)
         todo = [i for i in range(spec.size) if i not in taken]
         slice_of = _slicer(spec, slice_by)
-        copies, waiting = twin_plan(spec, book.entries, todo) if twins else ({}, {})
+        # The plan's keys (a grid each, minutes for a large table) are kept beside the
+        # journal, so a resumed build reads them.
+        keys_file = _keys_path(book.path)
+        keys = {} if fresh or not twins else read_keys(keys_file, book.header)
+        known = len(keys)
+        copies, waiting = twin_plan(spec, book.entries, todo, keys) if twins else ({}, {})
+        if len(keys) > known:
+            write_keys(keys_file, book.header, keys)
         twinned = len(copies)
 
         def take_twin(index, source, record):
@@ -189,6 +196,7 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
         solves = collections.Counter(slice_of(i) for i in todo)     # its solves to come
         sliced = []     # slices whose last entry was just recorded
         said = [f"resuming from {book.path}: reusing {len(reused)}"] if reused else []
+        said += [f"reading {known} cropped-problem keys from {keys_file.name}"] if known else []
         said += [f"taking {count} from {name}" for name, count in copied.items()]
         if copies or followers:
             said.append(f"copying {len(copies)} from finished entries of the same cropped "
@@ -310,10 +318,16 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
         failures = _listed(spec, values, book.entries, "failed")
         missed = _listed(spec, values, book.entries, "accuracy_not_met")
     book.close(remove=True)
+    _keys_path(book.path).unlink(missing_ok=True)
     return BuildReport(path=out, entries=spec.size, reused=len(reused), computed=len(todo),
                        counts=status_counts(values["status"]), failures=failures,
                        missed=missed, seconds=time.perf_counter() - start, copied=copied,
                        twins=twinned)
+
+
+def _keys_path(journal: Path) -> Path:
+    """The twin plan's keys beside the journal: ``<journal>.keys``."""
+    return journal.with_name(journal.name + ".keys")
 
 
 def _check_slice_by(spec: TableSpec, slice_by) -> None:

@@ -16,14 +16,17 @@ on the same grids, they agreed to a median of 4e-4 of the accuracy target
 
 from __future__ import annotations
 
+import json
+import os
 from collections import defaultdict
+from pathlib import Path
 
 from .schema import FINISHED
 
-__all__ = ["twin_plan", "twin_record"]
+__all__ = ["twin_plan", "twin_record", "read_keys", "write_keys"]
 
 
-def twin_plan(spec, finished: dict, todo) -> tuple[dict, dict]:
+def twin_plan(spec, finished: dict, todo, keys: dict | None = None) -> tuple[dict, dict]:
     """Which entries of ``todo`` another entry's solve serves.
 
     Parameters
@@ -34,6 +37,10 @@ def twin_plan(spec, finished: dict, todo) -> tuple[dict, dict]:
         says whether they may be copied.
     todo : sequence of int
         The entries still to compute, in the order they would be computed.
+    keys : dict, optional
+        Flat index -> `pbgrid.refine.cropped_problem_key` (None for none) of entries
+        whose keys are known, as an earlier plan of the same spec and numerics left them
+        (`read_keys`); the keys computed here are added to it.
 
     Returns
     -------
@@ -68,7 +75,12 @@ def twin_plan(spec, finished: dict, todo) -> tuple[dict, dict]:
         if len(members) < 2 or not pending.intersection(i for i, _, _ in members):
             continue
         for index, pair, surface in members:
-            key = cropped_problem_key(pair, surface, **options)
+            if keys is None or index not in keys:
+                key = cropped_problem_key(pair, surface, **options)
+                if keys is not None:
+                    keys[index] = key
+            else:
+                key = keys[index]
             if key is not None:
                 groups[key].append(index)
     order = {index: k for k, index in enumerate(todo)}
@@ -83,6 +95,27 @@ def twin_plan(spec, finished: dict, todo) -> tuple[dict, dict]:
         elif len(left) > 1:
             waiting[left[0]] = left[1:]
     return copies, waiting
+
+
+def read_keys(path, header: dict) -> dict:
+    """The keys a plan wrote to ``path`` (`write_keys`) under the same ``header`` (the
+    journal's: spec, numerics and pbgrid version), or {} for none or another header."""
+    try:
+        lines = Path(path).read_text().splitlines()
+        if not lines or json.loads(lines[0]) != header:
+            return {}
+        return {int(k): v for k, v in json.loads(lines[1]).items()}
+    except (OSError, ValueError, IndexError, AttributeError):
+        return {}       # unreadable or cut short: the keys are computed again
+
+
+def write_keys(path, header: dict, keys: dict) -> None:
+    """Write ``keys`` with ``header`` to ``path``, atomically (a temporary file renamed)."""
+    path = Path(path)
+    temporary = path.with_name(path.name + ".tmp")
+    temporary.write_text(json.dumps(header) + "\n"
+                         + json.dumps({str(k): v for k, v in keys.items()}) + "\n")
+    os.replace(temporary, path)
 
 
 def twin_record(record: dict, source: int, pair) -> dict:
