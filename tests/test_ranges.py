@@ -80,7 +80,7 @@ def test_range_limits(surface, ok):
 
 @pytest.mark.parametrize("surface, words", [
     (pbgrid.ConstantPotential(1e-12), "potential u0 = 1e-12 is below the range |u0| >= 1e-8"),
-    (pbgrid.ConstantCharge(-1e-9), "charge s = -1e-09 is below the range |s| >= 1e-8"),
+    (pbgrid.ConstantCharge(-1e-9), "charge s = -1e-9 is below the range |s| >= 1e-8"),
 ])
 def test_values_that_sink_into_the_rounding_are_refused(surface, words):
     # Such a solve stopped short of its target (FAS did not converge) instead of naming
@@ -93,13 +93,15 @@ def test_values_that_sink_into_the_rounding_are_refused(surface, words):
     ranges.check_ranges(pair, type(surface)(1e-8))
 
 
-@pytest.mark.parametrize("cls", [pbgrid.ConstantPotential, pbgrid.ConstantCharge])
-def test_the_force_is_quadratic_in_a_small_value_as_the_range_error_says(cls):
-    pair = pbgrid.PlatePair(2.0, 1.0)
-    small, smaller = (pbgrid.compute_force(pair, cls(v), atol=0.0) for v in (0.01, 0.001))
-    ratio = (small.total / 0.01**2) / (smaller.total / 0.001**2) - 1.0
-    estimates = small.error_estimate / small.total + smaller.error_estimate / smaller.total
-    assert abs(ratio) <= 0.01**2 + estimates, (ratio, estimates)
+@pytest.mark.parametrize("cls, gap", [(pbgrid.ConstantPotential, 1.0),
+                                      (pbgrid.ConstantCharge, 0.05)])
+def test_the_force_is_quadratic_in_a_small_value_as_the_range_error_says(cls, gap):
+    # Constant charge across a small gap is the least linear case (the potential between
+    # the plates is about 2 s / gap).
+    pair = pbgrid.PlatePair(2.0, gap)
+    small, smaller = (pbgrid.compute_force(pair, cls(v), atol=0.0) for v in (1e-4, 1e-5))
+    assert small.unknowns == smaller.unknowns
+    assert abs((small.total / 1e-4**2) / (smaller.total / 1e-5**2) - 1.0) <= 1e-6
 
 
 def test_far_apart_is_zero_whatever_the_potential():

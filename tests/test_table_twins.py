@@ -277,6 +277,47 @@ def test_a_resumed_build_reads_the_plans_keys_instead_of_computing_them(tmp_path
     assert read_keys(keys_file, header) == {}
 
 
+def test_checkpoints_pass_over_a_slice_waiting_on_a_failed_solves_twins(tmp_path,
+                                                                        monkeypatch):
+    from pbgrid.table import executor as executor_module
+    from pbgrid.table.entry import failed_record
+
+    def fake_map(jobs, **kwargs):
+        for position, (pair, _, _) in enumerate(jobs):
+            if pair.angle == 120.0 and pair.length == 6.0:
+                yield position, failed_record("worker lost")
+            else:
+                yield position, fake_record(pair)
+
+    monkeypatch.setattr(executor_module, "map_entries", fake_map)
+    lines = []
+    build_table(parse_spec(TWINS), tmp_path / "t.nc", workers=1, checkpoint=1e-9,
+                log=lines.append, progress=False, slice_by="angle")
+    said = [line.split("; slice ")[1].split(" finished")[0] for line in lines
+            if line.startswith("checkpoint: ") and "; slice " in line]
+    # After the failure the 150-degree slice is the one being solved; the 120-degree
+    # one waits for the twin's own solve, after every slice.
+    assert said == ["angle = 150: 0 of 2"], lines
+
+
+def test_a_keys_file_that_cannot_be_written_does_not_stop_the_build(tmp_path, monkeypatch):
+    from pbgrid.table import executor as executor_module
+    from pbgrid.table.build import _keys_path
+
+    monkeypatch.setattr(executor_module, "map_entries",
+                        lambda jobs, **kwargs: ((k, fake_record(pair))
+                                                for k, (pair, _, _) in enumerate(jobs)))
+    out = tmp_path / "t.nc"
+    keys_file = _keys_path(journal_path(out))
+    keys_file.mkdir()           # in the way
+    said = []
+    report = build_table(parse_spec(TWINS), out, workers=1, checkpoint=None,
+                         log=said.append)
+    assert report.twins == 2 and open_table(out).attrs["complete"] == 1
+    assert any(line.startswith(f"could not write {keys_file}") for line in said), said
+    assert not keys_file.with_name(keys_file.name + ".tmp").exists()
+
+
 def test_a_resumed_journal_keeps_its_copies_and_counts_them(tmp_path, monkeypatch):
     # Interrupted after the first solve (its twin copied into the journal), then resumed:
     # the copy is read back with its source, not solved again, and the history counts

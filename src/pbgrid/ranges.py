@@ -136,8 +136,10 @@ def check_bounds(surface, u: np.ndarray, level) -> None:
 MAX_POTENTIAL = 10.0
 MAX_CHARGE = 100.0
 # Below these (0 aside, whose force is 0) the potential sinks into the solver's rounding:
-# FAS stopped short of its target at |u0| or |s| 1e-12 on three of three plates, and
-# reached it at 1e-10. The force is quadratic in the value there, so these cost nothing.
+# FAS stopped short of its target at |u0| or |s| 1e-12 on three of three close pairs
+# (gaps 0.3-2), and at gap 20 already at 1e-10. The force is quadratic in the value
+# there (to 1e-6 from 1e-4 down, also at constant charge across small gaps, where the
+# potential between the plates is about 2 s / gap), so these bounds cost nothing.
 MIN_POTENTIAL = 1e-8
 MIN_CHARGE = 1e-8
 # A short plate gets cells of length/16 over a box of 14 + length Debye lengths: length
@@ -145,8 +147,8 @@ MIN_CHARGE = 1e-8
 # 0.25 needs about 10 million and minutes. Clay platelets are at least about one Debye
 # length long (50 nm at 30 nm).
 MIN_LENGTH = 0.5
-RANGES_TEXT = (f"{V.short(MIN_POTENTIAL)} <= |potential| <= {MAX_POTENTIAL:g}, "
-               f"{V.short(MIN_CHARGE)} <= |charge| <= {MAX_CHARGE:g} (or 0), length >= "
+RANGES_TEXT = (f"potential 0 or {V.short(MIN_POTENTIAL)} <= |u0| <= {MAX_POTENTIAL:g}, "
+               f"charge 0 or {V.short(MIN_CHARGE)} <= |s| <= {MAX_CHARGE:g}, length >= "
                f"{MIN_LENGTH:g}; measured at the default accuracy within the budget: "
                "length up to 1000 at gap 1 (to about "
                "300 at gap 0.05, 90 degrees), gap from 0.02, and any gap from about 12 on "
@@ -194,11 +196,11 @@ def check_ranges(pair, surface, remedy: str | None = _BEYOND,
         name, symbol = (("potential", "u0") if surface.kind == "constant_potential"
                         else ("charge", "s"))
         raise RangeError(
-            f"{name} {symbol} = {surface.value:g}{named(name)} is below the range "
+            f"{name} {symbol} = {V.short(surface.value)}{named(name)} is below the range "
             f"|{symbol}| >= {V.short(smallest)} (or 0) in which compute_force converges: "
             "the potential sinks into the solver's rounding. The force is quadratic in "
-            f"{symbol} there: F({symbol}) = ({symbol} / v)^2 F(v) for any v up to about "
-            f"0.1, to about v^2 relative (solve at 0.01 with atol = 0 and scale){tail}")
+            f"{symbol} there: F({symbol}) = ({symbol} / 1e-4)^2 F(1e-4) to about 1e-6 "
+            f"relative (solve at 1e-4 with atol = 0 and scale){tail}")
     if surface.kind == "constant_charge" and abs(surface.s) > MAX_CHARGE:
         raise RangeError(
             f"charge s = {surface.s:g}{named('charge')} is outside the range "

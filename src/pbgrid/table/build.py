@@ -175,9 +175,13 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
         keys_file = _keys_path(book.path)
         keys = {} if fresh or not twins else read_keys(keys_file, book.header)
         known = len(keys)
-        copies, waiting = twin_plan(spec, book.entries, todo, keys) if twins else ({}, {})
-        if len(keys) > known:
-            write_keys(keys_file, book.header, keys)
+        try:
+            copies, waiting = twin_plan(spec, book.entries, todo, keys) if twins else ({}, {})
+        finally:
+            # Also on Ctrl-C: the keys found so far are not looked for again.
+            if len(keys) > known and not write_keys(keys_file, book.header, keys):
+                log(f"could not write {keys_file}: a resumed build will plan its copies "
+                    "again")
         twinned = len(copies)
 
         def take_twin(index, source, record):
@@ -264,7 +268,9 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
             sliced.clear()
 
         def slice_progress():
-            k = min((k for k, n in left.items() if n > 0), default=None)
+            # The slice being solved: one whose copies wait on a failed solve's twins
+            # (solved after every slice) is passed over.
+            k = min((k for k, n in solves.items() if n > 0 and left[k] > 0), default=None)
             if k is None:
                 return ""
             size = spec.size // len(spec.axes[slice_by])
@@ -318,7 +324,10 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
         failures = _listed(spec, values, book.entries, "failed")
         missed = _listed(spec, values, book.entries, "accuracy_not_met")
     book.close(remove=True)
-    _keys_path(book.path).unlink(missing_ok=True)
+    keys_file = _keys_path(book.path)
+    for name in (keys_file, keys_file.with_name(keys_file.name + ".tmp")):
+        with contextlib.suppress(OSError):
+            name.unlink(missing_ok=True)
     return BuildReport(path=out, entries=spec.size, reused=len(reused), computed=len(todo),
                        counts=status_counts(values["status"]), failures=failures,
                        missed=missed, seconds=time.perf_counter() - start, copied=copied,

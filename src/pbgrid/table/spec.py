@@ -322,7 +322,8 @@ def _range(key: str, value: dict, problems: list[str]) -> np.ndarray | None:
 
 
 # The largest gap node: beyond it the force at |u0| or |s| 1e-8 (about 1e-16 exp(-gap))
-# comes within reach of float64's smallest numbers (exp(-745)) and can underflow to 0.
+# nears float64's smallest normal numbers (exp(-708)): its Maxwell part loses digits
+# from about gap 660 and the force reads 0 by 720.
 MAX_GAP = 600.0
 
 
@@ -379,15 +380,15 @@ def _check_ranges(axes: dict, fixed: dict, problems: list[str]) -> None:
         if name in axes and np.any(axes[name] == 0) and not any(
                 p.startswith(f"axes.{name}") for p in problems):
             problems.append(f"axes.{name}: 0 gives no force and no line of action to "
-                            "interpolate; start the axis above 0 (queries below its first "
-                            "node follow out_of_range)")
+                            "interpolate; start the axis above 0, at the smallest value "
+                            "the runs need")
     far = [float(g) for g in axes.get("gap", ()) if g > MAX_GAP]
     if far and not any(p.startswith("axes.gap") for p in problems):
         problems.append(f"axes.gap: {far[0]:g} is beyond gap {MAX_GAP:g}, from which the "
                         "force of a weakly charged plate can underflow to 0 (exp(-600) is "
                         "3e-261), with no Maxwell share or line of action to interpolate; "
-                        "end the axis below it (out_of_range='extrapolate' follows the "
-                        "exponential decay beyond the largest gap)")
+                        f"end the axis at {MAX_GAP:g} at most (out_of_range='extrapolate' "
+                        "follows the exponential decay beyond the largest gap)")
     # The thickness must stay below the shortest length (when the lengths are valid).
     key = "axes.thickness" if "thickness" in axes else "thickness"
     thickness = axes.get("thickness", [fixed.get("thickness", 0.0)])

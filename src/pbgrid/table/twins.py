@@ -16,6 +16,7 @@ on the same grids, they agreed to a median of 4e-4 of the accuracy target
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 from collections import defaultdict
@@ -109,13 +110,21 @@ def read_keys(path, header: dict) -> dict:
         return {}       # unreadable or cut short: the keys are computed again
 
 
-def write_keys(path, header: dict, keys: dict) -> None:
-    """Write ``keys`` with ``header`` to ``path``, atomically (a temporary file renamed)."""
+def write_keys(path, header: dict, keys: dict) -> bool:
+    """Write ``keys`` with ``header`` to ``path``, atomically (a temporary file renamed);
+    False, leaving nothing behind, where it cannot be written (a cache, not the build's
+    state)."""
     path = Path(path)
     temporary = path.with_name(path.name + ".tmp")
-    temporary.write_text(json.dumps(header) + "\n"
-                         + json.dumps({str(k): v for k, v in keys.items()}) + "\n")
-    os.replace(temporary, path)
+    try:
+        temporary.write_text(json.dumps(header) + "\n"
+                             + json.dumps({str(k): v for k, v in keys.items()}) + "\n")
+        os.replace(temporary, path)
+    except OSError:
+        with contextlib.suppress(OSError):
+            temporary.unlink(missing_ok=True)
+        return False
+    return True
 
 
 def twin_record(record: dict, source: int, pair) -> dict:
