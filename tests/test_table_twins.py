@@ -318,6 +318,27 @@ def test_a_keys_file_that_cannot_be_written_does_not_stop_the_build(tmp_path, mo
     assert not keys_file.with_name(keys_file.name + ".tmp").exists()
 
 
+def test_keys_found_before_a_ctrl_c_in_the_plan_are_kept(tmp_path, monkeypatch):
+    import pbgrid.refine
+    from pbgrid.table.build import _keys_path
+    from pbgrid.table.twins import read_keys
+
+    real, calls = pbgrid.refine.cropped_problem_key, []
+
+    def interrupted_after_two(*args, **kwargs):
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        calls.append(args)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(pbgrid.refine, "cropped_problem_key", interrupted_after_two)
+    out = tmp_path / "t.nc"
+    with pytest.raises(KeyboardInterrupt):
+        build_table(parse_spec(TWINS), out, workers=1, checkpoint=None)
+    header = json.loads(journal_path(out).read_text().splitlines()[0])
+    assert len(read_keys(_keys_path(journal_path(out)), header)) == 2
+
+
 def test_a_resumed_journal_keeps_its_copies_and_counts_them(tmp_path, monkeypatch):
     # Interrupted after the first solve (its twin copied into the journal), then resumed:
     # the copy is read back with its source, not solved again, and the history counts
