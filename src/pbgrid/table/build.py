@@ -32,6 +32,9 @@ from .twins import read_keys, twin_plan, twin_record, write_keys
 __all__ = ["build_table", "BuildReport", "journal_path"]
 
 DEFAULT_CHECKPOINT = 600.0
+# From this many entries whose twin keys are not known yet, the plan (seconds to minutes)
+# is announced.
+PLAN_SAID = 1000
 
 
 @dataclass
@@ -175,6 +178,9 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
         keys_file = _keys_path(book.path)
         keys = {} if fresh or not twins else read_keys(keys_file, book.header)
         known = len(keys)
+        if twins and len(todo) - known > PLAN_SAID:
+            log(f"looking for entries of the same cropped problem among the {len(todo)} to "
+                "compute (a grid plan each, a few ms)")
         try:
             copies, waiting = twin_plan(spec, book.entries, todo, keys) if twins else ({}, {})
         finally:
