@@ -310,11 +310,16 @@ def test_a_keys_file_that_cannot_be_written_does_not_stop_the_build(tmp_path, mo
     out = tmp_path / "t.nc"
     keys_file = _keys_path(journal_path(out))
     keys_file.mkdir()           # in the way
+    from pbgrid.table import build as build_module
+
+    monkeypatch.setattr(build_module, "PLAN_SAID", 3)      # four entries to plan
     said = []
     report = build_table(parse_spec(TWINS), out, workers=1, checkpoint=None,
                          log=said.append)
     assert report.twins == 2 and open_table(out).attrs["complete"] == 1
     assert any(line.startswith(f"could not write {keys_file}") for line in said), said
+    assert any(line.startswith("looking for entries of the same cropped problem among the 4 ")
+               for line in said), said
     assert not keys_file.with_name(keys_file.name + ".tmp").exists()
 
 
