@@ -147,21 +147,27 @@ def test_file_records_provenance_and_reads_back(built):
 
 
 @pytest.mark.slow
+def stopped_after(count):
+    """The executor's map_entries, with a Ctrl-C once ``count`` entries are out."""
+    real = executor_module.map_entries
+
+    def stopped(*args, **kwargs):
+        with contextlib.closing(real(*args, **kwargs)) as results:
+            for k, item in enumerate(results):
+                if k == count:
+                    raise KeyboardInterrupt
+                yield item
+
+    return stopped
+
+
 def test_interrupted_build_writes_a_partial_file_and_one_worker_resumes(
         built, spec_file, tmp_path, monkeypatch, capsys):
     """Stopped after 6 entries (Ctrl-C), the file says it is incomplete; the same command
     resumes with one worker (and slice by slice: the order may change on resuming), reuses
     the finished entries and ends with the values of the two-worker build."""
     real = executor_module.map_entries
-
-    def stopped_after_six(*args, **kwargs):
-        with contextlib.closing(real(*args, **kwargs)) as results:
-            for count, item in enumerate(results):
-                if count == 6:
-                    raise KeyboardInterrupt
-                yield item
-
-    monkeypatch.setattr(executor_module, "map_entries", stopped_after_six)
+    monkeypatch.setattr(executor_module, "map_entries", stopped_after(6))
     out = tmp_path / "tiny.nc"
     with pytest.raises(KeyboardInterrupt):
         build_table(spec_file, out, workers=1, checkpoint=None)
@@ -558,15 +564,7 @@ def test_a_finished_slice_of_an_interrupted_build_is_a_table_of_its_own(tmp_path
     sliced = TINY.replace("gap = [1, 2]", "gap = [1]").replace("angle = [0, 30]",
                                                                "angle = [0]")
     real = executor_module.map_entries
-
-    def stopped_after_two(*args, **kwargs):
-        with contextlib.closing(real(*args, **kwargs)) as results:
-            for count, item in enumerate(results):
-                if count == 2:
-                    raise KeyboardInterrupt
-                yield item
-
-    monkeypatch.setattr(executor_module, "map_entries", stopped_after_two)
+    monkeypatch.setattr(executor_module, "map_entries", stopped_after(2))
     full = tmp_path / "full.nc"
     with pytest.raises(KeyboardInterrupt):
         build_table(parse_spec(sliced.replace("[axes]", "[axes]\nthickness = [0, 0.5]")),

@@ -164,13 +164,11 @@ def fake_record(pair) -> dict:
             "unknowns": 10, "status": STATUS["ok"], "message": None}
 
 
-def test_twins_of_a_failed_solve_are_solved_on_their_own(tmp_path, monkeypatch):
-    # The 120-degree solve fails (a worker crash, say): its twin must not take the
-    # failure, but be solved in the same build.
-    from pbgrid.table import executor as executor_module
+def failing_at_120_first(calls):
+    """A map_entries whose first call fails the 120-degree solves (a worker crash, say)
+    and gives every other entry `fake_record`; ``calls`` collects each call's
+    (length, angle) pairs."""
     from pbgrid.table.entry import failed_record
-
-    calls = []
 
     def fake_map(jobs, **kwargs):
         calls.append([(pair.length, pair.angle) for pair, _, _ in jobs])
@@ -180,7 +178,16 @@ def test_twins_of_a_failed_solve_are_solved_on_their_own(tmp_path, monkeypatch):
                 continue
             yield position, fake_record(pair)
 
-    monkeypatch.setattr(executor_module, "map_entries", fake_map)
+    return fake_map
+
+
+def test_twins_of_a_failed_solve_are_solved_on_their_own(tmp_path, monkeypatch):
+    # The 120-degree solve fails (a worker crash, say): its twin must not take the
+    # failure, but be solved in the same build.
+    from pbgrid.table import executor as executor_module
+
+    calls = []
+    monkeypatch.setattr(executor_module, "map_entries", failing_at_120_first(calls))
     said = []
     report = build_table(parse_spec(TWINS), tmp_path / "t.nc", workers=1, checkpoint=None,
                          log=said.append)
@@ -203,19 +210,8 @@ def test_a_slice_whose_copy_source_failed_is_whole_when_it_is_said_finished(tmp_
     # As above, by angle: the 120-degree slice waits for its twin's own solve, after the
     # other slice, and ends whole, the failed solve given that result.
     from pbgrid.table import executor as executor_module
-    from pbgrid.table.entry import failed_record
 
-    calls = []
-
-    def fake_map(jobs, **kwargs):
-        calls.append(len(jobs))
-        for position, (pair, _, _) in enumerate(jobs):
-            if len(calls) == 1 and pair.angle == 120.0:
-                yield position, failed_record("worker lost")
-                continue
-            yield position, fake_record(pair)
-
-    monkeypatch.setattr(executor_module, "map_entries", fake_map)
+    monkeypatch.setattr(executor_module, "map_entries", failing_at_120_first([]))
     out = tmp_path / "t.nc"
     seen = []
 
