@@ -178,6 +178,34 @@ def test_cubic_beats_linear_on_smooth_data(cubic, want):
 
 
 # ---------------------------------------------------------------- twins
+
+
+def test_the_default_rule_is_log_like_through_the_floor():
+    """A force decaying as exp(-gap) through the table's floor, on the charge table's
+    gap nodes (16, ratio 1.36): the default force scale, two decades below atol, keeps
+    q0 = asinh(F / a) linear in the gap there, where a scale equal to atol (the rule
+    before) put the bend of asinh at the floor and missed the force by about 10 %."""
+    atol = 1e-4
+    nodes = np.geomspace(0.1, 10.0, 16)
+
+    def force(D):
+        return 0.5 * atol * np.exp(10.0 - D)            # atol / 2 at the largest gap
+
+    gaps = np.linspace(2.0, 10.0, 2001)
+    errors = {}
+    for name, scale in (("default", None), ("at the floor", atol)):
+        rule = default_rule(("gap",), atol)
+        assert rule.force_scale == pytest.approx(atol / 100)
+        if scale is not None:
+            rule = dataclasses.replace(rule, force_scale=scale)
+        F = force(nodes)
+        t = ForceTable({"gap": nodes}, {"F_total": F, "F_maxwell": 0.1 * F,
+                                        "x_center": 0 * F + 1.0},
+                       "potential", fixed={"length": 2.0, "angle": 0.0, "potential": 1.0,
+                                           "thickness": 0.0}, rule=rule)
+        errors[name] = np.max(np.abs(t.force(gap=gaps).total / force(gaps) - 1))
+    assert errors["default"] < 1e-4, errors
+    assert errors["at the floor"] > 0.05, errors
 # Each shape has its own path in the kernel (the general loop for 2 and 5 axes, the 4-axis
 # sums and their 3-axis variant); the twin has one.
 SHAPES = {"5 axes": (THICK, {}), "4 axes": (AXES, {"thickness": 0.0}),

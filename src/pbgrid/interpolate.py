@@ -59,6 +59,11 @@ DEFAULT_DECAY_RATE = 1.0
 # asinh(F / a) is log-like where F >> a; with no absolute floor in the table, a is far
 # below any force a table resolves (n0 kT lambda_D per unit depth).
 DEFAULT_FORCE_SCALE = 1e-8
+# A table's absolute floor over its default force scale. At a = atol the forces just above
+# the floor, at the largest gaps, sat where asinh(F / a) bends from log to linear, and a
+# cubic in the gap missed them by up to 9 % (a thin charge table: 1.1e-5 at F 1.2e-4);
+# two decades below, asinh(F / a) is log(2 F / a) to 1e-5 at the floor.
+FLOOR_OVER_FORCE_SCALE = 100.0
 # The coordinate and order of each axis unless the file says otherwise (docs/lookup.md).
 DEFAULT_TRANSFORMS = {"length": "log", "gap": "linear", "angle": "asinh", "potential": "log",
                       "charge": "log", "thickness": "log"}
@@ -272,9 +277,10 @@ def default_rule(axes, atol: float = 0.0, nodes: Mapping | None = None) -> Inter
     axes : sequence of str
         The dimensions, in file order (length, gap, angle, potential or charge, thickness).
     atol : float
-        The table's absolute floor of F_total; it becomes the force scale of
-        asinh(F_total / a), so that the interpolation is log-like above the floor and
-        linear below it (DEFAULT_FORCE_SCALE when 0).
+        The table's absolute floor of F_total; the force scale of asinh(F_total / a) is
+        a = atol / FLOOR_OVER_FORCE_SCALE, so that the interpolation is log-like down
+        to well below the floor and linear only far below it (DEFAULT_FORCE_SCALE when
+        0).
     nodes : mapping, optional
         Axis -> node values: an axis whose first node is not positive (a thickness axis
         from 0) takes a linear coordinate instead of a logarithmic one.
@@ -300,7 +306,8 @@ def default_rule(axes, atol: float = 0.0, nodes: Mapping | None = None) -> Inter
     return InterpolationRule(axes=axes, transforms=tuple(transform(a) for a in axes),
                              orders=tuple(DEFAULT_ORDERS[a] for a in axes),
                              scales=tuple(DEFAULT_SCALES.get(a, 1.0) for a in axes),
-                             force_scale=atol if atol > 0 else DEFAULT_FORCE_SCALE)
+                             force_scale=(atol / FLOOR_OVER_FORCE_SCALE if atol > 0
+                                          else DEFAULT_FORCE_SCALE))
 
 
 # ---------------------------------------------------------------------- the table
