@@ -209,7 +209,7 @@ def fake_validation(monkeypatch):
 
     def validate_table(path, samples=None, seed=0, **options):
         calls.append((str(path), samples, seed, int(open_table(path).attrs["complete"]),
-                      *options.values()))
+                      *(v for k, v in options.items() if k != "log")))
         return f"validated {path}"
 
     module = types.ModuleType("pbgrid.table.validate")
@@ -259,6 +259,35 @@ def test_reuse_copies_the_entries_at_old_nodes_and_equals_a_fresh_build(built, t
     ok = old_ds["status"].values == STATUS["ok"]
     np.testing.assert_array_equal(kept["seconds"].values[ok], old_ds["seconds"].values[ok])
     assert not journal_path(tmp_path / "finer.nc").exists()
+
+
+def test_a_table_already_at_out_is_taken_not_computed_again(built, spec_file, tmp_path):
+    """A build run again over its finished table (stopped while validating, say): the
+    file's entries are taken, its failed ones tried again; one of other settings is
+    replaced."""
+    _, old, old_ds = built
+    out = tmp_path / "tiny.nc"
+    shutil.copy(old, out)
+    said = []
+    report = build_table(spec_file, out, workers=1, checkpoint=None, log=said.append)
+    finished = int(np.count_nonzero(np.isin(old_ds["status"].values,
+                                            [STATUS["ok"], STATUS["accuracy_not_met"]])))
+    assert 0 < finished < report.entries
+    assert report.copied == {str(out): finished}
+    assert report.computed == report.entries - finished
+    assert any("taking the entries of the table already at" in m for m in said), said
+    assert_same_entries(open_table(out), old_ds)
+    # The timings of the first build: nothing finished was solved again.
+    ok = old_ds["status"].values == STATUS["ok"]
+    np.testing.assert_array_equal(open_table(out)["seconds"].values[ok],
+                                  old_ds["seconds"].values[ok])
+    other = tmp_path / "other.toml"
+    other.write_text(TINY.replace("accuracy = 1e-2", "accuracy = 2e-2"))
+    said.clear()
+    report = build_table(other, out, workers=1, checkpoint=None, log=said.append)
+    assert report.computed == report.entries and not report.copied
+    assert any("is replaced: its entries are not this build's" in m for m in said), said
+    assert float(open_table(out).attrs["accuracy"]) == 2e-2
 
 
 def test_reuse_maps_a_fixed_parameter_onto_an_axis(built, tmp_path):

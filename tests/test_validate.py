@@ -42,8 +42,9 @@ def fake_solver(monkeypatch):
                 "seconds": 0.01, "unknowns": 1, "status": 1, "message": None}
 
     monkeypatch.setattr(entry, "compute_entry", compute_entry)
-    monkeypatch.setattr(VAL, "_solve", lambda jobs, workers, progress, log: [
-        compute_entry(*job) for job in jobs])
+    solve = VAL._solve
+    monkeypatch.setattr(VAL, "_solve", lambda jobs, workers, progress, log, book=None:
+                        solve(jobs, 1, progress, log, book))
     return seen
 
 
@@ -104,7 +105,7 @@ def test_validation_is_stored_in_the_file(tmp_path, fake_solver, capsys):
     assert repr(summary) == repr(VAL.validation_summary(path))  # (NaN != NaN)
     assert summary["samples"] == summary["solved"] == 40
     assert inclined.any() and not summary["met"]
-    # (asinh(F / atol) is log F only to ~(atol / 2F)^2 near the smallest forces)
+    # (asinh(F / a) is log(2 F / a) only to ~(a / 2F)^2 near the smallest forces)
     assert summary["F_total"]["max"] == pytest.approx(1 - 1 / 1.02, rel=1e-6)
     assert "validated" in str(report) and "F_total error  median" in str(report)
     worst = summary["worst"]
@@ -126,6 +127,80 @@ def test_validation_is_stored_in_the_file(tmp_path, fake_solver, capsys):
     # Validating again replaces the samples.
     VAL.validate_table(path, samples=12, seed=4, workers=1)
     assert open_table(path).sizes["sample"] == 12
+
+
+def test_an_interrupted_validation_resumes_from_its_journal(tmp_path, fake_solver,
+                                                           monkeypatch):
+    """The solves are journaled as they finish: a validation stopped after 7 of 20 takes
+    them up again, solves only the other 13, stores what an uninterrupted one stores,
+    and removes its journal."""
+    from pbgrid.table import entry
+
+    whole = small_table(tmp_path / "whole.nc")
+    VAL.validate_table(whole, samples=20, seed=5, workers=1)
+    fake_solver.clear()
+    path = small_table(tmp_path / "t.nc")
+    journal = VAL.validation_journal_path(path)
+    solve = entry.compute_entry
+
+    def stop_after_seven(*job):
+        if len(fake_solver) == 7:
+            raise KeyboardInterrupt
+        return solve(*job)
+
+    monkeypatch.setattr(entry, "compute_entry", stop_after_seven)
+    with pytest.raises(KeyboardInterrupt):
+        VAL.validate_table(path, samples=20, seed=5, workers=1)
+    assert journal.name == "t.nc.validation.journal"
+    assert len(journal.read_text().splitlines()) == 1 + 7
+    assert "validation_F_total" not in open_table(path)
+    monkeypatch.setattr(entry, "compute_entry", solve)
+    said = []
+    VAL.validate_table(path, samples=20, seed=5, workers=1, log=said.append)
+    assert len(fake_solver) == 7 + 13
+    assert said == ["resuming the validation from t.nc.validation.journal: 7 of 20 samples "
+                    "already solved"]
+    assert not journal.exists()
+    a, b = open_table(whole), open_table(path)
+    for name in [v for v in a.variables if str(v).startswith("validation_")]:
+        np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
+
+
+def test_a_validation_journal_of_other_samples_is_discarded(tmp_path, fake_solver,
+                                                            monkeypatch):
+    from pbgrid.table import entry
+
+    path = small_table(tmp_path / "t.nc")
+    solve = entry.compute_entry
+
+    def stop(*job):
+        if len(fake_solver) == 3:
+            raise KeyboardInterrupt
+        return solve(*job)
+
+    monkeypatch.setattr(entry, "compute_entry", stop)
+    with pytest.raises(KeyboardInterrupt):
+        VAL.validate_table(path, samples=20, seed=5, workers=1)
+    monkeypatch.setattr(entry, "compute_entry", solve)
+    said = []
+    # Another seed: other points, so nothing of the journal is taken.
+    VAL.validate_table(path, samples=20, seed=6, workers=1, log=said.append)
+    assert len(fake_solver) == 3 + 20
+    assert said == ["discarding t.nc.validation.journal: its solves are of other samples "
+                    "or settings"]
+    assert not VAL.validation_journal_path(path).exists()
+    assert open_table(path).attrs["validation_seed"] == 6
+
+
+def test_a_validation_running_on_the_same_table_is_refused(tmp_path, fake_solver):
+    from pbgrid.table.journal import Journal
+
+    path = small_table(tmp_path / "t.nc")
+    with Journal(VAL.validation_journal_path(path), {"validation_points": "x"}):
+        with pytest.raises(VAL.TableInputError, match="another validation of this table is "
+                                                      "running"):
+            VAL.validate_table(path, samples=5, workers=1)
+    assert fake_solver == []
 
 
 def test_stored_samples_are_looked_up_again_under_another_rule(tmp_path, fake_solver,
@@ -235,9 +310,9 @@ def test_tighter_references_reach_the_solves_and_keep_the_tables_floor(
     given = []
     solve = VAL._solve
 
-    def recording(jobs, workers, progress, log):
+    def recording(jobs, workers, progress, log, book=None):
         given.extend(options for _, _, options in jobs)
-        return solve(jobs, workers, progress, log)
+        return solve(jobs, workers, progress, log, book)
 
     monkeypatch.setattr(VAL, "_solve", recording)
     report = VAL.validate_table(path, samples=5, seed=3, workers=1,

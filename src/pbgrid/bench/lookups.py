@@ -17,8 +17,8 @@ linear rule (the work of RGI linear), and with rule version 1's cubic Hermite (t
 stencil without the spline's slope slots). Ratios are between methods of this run.
 
 Accuracy: the stored off-node validation of a shipped table (``tables/*.nc`` of the
-source tree or the working directory, the first one that carries ``validation_*``
-variables), or else of a small table built and validated in the run.
+source tree or the working directory: ``default.nc``, else the first one that carries
+``validation_*`` variables), or else of a small table built and validated in the run.
 """
 
 from __future__ import annotations
@@ -208,12 +208,14 @@ def ratios(rows) -> dict:
 
 
 def shipped_table() -> Path | None:
-    """The first ``tables/*.nc`` (source tree, then working directory) with validation."""
+    """The default table, else the first other ``tables/*.nc`` (source tree, then working
+    directory) with validation."""
     from ..table.schema import open_table
 
     roots = [Path(__file__).resolve().parents[3] / "tables", Path.cwd() / "tables"]
     for root in roots:
-        for path in sorted(root.glob("*.nc")) if root.is_dir() else []:
+        paths = sorted(root.glob("*.nc"), key=lambda p: (p.name != "default.nc", p.name))
+        for path in paths if root.is_dir() else []:
             try:
                 if "validation_F_total_error" in open_table(path):
                     return path

@@ -157,8 +157,12 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
     header = {"spec": spec.fingerprint, "numerics_version": NUMERICS.version,
               "numerics": NUMERICS.fingerprint, "pbgrid_version": pbgrid.__version__}
     values = _empty(spec.shape)
+    reuse = list(reuse)
+    book_path = Path(journal or journal_path(out))
+    if not fresh and out.is_file() and not os.path.lexists(book_path):
+        reuse = _with_the_table_at_out(spec, out, reuse, log)
     copies = reusable_entries(spec, reuse) if reuse else {}
-    with Journal(journal or journal_path(out), header, fresh=fresh) as book:
+    with Journal(book_path, header, fresh=fresh) as book:
         reused = [i for i, record in book.entries.items() if record["status"] in FINISHED]
         for i in reused:
             _store(values, i, book.entries[i])
@@ -361,6 +365,23 @@ def _slicer(spec: TableSpec, slice_by):
         return lambda index: 0
     axis = list(spec.axes).index(slice_by)
     return lambda index: int(np.unravel_index(index, spec.shape)[axis])
+
+
+def _with_the_table_at_out(spec: TableSpec, out: Path, reuse: list, log) -> list:
+    """``reuse`` and the table already at ``out``, when it has no journal beside it (a
+    finished build, or one stopped while validating) and was built under the spec's
+    settings: its entries are taken instead of computed again. A file of other settings
+    is replaced, as before."""
+    if any(Path(name).resolve() == out.resolve() for name in reuse):
+        return reuse
+    try:
+        reusable_entries(spec, [out])
+    except TableInputError as exc:
+        log(f"{out} is replaced: its entries are not this build's ({exc})")
+        return reuse
+    log(f"taking the entries of the table already at {out} (no journal beside it); "
+        "--fresh computes them again")
+    return [out, *reuse]
 
 
 def _check_out(out: Path, journal: Path) -> None:

@@ -300,6 +300,6 @@ def _run_validation(path, samples: int | None, seed: int, tell=print, **options)
     import importlib
 
     validate_table = importlib.import_module(VALIDATE_MODULE).validate_table
-    result = validate_table(path, samples=samples, seed=seed, **options)
+    result = validate_table(path, samples=samples, seed=seed, log=_say, **options)
     if result is not None:
         tell(result)

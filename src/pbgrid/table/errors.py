@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-__all__ = ["TableInputError", "SpecError", "TableFileError", "JournalError", "TableFailure",
-           "ExecutorError"]
+__all__ = ["TableInputError", "SpecError", "TableFileError", "JournalError", "JournalBusy",
+           "TableFailure", "ExecutorError"]
 
 
 class TableInputError(ValueError):
@@ -26,6 +26,10 @@ class TableFileError(TableInputError):
 
 class JournalError(TableInputError):
     """A build journal that belongs to another spec or other settings, or is in use."""
+
+
+class JournalBusy(JournalError):
+    """A journal locked by another process that is writing it."""
 
 
 class TableFailure(RuntimeError):

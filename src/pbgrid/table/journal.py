@@ -14,7 +14,7 @@ import json
 import os
 from pathlib import Path
 
-from .errors import JournalError
+from .errors import JournalBusy, JournalError
 
 __all__ = ["Journal", "JOURNAL_FORMAT"]
 
@@ -73,7 +73,7 @@ class Journal:
             fcntl.flock(self._file.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
             self._file.close()
-            raise JournalError(f"{self.path}: another build is using this journal (wait for "
+            raise JournalBusy(f"{self.path}: another build is using this journal (wait for "
                                "it to finish, or give this build another --out)") from None
 
     def _parse(self, data: bytes) -> int:

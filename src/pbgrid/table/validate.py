@@ -15,8 +15,10 @@ is above the absolute floor, median at most 0.1 %, x_center within 1 % of the pl
 from __future__ import annotations
 
 import datetime as _dt
+import hashlib
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -224,7 +226,13 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
             surface = (pbgrid.ConstantPotential(value) if surface_name == "potential"
                        else pbgrid.ConstantCharge(value))
             jobs.append((pair, surface, options))
-        records = _solve(jobs, workers, progress, log)
+        # A stored validation journals its solves, so an interrupted one resumes.
+        book = None if along is not None else _open_journal(path, points, options, log)
+        try:
+            records = _solve(jobs, workers, progress, log, book)
+        finally:
+            if book is not None:
+                book.close()
     looked = table.force(**{name: points[name] for name in
                             ("length", "gap", "angle", surface_name, "thickness")})
     for name in [v for v in ds.variables if str(v).startswith("validation_")]:
@@ -274,21 +282,80 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
     ds.attrs["history"] = f"{ds.attrs.get('history', '')}\n{now} pbgrid " \
                           f"{pbgrid.__version__}: table validate, {how}"
     write_table(ds, path)
+    if not stored:
+        # The file holds the solves now.
+        validation_journal_path(path).unlink(missing_ok=True)
     return ValidationReport(str(path), summary)
 
 
-def _solve(jobs, workers, progress, log) -> list[dict]:
-    """Records of `entry.compute_entry` in job order (in this process for workers == 1)."""
+def validation_journal_path(path) -> Path:
+    """Where the validation of the table at ``path`` journals its solves."""
+    path = Path(path)
+    return path.with_name(path.name + ".validation.journal")
+
+
+def _open_journal(path, points: dict, options: dict, log):
+    """The validation journal of ``path`` for these points and reference settings; one
+    written for other points or settings is discarded (its solves answer nothing asked)."""
+    import pbgrid
+    from pbgrid.settings import NUMERICS
+
+    from .errors import JournalBusy, JournalError
+    from .journal import Journal
+
+    digest = hashlib.sha256()
+    for name in sorted(points):
+        digest.update(name.encode())
+        digest.update(np.ascontiguousarray(points[name], dtype=float).tobytes())
+    header = {"validation_points": digest.hexdigest()[:16],
+              "samples": int(len(next(iter(points.values())))), **options,
+              "numerics_version": NUMERICS.version, "numerics": NUMERICS.fingerprint,
+              "pbgrid_version": pbgrid.__version__}
+    where = validation_journal_path(path)
+    say = log or (lambda message: None)
+    try:
+        book = Journal(where, header)
+    except JournalBusy:
+        raise TableInputError(f"{path}: another validation of this table is running (its "
+                              f"journal {where.name} is locked); wait for it") from None
+    except JournalError:
+        say(f"discarding {where.name}: its solves are of other samples or settings")
+        book = Journal(where, header, fresh=True)
+    except OSError as exc:
+        raise TableInputError(f"{path}: cannot write the validation journal {where} "
+                              f"({exc.strerror or exc})") from None
+    if book.entries:
+        say(f"resuming the validation from {where.name}: {len(book.entries)} of "
+            f"{header['samples']} samples already solved")
+    return book
+
+
+def _solve(jobs, workers, progress, log, book=None) -> list[dict]:
+    """Records of `entry.compute_entry` in job order (in this process for workers == 1),
+    taken from the journal ``book`` where it has them, and journaled as they finish."""
     from .entry import compute_entry
 
+    records = [None] * len(jobs)
+    for i, record in (book.entries if book is not None else {}).items():
+        if 0 <= i < len(jobs):
+            records[i] = record
+    todo = [i for i in range(len(jobs)) if records[i] is None]
+
+    def keep(i, record):
+        records[i] = record
+        if book is not None:
+            book.append(i, record)
+
     if workers == 1:
-        return [compute_entry(*job) for job in jobs]
+        for i in todo:
+            keep(i, compute_entry(*jobs[i]))
+        return records
     from .executor import map_entries
 
-    records = [None] * len(jobs)
-    for position, record in map_entries(jobs, workers=workers, progress=progress,
-                                        description="validation", log=log):
-        records[position] = record
+    for position, record in map_entries([jobs[i] for i in todo], workers=workers,
+                                        progress=progress, description="validation",
+                                        log=log):
+        keep(todo[position], record)
     return records
 
 
