@@ -129,32 +129,37 @@ def test_validation_is_stored_in_the_file(tmp_path, fake_solver, capsys):
     assert open_table(path).sizes["sample"] == 12
 
 
+def interrupted_validation(path, solves, fake_solver, monkeypatch):
+    """Validate ``path`` (20 samples, seed 5) and stop it with Ctrl-C after ``solves``."""
+    from pbgrid.table import entry
+
+    solve = entry.compute_entry
+
+    def stop(*job):
+        if len(fake_solver) == solves:
+            raise KeyboardInterrupt
+        return solve(*job)
+
+    monkeypatch.setattr(entry, "compute_entry", stop)
+    with pytest.raises(KeyboardInterrupt):
+        VAL.validate_table(path, samples=20, seed=5, workers=1)
+    monkeypatch.setattr(entry, "compute_entry", solve)
+
+
 def test_an_interrupted_validation_resumes_from_its_journal(tmp_path, fake_solver,
                                                            monkeypatch):
     """The solves are journaled as they finish: a validation stopped after 7 of 20 takes
     them up again, solves only the other 13, stores what an uninterrupted one stores,
     and removes its journal."""
-    from pbgrid.table import entry
-
     whole = small_table(tmp_path / "whole.nc")
     VAL.validate_table(whole, samples=20, seed=5, workers=1)
     fake_solver.clear()
     path = small_table(tmp_path / "t.nc")
     journal = VAL.validation_journal_path(path)
-    solve = entry.compute_entry
-
-    def stop_after_seven(*job):
-        if len(fake_solver) == 7:
-            raise KeyboardInterrupt
-        return solve(*job)
-
-    monkeypatch.setattr(entry, "compute_entry", stop_after_seven)
-    with pytest.raises(KeyboardInterrupt):
-        VAL.validate_table(path, samples=20, seed=5, workers=1)
+    interrupted_validation(path, 7, fake_solver, monkeypatch)
     assert journal.name == "t.nc.validation.journal"
     assert len(journal.read_text().splitlines()) == 1 + 7
     assert "validation_F_total" not in open_table(path)
-    monkeypatch.setattr(entry, "compute_entry", solve)
     said = []
     VAL.validate_table(path, samples=20, seed=5, workers=1, log=said.append)
     assert len(fake_solver) == 7 + 13
@@ -168,20 +173,8 @@ def test_an_interrupted_validation_resumes_from_its_journal(tmp_path, fake_solve
 
 def test_a_validation_journal_of_other_samples_is_discarded(tmp_path, fake_solver,
                                                             monkeypatch):
-    from pbgrid.table import entry
-
     path = small_table(tmp_path / "t.nc")
-    solve = entry.compute_entry
-
-    def stop(*job):
-        if len(fake_solver) == 3:
-            raise KeyboardInterrupt
-        return solve(*job)
-
-    monkeypatch.setattr(entry, "compute_entry", stop)
-    with pytest.raises(KeyboardInterrupt):
-        VAL.validate_table(path, samples=20, seed=5, workers=1)
-    monkeypatch.setattr(entry, "compute_entry", solve)
+    interrupted_validation(path, 3, fake_solver, monkeypatch)
     said = []
     # Another seed: other points, so nothing of the journal is taken.
     VAL.validate_table(path, samples=20, seed=6, workers=1, log=said.append)
