@@ -321,15 +321,17 @@ def test_tighter_references_reach_the_solves_and_keep_the_tables_floor(
     # Looked up again, the stored samples keep the settings they were solved with.
     VAL.validate_table(path, stored=True)
     assert open_table(path).attrs["validation_reference_atol"] == 1e-5
-    # By default the references are solved as the table's entries were.
+    # By default the references take the table's accuracy and a hundredth of its atol,
+    # so that they resolve 1 % at the floor.
     given.clear()
     VAL.validate_table(path, samples=2, seed=4, workers=1)
-    assert len(given) == 2 and all(o["accuracy"] == 1e-3 and o["atol"] == 1e-3 for o in given)
-    assert VAL.validation_summary(path)["reference"] == {"accuracy": 1e-3, "atol": 1e-3}
+    assert len(given) == 2 and all(o["accuracy"] == 1e-3 and o["atol"] == 1e-5 for o in given)
+    assert VAL.validation_summary(path)["reference"] == {"accuracy": 1e-3, "atol": 1e-5}
+    assert open_table(path).attrs["validation_floor"] == 1e-3
     from pbgrid.cli import main
     given.clear()
     assert main(["table", "validate", str(path), "--samples", "2", "--reference-accuracy",
-                 "2e-4"]) == 0
+                 "2e-4", "--reference-atol", "1e-3"]) == 0
     assert given and all(o["accuracy"] == 2e-4 and o["atol"] == 1e-3 for o in given)
     capsys.readouterr()
     assert main(["table", "info", str(path), "--json"]) == 0
@@ -423,6 +425,6 @@ def test_validation_with_real_solves(tmp_path):
         f = pbgrid.compute_force(pbgrid.PlatePair(float(ds["validation_length"][i]),
                                                   float(ds["validation_gap"][i])),
                                  pbgrid.ConstantPotential(2.0), accuracy=1e-3,
-                                 atol=float(ds.attrs["atol"]))
+                                 atol=float(ds.attrs["validation_reference_atol"]))
         assert float(ds["validation_F_total"][i]) == f.total
         assert math.isfinite(float(ds["validation_F_total_table"][i]))

@@ -102,11 +102,11 @@ def add_table_commands(commands) -> argparse.ArgumentParser:
                           help="look up the stored samples again instead of solving new "
                                "ones (after --rule default, say)")
     validate.add_argument("--reference-accuracy", metavar="R",
-                          help="accuracy of the reference solves (default the table's; "
-                               "tighter measures the table's own error near the floor)")
+                          help="accuracy of the reference solves (default the table's)")
     validate.add_argument("--reference-atol", metavar="A",
-                          help="absolute floor of the reference solves (default the "
-                               "table's atol; the target's floor stays the table's)")
+                          help="absolute floor of the reference solves (default a "
+                               "hundredth of the table's atol, so that 1 %% is resolved at "
+                               "the floor; the target's floor stays the table's)")
     validate.add_argument("--along", metavar="AXIS",
                           help="points off the nodes of this axis only (the others on "
                                "random nodes): that axis' own error, printed, not stored")

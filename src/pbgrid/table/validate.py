@@ -35,6 +35,12 @@ MIN_SAMPLES, MAX_SAMPLES = 10, 2000
 # arrays alone could exhaust memory), so it is refused as a mistake.
 SAMPLES_LIMIT = 1_000_000
 TARGETS = {"max_relative": 0.01, "median_relative": 0.001, "x_center": 0.01}
+# The references' absolute floor by default, as a fraction of the table's: a solve at the
+# table's own atol may be off by atol itself, 100 % of a force at the floor, so it cannot
+# tell whether the table holds 1 % there; a hundredth of it can (the thin charge slice:
+# at atol a largest "error" of 2.3 % that was the reference's, 0.17 % against a tight
+# solve). It costs those references near the floor a grid or two more.
+REFERENCE_ATOL_FRACTION = 0.01
 PARAMETERS = ("length", "gap", "angle", "potential", "charge", "thickness")
 # Per sample: the point, the solve, the lookup, and the errors.
 _SOLVED = ("F_total", "F_osmotic", "x_center", "error_estimate", "seconds")
@@ -135,10 +141,10 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
         Such a check is reported but not stored: the file keeps its validation.
     reference_accuracy, reference_atol : float, optional
         The accuracy and absolute floor of the reference solves (default: the table's
-        own). Tighter references measure the table's error rather than theirs where
-        the force is near the floor (an entry or a reference of force 1e-3 may be off
-        by 10 % at atol 1e-4); the target's floor stays the table's atol. Stored with
-        the samples.
+        accuracy, and REFERENCE_ATOL_FRACTION of its atol). References at the table's
+        own atol would measure their error rather than the table's where the force is
+        near the floor (a solve of force 1e-3 may be off by 10 % at atol 1e-4); the
+        target's floor stays the table's atol. Stored with the samples.
 
     Returns
     -------
@@ -178,7 +184,8 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
     options = {"accuracy": float(ds.attrs["accuracy"]), "atol": float(ds.attrs["atol"]),
                "max_unknowns": int(ds.attrs["max_unknowns"])}
     floor = options["atol"]
-    for key, value in (("accuracy", reference_accuracy), ("atol", reference_atol)):
+    given = {"accuracy": reference_accuracy, "atol": reference_atol}
+    for key, value in given.items():
         if value is None:
             continue
         if stored:
@@ -193,6 +200,8 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
             raise TableInputError(f"reference_{key} = {value:g} is looser than the table's "
                                   f"{key} {options[key]:g}; give at most that")
         options[key] = value
+    if given["atol"] is None and not stored:
+        options["atol"] = REFERENCE_ATOL_FRACTION * floor
     reference = ({"accuracy": float(ds.attrs["validation_reference_accuracy"]),
                   "atol": float(ds.attrs["validation_reference_atol"])}
                  if stored and "validation_reference_accuracy" in ds.attrs
