@@ -4,9 +4,11 @@
 
 One thread, random queries inside the lookups suite's model on the default table's nodes
 (the default rule: cubic splines on four axes). Each row is a loop over the queries that
-runs the kernel up to one more part than the row before, compiled without reference
-counting like the kernel itself:
+runs the kernel up to one more part than the row before (the first, what every lookup
+pays whatever its stencil), compiled without reference counting like the kernel itself:
 
+    transforms    the transcendentals alone: the four axes' coordinates (ln length,
+                  asinh angle, ln value), the sinh of the output and the moment's cosine
     windows       the four axes' windows and weights (`_slots`)
     + sums        and the q0, q2 sums over the 4^4 stencil
     + q1          and the Maxwell share's multilinear sum (`_interpolate4`)
@@ -29,6 +31,7 @@ if __name__ == "__main__":
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+import math  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -53,6 +56,18 @@ def loops() -> dict:
     lookup = K.lookup
     rows_column, param = K.ROWS, K.PARAM
     lookup_inline = inline(K.lookup.py_func)
+    transform, sinh, kind, scales = K._transform, K._sinh, K.TRANSFORM, K.SCALES
+
+    @fast
+    def transforms(q, out, policy, nodes, coords, cells, axes, constants, values, pressure,
+                   rows):
+        for i in range(q.shape[0]):
+            x = q[i]
+            s = 0.0
+            for d in range(4):
+                s += transform(x[axes[d, param]], axes[d, kind], constants[scales + d])
+            # In the one-exp branch of sinh, as a force well above the scale is.
+            out[i, 0] = sinh(abs(s) + 1.0) + math.cos(0.5 * math.radians(x[2]))
 
     @fast
     def windows(q, out, policy, nodes, coords, cells, axes, constants, values, pressure,
@@ -126,7 +141,7 @@ def loops() -> dict:
             lookup(q[0], out[i], policy, nodes, coords, cells, axes, constants, values,
                    pressure, rows)
 
-    return {"windows": windows, "+ sums": sums, "+ q1": with_q1,
+    return {"transforms": transforms, "windows": windows, "+ sums": sums, "+ q1": with_q1,
             "lookup inline": inlined, "lookup call": called, "same query": same}
 
 
