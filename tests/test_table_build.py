@@ -281,6 +281,13 @@ def test_a_table_already_at_out_is_taken_not_computed_again(built, spec_file, tm
     ok = old_ds["status"].values == STATUS["ok"]
     np.testing.assert_array_equal(open_table(out)["seconds"].values[ok],
                                   old_ds["seconds"].values[ok])
+    # One of the same settings with none of its entries at this spec's nodes: replaced.
+    from pbgrid.table.build import _with_the_table_at_out
+
+    said.clear()
+    elsewhere = parse_spec(TINY.replace("length = [2]", "length = [2.5]"))
+    assert _with_the_table_at_out(elsewhere, out, [], said.append) == []
+    assert said == [f"{out} is replaced: none of its entries is at a node of this spec"]
     other = tmp_path / "other.toml"
     other.write_text(TINY.replace("accuracy = 1e-2", "accuracy = 2e-2"))
     said.clear()

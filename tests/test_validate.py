@@ -171,18 +171,96 @@ def test_an_interrupted_validation_resumes_from_its_journal(tmp_path, fake_solve
         np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
 
 
-def test_a_validation_journal_of_other_samples_is_discarded(tmp_path, fake_solver,
-                                                            monkeypatch):
+@pytest.mark.parametrize("other", [{"seed": 6}, {"seed": 5, "reference_atol": 1e-6},
+                                   {"seed": 5, "reference_accuracy": 1e-4}],
+                         ids=["other points", "other atol", "other accuracy"])
+def test_a_validation_journal_of_other_samples_or_settings_is_discarded(
+        tmp_path, fake_solver, monkeypatch, other):
     path = small_table(tmp_path / "t.nc")
     interrupted_validation(path, 3, fake_solver, monkeypatch)
     said = []
-    # Another seed: other points, so nothing of the journal is taken.
-    VAL.validate_table(path, samples=20, seed=6, workers=1, log=said.append)
+    VAL.validate_table(path, samples=20, workers=1, log=said.append, **other)
     assert len(fake_solver) == 3 + 20
-    assert said == ["discarding t.nc.validation.journal: its solves are of other samples "
-                    "or settings"]
+    assert said == ["discarding t.nc.validation.journal: it is not a journal of these "
+                    "samples and settings"]
     assert not VAL.validation_journal_path(path).exists()
-    assert open_table(path).attrs["validation_seed"] == 6
+    assert open_table(path).attrs["validation_seed"] == other["seed"]
+
+
+def test_the_validation_journal_stays_locked_until_the_file_holds_the_solves(
+        tmp_path, fake_solver, monkeypatch):
+    from pbgrid.table.errors import JournalBusy
+    from pbgrid.table.journal import Journal
+
+    path = small_table(tmp_path / "t.nc")
+    write = VAL.write_table
+    seen = []
+
+    def writing(ds, where):
+        with pytest.raises(JournalBusy):
+            Journal(VAL.validation_journal_path(path), {"validation_points": "x"})
+        seen.append(where)
+        return write(ds, where)
+
+    monkeypatch.setattr(VAL, "write_table", writing)
+    VAL.validate_table(path, samples=4, seed=1, workers=1)
+    assert seen == [path] and not VAL.validation_journal_path(path).exists()
+
+
+def test_failed_solves_in_a_validation_journal_are_tried_again(tmp_path, fake_solver,
+                                                               monkeypatch):
+    """A solve that failed (a worker killed, memory) is solved again on resuming, as a
+    resumed build computes its failed entries again."""
+    from pbgrid.table import entry
+
+    path = small_table(tmp_path / "t.nc")
+    solve = entry.compute_entry
+
+    def second_fails_then_stop(*job):
+        if len(fake_solver) == 1:
+            fake_solver.append(job[0])
+            return entry.failed_record("its worker died 3 times")
+        if len(fake_solver) == 4:
+            raise KeyboardInterrupt
+        return solve(*job)
+
+    monkeypatch.setattr(entry, "compute_entry", second_fails_then_stop)
+    with pytest.raises(KeyboardInterrupt):
+        VAL.validate_table(path, samples=6, seed=5, workers=1)
+    monkeypatch.setattr(entry, "compute_entry", solve)
+    said = []
+    report = VAL.validate_table(path, samples=6, seed=5, workers=1, log=said.append)
+    assert said == ["resuming the validation from t.nc.validation.journal: 3 of 6 samples "
+                    "already solved"]
+    assert len(fake_solver) == 4 + 3          # the failed one and the two never reached
+    assert report.summary["solved"] == 6
+
+
+def test_journaled_solves_land_at_their_samples_whatever_order_the_workers_finish(
+        monkeypatch):
+    """With a pool, `map_entries` yields (position among the jobs it was given, record)
+    in any order; the positions are those of the samples still to solve."""
+    from pbgrid.table import executor
+
+    class Book:
+        def __init__(self):
+            self.entries = {1: {"status": 1, "n": "journal 1"},
+                            3: {"status": 3, "n": "journal 3, failed"}}
+            self.appended = []
+
+        def append(self, i, record):
+            self.appended.append(i)
+
+    def reversed_pool(jobs, **options):
+        return [(k, {"status": 1, "n": f"solved {job}"}) for k, job in
+                reversed(list(enumerate(jobs)))]
+
+    monkeypatch.setattr(executor, "map_entries", reversed_pool)
+    book = Book()
+    records = VAL._solve(["a", "b", "c", "d", "e"], 2, False, None, book)
+    assert [r["n"] for r in records] == ["solved a", "journal 1", "solved c", "solved d",
+                                         "solved e"]
+    assert book.appended == [4, 3, 2, 0]
 
 
 def test_a_validation_running_on_the_same_table_is_refused(tmp_path, fake_solver):

@@ -109,7 +109,9 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
         resumed; one of another is refused (`JournalError`). Removed once the file is
         written.
     fresh : bool
-        Discard an existing journal.
+        Discard an existing journal, and take nothing from a table already at ``out``
+        (without ``fresh``, such a table with no journal beside it gives its entries as
+        ``reuse`` would).
     checkpoint : float or None
         Also write the file (``complete = 0``) every this many seconds; None: only at the end.
     progress : bool, optional
@@ -375,9 +377,12 @@ def _with_the_table_at_out(spec: TableSpec, out: Path, reuse: list, log) -> list
     if any(Path(name).resolve() == out.resolve() for name in reuse):
         return reuse
     try:
-        reusable_entries(spec, [out])
+        found = reusable_entries(spec, [out])
     except TableInputError as exc:
         log(f"{out} is replaced: its entries are not this build's ({exc})")
+        return reuse
+    if not found:
+        log(f"{out} is replaced: none of its entries is at a node of this spec")
         return reuse
     log(f"taking the entries of the table already at {out} (no journal beside it); "
         "--fresh computes them again")

@@ -55,7 +55,9 @@ def add_table_commands(commands) -> argparse.ArgumentParser:
     where.add_argument("--cluster", choices=("local",),
                        help="run on a dask LocalCluster started for this build")
     build.add_argument("--fresh", action="store_true",
-                       help="discard an existing journal instead of resuming from it")
+                       help="compute every entry again: discard an existing journal "
+                            "instead of resuming from it, and take nothing from a table "
+                            "already at --out")
     build.add_argument("--reuse", nargs="+", default=[], metavar="FILE.nc",
                        help="copy the entries at these tables' nodes instead of computing "
                             "them (tables built with the same numerics and solver settings)")

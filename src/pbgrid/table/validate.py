@@ -2,7 +2,8 @@
 
 `validate_table` draws random points between the nodes (a random cell of each axis and a
 uniform position in its interpolation coordinate), solves each with the public
-`pbgrid.compute_force` at the table's own accuracy settings, interpolates the same point,
+`pbgrid.compute_force` (at the table's accuracy and grid budget, and a hundredth of its
+absolute floor, so that 1 % is resolved at the floor), interpolates the same point,
 and stores both, with their differences, in the file as ``validation_*`` variables along
 a ``sample`` dimension; the interpolation rule goes in as ``interpolation_*`` attributes,
 so the file says how it is to be read and how well that works. The file is rewritten
@@ -14,6 +15,7 @@ is above the absolute floor, median at most 0.1 %, x_center within 1 % of the pl
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import hashlib
 import math
@@ -23,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import TableInputError
-from .schema import STATUS, open_table, write_table
+from .schema import FINISHED, STATUS, open_table, write_table
 
 __all__ = ["validate_table", "validation_summary", "format_validation", "ValidationReport",
            "default_samples", "TARGETS"]
@@ -206,95 +208,95 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
                   "atol": float(ds.attrs["validation_reference_atol"])}
                  if stored and "validation_reference_accuracy" in ds.attrs
                  else {"accuracy": options["accuracy"], "atol": options["atol"]})
-    if stored:
-        if samples is not None or seed != 0:
-            raise TableInputError("stored = True looks up the stored samples again: leave "
-                                  "samples and seed out")
-        if "validation_F_total" not in ds:
-            raise TableInputError(f"{path}: no stored validation samples to look up "
-                                  "again; validate it without --stored first")
-        count = int(ds.sizes["sample"])
-        seed = int(ds.attrs.get("validation_seed", 0))
-        points = {name: ds[f"validation_{name}"].values for name in PARAMETERS
-                  if f"validation_{name}" in ds}
-        records = [{**{name: float(ds[f"validation_{name}"].values[i]) for name in _SOLVED},
-                    "status": int(ds["validation_status"].values[i])} for i in range(count)]
-    else:
-        try:
-            count = default_samples(int(ds["status"].size)) if samples is None else V.integer(
-                "samples", samples, low=1, high=SAMPLES_LIMIT)
-        except ValueError as exc:
-            raise TableInputError(str(exc)) from None
-        seed = V.integer("seed", seed, low=0)
-        points = sample_points(table, count, seed, along)
-        jobs = []
-        for i in range(count):
-            pair = pbgrid.PlatePair(points["length"][i], points["gap"][i],
-                                    points["angle"][i], points["thickness"][i])
-            value = points[surface_name][i]
-            surface = (pbgrid.ConstantPotential(value) if surface_name == "potential"
-                       else pbgrid.ConstantCharge(value))
-            jobs.append((pair, surface, options))
-        # A stored validation journals its solves, so an interrupted one resumes.
-        book = None if along is not None else _open_journal(path, points, options, log)
-        try:
-            records = _solve(jobs, workers, progress, log, book)
-        finally:
+    with contextlib.ExitStack() as stack:
+        if stored:
+            if samples is not None or seed != 0:
+                raise TableInputError("stored = True looks up the stored samples again: leave "
+                                      "samples and seed out")
+            if "validation_F_total" not in ds:
+                raise TableInputError(f"{path}: no stored validation samples to look up "
+                                      "again; validate it without --stored first")
+            count = int(ds.sizes["sample"])
+            seed = int(ds.attrs.get("validation_seed", 0))
+            points = {name: ds[f"validation_{name}"].values for name in PARAMETERS
+                      if f"validation_{name}" in ds}
+            records = [{**{name: float(ds[f"validation_{name}"].values[i]) for name in _SOLVED},
+                        "status": int(ds["validation_status"].values[i])} for i in range(count)]
+        else:
+            try:
+                count = default_samples(int(ds["status"].size)) if samples is None else V.integer(
+                    "samples", samples, low=1, high=SAMPLES_LIMIT)
+            except ValueError as exc:
+                raise TableInputError(str(exc)) from None
+            seed = V.integer("seed", seed, low=0)
+            points = sample_points(table, count, seed, along)
+            jobs = []
+            for i in range(count):
+                pair = pbgrid.PlatePair(points["length"][i], points["gap"][i],
+                                        points["angle"][i], points["thickness"][i])
+                value = points[surface_name][i]
+                surface = (pbgrid.ConstantPotential(value) if surface_name == "potential"
+                           else pbgrid.ConstantCharge(value))
+                jobs.append((pair, surface, options))
+            # A stored validation journals its solves, so an interrupted one resumes; the
+            # journal stays locked until the file holds them.
+            book = None if along is not None else _open_journal(path, points, options, log)
             if book is not None:
-                book.close()
-    looked = table.force(**{name: points[name] for name in
-                            ("length", "gap", "angle", surface_name, "thickness")})
-    for name in [v for v in ds.variables if str(v).startswith("validation_")]:
-        ds = ds.drop_vars(name)
-    ds = ds.drop_dims("sample", errors="ignore")
-    values = {f"validation_{name}": ("sample", points[name]) for name in PARAMETERS
-              if name in points}
-    for name in _SOLVED:
-        values[f"validation_{name}"] = ("sample", np.array([r[name] for r in records]))
-    for name, attr in zip(_LOOKED_UP, ("total", "osmotic", "x_center")):
-        values[f"validation_{name}_table"] = ("sample", np.asarray(getattr(looked, attr)))
-    values["validation_status"] = ("sample", np.array([r["status"] for r in records],
-                                                      dtype=np.int8))
-    solved = values["validation_F_total"][1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        values["validation_F_total_error"] = ("sample",
-                                              values["validation_F_total_table"][1] / solved - 1)
-        values["validation_x_center_error"] = (
-            "sample", (values["validation_x_center_table"][1]
-                       - values["validation_x_center"][1]) / points["length"])
-    ds = ds.assign(values)
-    _describe(ds)
-    ds.attrs.update(table.rule.attributes())
-    ds.attrs.update({"validation_reference_accuracy": reference["accuracy"],
-                     "validation_reference_atol": reference["atol"]})
-    now = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
-    summary = validation_summary(ds)
-    if along is not None:
-        return ValidationReport(f"{path} along {along} alone (not stored)", summary)
-    ds.attrs.update({
-        "validation_samples": np.int64(count),
-        "validation_seed": np.int64(seed),
-        "validation_date": now,
-        "validation_pbgrid_version": pbgrid.__version__,
-        "validation_floor": floor,
-        "validation_F_total_max_error": summary["F_total"]["max"],
-        "validation_F_total_median_error": summary["F_total"]["median"],
-        "validation_x_center_max_error": summary["x_center"]["max"],
-        "validation_targets": (f"|F_total error| <= {TARGETS['max_relative']:g} above the "
-                               f"floor, median <= {TARGETS['median_relative']:g}, "
-                               f"|x_center error| / length <= {TARGETS['x_center']:g}"),
-        "validation_targets_met": np.int8(summary["met"]),
-    })
-    how = "the stored samples looked up again" if stored else f"{count} samples, seed {seed}"
-    if rule == "default":
-        how += f", interpolation rule version {table.rule.version}"
-    ds.attrs["history"] = f"{ds.attrs.get('history', '')}\n{now} pbgrid " \
-                          f"{pbgrid.__version__}: table validate, {how}"
-    write_table(ds, path)
-    if not stored:
-        # The file holds the solves now.
-        validation_journal_path(path).unlink(missing_ok=True)
-    return ValidationReport(str(path), summary)
+                stack.callback(book.close)
+            records = _solve(jobs, workers, progress, log, book)
+        looked = table.force(**{name: points[name] for name in
+                                ("length", "gap", "angle", surface_name, "thickness")})
+        for name in [v for v in ds.variables if str(v).startswith("validation_")]:
+            ds = ds.drop_vars(name)
+        ds = ds.drop_dims("sample", errors="ignore")
+        values = {f"validation_{name}": ("sample", points[name]) for name in PARAMETERS
+                  if name in points}
+        for name in _SOLVED:
+            values[f"validation_{name}"] = ("sample", np.array([r[name] for r in records]))
+        for name, attr in zip(_LOOKED_UP, ("total", "osmotic", "x_center")):
+            values[f"validation_{name}_table"] = ("sample", np.asarray(getattr(looked, attr)))
+        values["validation_status"] = ("sample", np.array([r["status"] for r in records],
+                                                          dtype=np.int8))
+        solved = values["validation_F_total"][1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            values["validation_F_total_error"] = (
+                "sample", values["validation_F_total_table"][1] / solved - 1)
+            values["validation_x_center_error"] = (
+                "sample", (values["validation_x_center_table"][1]
+                           - values["validation_x_center"][1]) / points["length"])
+        ds = ds.assign(values)
+        _describe(ds)
+        ds.attrs.update(table.rule.attributes())
+        ds.attrs.update({"validation_reference_accuracy": reference["accuracy"],
+                         "validation_reference_atol": reference["atol"]})
+        now = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+        summary = validation_summary(ds)
+        if along is not None:
+            return ValidationReport(f"{path} along {along} alone (not stored)", summary)
+        ds.attrs.update({
+            "validation_samples": np.int64(count),
+            "validation_seed": np.int64(seed),
+            "validation_date": now,
+            "validation_pbgrid_version": pbgrid.__version__,
+            "validation_floor": floor,
+            "validation_F_total_max_error": summary["F_total"]["max"],
+            "validation_F_total_median_error": summary["F_total"]["median"],
+            "validation_x_center_max_error": summary["x_center"]["max"],
+            "validation_targets": (f"|F_total error| <= {TARGETS['max_relative']:g} above the "
+                                   f"floor, median <= {TARGETS['median_relative']:g}, "
+                                   f"|x_center error| / length <= {TARGETS['x_center']:g}"),
+            "validation_targets_met": np.int8(summary["met"]),
+        })
+        how = "the stored samples looked up again" if stored else f"{count} samples, seed {seed}"
+        if rule == "default":
+            how += f", interpolation rule version {table.rule.version}"
+        ds.attrs["history"] = f"{ds.attrs.get('history', '')}\n{now} pbgrid " \
+                              f"{pbgrid.__version__}: table validate, {how}"
+        write_table(ds, path)
+        if not stored:
+            # The file holds the solves now; removed before the lock goes with the close.
+            book.path.unlink(missing_ok=True)
+        return ValidationReport(str(path), summary)
 
 
 def validation_journal_path(path) -> Path:
@@ -328,13 +330,14 @@ def _open_journal(path, points: dict, options: dict, log):
         raise TableInputError(f"{path}: another validation of this table is running (its "
                               f"journal {where.name} is locked); wait for it") from None
     except JournalError:
-        say(f"discarding {where.name}: its solves are of other samples or settings")
+        say(f"discarding {where.name}: it is not a journal of these samples and settings")
         book = Journal(where, header, fresh=True)
     except OSError as exc:
         raise TableInputError(f"{path}: cannot write the validation journal {where} "
                               f"({exc.strerror or exc})") from None
-    if book.entries:
-        say(f"resuming the validation from {where.name}: {len(book.entries)} of "
+    finished = sum(record["status"] in FINISHED for record in book.entries.values())
+    if finished:
+        say(f"resuming the validation from {where.name}: {finished} of "
             f"{header['samples']} samples already solved")
     return book
 
@@ -345,8 +348,9 @@ def _solve(jobs, workers, progress, log, book=None) -> list[dict]:
     from .entry import compute_entry
 
     records = [None] * len(jobs)
+    # Failed solves are tried again, as a resumed build tries its failed entries.
     for i, record in (book.entries if book is not None else {}).items():
-        if 0 <= i < len(jobs):
+        if 0 <= i < len(jobs) and record["status"] in FINISHED:
             records[i] = record
     todo = [i for i in range(len(jobs)) if records[i] is None]
 
@@ -445,7 +449,8 @@ def validation_summary(source) -> dict:
                     "max_below_floor": stat(np.abs(table[below] - solved[below]), np.max)},
         "x_center": {"median": stat(xerr, np.median), "max": stat(xerr, np.max)},
         "targets": dict(TARGETS),
-        # The reference solves' settings (the table's own unless tighter ones were asked).
+        # The reference solves' settings (files validated before these were stored took
+        # the table's own).
         "reference": {key: float(ds.attrs.get(f"validation_reference_{key}",
                                               ds.attrs.get(key, float("nan"))))
                       for key in ("accuracy", "atol")},
