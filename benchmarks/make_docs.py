@@ -430,9 +430,17 @@ def speed_readme(records, charge) -> str:
     note = (f" During the run other processes kept up to {busiest:.1f} of the {cpus} CPUs "
             "busy on average, so the times are upper bounds and the ratios are those of a "
             "loaded machine." if busiest > BUSY else "")
+    # Suites run again later say so, with their own commit and date.
+    later = []
+    for name, rec in records.items():
+        env = rec["environment"]
+        if env.get("git_commit") != first["environment"].get("git_commit"):
+            later.append(f"`{name}` at commit {(env.get('git_commit') or '?')[:10]}, "
+                         f"{str(env.get('date', '?'))[:16].replace('T', ' ')} UTC")
+    again = f" ({'; '.join(later)})" if later else ""
     return (table(("task", "time", "comparison"), rows)
-            + f"\n\nMeasured by `pbgrid bench` on {report.machine(first['environment'])}. "
-            f"{SHARED}{note} More in [docs/performance.md](docs/performance.md).")
+            + f"\n\nMeasured by `pbgrid bench` on {report.machine(first['environment'])}"
+            f"{again}. {SHARED}{note} More in [docs/performance.md](docs/performance.md).")
 
 
 def missing_bench() -> str:
