@@ -238,8 +238,8 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
                 surface = (pbgrid.ConstantPotential(value) if surface_name == "potential"
                            else pbgrid.ConstantCharge(value))
                 jobs.append((pair, surface, options))
-            # A stored validation journals its solves, so an interrupted one resumes; the
-            # journal stays locked until the file holds them.
+            # A validation the file will keep (not --along) journals its solves, so an
+            # interrupted one resumes; the journal stays locked until the file holds them.
             book = None if along is not None else _open_journal(path, points, options, log)
             if book is not None:
                 stack.callback(book.close)
