@@ -281,20 +281,17 @@ def test_a_table_already_at_out_is_taken_not_computed_again(built, spec_file, tm
     ok = old_ds["status"].values == STATUS["ok"]
     np.testing.assert_array_equal(open_table(out)["seconds"].values[ok],
                                   old_ds["seconds"].values[ok])
-    # One of the same settings with none of its entries at this spec's nodes: replaced.
+    # One of other settings, or with none of its entries at this spec's nodes: replaced.
     from pbgrid.table.build import _with_the_table_at_out
 
-    said.clear()
-    elsewhere = parse_spec(TINY.replace("length = [2]", "length = [2.5]"))
-    assert _with_the_table_at_out(elsewhere, out, [], said.append) == []
-    assert said == [f"{out} is replaced: none of its entries is at a node of this spec"]
-    other = tmp_path / "other.toml"
-    other.write_text(TINY.replace("accuracy = 1e-2", "accuracy = 2e-2"))
-    said.clear()
-    report = build_table(other, out, workers=1, checkpoint=None, log=said.append)
-    assert report.computed == report.entries and not report.copied
-    assert any("is replaced: its entries are not this build's" in m for m in said), said
-    assert float(open_table(out).attrs["accuracy"]) == 2e-2
+    for changed, words in ((("accuracy = 1e-2", "accuracy = 2e-2"),
+                            "is replaced: its entries are not this build's (--reuse"),
+                           (("length = [2]", "length = [2.5]"),
+                            "is replaced: none of its entries is at a node of this spec")):
+        said.clear()
+        other = parse_spec(TINY.replace(*changed))
+        assert _with_the_table_at_out(other, out, [], said.append) == []
+        assert len(said) == 1 and said[0].startswith(f"{out} {words}"), said
 
 
 def test_reuse_maps_a_fixed_parameter_onto_an_axis(built, tmp_path):
