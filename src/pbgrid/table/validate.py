@@ -37,12 +37,12 @@ MIN_SAMPLES, MAX_SAMPLES = 10, 2000
 # arrays alone could exhaust memory), so it is refused as a mistake.
 SAMPLES_LIMIT = 1_000_000
 TARGETS = {"max_relative": 0.01, "median_relative": 0.001, "x_center": 0.01}
-# The references' absolute floor by default, as a fraction of the table's: a solve at the
+# The table's absolute floor over the references' by default: a solve at the
 # table's own atol may be off by atol itself, 100 % of a force at the floor, so it cannot
 # tell whether the table holds 1 % there; a hundredth of it can (the thin charge slice:
 # at atol a largest "error" of 2.3 % that was the reference's, 0.17 % against a tight
 # solve). It costs those references near the floor a grid or two more.
-REFERENCE_ATOL_FRACTION = 0.01
+REFERENCE_ATOL_RATIO = 100.0
 PARAMETERS = ("length", "gap", "angle", "potential", "charge", "thickness")
 # Per sample: the point, the solve, the lookup, and the errors.
 _SOLVED = ("F_total", "F_osmotic", "x_center", "error_estimate", "seconds")
@@ -143,7 +143,7 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
         Such a check is reported but not stored: the file keeps its validation.
     reference_accuracy, reference_atol : float, optional
         The accuracy and absolute floor of the reference solves (default: the table's
-        accuracy, and REFERENCE_ATOL_FRACTION of its atol). References at the table's
+        accuracy, and its atol over REFERENCE_ATOL_RATIO). References at the table's
         own atol would measure their error rather than the table's where the force is
         near the floor (a solve of force 1e-3 may be off by 10 % at atol 1e-4); the
         target's floor stays the table's atol. Stored with the samples.
@@ -203,7 +203,7 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
                                   f"{key} {options[key]:g}; give at most that")
         options[key] = value
     if given["atol"] is None and not stored:
-        options["atol"] = REFERENCE_ATOL_FRACTION * floor
+        options["atol"] = floor / REFERENCE_ATOL_RATIO
     reference = ({"accuracy": float(ds.attrs["validation_reference_accuracy"]),
                   "atol": float(ds.attrs["validation_reference_atol"])}
                  if stored and "validation_reference_accuracy" in ds.attrs
