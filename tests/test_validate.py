@@ -160,8 +160,17 @@ def test_an_interrupted_validation_resumes_from_its_journal(tmp_path, fake_solve
     assert journal.name == "t.nc.validation.journal"
     assert len(journal.read_text().splitlines()) == 1 + 7
     assert "validation_F_total" not in open_table(path)
+    # table info says so.
+    from pbgrid.table.info import format_summary, table_summary
+
+    summary = table_summary(path)
+    assert summary["stopped_validation"] == {"journal": "t.nc.validation.journal",
+                                             "samples": 20, "solved": 7}
+    assert ("validating     stopped part way: 7 of 20 samples solved, in "
+            "t.nc.validation.journal") in format_summary(summary)
     said = []
     VAL.validate_table(path, samples=20, seed=5, workers=1, log=said.append)
+    assert table_summary(path)["stopped_validation"] is None
     assert len(fake_solver) == 7 + 13
     assert said == ["resuming the validation from t.nc.validation.journal: 7 of 20 samples "
                     "already solved"]

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 
-from .schema import AXES, STATUS, open_table
+from .schema import AXES, FINISHED, STATUS, open_table
 
 __all__ = ["table_summary", "format_summary"]
 
@@ -21,8 +22,10 @@ def table_summary(path) -> dict:
     ``provenance`` (pbgrid version, numerics version and fingerprint, date, history),
     ``failures`` (parameters and message of each failed entry), ``whole_slices`` (for a
     table with entries missing or failed: per axis, the nodes at which every entry has
-    a force, each a whole table by `ForceTable.at`; None when every entry has one), and
-    any ``interpolation_*`` / ``validation_*`` attributes the file carries.
+    a force, each a whole table by `ForceTable.at`; None when every entry has one),
+    ``stopped_validation`` (a validation stopped part way: its journal's name,
+    ``samples`` and ``solved``; else None), and any ``interpolation_*`` /
+    ``validation_*`` attributes the file carries.
     """
     ds = open_table(path)
     dims = [name for name in AXES if name in ds.dims]
@@ -65,8 +68,28 @@ def table_summary(path) -> dict:
                        "history": str(attrs["history"])},
         "failures": json.loads(attrs["failures"]),
         "whole_slices": _whole_slices(ds, dims, status),
+        "stopped_validation": _stopped_validation(Path(path)),
         **extra,
     }
+
+
+def _stopped_validation(path: Path):
+    """The journal of a validation of ``path`` that was stopped part way (its file name,
+    samples and solves finished), or None."""
+    journal = path.with_name(path.name + ".validation.journal")
+    try:
+        lines = journal.read_bytes().split(b"\n")
+        header = json.loads(lines[0])
+        records = []
+        for line in lines[1:]:
+            try:
+                records.append(json.loads(line))
+            except ValueError:     # a last line cut short by the stop
+                continue
+        return {"journal": journal.name, "samples": int(header["samples"]),
+                "solved": sum(r.get("status") in FINISHED for r in records)}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None
 
 
 def _whole_slices(ds, dims, status):
@@ -123,6 +146,11 @@ def format_summary(summary: dict) -> str:
         lines.append("  whole slices   " + ("; ".join(
             f"{name} " + ", ".join(f"{v:g}" for v in values)
             for name, values in summary["whole_slices"].items()) or "none"))
+    stopped = summary.get("stopped_validation")
+    if stopped is not None:
+        lines.append(f"  validating     stopped part way: {stopped['solved']} of "
+                     f"{stopped['samples']} samples solved, in {stopped['journal']}; the same "
+                     "validate (or build) command again takes them up")
     worst = summary["worst_error"]
     if worst is not None:
         where = " ".join(f"{k}={v:g}" for k, v in worst["entry"].items())
