@@ -129,20 +129,25 @@ def test_validation_is_stored_in_the_file(tmp_path, fake_solver, capsys):
     assert open_table(path).sizes["sample"] == 12
 
 
-def interrupted_validation(path, solves, fake_solver, monkeypatch):
-    """Validate ``path`` (20 samples, seed 5) and stop it with Ctrl-C after ``solves``."""
+def interrupted_validation(path, solves, fake_solver, monkeypatch, samples=20,
+                           failing=None):
+    """Validate ``path`` (seed 5) and stop it with Ctrl-C after ``solves``; the solve
+    number ``failing`` (from 0), if given, fails."""
     from pbgrid.table import entry
 
     solve = entry.compute_entry
 
     def stop(*job):
+        if len(fake_solver) == failing:
+            fake_solver.append(job[0])
+            return entry.failed_record("its worker died 3 times")
         if len(fake_solver) == solves:
             raise KeyboardInterrupt
         return solve(*job)
 
     monkeypatch.setattr(entry, "compute_entry", stop)
     with pytest.raises(KeyboardInterrupt):
-        VAL.validate_table(path, samples=20, seed=5, workers=1)
+        VAL.validate_table(path, samples=samples, seed=5, workers=1)
     monkeypatch.setattr(entry, "compute_entry", solve)
 
 
@@ -220,23 +225,8 @@ def test_failed_solves_in_a_validation_journal_are_tried_again(tmp_path, fake_so
                                                                monkeypatch):
     """A solve that failed (a worker killed, memory) is solved again on resuming, as a
     resumed build computes its failed entries again."""
-    from pbgrid.table import entry
-
     path = small_table(tmp_path / "t.nc")
-    solve = entry.compute_entry
-
-    def second_fails_then_stop(*job):
-        if len(fake_solver) == 1:
-            fake_solver.append(job[0])
-            return entry.failed_record("its worker died 3 times")
-        if len(fake_solver) == 4:
-            raise KeyboardInterrupt
-        return solve(*job)
-
-    monkeypatch.setattr(entry, "compute_entry", second_fails_then_stop)
-    with pytest.raises(KeyboardInterrupt):
-        VAL.validate_table(path, samples=6, seed=5, workers=1)
-    monkeypatch.setattr(entry, "compute_entry", solve)
+    interrupted_validation(path, 4, fake_solver, monkeypatch, samples=6, failing=1)
     said = []
     report = VAL.validate_table(path, samples=6, seed=5, workers=1, log=said.append)
     assert said == ["resuming the validation from t.nc.validation.journal: 3 of 6 samples "
