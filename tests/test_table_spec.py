@@ -207,14 +207,18 @@ def test_shipped_specs_load_and_the_charge_spec_keeps_its_first_nodes():
         nodes = charge.axes[name]
         assert all(np.min(np.abs(nodes - v)) <= 1e-12 * max(v, 1.0) for v in values), name
     assert charge.size == 114912
-    # Its thinnest slice, shipped as a table of its own, holds the same entries.
-    slice_ = specs["charge_t0.1.toml"]
-    assert slice_.fixed == {"thickness": 0.1} and charge.axes["thickness"][0] == 0.1
-    assert set(slice_.axes) == set(charge.axes) - {"thickness"}
-    for name, nodes in slice_.axes.items():
-        np.testing.assert_array_equal(nodes, charge.axes[name], err_msg=name)
-    assert ((slice_.surface, slice_.accuracy, slice_.atol, slice_.max_unknowns)
-            == (charge.surface, charge.accuracy, charge.atol, charge.max_unknowns))
+    # Its thin slices, shipped as tables of their own, hold the same entries.
+    slices = {name: spec for name, spec in specs.items() if name.startswith("charge_t")}
+    assert "charge_t0.1.toml" in slices
+    for file, slice_ in slices.items():
+        thickness = slice_.fixed["thickness"]
+        assert file == f"charge_t{thickness:g}.toml" and set(slice_.fixed) == {"thickness"}
+        assert thickness in charge.axes["thickness"], file
+        assert set(slice_.axes) == set(charge.axes) - {"thickness"}, file
+        for name, nodes in slice_.axes.items():
+            np.testing.assert_array_equal(nodes, charge.axes[name], err_msg=f"{file} {name}")
+        assert ((slice_.surface, slice_.accuracy, slice_.atol, slice_.max_unknowns)
+                == (charge.surface, charge.accuracy, charge.atol, charge.max_unknowns)), file
 
 
 @pytest.mark.parametrize("axes, words", [

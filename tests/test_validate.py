@@ -48,12 +48,13 @@ def fake_solver(monkeypatch):
     return seen
 
 
-def small_table(path):
+def small_table(path, attrs=None, status=None):
     grids = np.meshgrid(*AXES.values(), indexing="ij")
     F = exact_force(*grids)
     L = grids[0]
     return write_table(path, AXES, {"F_total": F, "F_maxwell": 0.1 * F, "x_center": 0.5 * L},
-                       fixed={"thickness": 0.0}, attrs={"atol": 1e-3})
+                       fixed={"thickness": 0.0}, attrs={"atol": 1e-3, **(attrs or {})},
+                       status=status)
 
 
 def test_default_samples():
@@ -505,3 +506,62 @@ def test_validation_with_real_solves(tmp_path):
                                  atol=float(ds.attrs["validation_reference_atol"]))
         assert float(ds["validation_F_total"][i]) == f.total
         assert math.isfinite(float(ds["validation_F_total_table"][i]))
+
+
+SPEC = """surface = "potential"
+[axes]
+length = [2, 4, 8]
+gap = [0.5, 1, 2, 4]
+angle = [0, 45]
+potential = [2, 4]
+[solver]
+accuracy = 1e-3
+atol = 1e-3
+"""
+
+
+def test_a_finished_validated_table_built_again_is_left_as_it_is(tmp_path, fake_solver,
+                                                                  capsys):
+    """The build command run again over its finished table computes nothing, rewrites
+    nothing and solves its validation again only when asked for other samples."""
+    from pbgrid.cli import main
+    from pbgrid.table.build import _finished_table, build_table
+
+    spec = tmp_path / "t.toml"
+    spec.write_text(SPEC)
+    path = small_table(tmp_path / "t.nc", attrs={"spec": SPEC})
+    VAL.validate_table(path, workers=1)
+    solves, content = len(fake_solver), path.read_bytes()
+    assert solves == VAL.default_samples(48) and VAL.stored_validation_current(path)
+    said = []
+    report = build_table(spec, path, workers=1, log=said.append)
+    assert report.unchanged and report.computed == 0 and report.counts["ok"] == 48
+    assert "already built from this spec" in report.summary()
+    assert any("already this spec's finished table" in m for m in said), said
+    assert main(["table", "build", str(spec), "--out", str(path)]) == 0
+    assert "its validation is already stored" in capsys.readouterr().out
+    assert path.read_bytes() == content and len(fake_solver) == solves
+    # Other samples than the stored ones: validated again, the entries still untouched.
+    assert not VAL.stored_validation_current(path, samples=11)
+    assert main(["table", "build", str(spec), "--out", str(path),
+                 "--validate-samples", "11"]) == 0
+    assert "validated" in capsys.readouterr().out and len(fake_solver) == solves + 11
+    assert open_table(path).attrs["validation_samples"] == 11
+    # A validation stopped part way (its journal there) is not current.
+    VAL.validation_journal_path(path).write_text("")
+    assert not VAL.stored_validation_current(path, samples=11)
+    VAL.validation_journal_path(path).unlink()
+    # Not this spec's finished table: another node, a missing or failed entry, a partial
+    # file, other numerics.
+    header = {"numerics": open_table(path).attrs["numerics_fingerprint"]}
+    from pbgrid.table.spec import parse_spec
+    assert _finished_table(parse_spec(SPEC), path, header) is not None
+    assert _finished_table(parse_spec(SPEC.replace("[2, 4]", "[2, 5]")), path, header) is None
+    assert _finished_table(parse_spec(SPEC), path, {"numerics": "0" * 16}) is None
+    for status, complete in ((0, 0), (3, 1), (1, 0)):
+        marks = np.ones((3, 4, 2, 2), dtype=np.int8)
+        marks[0, 0, 0, 0] = status
+        other = small_table(tmp_path / f"s{status}{complete}.nc",
+                            attrs={"spec": SPEC, "complete": np.int8(complete)},
+                            status=marks)
+        assert _finished_table(parse_spec(SPEC), other, header) is None, (status, complete)

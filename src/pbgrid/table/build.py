@@ -45,6 +45,9 @@ class BuildReport:
     ----------
     path : Path
         The table file.
+    unchanged : bool
+        The file at ``out`` was already this spec's finished table: nothing was computed
+        and the file, with its validation, was left as it was.
     entries, reused, computed : int
         All entries, those taken from the journal, those computed now.
     copied : dict
@@ -71,6 +74,7 @@ class BuildReport:
     seconds: float = 0.0
     copied: dict = field(default_factory=dict)
     twins: int = 0
+    unchanged: bool = False
 
     def summary(self) -> str:
         counts = ", ".join(f"{n} {name.replace('_', ' ')}" for name, n in self.counts.items()
@@ -79,6 +83,9 @@ class BuildReport:
         reused += "".join(f", {n} taken from {Path(name).name}"
                           for name, n in self.copied.items())
         reused += f", {self.twins} copied from the same cropped problem" if self.twins else ""
+        if self.unchanged:
+            return (f"{self.path}: {self.entries} entries ({counts}), already built from this "
+                    "spec; nothing computed, the file is left as it is")
         return (f"{self.path}: {self.entries} entries ({counts}){reused}; "
                 f"{self.computed} computed in {self.seconds:.1f} s")
 
@@ -162,6 +169,13 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
     reuse = list(reuse)
     book_path = Path(journal or journal_path(out))
     if not fresh and out.is_file() and not os.path.lexists(book_path):
+        counts = _finished_table(spec, out, header)
+        if counts is not None:
+            log(f"{out} is already this spec's finished table: nothing to compute (--fresh "
+                "builds it again)")
+            return BuildReport(path=out, entries=spec.size, reused=0, computed=0,
+                               counts=counts, seconds=time.perf_counter() - start,
+                               unchanged=True)
         reuse = _with_the_table_at_out(spec, out, reuse, log)
     copies = reusable_entries(spec, reuse) if reuse else {}
     with Journal(book_path, header, fresh=fresh) as book:
@@ -367,6 +381,28 @@ def _slicer(spec: TableSpec, slice_by):
         return lambda index: 0
     axis = list(spec.axes).index(slice_by)
     return lambda index: int(np.unravel_index(index, spec.shape)[axis])
+
+
+def _finished_table(spec: TableSpec, out: Path, header: dict) -> dict | None:
+    """The status counts of the table at ``out`` if it is this spec's finished table
+    (complete, written from the same entries and numerics, none failed), else None:
+    building it again would rewrite the same values and drop its validation."""
+    from .schema import open_table
+    from .spec import parse_spec
+
+    try:
+        ds = open_table(out)
+        same = (int(ds.attrs.get("complete", 0)) == 1
+                and str(ds.attrs.get("numerics_fingerprint")) == header["numerics"]
+                and parse_spec(str(ds.attrs["spec"])).fingerprint == spec.fingerprint)
+    except (TableInputError, KeyError, ValueError, TypeError, OSError):
+        return None     # not a table this build can keep: the usual path decides
+    if not same:
+        return None
+    status = np.asarray(ds["status"].values)
+    if status.shape != spec.shape or not np.isin(status, FINISHED).all():
+        return None
+    return status_counts(status)
 
 
 def _with_the_table_at_out(spec: TableSpec, out: Path, reuse: list, log) -> list:

@@ -205,7 +205,12 @@ def _build(args) -> int:
         where = " ".join(f"{k}={v:g}" for k, v in failure.items() if k != "message")
         out.print(f"failed: {where}: {failure['message']}")
     if not args.no_validate and importlib.util.find_spec(VALIDATE_MODULE) is not None:
-        _run_validation(args.out, samples, 0, tell=out.print)
+        validate = importlib.import_module(VALIDATE_MODULE)
+        if report.unchanged and validate.stored_validation_current(args.out, samples):
+            out.print(f"{args.out}: its validation is already stored, with these samples "
+                      "and settings (pbgrid table info shows it); nothing to validate")
+        else:
+            _run_validation(args.out, samples, 0, tell=out.print)
     if report.failures:
         raise TableFailure(f"{len(report.failures)} of {report.entries} entries failed; the "
                            f"table {args.out} records them (status failed, attribute "

@@ -299,6 +299,33 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
         return ValidationReport(str(path), summary)
 
 
+def stored_validation_current(path, samples: int | None = None, seed: int = 0) -> bool:
+    """Whether the table at ``path`` already holds the validation that `validate_table`
+    with these samples and seed and the default reference settings would store, with
+    none stopped part way (its journal absent): running it again would solve the same
+    points again for the same numbers."""
+    if validation_journal_path(path).exists():
+        return False
+    try:
+        ds = open_table(path)
+    except TableInputError:
+        return False
+    attrs = ds.attrs
+    if "validation_samples" not in attrs or "validation_F_total" not in ds:
+        return False
+    wanted = samples if samples is not None else default_samples(int(ds["status"].size))
+    try:
+        reference = (float(attrs["validation_reference_accuracy"]),
+                     float(attrs["validation_reference_atol"]))
+        expected = (float(attrs["accuracy"]), float(attrs["atol"]) / REFERENCE_ATOL_RATIO)
+        return (int(attrs["validation_samples"]) == wanted
+                and int(attrs.get("validation_seed", 0)) == seed
+                and all(math.isclose(a, b, rel_tol=1e-12, abs_tol=0.0)
+                        for a, b in zip(reference, expected)))
+    except (KeyError, TypeError, ValueError):
+        return False
+
+
 def validation_journal_path(path) -> Path:
     """Where the validation of the table at ``path`` journals its solves."""
     path = Path(path)
