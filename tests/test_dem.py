@@ -193,6 +193,10 @@ def test_touching_and_crossing_pairs_carry_no_force(model):
     ({"pairs": [[0.7, 1.2]]}, ValueError, "whole plate indices, got 0.7"),
     ({"pairs": [[0, 1e20]]}, ValueError, "whole plate indices, got 1e+20"),
     ({"pairs": [[0, "1"]]}, TypeError, "pairs must be an (n, 2) array of plate indices"),
+    ({"pairs": [[0, 2]]}, ValueError, "pairs[0] = (0, 2) names a plate outside [0, 2)"),
+    ({"pairs": [[0, 1], [-1, 0]]}, ValueError, "pairs[1] = (-1, 0) names a plate outside"),
+    ({"pairs": [0, 1]}, ValueError, "pairs must be an (n, 2) array of plate indices in "
+                                    "[0, 2), got shape (2,)"),
 ])
 def test_pair_forces_input_errors(model, given, error, words):
     # Refused with the value named, never a zero force with a status or a numba error.
@@ -299,3 +303,13 @@ def test_pair_forces_look_up_the_table_at_the_calls_thickness_and_potential(monk
     data["F_total"][0, 0, 0, 0, 0] = np.nan
     partial = pbgrid.DEMForceModel(table(THICK, data=data), pbgrid.Electrolyte(1e-3))
     assert partial._fixed_table(0.5, u) is partial.table
+
+
+def test_no_pairs_give_empty_results(model):
+    """A packing without close pairs: scipy's query_pairs gives an empty set, and
+    np.array(sorted(...)) of it has shape (0,)."""
+    d = model.electrolyte.debye_length
+    for pairs in ([], np.array(sorted(set())), np.empty((0, 2), dtype=np.int64)):
+        got = model.pair_forces([[0.0, 0.0], [0.0, 2 * d]], [[1.0, 0.0], [1.0, 0.0]],
+                                pairs, 10 * d, potential=0.08)
+        assert got.force.shape[0] == 0 and got.status.shape == (0,)

@@ -11,7 +11,7 @@ import pbgrid
 from pbgrid import gallery
 from pbgrid._kernels import _lookup_reference as R
 from pbgrid._kernels import lookup as K
-from pbgrid.interpolate import ForceTable, InterpolationRule, default_rule, load_table
+from pbgrid.interpolate import POLICIES, ForceTable, InterpolationRule, default_rule, load_table
 
 from tablefile import write_table
 
@@ -518,6 +518,11 @@ def test_domain_errors_and_sign_symmetry():
     for L in (1e200, math.inf):
         assert K.lookup(np.array([L, 1.0, 0.0, 4.0, 0.0]), out, t.policy_codes("extrapolate"),
                         *t.arrays) == K.BAD_INPUT
+    # Nor is an infinite thickness clipped onto the table's (0 here) under any policy.
+    for policy in POLICIES:
+        for thickness in (math.inf, -math.inf):
+            assert K.lookup(np.array([5.0, 1.0, 0.0, 4.0, thickness]), out,
+                            t.policy_codes(policy), *t.arrays) == K.BAD_INPUT, policy
     a = t.force(**dict(point, potential=-3.0))
     b = t.force(**dict(point, potential=3.0))
     assert a == b
@@ -649,6 +654,32 @@ def test_files_with_impossible_axes_or_rule_attributes(tmp_path):
         nc.setncattr("interpolation_version", "two")
     with pytest.raises(ValueError, match="interpolation_version = 'two' is not an integer"):
         load_table(path)
+    # A damaged rule is one line naming the file, on the command line too (exit 2).
+    from pbgrid.cli import main
+
+    for change, words in (({"interpolation_version": 2, "interpolation_force_scale": None},
+                           "its interpolation rule lacks the attribute "
+                           "interpolation_force_scale"),
+                          ({"interpolation_version": 2, "interpolation_force_scale": "big"},
+                           "its interpolation rule is not readable: could not convert")):
+        with netCDF4.Dataset(path, "a") as nc:
+            for name, value in change.items():
+                if value is None:
+                    nc.delncattr(name)
+                else:
+                    nc.setncattr(name, value)
+        with pytest.raises(ValueError, match=f"^'{path}': {words}"):
+            load_table(path)
+        assert main(["query", str(path), "--length", "5", "--gap", "1", "--angle", "0",
+                     "--potential", "2"]) == 2
+    # Finished entries without a finite force: said so, not counted as not computed.
+    data = smooth_data(AXES)
+    data["F_total"][0, 0, 0, 0] = np.inf
+    path = write_table(tmp_path / "inf.nc", AXES, data, fixed={"thickness": 0.0},
+                       status=np.ones(tuple(v.size for v in AXES.values()), dtype=np.int8))
+    with pytest.raises(ValueError, match=r"1 of 360 entries have no force \(0 not computed, "
+                                         r"0 failed, 1 finished but not finite\)"):
+        load_table(path)
 
 
 def test_charge_table_and_bad_files(tmp_path):
@@ -750,6 +781,15 @@ def test_a_table_at_a_value_input_errors():
         full.at(thickness=[0.5, 0.6])
     with pytest.raises(TypeError, match="thickness must be a real number"):
         full.at(thickness="thick")
+    for value in (np.nan, np.inf):
+        with pytest.raises(ValueError, match=f"^potential = {value} is not finite$"):
+            full.at(potential=value)
+    # An integer beyond float64, and a long repr, are named in few characters.
+    with pytest.raises(ValueError, match=r"^length = about 10\^400 is too large for a float$"):
+        full.force(length=10**400, gap=1.0, angle=0.0, potential=2.0, thickness=0.0)
+    with pytest.raises(TypeError) as raised:
+        full.force(length=[object()] * 50, gap=1.0, angle=0.0, potential=2.0, thickness=0.0)
+    assert len(str(raised.value)) < 140 and str(raised.value).endswith("...")
     data = smooth_data(THICK)
     data["F_total"][0, 0, 0, 0, 0] = np.nan
     with pytest.raises(ValueError, match="at\\(\\) between nodes interpolates"):
@@ -812,3 +852,24 @@ def test_force_names_the_arguments_that_do_not_broadcast():
     with pytest.raises(ValueError, match=r"do not broadcast together: length \(3,\), gap "
                                          r"\(2,\), angle \(\)"):
         t.force(length=[3.0, 4.0, 5.0], gap=[1.0, 2.0], angle=30.0, potential=3.0)
+
+
+def test_a_fixed_parameter_in_single_precision_is_the_tables():
+    """A DEM code's float32 thickness (or one converted from metres in float32) is the
+    table's fixed thickness, not out of range; a value off by more is still refused."""
+    t = table(fixed={"thickness": 0.1})
+    point = inside(AXES)
+    want = t.force(**point, thickness=0.1)
+    for given in (np.float32(0.1), np.full(3, 0.1, dtype=np.float32),
+                  np.float32(0.1 * 9.6e-9) / 9.6e-9, 0.1 * (1 + 5e-7)):
+        got = t.force(**point, thickness=given)
+        np.testing.assert_array_equal(got.total, want.total)
+        np.testing.assert_array_equal(got.moment, want.moment)
+        assert np.all(got.status == K.OK)
+    for given in (0.1 * (1 + 2e-6), 0.1 * (1 - 2e-6)):
+        with pytest.raises(ValueError, match="not the table's fixed thickness 0.1"):
+            t.force(**point, thickness=given)
+    # The slack of an axis' range is not widened.
+    assert K.range_slack(2.0, 50.0) == K.RANGE_TOLERANCE * 50.0
+    assert K.range_slack(0.1, 0.1) == K.FIXED_TOLERANCE * 0.1
+    assert K.range_slack(0.0, 0.0) == K.RANGE_TOLERANCE

@@ -39,6 +39,15 @@ def test_table_output_and_policies(path, capsys):
     # The advice names this command's options, not the Python API's keywords.
     (["--gap", "12"], "gap = 12 is outside the table's range 0.1 to 10; pass --out-of-range "
                       "clip, nan or extrapolate to allow it"),
+    # Extrapolation is offered only where it has a physical model.
+    (["--gap", "0.05"], "gap = 0.05 is outside the table's range 0.1 to 10; pass "
+                        "--out-of-range clip or nan to allow it"),
+    (["--potential", "20"], "potential = 20 is outside the table's range 1 to 8; pass "
+                            "--out-of-range clip or nan to allow it"),
+    (["--potential", "20", "--out-of-range", "extrapolate"],
+     "potential = 20 is outside the table's range 1 to 8, and --out-of-range extrapolate "
+     "has no physical model outside it (only beyond the largest gap and the longest "
+     "plate); use --out-of-range clip or nan"),
     (["--charge", "2"], "pass --potential, not --charge"),
     (["--angle", None], "the table has an axis 'angle' (0 to 180): give --angle"),
     (["--gap", "one"], "--gap 'one' is not a number"),

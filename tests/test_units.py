@@ -199,7 +199,7 @@ def test_conversions_accept_unit_strings_like_the_command_line():
 @pytest.mark.parametrize("value", [-1e-9, [1e-9, -2e-9], "-5nm"])
 def test_lengths_must_not_be_negative(value):
     el = Electrolyte(1e-3)
-    with pytest.raises(ValueError, match="is negative; lengths must be >= 0"):
+    with pytest.raises(ValueError, match=r"length = -\S+ m is negative$"):
         el.to_length(value)
 
 

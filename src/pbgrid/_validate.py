@@ -74,7 +74,12 @@ def real_array(name: str, value, what: str = "a real number or array of them"):
             return np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         pass
-    raise TypeError(f"{name} must be {what}, got {value!r}")
+    if isinstance(value, int) and not isinstance(value, bool):
+        # An integer beyond float64 (numpy holds it as an object).
+        raise ValueError(f"{name} = {digits(value)} is too large for a float")
+    shown = repr(value)
+    raise TypeError(f"{name} must be {what}, got "
+                    f"{shown if len(shown) <= 60 else shown[:57] + '...'}")
 
 
 def integer(name: str, value, *, low: int = 0, high: int | None = None) -> int:

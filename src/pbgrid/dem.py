@@ -226,10 +226,14 @@ class DEMForceModel:
         if centers.ndim != 2 or centers.shape[1] != 2 or directions.shape != centers.shape:
             raise ValueError(f"centers and directions must both be (m, 2) arrays, got "
                              f"{centers.shape} and {directions.shape}")
-        if pairs.ndim != 2 or pairs.shape[1] != 2 or pairs.size and (
-                pairs.min() < 0 or pairs.max() >= len(centers)):
+        if pairs.ndim != 2 or pairs.shape[1] != 2:
             raise ValueError(f"pairs must be an (n, 2) array of plate indices in "
                              f"[0, {len(centers)}), got shape {pairs.shape}")
+        outside = np.flatnonzero(((pairs < 0) | (pairs >= len(centers))).any(axis=1))
+        if outside.size:
+            k = int(outside[0])
+            raise ValueError(f"pairs[{k}] = ({pairs[k, 0]}, {pairs[k, 1]}) names a plate "
+                             f"outside [0, {len(centers)}): there are {len(centers)} plates")
         same = np.flatnonzero(pairs[:, 0] == pairs[:, 1])
         if same.size:
             k = int(same[0])
@@ -337,7 +341,10 @@ def _finite_array(name: str, value) -> np.ndarray:
 def _index_pairs(value) -> np.ndarray:
     """Pairs of plate indices as int64, refusing values that are not whole numbers."""
     a = np.asarray(value)
-    if a.size == 0 or a.dtype.kind in "iu":
+    if a.size == 0:
+        # No close pairs (scipy's query_pairs found none): an empty list is (0, 2).
+        return np.empty((0, 2), dtype=np.int64)
+    if a.dtype.kind in "iu":
         return a.astype(np.int64)
     if a.dtype.kind == "f":
         whole = np.isfinite(a) & (a == np.round(a)) & (np.abs(a) < 2.0**62)

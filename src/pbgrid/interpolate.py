@@ -715,6 +715,8 @@ class ForceTable:
                 raise ValueError(f"{name} must be one number, got an array of shape "
                                  f"{arr.shape}")
             x = abs(float(arr)) if name == self.surface else float(arr)
+            if not math.isfinite(x):
+                raise ValueError(f"{name} = {x} is not finite")
             nodes = self.axes[name]
             values[name] = snapped(nodes, x)
             if values[name] is None:
@@ -780,18 +782,21 @@ class ForceTable:
                 lo = hi = self.fixed[name]
             else:
                 continue
-            slack = K.RANGE_TOLERANCE * max(abs(lo), abs(hi), 1.0)
+            slack = K.range_slack(lo, hi)
             below, above = x < lo - slack, x > hi + slack
             if not (below.any() or above.any()):
                 continue
             bad = float(x[below][0] if below.any() else x[above][0])
             where = (f"outside the table's range {_range(self.axes[name])}"
                      if name in self.axes else f"not the table's fixed {name} {lo:g}")
+            physical = name in ("gap", "length")
             if policy[p] == K.RAISE:
-                raise ValueError(f"{name} = {_shown(bad)} is {where}; pass out_of_range='clip', "
-                                 "'nan' or 'extrapolate' (or a mapping per axis) to allow it")
+                # Extrapolation is offered only where it has a physical model.
+                allowed = ("'clip', 'nan' or 'extrapolate'" if physical and not below.any()
+                           else "'clip' or 'nan'")
+                raise ValueError(f"{name} = {_shown(bad)} is {where}; pass out_of_range="
+                                 f"{allowed} (or a mapping per axis) to allow it")
             if policy[p] == K.EXTRAPOLATE:
-                physical = name in ("gap", "length")
                 if not physical or below.any():
                     side = "below" if (below.any() and physical) else "outside"
                     raise ValueError(
@@ -937,14 +942,23 @@ def table_from_dataset(ds, allow_partial: bool = False, path: Path | None = None
         finite &= np.isfinite(np.asarray(ds[name].values, dtype=float))
     missing = int(np.count_nonzero(~finite))
     if (missing or not complete) and not allow_partial:
-        counts = {k: int(np.count_nonzero(status == v)) for k, v in
+        counts = {k: int(np.count_nonzero(~finite & (status == v))) for k, v in
                   (("not computed", 0), ("failed", 3))}
+        # Finished entries without a finite value: the file was altered or damaged.
+        other = missing - sum(counts.values())
         raise ValueError(f"{where} is partial: {missing} of {F.size} entries have no force "
                          f"({counts['not computed']} not computed, {counts['failed']} failed"
-                         f"{'; the build did not finish' if not complete else ''}); pass "
+                         + (f", {other} finished but not finite" if other else "")
+                         + f"{'; the build did not finish' if not complete else ''}); pass "
                          "allow_partial=True (--allow-partial) to use it, lookups touching "
                          "those entries then give NaN")
-    rule = InterpolationRule.from_attributes(ds.attrs, dims, axes)
+    try:
+        rule = InterpolationRule.from_attributes(ds.attrs, dims, axes)
+    except KeyError as exc:
+        raise ValueError(f"{where}: its interpolation rule lacks the attribute {exc.args[0]} "
+                         "(docs/lookup.md, \"The interpolation rule\", lists them)") from None
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: its interpolation rule is not readable: {exc}") from None
     data = {name: np.asarray(ds[name].transpose(*dims).values, dtype=float)
             for name in ("F_total", "F_maxwell", "x_center")}
     return ForceTable(axes, data, surface, fixed=fixed, rule=rule, attrs=dict(ds.attrs),

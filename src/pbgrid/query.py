@@ -61,9 +61,11 @@ def _number(flag: str, text):
 
 def _in_options(message: str) -> str:
     """The Python API's advice in the words of this command's options."""
-    message = message.replace("pass out_of_range='clip', 'nan' or 'extrapolate' (or a "
-                              "mapping per axis)", "pass --out-of-range clip, nan or "
-                              "extrapolate")
+    message = re.sub(r"pass out_of_range=(.*?) \(or a mapping per axis\)",
+                     lambda m: "pass --out-of-range " + m.group(1).replace("'", ""), message)
+    message = message.replace("out_of_range='extrapolate'", "--out-of-range extrapolate")
+    message = re.sub(r"use 'clip' or 'nan' for '\w+'", "use --out-of-range clip or nan",
+                     message)
     message = message.replace("allow_partial=True (--allow-partial)", "--allow-partial")
     return re.sub(r"\b(length|gap|angle|potential|charge|thickness)=", r"--\1", message)
 

@@ -63,7 +63,7 @@ def _si_value(value, kind: str, name: str, nonnegative: bool = False):
         raise ValueError(f"{name} = {float(a[~np.isfinite(a)].flat[0])} is not finite")
     if nonnegative and np.any(a < 0):
         bad = float(a[a < 0].flat[0])
-        raise ValueError(f"{name} = {bad:g} is negative; lengths must be >= 0")
+        raise ValueError(f"{name} = {bad:g} m is negative")
     return value
 
 

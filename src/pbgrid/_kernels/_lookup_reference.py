@@ -111,7 +111,7 @@ def lookup(query, policy, arrays):
     L, D, theta, v, t = q
     nan = np.full(K.NOUT, np.nan)
     if not (0 < L <= K.MAX_LENGTH and D > 0 and 0 <= theta <= 180
-            and np.isfinite([L, D, v]).all() and not t < 0):
+            and np.isfinite([L, D, v]).all() and not t < 0 and not np.isinf(t)):
         return nan, K.BAD_INPUT
     xe = q.copy()
     status, dl, dd = K.OK, 0.0, 0.0
@@ -125,7 +125,7 @@ def lookup(query, policy, arrays):
         x = q[p]
         if np.isnan(x) and np.isinf(lo):
             continue
-        slack = K.RANGE_TOLERANCE * max(abs(lo), abs(hi), 1.0)
+        slack = K.range_slack(lo, hi)
         if lo - slack <= x <= hi + slack:
             xe[p] = min(max(x, lo), hi)
             continue

@@ -106,6 +106,10 @@ MAX_LENGTH = 1e12
 # Relative slack of the range checks: a fixed thickness of 0.5 given in metres comes back
 # from the conversion as 0.5000000000000001.
 RANGE_TOLERANCE = 1e-9
+# Relative slack of a fixed parameter (a thickness or surface value the table holds at one
+# value): a DEM code's float32 value, or one converted from metres in float32, is off the
+# float64 value by up to about 1e-7, which moves no force measurably.
+FIXED_TOLERANCE = 1e-6
 # Largest algebraic exponent c of the decay D^-c exp(-D) beyond the table's gaps: two
 # plates short against the gap interact like line sources, K0(D) ~ D^-1/2 exp(-D).
 MAX_ALGEBRAIC = 0.5
@@ -707,10 +711,27 @@ def _interpolate3(xe, nodes, coords, cells, axes, constants, values):
 
 
 @_inline
+def _slack(lo, hi):
+    """How far outside [lo, hi] a value still counts as in it: `range_slack`."""
+    slack = RANGE_TOLERANCE * max(abs(lo), abs(hi), 1.0)
+    if lo == hi:
+        slack = max(slack, FIXED_TOLERANCE * abs(lo))
+    return slack
+
+
+def range_slack(lo: float, hi: float) -> float:
+    """How far outside [lo, hi] a value still counts as in it (and is taken as the end):
+    RANGE_TOLERANCE of the range's scale (rounding in a unit conversion), and for a fixed
+    parameter (lo == hi) FIXED_TOLERANCE of its value (single precision)."""
+    slack = RANGE_TOLERANCE * max(abs(lo), abs(hi), 1.0)
+    return max(slack, FIXED_TOLERANCE * abs(lo)) if lo == hi else slack
+
+
+@_inline
 def _policy(x, lo, hi, policy, param):
     """Apply an out-of-range policy: (value to interpolate at, status, excess above hi).
-    Values within RANGE_TOLERANCE of the range (rounding in a unit conversion) are in it."""
-    slack = RANGE_TOLERANCE * max(abs(lo), abs(hi), 1.0)
+    Values within `range_slack` of the range are in it."""
+    slack = _slack(lo, hi)
     if lo - slack <= x <= hi + slack:
         return min(max(x, lo), hi), OK, 0.0
     if policy == CLIP:
@@ -869,7 +890,8 @@ def lookup(query, out, policy, nodes, coords, cells, axes, constants, values, pr
     v = abs(query[SURFACE])
     t = query[THICKNESS]
     if not (0.0 < L <= MAX_LENGTH and D > 0.0 and 0.0 <= theta <= 180.0
-            and math.isfinite(D) and math.isfinite(v) and not t < 0.0):
+            and math.isfinite(D) and math.isfinite(v) and not t < 0.0
+            and not math.isinf(t)):
         _fill(out, np.nan)
         return BAD_INPUT
     status = OK
