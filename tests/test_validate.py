@@ -121,6 +121,12 @@ def test_validation_is_stored_in_the_file(tmp_path, fake_solver, capsys):
     text = capsys.readouterr().out
     assert "F_total error  median" in text and "90th percentile" in text
     assert "worst sample   1.96 % at" in text and "targets        NOT met" in text
+    # The rule in one line, the validation's raw attributes not again beside its summary,
+    # and every line after the first indented (the history's too).
+    assert "  interpolation  version 2: ln length cubic, gap cubic, asinh(angle/" in text
+    assert "validation_samples" not in text and "interpolation_method" not in text
+    assert all(line.startswith("  ") for line in text.splitlines()[1:]), text
+    assert text.count("table validate") == 1
     assert main(["table", "info", str(path), "--json"]) == 0
     shown = json.loads(capsys.readouterr().out)["validation"]
     assert shown["F_total"]["p90"] == pytest.approx(summary["F_total"]["p90"])

@@ -163,12 +163,48 @@ def format_summary(summary: dict) -> str:
     p = summary["provenance"]
     lines.append(f"  computed by    pbgrid {p['pbgrid_version']}, numerics version "
                  f"{p['numerics_version']} ({p['numerics_fingerprint']}), {p['date_created']}")
-    lines.append(f"  history        {p['history']}")
+    # One entry per line, under the first.
+    lines.append("  history        " + "\n                 ".join(
+        str(p["history"]).splitlines() or [""]))
     for failure in summary["failures"][:10]:
         where = " ".join(f"{k}={v:g}" for k, v in failure.items() if k != "message")
         lines.append(f"  failed         {where}: {failure['message']}")
     if len(summary["failures"]) > 10:
         lines.append(f"  failed         ... and {len(summary['failures']) - 10} more")
-    for key in sorted(k for k in summary if k.startswith(("interpolation_", "validation_"))):
+    if "interpolation_version" in summary:
+        lines.append(f"  interpolation  {_rule_text(summary)}")
+    # The validation's attributes, when its summary (`validation_summary`) is not shown.
+    shown = ("interpolation_",) if "validation" in summary else ("interpolation_",
+                                                                 "validation_")
+    for key in sorted(k for k in summary if k.startswith(shown)
+                      and k not in _RULE_SHOWN):
         lines.append(f"  {key:<14} {summary[key]}")
     return "\n".join(lines)
+
+
+# The rule's attributes that `_rule_text` puts in one line (the prose method and the list
+# of quantities are docs/lookup.md's).
+_RULE_SHOWN = ("interpolation_version", "interpolation_axes", "interpolation_transforms",
+               "interpolation_orders", "interpolation_coordinate_scales",
+               "interpolation_force_scale", "interpolation_decay_rate",
+               "interpolation_method", "interpolation_quantities")
+
+
+def _rule_text(summary: dict) -> str:
+    """The interpolation rule in one line: per axis its coordinate and order."""
+    axes = str(summary.get("interpolation_axes", "")).split()
+    transforms = str(summary.get("interpolation_transforms", "")).split()
+    orders = list(np.atleast_1d(summary.get("interpolation_orders", [])))
+    scales = list(np.atleast_1d(summary.get("interpolation_coordinate_scales", [])))
+    if not len(axes) == len(transforms) == len(orders) == len(scales):
+        return (f"version {summary['interpolation_version']}, attributes inconsistent: "
+                f"axes {axes}, transforms {transforms}, orders {orders}")
+    parts = []
+    for axis, kind, order, scale in zip(axes, transforms, orders, scales):
+        coordinate = {"log": f"ln {axis}", "reciprocal": f"1/{axis}",
+                      "asinh": f"asinh({axis}/{float(scale):g})"}.get(kind, axis)
+        parts.append(f"{coordinate} {'cubic' if int(order) == 3 else 'linear'}")
+    return (f"version {summary['interpolation_version']}: {', '.join(parts)}; "
+            f"asinh(F_total / {float(summary.get('interpolation_force_scale', 1.0)):g}), "
+            f"decay rate {float(summary.get('interpolation_decay_rate', 1.0)):g} beyond the "
+            "largest gap (docs/lookup.md)")
