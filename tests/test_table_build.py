@@ -187,7 +187,8 @@ def test_interrupted_build_writes_a_partial_file_and_one_worker_resumes(
                  "--validate-samples", "7", "--slice-by", "angle"])
     stdout, stderr = capsys.readouterr()
     # The build validates the finished file with the lookup side's validate_table.
-    assert calls == [(str(out), 7, 0, 1)] and "validated" in stdout
+    # (with the build's --workers)
+    assert calls == [(str(out), 7, 0, 1, 1)] and "validated" in stdout
     # Failed entries are tried again and fail again; the build says so with status 1.
     assert code == 1
     assert f"reusing {finished} of 8 entries" in stderr
@@ -223,13 +224,15 @@ def test_validate_command_calls_validate_table(built, monkeypatch, capsys):
     calls = fake_validation(monkeypatch)
     out = built[1]
     assert main(["table", "validate", str(out), "--samples", "5", "--seed", "3"]) == 0
-    assert calls == [(str(out), 5, 3, 1, "file", False, None, None, None)]
+    assert calls == [(str(out), 5, 3, 1, "file", False, None, None, None, None)]
     assert capsys.readouterr().out.strip() == f"validated {out}"
     assert main(["table", "validate", str(out), "--along", "gap"]) == 0
-    assert calls[-1] == (str(out), None, 0, 1, "file", False, "gap", None, None)
+    assert calls[-1] == (str(out), None, 0, 1, "file", False, "gap", None, None, None)
     assert main(["table", "validate", str(out), "--reference-accuracy", "1e-4",
-                 "--reference-atol", "1e-6"]) == 0
-    assert calls[-1] == (str(out), None, 0, 1, "file", False, None, 1e-4, 1e-6)
+                 "--reference-atol", "1e-6", "--workers", "1"]) == 0
+    assert calls[-1] == (str(out), None, 0, 1, "file", False, None, 1e-4, 1e-6, 1)
+    assert main(["table", "validate", str(out), "--workers", "0"]) == 2
+    assert "--workers 0 must be >= 1" in capsys.readouterr().err
 
 
 def test_validate_command_without_the_module_exits_1(built, monkeypatch, capsys):
@@ -695,7 +698,7 @@ def test_a_reader_that_goes_away_does_not_cancel_the_validation(built, spec_file
             stream.close()
         except BrokenPipeError:
             pass
-    assert calls == [(str(out), None, 0, 1)]
+    assert calls == [(str(out), None, 0, 1, 1)]
     assert code == 1
     assert "4 of 8 entries failed" in capsys.readouterr().err.splitlines()[-1]
 
@@ -722,3 +725,29 @@ def test_an_out_that_cannot_take_the_table_is_refused_before_the_solves(spec_fil
     assert main(["table", "validate", str(path), "--samples", "5"]) == 2
     err = capsys.readouterr().err
     assert "cannot write the validation into it (Permission denied)" in err and not calls
+
+
+def test_out_equal_to_the_spec_is_refused_and_reuse_is_checked_on_a_finished_table(
+        tmp_path, capsys):
+    """--out naming the spec would overwrite it; a --reuse that does not exist is refused
+    also when --out already holds the finished table (nothing to compute)."""
+    spec = tmp_path / "s.nc"
+    spec.write_text(TINY)
+    assert main(["table", "build", str(spec), "--out", str(spec), "--workers", "1"]) == 2
+    assert "is the spec itself" in capsys.readouterr().err and spec.read_text() == TINY
+    from pbgrid.table.build import _finished_table
+    from tablefile import write_table
+
+    text = TINY.replace("angle = [0, 30]", "angle = [0]").replace("gap = [1, 2]", "gap = [1]")
+    parsed = parse_spec(text)
+    axes = dict(parsed.axes)
+    ones = np.ones(parsed.shape)
+    out = write_table(tmp_path / "t.nc", axes, {"F_total": ones, "F_maxwell": 0.1 * ones,
+                                                "x_center": ones},
+                      fixed=parsed.fixed, attrs={"spec": text, "accuracy": 1e-2,
+                                                 "max_unknowns": np.int64(20000)})
+    assert _finished_table(parsed, out, {"numerics": NUMERICS.fingerprint}) is not None
+    (tmp_path / "t.toml").write_text(text)
+    assert main(["table", "build", str(tmp_path / "t.toml"), "--out", str(out), "--no-validate",
+                 "--reuse", str(tmp_path / "none.nc")]) == 2
+    assert "none.nc: no such file" in capsys.readouterr().err

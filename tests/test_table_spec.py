@@ -155,7 +155,10 @@ def test_axis_problems(axes, key, words):
     ('surface = "potential"\nthickness = -1\n', "thickness", ">= 0"),
     ('surface = "potential"\nthickness = "thin"\n', "thickness", "must be a number"),
     ('surface = "potential"\n[solver]\nmax_unknowns = 10\n', "solver.max_unknowns",
-     "integer >= 1000"),
+     "integer from 1000 to 1e+12"),
+    # Beyond int64, which the file stores it as (before: every entry solved, then no file).
+    ('surface = "potential"\n[solver]\nmax_unknowns = 9223372036854775808\n',
+     "solver.max_unknowns", "= 9223372036854775808: must be an integer from 1000 to 1e+12"),
     ('surface = "potential"\n[solver]\natol = -1\n', "solver.atol", ">= 0"),
     ('surface = "potential"\n[solver]\naccuracy = 2\n', "solver.accuracy", "(0, 1]"),
     ('surface = "potassium"\n', "surface", '"potential" or "charge"'),

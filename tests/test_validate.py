@@ -1,5 +1,6 @@
 """Table validation: off-node samples stored in the file, their summary, real solves."""
 
+import contextlib
 import json
 import math
 
@@ -258,8 +259,9 @@ def test_journaled_solves_land_at_their_samples_whatever_order_the_workers_finis
             self.appended.append(i)
 
     def reversed_pool(jobs, **options):
-        return [(k, {"status": 1, "n": f"solved {job}"}) for k, job in
-                reversed(list(enumerate(jobs)))]
+        # A generator, as map_entries is (the caller closes it).
+        yield from [(k, {"status": 1, "n": f"solved {job}"}) for k, job in
+                    reversed(list(enumerate(jobs)))]
 
     monkeypatch.setattr(executor, "map_entries", reversed_pool)
     book = Book()
@@ -571,3 +573,53 @@ def test_a_finished_validated_table_built_again_is_left_as_it_is(tmp_path, fake_
                             attrs={"spec": SPEC, "complete": np.int8(complete)},
                             status=marks)
         assert _finished_table(parse_spec(SPEC), other, header) is None, (status, complete)
+
+
+def test_sigterm_stops_a_validation_like_ctrl_c(tmp_path):
+    """A batch system's SIGTERM during the solves: the samples solved so far stay in the
+    journal, the workers go with the command, which exits with 143 and says so."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    path = small_table(tmp_path / "t.nc", attrs={"accuracy": 1e-2,
+                                                 "max_unknowns": np.int64(20000)})
+    journal = VAL.validation_journal_path(path)
+    env = dict(os.environ, NUMBA_NUM_THREADS="1")
+    proc = subprocess.Popen([sys.executable, "-m", "pbgrid", "table", "validate", str(path),
+                             "--samples", "200", "--workers", "2"], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    children = set()
+    deadline = time.monotonic() + 120
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            task = f"/proc/{proc.pid}/task/{proc.pid}/children"
+            with contextlib.suppress(OSError):
+                children |= {int(c) for c in open(task).read().split()}
+            if journal.exists() and len(journal.read_text().splitlines()) >= 3:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, proc.communicate()
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 143, err
+    assert "terminated (SIGTERM)" in err and "samples solved so far are in" in err, err
+    kept = len(journal.read_text().splitlines()) - 1
+    assert 2 <= kept < 200
+    assert children
+    # The worker processes end with the command (the resource tracker soon after).
+    deadline = time.monotonic() + 30
+    alive = set(children)
+    while alive and time.monotonic() < deadline:
+        for pid in list(alive):
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                alive.discard(pid)
+        time.sleep(0.1)
+    assert not alive, alive

@@ -698,9 +698,14 @@ def main(argv: list[str] | None = None) -> int:
     except UsageError as exc:
         _error(exc)
         return EXIT_USAGE
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        from .table.executor import Terminated
+
+        # 128 + the signal's number, as a shell reports a process the signal ended.
+        terminated = isinstance(exc, Terminated)
+        print(f"{PROG}: {'terminated (SIGTERM)' if terminated else 'interrupted'}",
+              file=sys.stderr)
+        return 143 if terminated else 130
     except BrokenPipeError as exc:
         if not _reader_gone():
             return _failure(exc)

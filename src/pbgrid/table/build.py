@@ -13,8 +13,6 @@ import contextlib
 import datetime as _dt
 import json
 import os
-import signal
-import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -153,13 +151,18 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
     import pbgrid
     from pbgrid.settings import NUMERICS
 
-    from .executor import check_options, map_entries
+    from .executor import check_options, map_entries, sigterm_as_interrupt
 
     start = time.perf_counter()
     log = log or (lambda message: None)
     if not isinstance(spec, TableSpec):
         spec = load_spec(spec)
     out = Path(out)
+    _check_out_path(out)
+    if spec.source and Path(spec.source).is_file() and Path(spec.source).resolve() == \
+            out.resolve():
+        raise TableInputError(f"--out {str(out)!r} is the spec itself: the table would "
+                              "overwrite it; give another file name ending in .nc")
     _check_out(out, Path(journal or journal_path(out)))
     check_options(workers=workers, scheduler=scheduler, cluster=cluster)  # before a journal
     _check_slice_by(spec, slice_by)
@@ -171,6 +174,8 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
     if not fresh and out.is_file() and not os.path.lexists(book_path):
         counts = _finished_table(spec, out, header)
         if counts is not None:
+            if reuse:
+                reusable_entries(spec, reuse)   # refuses a missing or unfit --reuse all the same
             log(f"{out} is already this spec's finished table: nothing to compute (--fresh "
                 "builds it again)")
             return BuildReport(path=out, entries=spec.size, reused=0, computed=0,
@@ -317,7 +322,7 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
         def take(results, indices):
             nonlocal done, last
             # closing: an interrupt stops the workers at once, not when garbage collected.
-            with _sigterm_as_interrupt(), contextlib.closing(results):
+            with sigterm_as_interrupt(), contextlib.closing(results):
                 for position, record in results:
                     finish(indices[position], record)
                     done += 1
@@ -526,22 +531,4 @@ def _attributes(spec: TableSpec, values: dict, entries: dict, complete: bool,
         "complete": np.int8(1 if complete else 0),
         "failures": json.dumps(_listed(spec, values, entries, "failed")),
     }
-
-
-@contextlib.contextmanager
-def _sigterm_as_interrupt():
-    """SIGTERM (a batch system's time limit) stops the build like Ctrl-C: the file is
-    written with what has finished."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def interrupt(signum, frame):
-        raise KeyboardInterrupt
-
-    old = signal.signal(signal.SIGTERM, interrupt)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, old)
 

@@ -112,6 +112,9 @@ def add_table_commands(commands) -> argparse.ArgumentParser:
     validate.add_argument("--along", metavar="AXIS",
                           help="points off the nodes of this axis only (the others on "
                                "random nodes): that axis' own error, printed, not stored")
+    validate.add_argument("--workers", metavar="N",
+                          help="worker processes of the solves (1: in this process); "
+                               "default: one per core")
     return table
 
 
@@ -210,7 +213,10 @@ def _build(args) -> int:
             out.print(f"{args.out}: its validation is already stored, with these samples "
                       "and settings (pbgrid table info shows it); nothing to validate")
         else:
-            _run_validation(args.out, samples, 0, tell=out.print)
+            # The build's pool size; a --scheduler's or --cluster's workers are not
+            # this machine's, so the validation then takes one per local core.
+            _run_validation(args.out, samples, 0, tell=out.print,
+                            workers=workers if args.scheduler is None else None)
     if report.failures:
         raise TableFailure(f"{len(report.failures)} of {report.entries} entries failed; the "
                            f"table {args.out} records them (status failed, attribute "
@@ -277,6 +283,8 @@ def _validate(args) -> int:
         raise TableInputError("--stored looks up the stored samples again; it takes no "
                               "--samples or --seed")
     samples = _integer("--samples", args.samples, 1, _samples_limit())
+    workers = _integer("--workers", args.workers, 1)
+    _check_workers(workers)
     seed = _integer("--seed", args.seed, 0, SEED_LIMIT)
     if args.along is None and Path(args.file).is_file():
         # The results are written into the file: refuse it before the solves, not after.
@@ -290,7 +298,8 @@ def _validate(args) -> int:
     _run_validation(args.file, samples, seed, rule=args.rule, stored=args.stored,
                     along=args.along,
                     reference_accuracy=_real("--reference-accuracy", args.reference_accuracy),
-                    reference_atol=_real("--reference-atol", args.reference_atol))
+                    reference_atol=_real("--reference-atol", args.reference_atol),
+                    workers=workers)
     return 0
 
 

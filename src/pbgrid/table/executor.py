@@ -392,3 +392,29 @@ class _Dask:
             with contextlib.suppress(Exception):
                 self._cluster.close()
 
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM received inside `sigterm_as_interrupt`: stops like Ctrl-C (the command
+    line then exits with 143, the shell's status of a SIGTERM)."""
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt():
+    """SIGTERM (a batch system's time limit) stops a build or a validation like Ctrl-C:
+    what has finished is kept and the workers are shut down. In the main thread only
+    (signal handlers can be set nowhere else)."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum, frame):
+        raise Terminated
+
+    old = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)

@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import _validate as V
 from ..settings import NUMERICS
 from .errors import SpecError
 from .schema import AXES
@@ -45,8 +46,10 @@ SPACINGS = ("linear", "log")
 MAX_NODES = 10_000
 MAX_ENTRIES = 10_000_000
 DEFAULT_ACCURACY = 1e-3
-# compute_force refuses smaller grid budgets than this.
+# compute_force refuses smaller grid budgets than this; a larger one than MAX_UNKNOWNS
+# (about 300 TB of grid at 300 bytes a node) is a mistake, and the file stores it as int64.
 MIN_UNKNOWNS = 1000
+MAX_UNKNOWNS = 10**12
 
 
 @dataclass(frozen=True, eq=False)
@@ -417,9 +420,11 @@ def _solver(solver: dict, problems: list[str]) -> dict:
         options["atol"] = float(atol)
     if "max_unknowns" in solver:
         value = solver["max_unknowns"]
-        if not isinstance(value, int) or isinstance(value, bool) or value < MIN_UNKNOWNS:
-            problems.append(f"solver.max_unknowns = {value!r}: must be an integer >= "
-                            f"{MIN_UNKNOWNS} (grid nodes per entry)")
+        if (not isinstance(value, int) or isinstance(value, bool)
+                or not MIN_UNKNOWNS <= value <= MAX_UNKNOWNS):
+            shown = V.digits(value) if isinstance(value, int) else repr(value)
+            problems.append(f"solver.max_unknowns = {shown}: must be an integer "
+                            f"from {MIN_UNKNOWNS} to {MAX_UNKNOWNS:.0e} (grid nodes per entry)")
         else:
             options["max_unknowns"] = value
     else:

@@ -386,16 +386,26 @@ def _solve(jobs, workers, progress, log, book=None) -> list[dict]:
         if book is not None:
             book.append(i, record)
 
-    if workers == 1:
-        for i in todo:
-            keep(i, compute_entry(*jobs[i]))
-        return records
-    from .executor import map_entries
+    from .executor import map_entries, sigterm_as_interrupt
 
-    for position, record in map_entries([jobs[i] for i in todo], workers=workers,
-                                        progress=progress, description="validation",
-                                        log=log):
-        keep(todo[position], record)
+    try:
+        # SIGTERM too: the solves so far are journaled and the workers shut down.
+        with sigterm_as_interrupt():
+            if workers == 1:
+                for i in todo:
+                    keep(i, compute_entry(*jobs[i]))
+                return records
+            results = map_entries([jobs[i] for i in todo], workers=workers,
+                                  progress=progress, description="validation", log=log)
+            with contextlib.closing(results):
+                for position, record in results:
+                    keep(todo[position], record)
+    except KeyboardInterrupt:
+        if book is not None and log is not None:
+            solved = sum(r is not None and r["status"] in FINISHED for r in records)
+            log(f"interrupted: the {solved} of {len(jobs)} samples solved so far are in "
+                f"{book.path.name}; run the same command again to take them up")
+        raise
     return records
 
 
