@@ -150,6 +150,21 @@ def test_axis_problems(axes, key, words):
     assert words in found[0]
 
 
+@pytest.mark.parametrize("axis, words", [
+    ("gap = [1, 1.0000000000001]", "axes.gap: 1.0 and 1.0000000000001 are closer than 1e-09 "
+                                   "of their size; give such a node once"),
+    ("gap = {start = 1, stop = 1.000001, num = 10000}", "axes.gap: 1.0 and 1.0000000001"),
+])
+def test_nodes_closer_than_a_rounding_are_refused(axis, words):
+    found = problems(f'surface = "potential"\n[axes]\nlength = [2]\n{axis}\nangle = [0]\n'
+                     "potential = [2]\n")
+    assert len(found) == 1 and found[0].startswith(words), found
+    # Apart by more, they are two nodes.
+    spec = parse_spec('surface = "potential"\n[axes]\nlength = [2]\n'
+                      "gap = [1, 1.00000001]\nangle = [0]\npotential = [2]\n")
+    assert spec.axes["gap"].size == 2
+
+
 @pytest.mark.parametrize("text, key, words", [
     ('surface = "potential"\nthickness = 3\n', "thickness", "smaller than length"),
     ('surface = "potential"\nthickness = -1\n', "thickness", ">= 0"),

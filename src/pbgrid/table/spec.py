@@ -46,6 +46,8 @@ SPACINGS = ("linear", "log")
 MAX_NODES = 10_000
 MAX_ENTRIES = 10_000_000
 DEFAULT_ACCURACY = 1e-3
+# Neighbouring nodes closer than this (relative) are refused (`_separated`).
+NODE_SEPARATION = 1e-9
 # compute_force refuses smaller grid budgets than this; a larger one than MAX_UNKNOWNS
 # (about 300 TB of grid at 300 bytes a node) is a mistake, and the file stores it as int64.
 MIN_UNKNOWNS = 1000
@@ -197,7 +199,7 @@ def parse_spec(text: str, source: str = "<spec>") -> TableSpec:
             problems.append(f"axes.{key}: unknown axis (valid: {', '.join(AXES)})")
             continue
         values = _axis(f"axes.{key}", value, problems)
-        if values is not None:
+        if values is not None and _separated(f"axes.{key}", values, problems):
             axes[key] = values
     needed = ["length", "gap", "angle"] + ([surface] if surface else [])
     for key in needed:
@@ -286,6 +288,20 @@ def _axis(key: str, value, problems: list[str]) -> np.ndarray | None:
                         f"{values[i + 1]:g})")
         return None
     return values
+
+
+def _separated(key: str, values: np.ndarray, problems: list[str]) -> bool:
+    """Whether neighbouring nodes are further apart than NODE_SEPARATION of their size:
+    closer ones are one node to the journal (12 digits) and the lookups' range checks,
+    and a cell that narrow would divide by its width."""
+    steps = np.diff(values)
+    close = np.flatnonzero(steps <= NODE_SEPARATION * np.maximum(np.abs(values[1:]), 1.0))
+    if close.size:
+        i = int(close[0])
+        problems.append(f"{key}: {float(values[i])!r} and {float(values[i + 1])!r} are closer than "
+                        f"{NODE_SEPARATION:g} of their size; give such a node once")
+        return False
+    return True
 
 
 def _range(key: str, value: dict, problems: list[str]) -> np.ndarray | None:
