@@ -158,12 +158,11 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
     if not isinstance(spec, TableSpec):
         spec = load_spec(spec)
     out = Path(out)
-    _check_out_path(out)
-    if spec.source and Path(spec.source).is_file() and Path(spec.source).resolve() == \
-            out.resolve():
+    _check_out(out, Path(journal or journal_path(out)))
+    if spec.source and out.is_file() and Path(spec.source).is_file() and os.path.samefile(
+            spec.source, out):
         raise TableInputError(f"--out {str(out)!r} is the spec itself: the table would "
                               "overwrite it; give another file name ending in .nc")
-    _check_out(out, Path(journal or journal_path(out)))
     check_options(workers=workers, scheduler=scheduler, cluster=cluster)  # before a journal
     _check_slice_by(spec, slice_by)
     header = {"spec": spec.fingerprint, "numerics_version": NUMERICS.version,
