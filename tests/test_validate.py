@@ -575,6 +575,7 @@ def test_a_finished_validated_table_built_again_is_left_as_it_is(tmp_path, fake_
         assert _finished_table(parse_spec(SPEC), other, header) is None, (status, complete)
 
 
+@pytest.mark.slow      # a command, its pool and their solves: about 10 s
 def test_sigterm_stops_a_validation_like_ctrl_c(tmp_path):
     """A batch system's SIGTERM during the solves: the samples solved so far stay in the
     journal, the workers go with the command, which exits with 143 and says so."""
