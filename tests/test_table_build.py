@@ -353,6 +353,21 @@ def test_journal_of_another_spec_is_refused(spec_file, tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1
     assert "belongs to another build" in err and "--fresh" in err
+    assert "there," not in err      # no table at --out to say how the specs differ
+    # With the build's checkpoint file at --out, the refusal names what differs.
+    from tablefile import write_table
+
+    first = parse_spec(TINY)
+    ones = np.ones(first.shape)
+    write_table(out, dict(first.axes), {"F_total": ones, "F_maxwell": ones, "x_center": ones},
+                fixed=first.fixed, attrs={"spec": TINY, "complete": np.int8(0)})
+    other.write_text(TINY.replace("gap = [1, 2]", "gap = [1, 3]").replace(
+        "accuracy = 1e-2", "accuracy = 2e-2"))
+    code = main(["table", "build", str(other), "--out", str(out), "--no-validate"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1
+    assert ("(the table at t.nc, which that build wrote, has another spec: axes.gap: 2 nodes "
+            "1-2 there, 2 nodes 1-3 here; solver.accuracy 0.01 there, 0.02 here)") in err, err
 
 
 def test_info_and_plot(built, tmp_path, capsys):

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import TableInputError
+from .errors import JournalBusy, JournalError, TableInputError
 from .journal import Journal
 from .reuse import reusable_entries
 from .schema import (FINISHED, FORMULA, STATUS, VARIABLES, check_writable, status_counts,
@@ -182,7 +182,14 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
                                unchanged=True)
         reuse = _with_the_table_at_out(spec, out, reuse, log)
     copies = reusable_entries(spec, reuse) if reuse else {}
-    with Journal(book_path, header, fresh=fresh) as book:
+    try:
+        opened = Journal(book_path, header, fresh=fresh)
+    except JournalBusy:
+        raise
+    except JournalError as exc:
+        # Name the settings that differ where the build's own checkpoint file shows them.
+        raise JournalError(f"{exc}{_what_differs(spec, out)}") from None
+    with opened as book:
         reused = [i for i, record in book.entries.items() if record["status"] in FINISHED]
         for i in reused:
             _store(values, i, book.entries[i])
@@ -385,6 +392,45 @@ def _slicer(spec: TableSpec, slice_by):
         return lambda index: 0
     axis = list(spec.axes).index(slice_by)
     return lambda index: int(np.unravel_index(index, spec.shape)[axis])
+
+
+def _what_differs(spec: TableSpec, out: Path) -> str:
+    """For a journal of another spec: how the spec of the table at ``out`` (the partial
+    file a build writes at its checkpoints, so most likely the journal's) differs from
+    this one, as a clause to append, or "" when there is no such file to compare."""
+    from .schema import open_table
+    from .spec import parse_spec
+
+    try:
+        other = parse_spec(str(open_table(out).attrs["spec"])).canonical()
+    except (TableInputError, KeyError, ValueError, TypeError, OSError):
+        return ""
+    here = spec.canonical()
+    found = []
+    if other["surface"] != here["surface"]:
+        found.append(f"surface {other['surface']} there, {here['surface']} here")
+
+    def nodes(values):
+        return (f"{len(values)} nodes {values[0]:g}-{values[-1]:g}" if len(values) > 1
+                else f"the node {values[0]:g}")
+
+    for name in [*here["axes"], *(k for k in other["axes"] if k not in here["axes"])]:
+        a, b = other["axes"].get(name), here["axes"].get(name)
+        if a != b:
+            there = nodes(a) if a is not None else "no such axis"
+            found.append(f"axes.{name}: {there} there, "
+                         f"{nodes(b) if b is not None else 'no such axis'} here"
+                         + (" (other values)" if a and b and nodes(a) == nodes(b) else ""))
+    for group in ("fixed", "solver"):
+        for key in sorted(set(other[group]) | set(here[group])):
+            a, b = other[group].get(key), here[group].get(key)
+            if a != b:
+                found.append(f"{group}.{key} {a if a is not None else 'unset'} there, "
+                             f"{b if b is not None else 'unset'} here")
+    if not found:
+        return ""
+    return (f" (the table at {out.name}, which that build wrote, has another spec: "
+            f"{'; '.join(found)})")
 
 
 def _finished_table(spec: TableSpec, out: Path, header: dict) -> dict | None:
