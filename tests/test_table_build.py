@@ -766,3 +766,16 @@ def test_out_equal_to_the_spec_is_refused_and_reuse_is_checked_on_a_finished_tab
     assert main(["table", "build", str(tmp_path / "t.toml"), "--out", str(out), "--no-validate",
                  "--reuse", str(tmp_path / "none.nc")]) == 2
     assert "none.nc: no such file" in capsys.readouterr().err
+
+
+def test_ctrl_c_on_the_command_line_says_once_what_was_kept(spec_file, tmp_path, monkeypatch,
+                                                           capsys):
+    monkeypatch.setattr(executor_module, "map_entries", stopped_after(3))
+    out = tmp_path / "t.nc"
+    code = main(["table", "build", str(spec_file), "--out", str(out), "--workers", "1",
+                 "--no-validate", "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 130
+    assert "pbgrid: interrupted: wrote the 3 of 8 entries finished so far to" in err, err
+    assert err.count("interrupted") == 1, err
+    assert open_table(out).attrs["complete"] == 0

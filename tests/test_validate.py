@@ -609,7 +609,9 @@ def test_sigterm_stops_a_validation_like_ctrl_c(tmp_path):
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 143, err
-    assert "terminated (SIGTERM)" in err and "samples solved so far are in" in err, err
+    # One line, saying how it stopped and what was kept.
+    assert "terminated (SIGTERM): the " in err and "samples solved so far are in" in err, err
+    assert err.count("terminated") == 1, err
     kept = len(journal.read_text().splitlines()) - 1
     assert 2 <= kept < 200
     assert children

@@ -703,8 +703,9 @@ def main(argv: list[str] | None = None) -> int:
 
         # 128 + the signal's number, as a shell reports a process the signal ended.
         terminated = isinstance(exc, Terminated)
-        print(f"{PROG}: {'terminated (SIGTERM)' if terminated else 'interrupted'}",
-              file=sys.stderr)
+        if not getattr(exc, "told", False):     # else a line said what was kept
+            print(f"{PROG}: {'terminated (SIGTERM)' if terminated else 'interrupted'}",
+                  file=sys.stderr)
         return 143 if terminated else 130
     except BrokenPipeError as exc:
         if not _reader_gone():

@@ -151,7 +151,7 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
     import pbgrid
     from pbgrid.settings import NUMERICS
 
-    from .executor import check_options, map_entries, sigterm_as_interrupt
+    from .executor import check_options, map_entries, sigterm_as_interrupt, stopped
 
     start = time.perf_counter()
     log = log or (lambda message: None)
@@ -351,11 +351,11 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
                 solves.update(slice_of(i) for i in again)
                 todo += again
                 take(run(again), again)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as stop:
             write(complete=False)
             finished = int(np.count_nonzero(values["status"]))
-            log(f"interrupted: wrote the {finished} of {spec.size} entries finished so far to "
-                f"{out} (complete = 0); run the same command again to resume")
+            log(f"{stopped(stop)}: wrote the {finished} of {spec.size} entries finished so far "
+                f"to {out} (complete = 0); run the same command again to resume")
             raise
         write(complete=True)
         failures = _listed(spec, values, book.entries, "failed")

@@ -399,6 +399,13 @@ class Terminated(KeyboardInterrupt):
     line then exits with 143, the shell's status of a SIGTERM)."""
 
 
+def stopped(stop: KeyboardInterrupt) -> str:
+    """How a run was stopped, to begin the line that says what was kept; the command
+    line then adds no line of its own."""
+    stop.told = True
+    return "terminated (SIGTERM)" if isinstance(stop, Terminated) else "interrupted"
+
+
 @contextlib.contextmanager
 def sigterm_as_interrupt():
     """SIGTERM (a batch system's time limit) stops a build or a validation like Ctrl-C:

@@ -386,7 +386,7 @@ def _solve(jobs, workers, progress, log, book=None) -> list[dict]:
         if book is not None:
             book.append(i, record)
 
-    from .executor import map_entries, sigterm_as_interrupt
+    from .executor import map_entries, sigterm_as_interrupt, stopped
 
     try:
         # SIGTERM too: the solves so far are journaled and the workers shut down.
@@ -400,10 +400,10 @@ def _solve(jobs, workers, progress, log, book=None) -> list[dict]:
             with contextlib.closing(results):
                 for position, record in results:
                     keep(todo[position], record)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as stop:
         if book is not None and log is not None:
             solved = sum(r is not None and r["status"] in FINISHED for r in records)
-            log(f"interrupted: the {solved} of {len(jobs)} samples solved so far are in "
+            log(f"{stopped(stop)}: the {solved} of {len(jobs)} samples solved so far are in "
                 f"{book.path.name}; run the same command again to take them up")
         raise
     return records
