@@ -37,7 +37,8 @@ def add_table_commands(commands) -> argparse.ArgumentParser:
         help="compute every entry of a TOML spec into a netCDF table",
         description="Compute every entry of SPEC.toml in parallel and write FILE.nc.\n\n"
                     "Finished entries go to FILE.nc.journal as they finish: rerun the same "
-                    "command after\na crash or a kill and the build resumes from it.",
+                    "command after\na crash or a kill and the build resumes from it. Run "
+                    "over its finished table, it\nleaves the file as it is.",
         epilog="examples:\n"
                "  pbgrid table build tables/quick.toml --out quick.nc\n"
                "  pbgrid table build big.toml --out big.nc --cluster local --workers 8\n"
