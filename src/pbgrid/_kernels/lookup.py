@@ -710,21 +710,16 @@ def _interpolate3(xe, nodes, coords, cells, axes, constants, values):
     return q0, q1, q2
 
 
-@_inline
-def _slack(lo, hi):
-    """How far outside [lo, hi] a value still counts as in it: `range_slack`."""
-    slack = RANGE_TOLERANCE * max(abs(lo), abs(hi), 1.0)
-    if lo == hi:
-        slack = max(slack, FIXED_TOLERANCE * abs(lo))
-    return slack
-
-
 def range_slack(lo: float, hi: float) -> float:
     """How far outside [lo, hi] a value still counts as in it (and is taken as the end):
     RANGE_TOLERANCE of the range's scale (rounding in a unit conversion), and for a fixed
     parameter (lo == hi) FIXED_TOLERANCE of its value (single precision)."""
     slack = RANGE_TOLERANCE * max(abs(lo), abs(hi), 1.0)
     return max(slack, FIXED_TOLERANCE * abs(lo)) if lo == hi else slack
+
+
+# The kernels' copy of the same function (the Python checks call `range_slack` itself).
+_slack = _inline(range_slack)
 
 
 @_inline
