@@ -58,6 +58,17 @@ def packing(n, length, spacing, seed):
     return np.array(centers), np.array(directions)
 
 
+def lookup_policy(table, length):
+    """Out-of-range policies for plates of this length (in Debye lengths). Beyond the
+    largest gap the force decays (extrapolate). Pairs overlapping along less than the
+    shortest tabulated plate take its force (clip), unless the plates are longer than the
+    table's longest: then the long-plate limit (extrapolate), under which a reading
+    shorter than the shortest plate has no force."""
+    longer = length > table.ranges["length"][1]
+    return {"gap": "extrapolate", "length": "extrapolate" if longer else "clip",
+            "angle": "clip"}
+
+
 def step(model, centers, directions, length, potential, cutoff, policy):
     """Pair forces and per-plate sums; returns (forces per plate, torques, pairs, result,
     seconds per part)."""
@@ -140,9 +151,7 @@ def main(argv=None) -> int:
     centers, directions = packing(args.plates, args.length, 2.0 * gap_lo * debye
                                   + 0.15 * args.length, args.seed)
     cutoff = args.length + gap_hi * debye
-    # Beyond the largest gap the force decays (extrapolate); pairs overlapping along less
-    # than the shortest tabulated plate take its force (clip).
-    policy = {"gap": "extrapolate", "length": "clip", "angle": "clip"}
+    policy = lookup_policy(table, args.length / debye)
     say = (lambda *a: None) if args.quiet else print
     say(f"{args.plates} platelets of {args.length * 1e9:g} nm, {concentration:.3g} mol/L "
         f"(Debye length {debye * 1e9:.3g} nm), {args.potential * 1e3:g} mV; table "
@@ -161,9 +170,11 @@ def main(argv=None) -> int:
         directions = np.column_stack([c * directions[:, 0] - s * directions[:, 1],
                                       s * directions[:, 0] + c * directions[:, 1]])
         bad = int(np.count_nonzero(result.status >= 3))
+        clipped = int(np.count_nonzero(result.status == 1))
+        largest = np.abs(result.force).max() if len(pairs) else 0.0
         say(f"step {k + 1}: {len(pairs)} pairs, {bad} without a force (touching or "
-            f"outside the table), largest pair force {np.abs(result.force).max():.3g} N/m, "
-            f"{sum(times.values()) * 1e3:.1f} ms")
+            f"outside the table), {clipped} clipped to its edge, largest pair force "
+            f"{largest:.3g} N/m, {sum(times.values()) * 1e3:.1f} ms")
     say("time per step: " + ", ".join(f"{key} {1e3 * v / args.steps:.2f} ms"
                                       for key, v in totals.items()))
     if args.plot:

@@ -156,19 +156,103 @@ def test_symmetric_pairs_map_exactly(model, theta, rotation):
         assert lever + got.torque[k].sum() == pytest.approx(0.0, abs=1e-9 * want.total * L)
 
 
-def test_offset_parallel_plates_use_their_overlap(model):
+@pytest.mark.parametrize("shift", [5.0, 9.999, 10.001, 15.0])
+def test_offset_parallel_plates_use_their_overlap(model, shift):
+    """However short the overlap (above the table's shortest plate), down to where each
+    plate's longer part lies outside it."""
     e = model.electrolyte
     L, D = 20 * e.debye_length, e.debye_length
-    shift = 5 * e.debye_length
+    shift = shift * e.debye_length
     centers = np.array([[0.0, D / 2], [shift, -D / 2]])
     directions = np.array([[1.0, 0.0], [-1.0, 0.0]])
     got = model.pair_forces(centers, directions, [[0, 1]], L, potential=0.1)
     assert got.length[0] == pytest.approx(L - shift)
     assert got.angle[0] == pytest.approx(0.0) and got.gap[0] == pytest.approx(D)
+    want = model.force(length=L - shift, gap=D, angle=0.0, potential=0.1)
     # Pushed straight apart, at the middle of the overlap (the test table's line of
     # action is the centre up to 1 % noise).
+    assert got.force[0, 1] == pytest.approx(want.total, rel=1e-12)
     assert got.force[0, 0] == pytest.approx(0.0, abs=1e-12 * got.force[0, 1])
     assert abs(got.contact[0, 0] - shift / 2) < 0.01 * L
+
+
+@pytest.mark.parametrize("tilt", [1e-5, 0.5])
+def test_a_slightly_tilted_sheared_pair_keeps_its_overlap(model, tilt):
+    """A tilt turns the sheared pair into a narrow V along the overlap, not into plates
+    in line (which the longer parts, outside the overlap, would make)."""
+    e = model.electrolyte
+    L, D, shift = 20 * e.debye_length, e.debye_length, 12 * e.debye_length
+    a = math.radians(tilt)
+    centers = np.array([[0.0, 0.0], [shift, D]])
+    flat = model.pair_forces(centers, [[1.0, 0.0], [1.0, 0.0]], [[0, 1]], L, potential=0.1)
+    got = model.pair_forces(centers, [[1.0, 0.0], [math.cos(a), math.sin(a)]], [[0, 1]], L,
+                            potential=0.1)
+    assert got.angle[0] == pytest.approx(tilt, rel=1e-6)
+    assert got.length[0] == pytest.approx(L - shift, rel=1e-2)
+    # The closest approach moves to the tilted plate's near end, lower by sin(tilt) L/2.
+    assert got.gap[0] == pytest.approx(D - math.sin(a) * L / 2, rel=1e-9)
+    want = model.force(length=got.length[0], gap=got.gap[0], angle=tilt, potential=0.1)
+    assert -got.force[0, 1] == pytest.approx(want.total * math.cos(a / 2), rel=1e-9)
+    if tilt < 1e-3:
+        np.testing.assert_allclose(got.force, flat.force, rtol=1e-5,
+                                   atol=1e-5 * np.abs(flat.force).max())
+
+
+def thick_symmetric_plates(L, D, theta, t, rotation):
+    """Centres and directions of the table's thick pair (PHYSICS.md: plate 1's inner face
+    from its near corner (0, D/2) along e, the plate across it along the normal n), the
+    whole rotated."""
+    a = math.radians(theta) / 2
+    e1, n1 = np.array([math.cos(a), math.sin(a)]), np.array([-math.sin(a), math.cos(a)])
+    c1 = np.array([0.0, D / 2]) + L / 2 * e1 + t / 2 * n1
+    c2 = c1 * np.array([1.0, -1.0])
+    R = np.array([[math.cos(rotation), -math.sin(rotation)],
+                  [math.sin(rotation), math.cos(rotation)]])
+    return np.array([c1, c2]) @ R.T, np.array([e1, e1 * np.array([1.0, -1.0])]) @ R.T, R
+
+
+@pytest.mark.parametrize("theta", [0.0, 60.0, 150.0])
+def test_thick_symmetric_pairs_map_exactly(theta):
+    """The table's gap is between the inner faces' near corners: a thick symmetric V maps
+    onto its own gap, and its force acts at the table's x_center along the mid-plane."""
+    t = 0.5
+    m = pbgrid.DEMForceModel(table(fixed={"thickness": t}), pbgrid.Electrolyte(1e-3))
+    d = m.electrolyte.debye_length
+    L, D = 20.0, 0.3
+    centers, directions, R = thick_symmetric_plates(L, D, theta, t, rotation=0.4)
+    got = m.pair_forces(centers * d, directions, [[0, 1]], L * d, potential=0.1,
+                        thickness=t * d)
+    assert got.status[0] == OK
+    assert got.gap[0] / d == pytest.approx(D, rel=1e-9)
+    assert got.length[0] / d == pytest.approx(L, rel=1e-12)
+    assert got.angle[0] == pytest.approx(theta, abs=1e-6)
+    want = m.force(length=L * d, gap=D * d, angle=theta, potential=0.1, thickness=t * d)
+    np.testing.assert_allclose(got.force[0], want.total * (R @ np.array([0.0, -1.0])) * -1,
+                               rtol=1e-9, atol=1e-12 * want.total)
+    torque = got.torque[0, 0] if theta > 0 else abs(got.torque[0, 0])
+    moment = want.moment if theta > 0 else abs(want.moment)
+    assert torque == pytest.approx(moment, rel=1e-9)
+
+
+def test_a_plates_end_facing_the_others_middle_is_pushed_straight_away(model):
+    """A "T": two equal readings, either of which pushes sideways by the sign of a
+    direction; their mean pushes along the stem, whatever the signs. Just off the middle
+    the sideways part takes a side, and the part normal to the face is unchanged."""
+    d = model.electrolyte.debye_length
+    L = 10 * d
+    forces = []
+    for sign in (1.0, -1.0):
+        for offset in (0.0, 1e-6 * d, -1e-6 * d):
+            got = model.pair_forces(np.array([[0.0, 0.0], [offset, 6 * d]]),
+                                    [[sign, 0.0], [0.0, -sign]], [[0, 1]], L, potential=0.1)
+            assert got.status[0] == OK and got.angle[0] == pytest.approx(90.0)
+            forces.append(got.force[0])
+    forces = np.array(forces)
+    np.testing.assert_array_equal(forces[0], forces[3])
+    assert forces[0, 0] == 0.0 and forces[0, 1] < 0.0
+    np.testing.assert_allclose(forces[:, 1], forces[0, 1], rtol=1e-6)
+    assert forces[1, 0] == pytest.approx(-forces[2, 0]) and abs(forces[1, 0]) > 0.5 * abs(
+        forces[1, 1])
 
 
 def test_touching_and_crossing_pairs_carry_no_force(model):
@@ -197,6 +281,11 @@ def test_touching_and_crossing_pairs_carry_no_force(model):
     ({"pairs": [[0, 1], [-1, 0]]}, ValueError, "pairs[1] = (-1, 0) names a plate outside"),
     ({"pairs": [0, 1]}, ValueError, "pairs must be an (n, 2) array of plate indices in "
                                     "[0, 2), got shape (2,)"),
+    ({"pairs": np.array([[0, 2**63 + 5]], dtype=np.uint64)}, ValueError,
+     "plate indices below 2**63, got 9223372036854775813"),
+    ({"directions": [[1.0, 0.0], [0.6, 0.81]]}, ValueError,
+     "directions must be unit vectors: directions[1] has length 1.00801786"),
+    ({"charge": 0.01}, ValueError, "give one of potential= (V) or charge= (C/m^2), not both"),
 ])
 def test_pair_forces_input_errors(model, given, error, words):
     # Refused with the value named, never a zero force with a status or a numba error.
@@ -313,3 +402,28 @@ def test_no_pairs_give_empty_results(model):
         got = model.pair_forces([[0.0, 0.0], [0.0, 2 * d]], [[1.0, 0.0], [1.0, 0.0]],
                                 pairs, 10 * d, potential=0.08)
         assert got.force.shape[0] == 0 and got.status.shape == (0,)
+
+
+def test_directions_normalised_in_single_precision_are_taken_as_unit(model):
+    d = model.electrolyte.debye_length
+    a = np.float32(0.3)
+    rough = np.array([[1.0, 0.0], [np.cos(a), np.sin(a)]], dtype=np.float32)
+    exact = rough.astype(float) / np.hypot(*rough.astype(float).T)[:, None]
+    args = (np.array([[0.0, 0.0], [2.0, 3.0]]) * d,)
+    got = model.pair_forces(*args, rough, [[0, 1]], 10 * d, potential=0.1)
+    np.testing.assert_array_equal(got.force, model.pair_forces(*args, exact, [[0, 1]], 10 * d,
+                                                               potential=0.1).force)
+
+
+def test_an_angle_in_radians_is_refused_in_radians(model):
+    with pytest.raises(ValueError, match=r"^angle = 30 rad must be 0 \(parallel\) to pi"):
+        model.force(length=1e-7, gap=5e-9, angle=30.0, potential=0.1, angle_unit="radian")
+
+
+def test_a_pair_out_of_range_is_named(model):
+    d = model.electrolyte.debye_length
+    with pytest.raises(ValueError, match=r"^pairs\[1\] = \(0, 2\), mapped onto the table's "
+                                         r"pair: gap = (29\.9+\d*|30) .* here 'nan' gives "
+                                         r"such a pair status 4 and no force$"):
+        model.pair_forces(np.array([[0, 0], [0, 2], [0, -30]]) * d, [[1, 0]] * 3,
+                          [[0, 1], [0, 2]], 10 * d, potential=0.1)

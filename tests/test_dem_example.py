@@ -51,3 +51,15 @@ def test_step_conserves_momentum_and_angular_momentum(example, table_path):
     np.testing.assert_allclose(force.sum(axis=0), 0.0, atol=1e-9 * scale)
     angular = torque.sum() + np.sum(centers[:, 0] * force[:, 1] - centers[:, 1] * force[:, 0])
     assert abs(angular) < 1e-9 * scale * length
+
+
+def test_plates_longer_than_the_table_take_the_long_plate_limit(example, table_path):
+    table = pbgrid.load_table(table_path)
+    longest = table.ranges["length"][1]
+    assert example.lookup_policy(table, 0.8 * longest)["length"] == "clip"
+    assert example.lookup_policy(table, 2.0 * longest)["length"] == "extrapolate"
+
+
+def test_one_plate_has_no_pairs_and_says_so(example, table_path, capsys):
+    assert example.main(["--table", str(table_path), "--plates", "1", "--steps", "1"]) == 0
+    assert "step 1: 0 pairs" in capsys.readouterr().out

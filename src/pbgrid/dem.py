@@ -28,6 +28,8 @@ __all__ = ["DEMForceModel", "DEMForce", "PairForces"]
 ANGLE_UNITS = ("degree", "radian")
 # Tables at one thickness that a model keeps (one per plate species, say).
 FIXED_TABLES = 4
+# Slack of a unit direction's length: one normalised in single precision is off by ~1e-7.
+DIRECTION_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -125,6 +127,8 @@ class DEMForceModel:
     # ------------------------------------------------------------------ inputs
     def _dimensionless(self, length, gap, angle, potential, charge, thickness, angle_unit):
         e = self.electrolyte
+        if potential is not None and charge is not None:
+            raise ValueError("give one of potential= (V) or charge= (C/m^2), not both")
         if angle_unit not in ANGLE_UNITS:
             raise ValueError(f"angle_unit = {angle_unit!r} is not one of "
                              f"{', '.join(ANGLE_UNITS)}")
@@ -132,6 +136,11 @@ class DEMForceModel:
         if angle is not None:
             degrees = _finite_array("angle", angle)
             if angle_unit == "radian":
+                # Said in the user's unit (the table's own check would quote degrees).
+                outside = (degrees < 0.0) | (degrees > math.pi)
+                if np.any(outside):
+                    raise ValueError(f"angle = {float(degrees[outside].flat[0]):g} rad must be "
+                                     "0 (parallel) to pi (angle_unit='radian')")
                 degrees = np.degrees(degrees)
         surface = {}
         if potential is not None:
@@ -240,8 +249,13 @@ class DEMForceModel:
             raise ValueError(f"pairs[{k}] = ({pairs[k, 0]}, {pairs[k, 1]}) pairs a plate with "
                              "itself")
         norms = np.hypot(directions[:, 0], directions[:, 1])
-        if not np.allclose(norms, 1.0, rtol=1e-9):
-            raise ValueError("directions must be unit vectors")
+        # Normalised in single precision is unit enough; the kernel gets them exact.
+        off = np.flatnonzero(np.abs(norms - 1.0) > DIRECTION_TOLERANCE)
+        if off.size:
+            k = int(off[0])
+            raise ValueError(f"directions must be unit vectors: directions[{k}] has length "
+                             f"{norms[k]:.9g}")
+        directions = kernel_array(directions / norms[:, None])
         value = self._surface_value(potential, charge)
         # One length and thickness for every plate of the call (the kernel's contract).
         L = _one_value("length", _si_length(e, "length", length), positive=True)
@@ -250,14 +264,20 @@ class DEMForceModel:
         out = np.empty((len(pairs), P.NFORCE))
         status = np.empty(len(pairs), dtype=np.int8)
         P.pair_forces(centers, directions, pairs, L, t, value, out, status,
-                      np.empty(K.NPARAM), np.empty(K.NOUT), np.empty(P.NPAIR), codes,
+                      np.empty(K.NPARAM), np.empty(K.NOUT), np.empty(P.NPAIR),
+                      np.empty(P.NFORCE), codes,
                       *self._fixed_table(t, value).arrays_for(codes))
         if np.any(codes == K.RAISE) and np.any(status == K.OUT_OF_RANGE):
             k = int(np.flatnonzero(status == K.OUT_OF_RANGE)[0])
-            self._table_force(length=out[k, P.MAPPED_LENGTH], gap=out[k, P.MAPPED_GAP],
-                              angle=out[k, P.MAPPED_ANGLE],
-                              **{self.table.surface: value}, thickness=t,
-                              out_of_range=out_of_range)  # raises with the axis named
+            try:
+                self._table_force(length=out[k, P.MAPPED_LENGTH], gap=out[k, P.MAPPED_GAP],
+                                  angle=out[k, P.MAPPED_ANGLE],
+                                  **{self.table.surface: value}, thickness=t,
+                                  out_of_range=out_of_range)  # raises with the axis named
+            except ValueError as exc:
+                raise ValueError(f"pairs[{k}] = ({pairs[k, 0]}, {pairs[k, 1]}), mapped onto "
+                                 f"the table's pair: {exc}; here 'nan' gives such a pair "
+                                 "status 4 and no force") from None
         return PairForces(force=e.force_to_si(out[:, [P.FX, P.FY]]),
                           contact=e.from_length(out[:, [P.CX, P.CY]]),
                           torque=e.moment_to_si(out[:, [P.TORQUE1, P.TORQUE2]]),
@@ -309,7 +329,8 @@ class DEMForceModel:
     def _surface_value(self, potential, charge) -> float:
         e = self.electrolyte
         if (potential is None) == (charge is None):
-            raise ValueError("give one of potential= (V) or charge= (C/m^2)")
+            raise ValueError("give one of potential= (V) or charge= (C/m^2)"
+                             + (", not both" if potential is not None else ""))
         if self.table.surface == "potential":
             if potential is None:
                 raise ValueError("this table is for constant potential: pass potential= "
@@ -345,6 +366,8 @@ def _index_pairs(value) -> np.ndarray:
         # No close pairs (scipy's query_pairs found none): an empty list is (0, 2).
         return np.empty((0, 2), dtype=np.int64)
     if a.dtype.kind in "iu":
+        if a.dtype.kind == "u" and a.max() >= 2**63:
+            raise ValueError(f"pairs must hold plate indices below 2**63, got {int(a.max())}")
         return a.astype(np.int64)
     if a.dtype.kind == "f":
         whole = np.isfinite(a) & (a == np.round(a)) & (np.abs(a) < 2.0**62)

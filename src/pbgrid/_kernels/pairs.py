@@ -1,20 +1,24 @@
 """A general 2D pair of equal platelets mapped onto a table's mirror-symmetric pair, and the
 force and torques that the lookup gives it (numba; docs/lookup.md, "General pairs").
 
-Each plate is a segment: centre c, unit direction e (either sign), length L (thickness
-enters only through the gap). The mapping:
+Each plate is its centre line: centre c, unit direction e (either sign), length L; the
+thickness t enters through the gap and the point of application. The mapping:
 
-1. near ends: the closest points p1, p2 of the two segments (among equally close pairs,
-   as for overlapping parallel plates, the one leaving the longest plates beyond them);
-2. each plate is oriented from its near end towards its longer part (a tie, a plate met
-   at its middle, points away from the other plate), and keeps that part's length;
-3. the symmetric pair: length min(remaining lengths), gap |p1 - p2| - thickness, angle
-   between the oriented directions;
+1. near ends: the closest points p1, p2 of the two centre lines (among equally close
+   pairs, as for overlapping parallel plates, the one leaving the longest plates beyond
+   them);
+2. a plate whose near end is one of its ends points from it along itself; a plate met
+   between its ends (a sheared or a "T" pair) has two readings: the part that runs along
+   the other plate (the acute angle) and the part that runs away from it;
+3. each reading is a symmetric pair: length the shorter of the two parts, angle between
+   the oriented directions, gap |p1 - p2| - t cos(angle/2) (the table's near ends are the
+   inner faces' corners, whose centre lines are that much farther apart);
 4. the force F_total acts along the normal of the mid-plane, whose direction bisects the
-   oriented directions (for collinear plates pointing apart, along p1 - p2), repulsive;
-   at one contact point, the midpoint of the two plates' points of application (arc
-   x_center / cos(angle/2) from each near end), so that the pair's forces and torques
-   cancel (momentum and angular momentum are conserved).
+   oriented directions (for collinear plates pointing apart, along p1 - p2), repulsive,
+   through the point of the mid-plane x_center from the inner faces' near corner, so that
+   the pair's forces and torques cancel (momentum and angular momentum are conserved).
+   Of two readings the one with the larger force is taken (one inside the table first);
+   two equal ones, as for a plate's end facing the middle of the other, are averaged.
 
 Exact for pairs that are mirror-symmetric; an approximation otherwise (docs/lookup.md).
 """
@@ -26,15 +30,20 @@ import math
 from .lookup import (ANGLE, F_TOTAL, GAP, LENGTH, OUT_OF_RANGE, SURFACE, THICKNESS, X_CENTER,
                      _inline, _no_refcount, lookup)
 
-# Entries of a mapped pair (`map_pair`'s out array).
-P_LENGTH, P_GAP, P_ANGLE, P1X, P1Y, E1X, E1Y, P2X, P2Y, E2X, E2Y = range(11)
-NPAIR = 11
+# Entries of a mapped pair (`map_pair`'s out array): the first reading's length, the
+# centre lines' distance and the angle in degrees, the near ends and oriented directions;
+# which plate was met between its ends (0: neither, 1 or 2) and the length of its other
+# part, which gives the second reading.
+(P_LENGTH, P_GAP, P_ANGLE, P1X, P1Y, E1X, E1Y, P2X, P2Y, E2X, E2Y, P_INTERIOR,
+ P_REST) = range(13)
+NPAIR = 13
 # Entries of a pair's force (`pair_force`'s out array): force on plate 1 (plate 2 gets
 # the opposite), the contact point, the torques on each plate about its centre, and the
 # mapped length, gap and angle.
 FX, FY, CX, CY, TORQUE1, TORQUE2, MAPPED_LENGTH, MAPPED_GAP, MAPPED_ANGLE = range(9)
 NFORCE = 9
-# Status of a pair whose centre lines touch or cross: no double-layer force is defined.
+# Status of a pair whose centre lines touch or cross, or whose faces do: no double-layer
+# force is defined.
 TOUCHING = 8
 # Relative tolerance of "equally close" candidate near ends.
 _TIE = 1e-9
@@ -49,21 +58,28 @@ def _closest_on_segment(px, py, cx, cy, ex, ey, half):
 
 
 @_inline
-def _orient(s, ex, ey, half, awayx, awayy):
-    """Direction from the near end at arc s towards the plate's longer part, and that
-    part's length; a tie points along (awayx, awayy)."""
+def _along(s, ex, ey, half, dx, dy):
+    """A plate met at arc s, seen from a plate pointing along (dx, dy) from its end:
+    the direction of its part that runs along that plate (at a right angle, the longer
+    part), that part's length and the other part's (0 when s is an end)."""
     forward = half - s
     backward = half + s
-    if forward > backward or (forward == backward and ex * awayx + ey * awayy >= 0.0):
-        return ex, ey, forward
-    return -ex, -ey, backward
+    if forward == 0.0 or backward == 0.0:
+        # An end: the plate points from it along itself.
+        if forward == 0.0:
+            return -ex, -ey, backward, 0.0
+        return ex, ey, forward, 0.0
+    dot = ex * dx + ey * dy
+    if dot > 0.0 or (dot == 0.0 and forward >= backward):
+        return ex, ey, forward, backward
+    return -ex, -ey, backward, forward
 
 
 @_no_refcount
 def map_pair(c1x, c1y, e1x, e1y, c2x, c2y, e2x, e2y, length, out):
     """Map plates (c1, e1), (c2, e2) of one length onto the symmetric pair; fill ``out``
-    (P_LENGTH, P_GAP = distance of the centre lines, P_ANGLE in degrees, the near ends
-    and oriented directions). Returns 0, or TOUCHING when the centre lines meet."""
+    (`P_LENGTH` ... `P_REST`: the first reading, and what the second needs). Returns 0,
+    or TOUCHING when the centre lines meet."""
     half = 0.5 * length
     best = math.inf
     best_length = -1.0
@@ -75,16 +91,18 @@ def map_pair(c1x, c1y, e1x, e1y, c2x, c2y, e2x, e2y, length, out):
             ax, ay = c1x + sa * e1x, c1y + sa * e1y
             sb = _closest_on_segment(ax, ay, c2x, c2y, e2x, e2y, half)
             bx, by = c2x + sb * e2x, c2y + sb * e2y
-            s1, s2 = sa, sb
+            o1x, o1y = (-e1x, -e1y) if k == 0 else (e1x, e1y)
+            o2x, o2y, r2, rest = _along(sb, e2x, e2y, half, o1x, o1y)
+            r1, interior = length, 2
         else:
             sb = half if k == 2 else -half
             bx, by = c2x + sb * e2x, c2y + sb * e2y
             sa = _closest_on_segment(bx, by, c1x, c1y, e1x, e1y, half)
             ax, ay = c1x + sa * e1x, c1y + sa * e1y
-            s1, s2 = sa, sb
+            o2x, o2y = (-e2x, -e2y) if k == 2 else (e2x, e2y)
+            o1x, o1y, r1, rest = _along(sa, e1x, e1y, half, o2x, o2y)
+            r2, interior = length, 1
         d = math.hypot(ax - bx, ay - by)
-        o1x, o1y, r1 = _orient(s1, e1x, e1y, half, ax - bx, ay - by)
-        o2x, o2y, r2 = _orient(s2, e2x, e2y, half, bx - ax, by - ay)
         remaining = min(r1, r2)
         closer = d < best - _TIE * length
         tie = not closer and abs(d - best) <= _TIE * length
@@ -93,13 +111,21 @@ def map_pair(c1x, c1y, e1x, e1y, c2x, c2y, e2x, e2y, length, out):
             best_length = remaining
             out[P1X], out[P1Y], out[E1X], out[E1Y] = ax, ay, o1x, o1y
             out[P2X], out[P2Y], out[E2X], out[E2Y] = bx, by, o2x, o2y
+            out[P_INTERIOR] = interior if rest > 0.0 else 0
+            out[P_REST] = rest
     out[P_LENGTH] = best_length
     out[P_GAP] = best
-    cosine = out[E1X] * out[E2X] + out[E1Y] * out[E2Y]
-    out[P_ANGLE] = math.degrees(math.acos(min(1.0, max(-1.0, cosine))))
+    out[P_ANGLE] = _angle(out[E1X], out[E1Y], out[E2X], out[E2Y])
     if _crossing(c1x, c1y, e1x, e1y, c2x, c2y, e2x, e2y, half) or best <= 0.0:
         return TOUCHING
     return 0
+
+
+@_inline
+def _angle(e1x, e1y, e2x, e2y):
+    """Angle between two unit vectors, in degrees (atan2: acos loses the small angles of
+    nearly parallel plates to rounding)."""
+    return math.degrees(math.atan2(abs(e1x * e2y - e1y * e2x), e1x * e2x + e1y * e2y))
 
 
 @_inline
@@ -114,51 +140,50 @@ def _crossing(c1x, c1y, e1x, e1y, c2x, c2y, e2x, e2y, half):
     return abs(s) <= half and abs(u) <= half
 
 
-@_no_refcount
-def pair_force(c1x, c1y, e1x, e1y, c2x, c2y, e2x, e2y, length, thickness, surface, query,
-               row, pair, out, policy, nodes, coords, cells, axes, constants, values,
-               pressure, rows):
-    """Force and torques of one pair from the table (dimensionless, per unit depth).
-
-    ``query`` (5), ``row`` (5) and ``pair`` (NPAIR) are scratch arrays; ``out`` (NFORCE)
-    receives the force on plate 1, the contact point, both torques and the mapped
-    parameters. Returns the lookup's status (or TOUCHING); out is zero from
-    OUT_OF_RANGE up, so a loop can add it regardless.
-    """
+@_inline
+def _reading(p1x, p1y, o1x, o1y, p2x, p2y, o2x, o2y, mapped, angle, c1x, c1y, c2x, c2y,
+             thickness, surface, query, row, out, policy, nodes, coords, cells, axes,
+             constants, values, pressure, rows):
+    """One reading of a pair as the table's symmetric pair: fill ``out`` and return the
+    lookup's status (or TOUCHING when the faces meet)."""
     for k in range(NFORCE):
         out[k] = 0.0
-    code = map_pair(c1x, c1y, e1x, e1y, c2x, c2y, e2x, e2y, length, pair)
-    out[MAPPED_LENGTH] = pair[P_LENGTH]
-    out[MAPPED_GAP] = pair[P_GAP] - thickness
-    out[MAPPED_ANGLE] = pair[P_ANGLE]
-    if code != 0 or pair[P_GAP] <= thickness:
+    half_angle = math.radians(angle) / 2.0
+    dx, dy = p1x - p2x, p1y - p2y
+    gap = math.hypot(dx, dy) - thickness * math.cos(half_angle)
+    out[MAPPED_LENGTH] = mapped
+    out[MAPPED_GAP] = gap
+    out[MAPPED_ANGLE] = angle
+    if gap <= 0.0:
         return TOUCHING
-    query[LENGTH] = pair[P_LENGTH]
-    query[GAP] = pair[P_GAP] - thickness
-    query[ANGLE] = pair[P_ANGLE]
+    query[LENGTH] = mapped
+    query[GAP] = gap
+    query[ANGLE] = angle
     query[SURFACE] = surface
     query[THICKNESS] = thickness
     status = lookup(query, row, policy, nodes, coords, cells, axes, constants, values,
                     pressure, rows)
     if status >= OUT_OF_RANGE:
         return status
-    dx, dy = pair[P1X] - pair[P2X], pair[P1Y] - pair[P2Y]
-    mx, my = pair[E1X] + pair[E2X], pair[E1Y] + pair[E2Y]
+    mx, my = o1x + o2x, o1y + o2y
     norm = math.hypot(mx, my)
+    ax, ay = 0.5 * (p1x + p2x), 0.5 * (p1y + p2y)
     if norm > 1e-8:
         nx, ny = -my / norm, mx / norm
         if nx * dx + ny * dy < 0.0:
             nx, ny = -nx, -ny
+        # Along the mid-plane from the centre lines' near ends: the inner faces' near
+        # corner lies (t/2) sin(angle/2) beyond them, and x_center is measured from it
+        # (kept on plate 1's outline).
+        sine = math.sin(half_angle)
+        x = min(max(row[X_CENTER], -thickness * sine), mapped * math.cos(half_angle))
+        along = x + 0.5 * thickness * sine
+        ax += along * mx / norm
+        ay += along * my / norm
     else:
         # Collinear plates pointing apart: the mid-plane is normal to their line.
         d = math.hypot(dx, dy)
         nx, ny = dx / d, dy / d
-    half_angle = math.radians(pair[P_ANGLE]) / 2.0
-    arc = 0.0
-    if math.cos(half_angle) > 1e-9:
-        arc = min(max(row[X_CENTER] / math.cos(half_angle), 0.0), pair[P_LENGTH])
-    ax = 0.5 * (pair[P1X] + pair[P2X] + arc * (pair[E1X] + pair[E2X]))
-    ay = 0.5 * (pair[P1Y] + pair[P2Y] + arc * (pair[E1Y] + pair[E2Y]))
     F = row[F_TOTAL]
     out[FX] = F * nx
     out[FY] = F * ny
@@ -170,9 +195,66 @@ def pair_force(c1x, c1y, e1x, e1y, c2x, c2y, e2x, e2y, length, thickness, surfac
 
 
 @_no_refcount
+def pair_force(c1x, c1y, e1x, e1y, c2x, c2y, e2x, e2y, length, thickness, surface, query,
+               row, pair, out, other, policy, nodes, coords, cells, axes, constants, values,
+               pressure, rows):
+    """Force and torques of one pair from the table (dimensionless, per unit depth).
+
+    ``query`` (5), ``row`` (5), ``pair`` (NPAIR) and ``other`` (NFORCE) are scratch
+    arrays; ``out`` (NFORCE) receives the force on plate 1, the contact point, both
+    torques and the mapped parameters. Returns the lookup's status (or TOUCHING); out is
+    zero from OUT_OF_RANGE up, so a loop can add it regardless.
+    """
+    code = map_pair(c1x, c1y, e1x, e1y, c2x, c2y, e2x, e2y, length, pair)
+    if code != 0:
+        for k in range(NFORCE):
+            out[k] = 0.0
+        out[MAPPED_LENGTH] = pair[P_LENGTH]
+        out[MAPPED_GAP] = pair[P_GAP] - thickness
+        out[MAPPED_ANGLE] = pair[P_ANGLE]
+        return code
+    status = _reading(pair[P1X], pair[P1Y], pair[E1X], pair[E1Y], pair[P2X], pair[P2Y],
+                      pair[E2X], pair[E2Y], pair[P_LENGTH], pair[P_ANGLE], c1x, c1y, c2x,
+                      c2y, thickness, surface, query, row, out, policy, nodes, coords,
+                      cells, axes, constants, values, pressure, rows)
+    if pair[P_INTERIOR] == 0 or status == TOUCHING:
+        return status
+    # The plate met between its ends, read the other way: its other part, at the
+    # supplementary angle.
+    o1x, o1y, o2x, o2y = pair[E1X], pair[E1Y], pair[E2X], pair[E2Y]
+    if pair[P_INTERIOR] == 1:
+        o1x, o1y = -o1x, -o1y
+    else:
+        o2x, o2y = -o2x, -o2y
+    second = _reading(pair[P1X], pair[P1Y], o1x, o1y, pair[P2X], pair[P2Y], o2x, o2y,
+                      min(pair[P_REST], length), 180.0 - pair[P_ANGLE], c1x, c1y, c2x, c2y,
+                      thickness, surface, query, row, other, policy, nodes, coords, cells,
+                      axes, constants, values, pressure, rows)
+    if second >= OUT_OF_RANGE:
+        return status
+    if status >= OUT_OF_RANGE:
+        for k in range(NFORCE):
+            out[k] = other[k]
+        return second
+    first_force = math.hypot(out[FX], out[FY])
+    second_force = math.hypot(other[FX], other[FY])
+    if second_force > first_force:
+        for k in range(NFORCE):
+            out[k] = other[k]
+        return second
+    if second_force == first_force:
+        # Two equal readings (a plate's end facing the other's middle): either one would
+        # push the pair sideways, by the sign of a direction; their mean does not.
+        for k in (FX, FY, CX, CY, TORQUE1, TORQUE2):
+            out[k] = 0.5 * (out[k] + other[k])
+        return max(status, second)
+    return status
+
+
+@_no_refcount
 def pair_forces(centers, directions, pairs, length, thickness, surface, out, status, query,
-                row, pair, policy, nodes, coords, cells, axes, constants, values, pressure,
-                rows):
+                row, pair, other, policy, nodes, coords, cells, axes, constants, values,
+                pressure, rows):
     """`pair_force` for each row (i, j) of ``pairs`` over plates ``centers`` (m, 2) and
     ``directions`` (m, 2); out (n, NFORCE), status (n,) int8."""
     for k in range(pairs.shape[0]):
@@ -180,5 +262,5 @@ def pair_forces(centers, directions, pairs, length, thickness, surface, out, sta
         status[k] = pair_force(centers[i, 0], centers[i, 1], directions[i, 0],
                                directions[i, 1], centers[j, 0], centers[j, 1],
                                directions[j, 0], directions[j, 1], length, thickness,
-                               surface, query, row, pair, out[k], policy, nodes, coords,
-                               cells, axes, constants, values, pressure, rows)
+                               surface, query, row, pair, out[k], other, policy, nodes,
+                               coords, cells, axes, constants, values, pressure, rows)
