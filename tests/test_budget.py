@@ -72,6 +72,45 @@ def test_solve_refuses_a_grid_too_fine_before_allocating():
     tracemalloc.stop()
 
 
+@pytest.mark.parametrize("spacing", [1e-7, 1e-300])
+def test_a_given_spacing_far_too_fine_is_coarsened_without_building_its_lines(spacing,
+                                                                             monkeypatch):
+    """compute_force makes a given spacing coarser until its ladder fits; the doublings
+    far over the budget are made on the line count, so the grids it builds stay near the
+    budget (it built the lines at the given spacing first: about 10 GB at 1e-7)."""
+    from pbgrid import refine
+
+    built = []
+    real = refine.ladder_coordinates
+
+    def spy(pair, surface, h, *args, **kw):
+        built.append(h)
+        return real(pair, surface, h, *args, **kw)
+
+    monkeypatch.setattr(refine, "ladder_coordinates", spy)
+    tracemalloc.start()
+    got = pbgrid.compute_force(pbgrid.PlatePair(2.0, 1.0), pbgrid.ConstantPotential(2.0),
+                               spacing=spacing, accuracy=0.05, max_unknowns=50_000)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 200e6 and got.unknowns <= 50_000
+    assert min(built) > 1e-3
+
+
+def test_the_doublings_made_on_the_line_count_are_those_the_grids_make(monkeypatch):
+    """Where building the lines is affordable, the start (and so the force) is the one
+    that doubling on the grids alone reaches."""
+    from pbgrid import refine
+
+    pair, surface = pbgrid.PlatePair(2.0, 1.0), pbgrid.ConstantPotential(2.0)
+    args = dict(spacing=1e-4, accuracy=0.05, max_unknowns=50_000)
+    counted = pbgrid.compute_force(pair, surface, **args)
+    monkeypatch.setattr(refine, "FAR_OVER_BUDGET", float("inf"))
+    built = pbgrid.compute_force(pair, surface, **args)
+    assert (counted.total, counted.spacing, counted.unknowns) == (built.total, built.spacing,
+                                                                  built.unknowns)
+
+
 def test_ladder_plan_starts_coarser_within_the_budget():
     """A long plate whose default first ladder does not fit starts from a coarser grid
     (as compute_force always did), and the estimate then fits."""

@@ -159,6 +159,13 @@ def _ladder_at(pair, surface, h, fine, margin) -> Estimate:
                     what=f"compute_force's first ladder (spacing {h:g} .. {h / last:g})")
 
 
+def count_ladder_nodes(pair: PlatePair, surface, h: float, fine: float,
+                       margin: float | None = None) -> float:
+    """Nodes of the finest of `compute_force`'s first grids from spacing ``h`` with cells
+    ``fine`` at the gap and the ends, counted without building a line."""
+    return _ladder_at(pair, surface, h, fine, margin).nodes
+
+
 def ladder_plan(pair: PlatePair, surface, spacing: float | None = None,
                 max_unknowns: float = DEFAULT_MAX_UNKNOWNS, margin: float | None = None):
     """(h, fine, Estimate): where `compute_force` starts its ladder.

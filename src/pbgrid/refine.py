@@ -16,6 +16,7 @@ import warnings
 import numpy as np
 
 from . import _validate as V
+from . import budget
 from .errors import ConvergenceError
 from .force import Force, midplane_force
 from .geometry import ConstantCharge, PlatePair
@@ -23,6 +24,10 @@ from .grid import coarsest_spacing_limit, crop_height
 from .regimes import before_ladder
 from .settings import NUMERICS
 from .solver import check_inputs, ladder_coordinates, refinements
+
+# A ladder this many times over the budget by the line count is over it on the grids too
+# (the count is good to about a per cent; cropping only removes nodes).
+FAR_OVER_BUDGET = 64
 
 __all__ = ["compute_force", "extrapolate", "extrapolate_second_order", "default_start_spacing",
            "crop_distance", "ladder_rtol", "cropped_problem_key"]
@@ -178,6 +183,13 @@ def _plan(pair, surface, h, max_unknowns, margin, top=None):
     hmax = coarsest_spacing_limit(pair) / 2.0
     fine = _finest_cells(pair, surface, h)
     count = NUMERICS.ladder_grids
+    # A given spacing far too fine for the budget: the doublings that the grids below
+    # would certainly make are made on the line count (`pbgrid.budget`), since building
+    # those grids' lines could exhaust the memory (at 1e-7, about 10 GB).
+    while (2.0 * h <= hmax and budget.count_ladder_nodes(pair, surface, h, fine, margin)
+           > FAR_OVER_BUDGET * max_unknowns):
+        h *= 2.0
+        fine = min(2.0 * fine, h)
     while (ladder_coordinates(pair, surface, h, count, margin, fine, top)[-1].nodes
            > max_unknowns):
         if 2.0 * h > hmax:
