@@ -217,6 +217,11 @@ def test_bad_surface_and_options():
     for options, error, words in (({"presmooth": -1}, ValueError, "presmooth = -1 must be >= 0"),
                                   ({"postsmooth": 2.5}, TypeError, "must be an integer"),
                                   ({"presmooth": 10**6}, ValueError, "give at most 100"),
+                                  ({"maxiter": 10**12}, ValueError, "maxiter = 1000000000000 "
+                                   "is more than 100 times method 'fas''s default of 60; give "
+                                   "at most 6000"),
+                                  ({"maxiter": 10**12, "method": "sor"}, ValueError,
+                                   "give at most 20000000"),
                                   ({"callback": 5}, TypeError, "callback must be callable")):
         with pytest.raises(error, match=words):
             pbgrid.solve(pair, surface, spacing=0.25, **options)

@@ -30,6 +30,8 @@ METHODS = ("fas", "sor")
 # Grids above this many nodes would need more memory than a workstation should give
 # one solve (about 36 float64 arrays per node over all levels).
 MAX_NODES = 60_000_000
+# Largest maxiter, in multiples of the method's default (FAS cycles or SOR sweeps).
+MAXITER_FACTOR = 100
 
 
 @dataclass(repr=False)
@@ -196,7 +198,14 @@ def _check_options(pair, surface, spacing, method, rtol, atol, maxiter, margin,
     margin = V.real("margin", margin, low=2.0, high=1e3,
                     hint="the distance from the plates to the outer boundary in Debye lengths")
     if maxiter is not None:
+        # An unreachable rtol with a bounded maxiter runs a fixed number of iterations; a
+        # boundless maxiter would turn it into a hang.
+        default = NUMERICS.max_cycles if method == "fas" else NUMERICS.sor_sweeps
         maxiter = V.integer("maxiter", maxiter, low=1)
+        if maxiter > MAXITER_FACTOR * default:
+            raise ValueError(f"maxiter = {V.digits(maxiter)} is more than {MAXITER_FACTOR} "
+                             f"times method {method!r}'s default of {default}; give at most "
+                             f"{MAXITER_FACTOR * default}")
     if isinstance(spacing, Coordinates):
         if spacing.nodes > MAX_NODES:
             raise budget.BudgetError(f"the grid has {spacing.nodes:.3g} nodes, more than the "
