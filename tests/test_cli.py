@@ -453,3 +453,19 @@ def test_more_workers_than_the_machine_can_hold_are_refused(capsys, tmp_path):
     assert code == 2 and err.count("\n") == 1
     assert "--workers 1000000000: each worker process takes about 0.25 GiB" in err
     assert not out_file.exists()
+
+
+def test_output_that_cannot_be_written_is_said_so(monkeypatch, capsys):
+    """stdout closed (`>&-`: Python has none) discards the output as print does; stdout
+    on a full device is one line, not a bug report."""
+    args = ["force", "--length", "2", "--gap", "1", "--potential", "2", "--spacing", "0.125"]
+    monkeypatch.setattr(sys, "stdout", None)
+    assert main(args) == 0
+    full = open("/dev/full", "w")
+    monkeypatch.setattr(sys, "stdout", full)
+    assert main(args) == 1
+    monkeypatch.undo()
+    with pytest.raises(OSError):
+        full.close()    # what the command could not write is still in its buffer
+    err = capsys.readouterr().err
+    assert err == "pbgrid: error: cannot write the output: No space left on device\n"

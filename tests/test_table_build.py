@@ -419,6 +419,10 @@ def test_bad_table_files_one_line_exit_2(built, tmp_path, capsys, kind):
 @pytest.mark.parametrize("argv, words", [
     (["build", "S", "--out", "t.nc", "--workers", "0"], "--workers 0 must be >= 1"),
     (["build", "S", "--out", "t.nc", "--workers", "two"], "not an integer"),
+    (["build", "S", "--out", "t.nc", "--workers", "1" + "0" * 400],
+     "--workers about 10^400: each worker process takes about"),
+    (["validate", "t.nc", "--workers", "1" + "0" * 400], "--workers about 10^400"),
+    (["build", "S", "--out", ""], "--out '.' is a directory"),
     (["build", "S", "--out", "t.nc", "--scheduler", "tcp://x:1", "--workers", "2"],
      "--workers applies to the local pool"),
     (["build", "S", "--out", "t.nc", "--scheduler", "tcp://x:1", "--cluster", "local"],

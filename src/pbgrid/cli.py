@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import importlib.util
 import json
 import math
@@ -691,7 +692,9 @@ def main(argv: list[str] | None = None) -> int:
                              f"(see '{PROG} --help')")
         status = args.run(args)
         # Buffered output would otherwise meet a closed pipe only at the interpreter's exit.
-        sys.stdout.flush()
+        # (No stdout at all, `>&-`: print discards, as here.)
+        if sys.stdout is not None:
+            sys.stdout.flush()
         return status
     except SystemExit as exc:  # --help and --version print and exit 0
         return exc.code if isinstance(exc.code, int) else 0
@@ -754,6 +757,9 @@ def _failure(exc: Exception) -> int:
     elif isinstance(exc, OSError) and exc.strerror and exc.filename:
         # A file that cannot be read or written: the machine's answer, not a bug.
         _error(f"cannot use {str(exc.filename)!r}: {exc.strerror}")
+    elif isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EBADF, errno.EIO):
+        # Output that cannot be written (stdout on /dev/full or a full disk).
+        _error(f"cannot write the output: {exc.strerror}")
     else:
         if os.environ.get("PBGRID_TRACEBACK"):
             raise exc

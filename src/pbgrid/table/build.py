@@ -158,6 +158,7 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
     if not isinstance(spec, TableSpec):
         spec = load_spec(spec)
     out = Path(out)
+    _check_out_path(out)    # before the journal's name is made from it
     _check_out(out, Path(journal or journal_path(out)))
     if spec.source and out.is_file() and Path(spec.source).is_file() and os.path.samefile(
             spec.source, out):

@@ -152,11 +152,12 @@ def _integer(flag: str, text: str | None, low: int, high: int | None = None) -> 
 
 
 def _check_workers(workers: int | None) -> None:
-    from .._validate import physical_memory
+    from .._validate import digits, physical_memory
 
     memory = physical_memory()
-    if workers is not None and memory is not None and workers * WORKER_BYTES > memory:
-        raise TableInputError(f"--workers {workers}: each worker process takes about "
+    # Compared as int and float, exactly: a count beyond float range is refused too.
+    if workers is not None and memory is not None and workers > memory // WORKER_BYTES:
+        raise TableInputError(f"--workers {digits(workers)}: each worker process takes about "
                               f"{WORKER_BYTES / 2**30:g} GiB before its first solve, and "
                               f"this machine's {memory / 2**30:.3g} GiB hold at most "
                               f"{int(memory // WORKER_BYTES)}")

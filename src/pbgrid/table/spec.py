@@ -248,6 +248,23 @@ def _is_number(value) -> bool:
     return isinstance(value, Real) and not isinstance(value, bool)
 
 
+def _shown(value) -> str:
+    """A spec value as written, a huge integer by its size."""
+    if isinstance(value, int) and not isinstance(value, bool):
+        return V.digits(value)
+    return repr(value)
+
+
+def _finite_number(value) -> bool:
+    """A number that is finite as a float (TOML integers may be beyond float range)."""
+    if not _is_number(value):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
 def _table(raw: dict, key: str, problems: list[str]) -> dict:
     value = raw.get(key, {})
     if not isinstance(value, dict):
@@ -267,8 +284,8 @@ def _axis(key: str, value, problems: list[str]) -> np.ndarray | None:
     if not value:
         problems.append(f"{key}: empty; give at least one value")
         return None
-    bad = [f"{key}[{i}] = {v!r}" for i, v in enumerate(value)
-           if not _is_number(v) or not math.isfinite(v)]
+    bad = [f"{key}[{i}] = {_shown(v)}" for i, v in enumerate(value)
+           if not _finite_number(v)]
     if bad:
         problems.append(f"{bad[0]}: not a finite number")
         return None
@@ -315,8 +332,8 @@ def _range(key: str, value: dict, problems: list[str]) -> np.ndarray | None:
     start, stop, num = value.get("start"), value.get("stop"), value.get("num")
     spacing = value.get("spacing", "linear")
     for k, v in (("start", start), ("stop", stop)):
-        if v is not None and (not _is_number(v) or not math.isfinite(v)):
-            problems.append(f"{key}.{k} = {v!r}: not a finite number")
+        if v is not None and not _finite_number(v):
+            problems.append(f"{key}.{k} = {_shown(v)}: not a finite number")
     if num is not None and (not isinstance(num, int) or isinstance(num, bool) or num < 2):
         problems.append(f"{key}.num = {num!r}: must be an integer >= 2 (a single value is "
                         "a list of one)")
