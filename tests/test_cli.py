@@ -211,6 +211,15 @@ def test_bad_input_is_one_line_exit_2(capsys, args, needle):
     assert "Traceback" not in err
 
 
+def test_a_plot_path_that_is_a_directory_is_refused_before_the_solve(capsys, tmp_path):
+    (tmp_path / "f.png").mkdir()
+    code = main(["force", *SMALL, "--plot", str(tmp_path / "f.png")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.endswith("f.png': is a directory; give a file name\n"), err
+    code = main(["table", "plot", "t.nc", "--out", str(tmp_path / "f.png")])
+    assert code == 2 and "is a directory" in capsys.readouterr().err
+
+
 def test_plot_without_matplotlib(capsys, monkeypatch):
     monkeypatch.setattr(cli, "_have_matplotlib", lambda: False)
     code, out, err = run(capsys, *FAST, "--plot", "f.png")

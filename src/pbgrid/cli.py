@@ -518,6 +518,19 @@ def _have_matplotlib() -> bool:
     return importlib.util.find_spec("matplotlib") is not None
 
 
+def writable_problem(path: Path) -> str | None:
+    """Why a figure could not be written at ``path`` (a directory, a directory or file
+    that takes no writing), or None."""
+    parent = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        return "is a directory; give a file name"
+    if path.exists() and not os.access(path, os.W_OK):
+        return "cannot be written (no permission)"
+    if not os.access(parent, os.W_OK | os.X_OK):
+        return f"directory {str(parent)!r} takes no new files"
+    return None
+
+
 def _check_plot(path_text: str) -> Path:
     path = Path(path_text)
     if path.suffix.lower() not in PLOT_SUFFIXES:
@@ -525,6 +538,10 @@ def _check_plot(path_text: str) -> Path:
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         raise UsageError(f"--plot {path_text!r}: directory {str(parent)!r} does not exist")
+    # Before the solve, which may take long, rather than after it.
+    unwritable = writable_problem(path)
+    if unwritable:
+        raise UsageError(f"--plot {path_text!r}: {unwritable}")
     if not _have_matplotlib():
         raise UsageError("--plot needs matplotlib, which is not installed: "
                          "pip install matplotlib")

@@ -263,6 +263,11 @@ def _plot(args) -> int:
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         raise TableInputError(f"--out {args.out!r}: directory {str(parent)!r} does not exist")
+    from ..cli import writable_problem
+
+    unwritable = writable_problem(path)
+    if unwritable:
+        raise TableInputError(f"--out {args.out!r}: {unwritable}")
     if importlib.util.find_spec("matplotlib") is None:
         raise TableInputError("table plot needs matplotlib, which is not installed: "
                               "pip install matplotlib")
