@@ -158,8 +158,7 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
     if not isinstance(spec, TableSpec):
         spec = load_spec(spec)
     out = Path(out)
-    _check_out_path(out)    # before the journal's name is made from it
-    _check_out(out, Path(journal or journal_path(out)))
+    _check_out(out, journal)
     if spec.source and out.is_file() and Path(spec.source).is_file() and os.path.samefile(
             spec.source, out):
         raise TableInputError(f"--out {str(out)!r} is the spec itself: the table would "
@@ -476,11 +475,12 @@ def _with_the_table_at_out(spec: TableSpec, out: Path, reuse: list, log) -> list
     return [out, *reuse]
 
 
-def _check_out(out: Path, journal: Path) -> None:
-    """Refuse an --out that the table or its journal could not be written to, before
-    the computing rather than after it."""
+def _check_out(out: Path, journal) -> None:
+    """Refuse an --out that the table or its journal (by default named after it) could
+    not be written to, before the computing rather than after it."""
     try:
         _check_out_path(out)
+        journal = Path(journal or journal_path(out))
         check_writable(out)
         if os.path.lexists(journal):
             # Appended to in place.
