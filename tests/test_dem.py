@@ -176,6 +176,27 @@ def test_offset_parallel_plates_use_their_overlap(model, shift):
     assert abs(got.contact[0, 0] - shift / 2) < 0.01 * L
 
 
+def test_an_overlap_shorter_than_the_table_is_clipped_or_read_the_other_way(model):
+    """The overlap of 1 is below the table's shortest plate (2): under "clip" it takes
+    the shortest plate's force; otherwise the pair is read the other way, as plates in
+    line (its ends' parts beyond the overlap, 19 long, at 180 degrees), not refused."""
+    e = model.electrolyte
+    L, D = 20 * e.debye_length, e.debye_length
+    centers = np.array([[0.0, 0.0], [19 * e.debye_length, D]])
+    directions = np.array([[1.0, 0.0], [1.0, 0.0]])
+    clipped = model.pair_forces(centers, directions, [[0, 1]], L, potential=0.1,
+                                out_of_range="clip")
+    assert clipped.status[0] == K.CLIPPED and clipped.angle[0] == pytest.approx(0.0)
+    assert clipped.length[0] == pytest.approx(e.debye_length)
+    shortest = model.force(length=2 * e.debye_length, gap=D, angle=0.0, potential=0.1)
+    assert -clipped.force[0, 1] == pytest.approx(shortest.total, rel=1e-12)
+    other = model.pair_forces(centers, directions, [[0, 1]], L, potential=0.1)
+    assert other.status[0] == OK and other.angle[0] == pytest.approx(180.0)
+    assert other.length[0] == pytest.approx(19 * e.debye_length)
+    inline = model.force(length=19 * e.debye_length, gap=D, angle=180.0, potential=0.1)
+    assert np.hypot(*other.force[0]) == pytest.approx(inline.total, rel=1e-12)
+
+
 @pytest.mark.parametrize("tilt", [1e-5, 0.5])
 def test_a_slightly_tilted_sheared_pair_keeps_its_overlap(model, tilt):
     """A tilt turns the sheared pair into a narrow V along the overlap, not into plates
