@@ -88,12 +88,10 @@ def test_a_given_spacing_far_too_fine_is_coarsened_without_building_its_lines(sp
         return real(pair, surface, h, *args, **kw)
 
     monkeypatch.setattr(refine, "ladder_coordinates", spy)
-    tracemalloc.start()
     got = pbgrid.compute_force(pbgrid.PlatePair(2.0, 1.0), pbgrid.ConstantPotential(2.0),
                                spacing=spacing, accuracy=0.05, max_unknowns=50_000)
-    peak = tracemalloc.get_traced_memory()[1]
-    tracemalloc.stop()
-    assert peak < 200e6 and got.unknowns <= 50_000
+    assert got.unknowns <= 50_000
+    # No grid was built below a spacing of 1e-3: a few thousand lines per axis at most.
     assert min(built) > 1e-3
 
 

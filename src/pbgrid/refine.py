@@ -185,11 +185,22 @@ def _plan(pair, surface, h, max_unknowns, margin, top=None):
     count = NUMERICS.ladder_grids
     # A given spacing far too fine for the budget: the doublings that the grids below
     # would certainly make are made on the line count (`pbgrid.budget`), since building
-    # those grids' lines could exhaust the memory (at 1e-7, about 10 GB).
-    while (2.0 * h <= hmax and budget.count_ladder_nodes(pair, surface, h, fine, margin)
-           > FAR_OVER_BUDGET * max_unknowns):
-        h *= 2.0
-        fine = min(2.0 * fine, h)
+    # those grids' lines could exhaust the memory (at 1e-7, about 10 GB). A doubling
+    # divides the count by at most 4 (at most 2 per axis), so log4(excess) of them at
+    # once are all certain ones; k doublings of h and fine, one at a time, give h 2^k
+    # and min(fine 2^k, h 2^k).
+    while 2.0 * h <= hmax:
+        excess = (budget.count_ladder_nodes(pair, surface, h, fine, margin)
+                  / (FAR_OVER_BUDGET * max_unknowns))
+        if not excess > 1.0:
+            break
+        room = math.floor(math.log2(hmax) - math.log2(h))
+        # One short of the certain ones, so that the last doublings go one at a time and
+        # stop where the grids' own doublings would start.
+        k = int(math.log(excess, 4.0)) - 1 if math.isfinite(excess) else 256
+        k = max(1, min(room, k))
+        h *= 2.0 ** k
+        fine = min(2.0 ** k * fine, h)
     while (ladder_coordinates(pair, surface, h, count, margin, fine, top)[-1].nodes
            > max_unknowns):
         if 2.0 * h > hmax:
