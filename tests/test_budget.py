@@ -72,7 +72,7 @@ def test_solve_refuses_a_grid_too_fine_before_allocating():
     tracemalloc.stop()
 
 
-@pytest.mark.parametrize("spacing", [1e-7, 1e-300])
+@pytest.mark.parametrize("spacing", [1e-7, pytest.param(1e-300, marks=pytest.mark.slow)])
 def test_a_given_spacing_far_too_fine_is_coarsened_without_building_its_lines(spacing,
                                                                              monkeypatch):
     """compute_force makes a given spacing coarser until its ladder fits; the doublings
