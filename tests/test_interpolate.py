@@ -777,6 +777,11 @@ def test_a_table_at_a_value_input_errors():
     with pytest.raises(ValueError, match="thickness = 0.5: the table holds a fixed "
                                          "thickness 0"):
         table().at(thickness=0.5)
+    # Its own fixed value (a DEM code's, in single precision) leaves the table as it is.
+    thin = table(fixed={"thickness": 0.1})
+    assert thin.at(thickness=np.float32(0.1)) is thin
+    fixed_u = thin.at(potential=4.0, thickness=0.1)
+    assert fixed_u.fixed == {"thickness": 0.1, "potential": 4.0}
     with pytest.raises(ValueError, match="must be one number"):
         full.at(thickness=[0.5, 0.6])
     with pytest.raises(TypeError, match="thickness must be a real number"):

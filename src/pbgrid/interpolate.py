@@ -689,7 +689,9 @@ class ForceTable:
         -------
         ForceTable
             With the value among its fixed parameters; ``path`` None, and none of the
-            file's interpolation or validation attributes.
+            file's interpolation or validation attributes. A value given at one of the
+            table's own fixed values (within a lookup's slack) is left as it is, and the
+            table itself is returned when that is all that was given.
 
         Raises
         ------
@@ -705,6 +707,9 @@ class ForceTable:
                              f"{self.surface}=")
         values = {}
         for name, value in given.items():
+            if name not in self.axes and name in self.fixed and _at_fixed(
+                    value, self.fixed[name], name == self.surface):
+                continue        # already the table's value: nothing to fix
             if name not in self.axes:
                 held = (f"holds a fixed {name} {self.fixed[name]:g}" if name in self.fixed
                         else f"has no {name}")
@@ -722,6 +727,8 @@ class ForceTable:
             if values[name] is None:
                 raise ValueError(f"{name} = {x:g} is outside the table's range "
                                  f"{_range(nodes)}")
+        if not values:
+            return self
         if len(values) == len(self.axes):
             raise ValueError("fixing every axis leaves no table; keep at least one axis")
         on = {}         # values on a node (within a rounding): their slice as it is
@@ -915,6 +922,17 @@ def load_table(path, allow_partial: bool = False) -> ForceTable:
         raise TypeError(f"allow_partial must be True or False, got {allow_partial!r}")
     path = Path(path)
     return table_from_dataset(open_table(path), allow_partial=allow_partial, path=path)
+
+
+def _at_fixed(value, fixed: float, surface: bool) -> bool:
+    """Whether ``value`` (one real number) is a table's fixed value, as a lookup takes it
+    (the surface value by its magnitude)."""
+    try:
+        x = float(V.real_array("value", value))
+    except (TypeError, ValueError):
+        return False
+    x = abs(x) if surface else x
+    return math.isfinite(x) and abs(x - fixed) <= K.range_slack(fixed, fixed)
 
 
 def table_from_dataset(ds, allow_partial: bool = False, path: Path | None = None) -> ForceTable:
