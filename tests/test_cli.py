@@ -159,6 +159,11 @@ BAD = [
     (["--length", "100nm", "--gap", "1", "--potential", "2"], "--concentration"),
     (["--length", "2", "--gap", "1", "--potential", "25mV"], "--concentration"),
     (SMALL + ["--concentration", "1e-3"], "--length 2 needs a unit"),
+    # The electrolyte's errors name the option, not the library's keyword.
+    (["--length", "20nm", "--gap", "1nm", "--potential", "25mV", "--concentration", "1e-3",
+      "--permittivity", "-5"], "--permittivity -5 must be > 0"),
+    (["--length", "20nm", "--gap", "1nm", "--potential", "25mV", "--concentration", "1e-3",
+      "--valence", "0"], "--valence 0 must be >= 1"),
     (["--length", "20nm", "--gap", "1nm", "--potential", "2", "--concentration", "1e-3"],
      "--potential 2 needs a unit"),
     (["--length", "2parsec", "--gap", "1nm", "--potential", "2mV", "--concentration", "1e-3"],

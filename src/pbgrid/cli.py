@@ -323,8 +323,19 @@ class _Inputs:
             if args.permittivity is not None:
                 kwargs["relative_permittivity"] = _plain("--permittivity", args.permittivity,
                                                          "(relative permittivity)", "78.5")
-            with self.library_errors():
+            try:
                 self.electrolyte = el = pbgrid.Electrolyte(**kwargs)
+            except (ValueError, TypeError) as exc:
+                # Named by the options given, not the library's keywords.
+                text = str(exc)
+                for keyword, flag in (("relative_permittivity", "--permittivity"),
+                                      ("temperature", "--temperature"),
+                                      ("valence", "--valence"),
+                                      ("concentration", "--concentration")):
+                    if text.startswith(f"{keyword} = "):
+                        text = f"{flag} {text[len(keyword) + 3:]}"
+                        break
+                raise UsageError(text) from None
             si = {}
             for flag, text, positive in (("--length", args.length, True),
                                          ("--gap", args.gap, True),
