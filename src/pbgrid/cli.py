@@ -530,15 +530,16 @@ def _have_matplotlib() -> bool:
 
 
 def writable_problem(path: Path) -> str | None:
-    """Why a figure could not be written at ``path`` (a directory, a directory or file
-    that takes no writing), or None."""
-    parent = path.parent if str(path.parent) else Path(".")
+    """Why a figure could not be written at ``path`` (a directory, or a directory that
+    takes no new file: `pbgrid.table.schema.check_writable`'s probe), or None."""
+    from .table.schema import check_writable
+
     if path.is_dir():
         return "is a directory; give a file name"
-    if path.exists() and not os.access(path, os.W_OK):
-        return "cannot be written (no permission)"
-    if not os.access(parent, os.W_OK | os.X_OK):
-        return f"directory {str(parent)!r} takes no new files"
+    try:
+        check_writable(path)
+    except OSError as exc:
+        return f"cannot write it ({exc.strerror or exc})"
     return None
 
 
