@@ -489,6 +489,33 @@ def test_summary_targets(tmp_path):
     assert not VAL.validation_summary(ds)["met"]
 
 
+def test_the_target_allows_the_floor_within_a_hundred_times_it(tmp_path):
+    """|error| <= max(1 % |F|, floor): an entry solved to the floor may be off by the floor,
+    so 2 % of a force 20 times the floor (0.4 of the floor) meets it, 6 % (1.2) does not."""
+    ds = open_table(small_table(tmp_path / "t.nc"))
+    solved = np.array([10.0, 5.0, 1.0, 0.02, 2.0])
+    errors = np.array([1e-4, -2e-4, 2e-4, 0.02, 5e-4])
+    ds = ds.assign({
+        "validation_F_total": ("sample", solved),
+        "validation_F_total_table": ("sample", solved * (1 + errors)),
+        "validation_status": ("sample", np.ones(5, dtype=np.int8)),
+        "validation_x_center_error": ("sample", np.zeros(5))})
+    ds.attrs["validation_floor"] = 1e-3
+    s = VAL.validation_summary(ds)
+    assert s["above_floor"] == 5 and s["F_total"]["max"] == pytest.approx(0.02)
+    assert s["F_total"]["max_of_target"] == pytest.approx(0.4) and s["met"]
+    assert ("of the target  largest |error| / max(1 % |F_total|, 0.001): 0.4"
+            in "\n".join(VAL.format_validation(s)))
+    ds["validation_F_total_table"].values[3] = 0.02 * 1.06
+    s = VAL.validation_summary(ds)
+    assert s["F_total"]["max_of_target"] == pytest.approx(1.2) and not s["met"]
+    # Far above the floor the target is 1 %: 1.5 % of a force of 1 is 1.5 of it.
+    ds["validation_F_total_table"].values[3] = 0.02
+    ds["validation_F_total_table"].values[2] = 1.015
+    s = VAL.validation_summary(ds)
+    assert s["F_total"]["max_of_target"] == pytest.approx(1.5) and not s["met"]
+
+
 @pytest.mark.slow
 def test_validation_with_real_solves(tmp_path):
     """A 2 x 3 table of compute_force entries, validated by compute_force off the nodes:

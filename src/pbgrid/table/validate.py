@@ -9,8 +9,10 @@ a ``sample`` dimension; the interpolation rule goes in as ``interpolation_*`` at
 so the file says how it is to be read and how well that works. The file is rewritten
 atomically. `validation_summary` condenses the stored samples for ``pbgrid table info``.
 
-Targets (docs/lookup.md): relative error of F_total at most 1 % wherever the solved force
-is above the absolute floor, median at most 0.1 %, x_center within 1 % of the plate length.
+Targets (docs/lookup.md): |error of F_total| at most max(1 % of |F_total|, the absolute
+floor), that is 1 % wherever the error is above the floor the entries were solved to;
+median relative error at most 0.1 % above the floor; x_center within 1 % of the plate
+length.
 """
 
 from __future__ import annotations
@@ -451,9 +453,11 @@ def validation_summary(source) -> dict:
     dict
         ``samples``, ``solved`` (samples whose solve succeeded), ``floor``,
         ``above_floor``, ``short`` (solved samples that stopped at the node budget short
-        of their accuracy), ``reference`` (the accuracy and atol they were solved to), ``F_total`` (``median``, ``p90``, ``max`` of |relative error|
-        over the samples above the floor, and ``max_below_floor``, the largest absolute
-        error of the others), ``x_center`` (``median``, ``max`` of |error| / length),
+        of their accuracy), ``reference`` (the accuracy and atol they were solved to),
+        ``F_total`` (``median``, ``p90``, ``max`` of |relative error| over the samples
+        above the floor, ``max_below_floor``, the largest absolute error of the others,
+        and ``max_of_target``, the largest |error| / max(1 % |F|, floor) over all),
+        ``x_center`` (``median``, ``max`` of |error| / length),
         ``targets``, ``met`` and ``worst`` (the sample of the largest relative error above
         the floor: ``relative``, ``F_total``, its solve's relative ``estimate`` where
         stored, and its ``parameters``; None without one); ``{"samples": 0}`` for a
@@ -471,6 +475,12 @@ def validation_summary(source) -> dict:
     rel = np.abs(table[above] / solved[above] - 1.0)
     below = ok & ~above
     xerr = np.abs(np.asarray(ds["validation_x_center_error"].values, dtype=float)[ok])
+    # The allowed error is continuous across the floor: 1 % of a force far above it, the
+    # floor itself up to 100 times it, since an entry solved to atol may be off by atol.
+    allowed = np.maximum(TARGETS["max_relative"] * np.abs(solved[ok]), floor)
+    error = np.abs(table[ok] - solved[ok])
+    of_target = np.where(error > 0, error / np.where(allowed > 0, allowed, 1.0), 0.0)
+    of_target[(error > 0) & (allowed == 0)] = np.inf
 
     def stat(values, fn):
         return float(fn(values)) if values.size else float("nan")
@@ -483,7 +493,8 @@ def validation_summary(source) -> dict:
         "F_total": {"median": stat(rel, np.median),
                     "p90": stat(rel, lambda v: np.percentile(v, 90)),
                     "max": stat(rel, np.max),
-                    "max_below_floor": stat(np.abs(table[below] - solved[below]), np.max)},
+                    "max_below_floor": stat(np.abs(table[below] - solved[below]), np.max),
+                    "max_of_target": stat(of_target, np.max)},
         "x_center": {"median": stat(xerr, np.median), "max": stat(xerr, np.max)},
         "targets": dict(TARGETS),
         # The reference solves' settings (files validated before these were stored took
@@ -505,9 +516,8 @@ def validation_summary(source) -> dict:
                 ds["validation_error_estimate"].values[k] / abs(solved[k]))
     summary["met"] = bool(
         summary["solved"] > 0
-        and (not rel.size or (F["max"] <= TARGETS["max_relative"]
-                              and F["median"] <= TARGETS["median_relative"]))
-        and (not below.any() or F["max_below_floor"] <= floor)
+        and F["max_of_target"] <= 1.0
+        and (not rel.size or F["median"] <= TARGETS["median_relative"])
         and summary["x_center"]["max"] <= TARGETS["x_center"])
     return summary
 
@@ -536,7 +546,9 @@ def format_validation(summary: dict) -> list[str]:
            if summary.get("short") else ""),
         f"  F_total error  median {pct(F['median'])}, 90th percentile {pct(F['p90'])}, "
         f"max {pct(F['max'])} (targets: median {pct(t['median_relative'])}, "
-        f"max {pct(t['max_relative'])})",
+        f"max {pct(t['max_relative'])} or the floor)",
+        f"  of the target  largest |error| / max({pct(t['max_relative'])} |F_total|, "
+        f"{summary['floor']:g}): {F['max_of_target']:.3g}",
         f"  x_center error median {pct(x['median'])}, max {pct(x['max'])} of the plate length "
         f"(target {pct(t['x_center'])})",
     ]
