@@ -218,3 +218,28 @@ def test_local_dask_workers_get_one_thread_without_changing_this_process():
     finally:
         backend.close(cancel=False)
     assert list(seen.values()) == ["1"] and during == before
+
+
+def test_a_finished_runs_workers_serve_the_next_run_and_an_interrupted_runs_stop():
+    """A finished run leaves its pool idle for the next run of the same size (a build and
+    then its validation start their workers once); a run stopped part way kills its
+    workers and keeps nothing."""
+    pair = pbgrid.PlatePair(2.0, 1.0, 0.0)
+    jobs = [(pair, pbgrid.ConstantPotential(u), {"accuracy": 1e-2, "max_unknowns": 20000})
+            for u in (1.0, 2.0, 3.0)]
+    executor.close_idle_pools()
+    first = dict(executor.map_entries(jobs, workers=1, progress=False))
+    pool = executor._IDLE_POOLS[1]
+    pids = set(pool._pool._processes)
+    second = dict(executor.map_entries(jobs, workers=1, progress=False))
+    assert executor._IDLE_POOLS[1] is pool and set(pool._pool._processes) == pids
+    assert [first[i]["F_total"] for i in range(3)] == [second[i]["F_total"] for i in range(3)]
+    processes = list(pool._pool._processes.values())
+    run = executor.map_entries(jobs, workers=1, progress=False, chunk_size=1)
+    next(run)
+    run.close()
+    assert 1 not in executor._IDLE_POOLS
+    for process in processes:
+        process.join(timeout=30)
+        assert not process.is_alive()
+    executor.close_idle_pools()

@@ -17,6 +17,7 @@ interface with one single-threaded worker process per core.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import multiprocessing
 import os
@@ -31,7 +32,7 @@ from dataclasses import dataclass
 from .entry import expected_cost, failed_record, provenance, run_chunk
 from .errors import ExecutorError, TableInputError
 
-__all__ = ["map_entries", "check_options", "default_workers"]
+__all__ = ["map_entries", "check_options", "default_workers", "close_idle_pools"]
 
 # Entries per chunk: at most this many, and about this many chunks per worker thread, so
 # that a chunk stays short (journaling and load balance) but the number of tasks stays far
@@ -221,10 +222,18 @@ def _progress_bar(total: int, description: str, progress: bool | None):
         yield bar
 
 
+# Local pools left idle by a finished run, by size, for the next run of this process:
+# a build followed by its validation, or a session building several tables, starts its
+# workers (about two seconds of imports and kernel loads each) once.
+_IDLE_POOLS: dict = {}
+
+
 @contextlib.contextmanager
 def _backend(workers, scheduler, cluster, log):
-    if scheduler is None and cluster is None:
-        backend = _LocalPool(workers or default_workers())
+    local = scheduler is None and cluster is None
+    if local:
+        size = workers or default_workers()
+        backend = _IDLE_POOLS.pop(size, None) or _LocalPool(size)
     else:
         backend = _Dask(scheduler, workers or default_workers(), log)
     try:
@@ -232,7 +241,19 @@ def _backend(workers, scheduler, cluster, log):
     except BaseException:
         backend.close(cancel=True)
         raise
-    backend.close(cancel=False)
+    if local and not backend.broken and backend.capacity not in _IDLE_POOLS:
+        _IDLE_POOLS[backend.capacity] = backend
+    else:
+        backend.close(cancel=False)
+
+
+def close_idle_pools() -> None:
+    """Stop the worker processes kept for the next run (also done at exit)."""
+    while _IDLE_POOLS:
+        _IDLE_POOLS.popitem()[1].close(cancel=False)
+
+
+atexit.register(close_idle_pools)
 
 
 @contextlib.contextmanager
