@@ -243,3 +243,31 @@ def test_a_finished_runs_workers_serve_the_next_run_and_an_interrupted_runs_stop
         process.join(timeout=30)
         assert not process.is_alive()
     executor.close_idle_pools()
+
+
+def test_workers_whose_budgets_exceed_the_memory_are_warned_of(monkeypatch, tmp_path):
+    """Each entry is held to its grid budget, but not several at once: a build whose
+    workers at their budget could need more than the machine has says so first."""
+    from pbgrid.budget import BYTES_PER_NODE
+    from pbgrid.table.build import build_table
+    from pbgrid.table.spec import parse_spec
+
+    monkeypatch.setattr(executor, "physical_memory", lambda: 24 * 2**30)
+    assert executor.memory_warning(2, 16_000_000, None) is None     # 9 GiB of 24
+    monkeypatch.setattr(executor, "physical_memory", lambda: 8 * 2**30)
+    line = executor.memory_warning(4, 16_000_000)
+    assert line == ("warning: 4 workers at the grid budget of 16,000,000 nodes (about "
+                    f"{16e6 * BYTES_PER_NODE / 2**30:.3g} GiB each) could need "
+                    f"{4 * 16e6 * BYTES_PER_NODE / 2**30:.3g} GiB, more than this machine's "
+                    "8 GiB; an entry whose worker runs out of memory is tried again alone "
+                    "and then recorded as failed (fewer --workers or a smaller max_unknowns "
+                    "avoid it)")
+    assert executor.memory_warning(1, 16_000_000) is None
+    assert executor.memory_warning(4, 16_000_000, scheduler="tcp://x:1") is None
+    monkeypatch.setattr(executor, "physical_memory", lambda: 2**20)
+    said = []
+    spec = parse_spec('surface = "potential"\n[axes]\nlength = [2]\ngap = [2]\nangle = [0]\n'
+                      'potential = [1]\n[solver]\naccuracy = 1e-2\nmax_unknowns = 20000\n')
+    build_table(spec, tmp_path / "t.nc", workers=1, checkpoint=None, log=said.append,
+                progress=False)
+    assert said[0].startswith("warning: 1 worker at the grid budget of 20,000 nodes")

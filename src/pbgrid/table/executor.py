@@ -32,7 +32,8 @@ from dataclasses import dataclass
 from .entry import expected_cost, failed_record, provenance, run_chunk
 from .errors import ExecutorError, TableInputError
 
-__all__ = ["map_entries", "check_options", "default_workers", "close_idle_pools"]
+__all__ = ["map_entries", "check_options", "default_workers", "close_idle_pools",
+           "memory_warning"]
 
 # Entries per chunk: at most this many, and about this many chunks per worker thread, so
 # that a chunk stays short (journaling and load balance) but the number of tasks stays far
@@ -190,6 +191,36 @@ def _run(backend, chunks: deque, limit: int, retries: int, expected, log):
 
 def _reason(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def physical_memory() -> int | None:
+    """This machine's memory in bytes, or None where the system does not say."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def memory_warning(workers=None, max_unknowns=None, scheduler=None) -> str | None:
+    """A line saying that this machine's workers at their grid budget could together need
+    more memory than it has, or None. Each entry is refused beyond its own budget, but
+    several at once are not checked: a worker the system kills for memory is restarted
+    and its entry tried again alone, then recorded as failed, which this says first."""
+    from ..budget import BYTES_PER_NODE
+
+    total = physical_memory()
+    if scheduler is not None or max_unknowns is None or not total:
+        return None   # a running cluster's workers have memory of their own
+    count = workers or default_workers()
+    each = float(max_unknowns) * BYTES_PER_NODE
+    if count * each <= total:
+        return None
+    return (f"warning: {count} worker{'s' if count > 1 else ''} at the grid budget of "
+            f"{max_unknowns:,} nodes (about {each / 2**30:.3g} GiB each) could need "
+            f"{count * each / 2**30:.3g} GiB, more than this machine's "
+            f"{total / 2**30:.3g} GiB; an entry whose worker runs out of memory is tried "
+            "again alone and then recorded as failed (fewer --workers or a smaller "
+            "max_unknowns avoid it)")
 
 
 def check_options(workers=None, scheduler=None, cluster=None, chunk_size=None,

@@ -245,6 +245,11 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
             book = None if along is not None else _open_journal(path, points, options, log)
             if book is not None:
                 stack.callback(book.close)
+            from .executor import memory_warning
+
+            note = memory_warning(workers, options["max_unknowns"])
+            if note and log is not None:
+                log(note)
             records = _solve(jobs, workers, progress, log, book)
         looked = table.force(**{name: points[name] for name in
                                 ("length", "gap", "angle", surface_name, "thickness")})
