@@ -15,7 +15,7 @@ import pytest
 
 import pbgrid
 from pbgrid.table.schema import open_table
-from pbgrid.table.validate import TARGETS, validation_summary
+from pbgrid.table.validate import TARGETS, target_text, validation_summary
 
 TABLES = Path(__file__).resolve().parents[1] / "tables"
 SHIPPED = sorted(TABLES.glob("*.nc"))
@@ -42,6 +42,10 @@ def test_shipped_table_meets_the_interpolation_targets(path):
     summary = validation_summary(ds)
     assert summary["samples"] >= 100 and summary["solved"] == summary["samples"]
     assert summary["met"]
+    # The file's own account says the same, in the current targets' terms.
+    assert ds.attrs["validation_targets"] == target_text()
+    assert bool(ds.attrs["validation_targets_met"]) == summary["met"]
+    assert ds.attrs["validation_F_total_max_of_target"] == summary["F_total"]["max_of_target"]
     query = {name: ds[f"validation_{name}"].values
              for name in ("length", "gap", "angle", table.surface, "thickness")
              if f"validation_{name}" in ds}

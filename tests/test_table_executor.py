@@ -3,6 +3,11 @@ whose worker keeps dying fail alone, results of another pbgrid are refused, the 
 of chunks in flight stays bounded. (The real pools are exercised in test_table_build.)"""
 
 import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
 from collections import deque
 from concurrent.futures import Future
 from concurrent.futures.process import BrokenProcessPool
@@ -234,7 +239,17 @@ def test_a_finished_runs_workers_serve_the_next_run_and_an_interrupted_runs_stop
     second = dict(executor.map_entries(jobs, workers=1, progress=False))
     assert executor._IDLE_POOLS[1] is pool and set(pool._pool._processes) == pids
     assert [first[i]["F_total"] for i in range(3)] == [second[i]["F_total"] for i in range(3)]
+    # A worker that died while idle: the next run starts new workers, and its entries
+    # do not pay for the death.
+    os.kill(next(iter(pids)), signal.SIGKILL)
+    next(iter(pool._pool._processes.values())).join(timeout=30)
+    said = []
+    third = dict(executor.map_entries(jobs, workers=1, progress=False, log=said.append))
+    assert not said and [third[i]["F_total"] for i in range(3)] == [
+        first[i]["F_total"] for i in range(3)]
+    pool = executor._IDLE_POOLS[1]
     processes = list(pool._pool._processes.values())
+    assert not pids & set(pool._pool._processes)
     run = executor.map_entries(jobs, workers=1, progress=False, chunk_size=1)
     next(run)
     run.close()
@@ -264,10 +279,66 @@ def test_workers_whose_budgets_exceed_the_memory_are_warned_of(monkeypatch, tmp_
                     "avoid it)")
     assert executor.memory_warning(1, 16_000_000) is None
     assert executor.memory_warning(4, 16_000_000, scheduler="tcp://x:1") is None
+    assert executor.memory_warning(1, 40_000_000, in_process=True) == (
+        "warning: a solve at the grid budget of 40,000,000 nodes (about "
+        f"{40e6 * BYTES_PER_NODE / 2**30:.3g} GiB) could need more than this machine's 8 "
+        "GiB; the solves run in this command's own process, which the system would then "
+        "stop (a smaller max_unknowns avoids it)")
+    # Said once there is work to do, and once per process: a build's validation does not
+    # say it again.
     monkeypatch.setattr(executor, "physical_memory", lambda: 2**20)
+    monkeypatch.setattr(executor, "_WARNED", set())
     said = []
     spec = parse_spec('surface = "potential"\n[axes]\nlength = [2]\ngap = [2]\nangle = [0]\n'
                       'potential = [1]\n[solver]\naccuracy = 1e-2\nmax_unknowns = 20000\n')
-    build_table(spec, tmp_path / "t.nc", workers=1, checkpoint=None, log=said.append,
-                progress=False)
-    assert said[0].startswith("warning: 1 worker at the grid budget of 20,000 nodes")
+    out = tmp_path / "t.nc"
+    build_table(spec, out, workers=1, checkpoint=None, log=said.append, progress=False)
+    warned = [line for line in said if line.startswith("warning: ")]
+    assert len(warned) == 1 and warned[0].startswith(
+        "warning: 1 worker at the grid budget of 20,000 nodes")
+    executor.warn_memory(said.append, 1, 20000)
+    assert said.count(warned[0]) == 1
+    said.clear()
+    executor._WARNED.clear()
+    build_table(spec, out, workers=1, checkpoint=None, log=said.append, progress=False)
+    assert said and not any(line.startswith("warning: ") for line in said)   # nothing to do
+    executor.warn_memory(said.append, 3, 20000)
+    assert said[-1].startswith("warning: 3 workers at the grid budget of 20,000 nodes")
+
+
+def _running(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().rsplit(")", 1)[1].split()[0] != "Z"   # a zombie has ended
+    except FileNotFoundError:
+        return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="Linux's parent-death signal")
+def test_idle_workers_end_with_their_parent_however_it_ends(tmp_path):
+    """A parent killed outright (SIGKILL, the system out of memory) takes its idle
+    workers with it; they held their task queue open themselves and waited for ever."""
+    script = tmp_path / "idle.py"
+    script.write_text(textwrap.dedent("""\
+        import time
+        import pbgrid
+        from pbgrid.table import executor
+        if __name__ == "__main__":
+            jobs = [(pbgrid.PlatePair(2.0, 1.0, 0.0), pbgrid.ConstantPotential(1.0),
+                     {"accuracy": 1e-2, "max_unknowns": 20000})]
+            dict(executor.map_entries(jobs, workers=1, progress=False))
+            print(*executor._IDLE_POOLS[1]._pool._processes, flush=True)
+            time.sleep(300)
+        """))
+    process = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE,
+                               text=True)
+    try:
+        pids = [int(word) for word in process.stdout.readline().split()]
+        assert pids and all(_running(pid) for pid in pids)
+    finally:
+        process.kill()
+        process.wait()
+    deadline = time.monotonic() + 30
+    while any(_running(pid) for pid in pids) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(_running(pid) for pid in pids)

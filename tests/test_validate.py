@@ -10,7 +10,7 @@ import pytest
 import pbgrid
 from pbgrid.interpolate import DEFAULT_SCALES, load_table
 from pbgrid.table import validate as VAL
-from pbgrid.table.schema import open_table
+from pbgrid.table.schema import STATUS, open_table
 
 from tablefile import write_table
 
@@ -514,6 +514,42 @@ def test_the_target_allows_the_floor_within_a_hundred_times_it(tmp_path):
     ds["validation_F_total_table"].values[2] = 1.015
     s = VAL.validation_summary(ds)
     assert s["F_total"]["max_of_target"] == pytest.approx(1.5) and not s["met"]
+    assert s["worst_of_target"]["F_total"] == 1.0
+    assert s["worst_of_target"]["relative"] == pytest.approx(0.015)
+    table = ds["validation_F_total_table"].values
+    table[:] = solved * (1 + errors)
+    assert VAL.validation_summary(ds)["met"]
+    # Each of the others alone: the median above the floor, x_center, a sample below the
+    # floor off by more than the floor.
+    table[:] = solved * 1.002
+    s = VAL.validation_summary(ds)
+    assert s["F_total"]["max_of_target"] == pytest.approx(0.2) and not s["met"]
+    table[:] = solved * (1 + errors)
+    ds["validation_x_center_error"].values[0] = 0.011
+    assert not VAL.validation_summary(ds)["met"]
+    ds["validation_x_center_error"].values[0] = 0.0
+    ds["validation_F_total"].values[1] = 5e-4
+    table[1] = 5e-4 + 1.1e-3
+    s = VAL.validation_summary(ds)
+    assert s["above_floor"] == 4 and s["F_total"]["max_of_target"] == pytest.approx(1.1)
+    assert not s["met"]
+    # A failed or unsolved sample is left out, whatever its numbers.
+    ds["validation_status"].values[1] = STATUS["failed"]
+    s = VAL.validation_summary(ds)
+    assert s["solved"] == 4 and s["met"]
+    ds["validation_status"].values[1] = 1
+    table[1] = np.nan
+    assert VAL.validation_summary(ds)["met"]
+    # Without a floor 2 % of 0.02 is 2 of the target, and a force of 0 allows no error.
+    ds.attrs["validation_floor"] = 0.0
+    assert VAL.validation_summary(ds)["F_total"]["max_of_target"] == pytest.approx(2.0)
+    table[3] = solved[3]
+    ds["validation_F_total"].values[1] = 0.0
+    table[1] = 1e-30
+    s = VAL.validation_summary(ds)
+    assert s["F_total"]["max_of_target"] == np.inf and not s["met"]
+    table[1] = 0.0
+    assert VAL.validation_summary(ds)["met"]
 
 
 @pytest.mark.slow

@@ -151,8 +151,8 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
     import pbgrid
     from pbgrid.settings import NUMERICS
 
-    from .executor import (check_options, map_entries, memory_warning,
-                           sigterm_as_interrupt, stopped)
+    from .executor import (check_options, map_entries, sigterm_as_interrupt, stopped,
+                           warn_memory)
 
     start = time.perf_counter()
     log = log or (lambda message: None)
@@ -165,9 +165,6 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
         raise TableInputError(f"--out {str(out)!r} is the spec itself: the table would "
                               "overwrite it; give another file name ending in .nc")
     check_options(workers=workers, scheduler=scheduler, cluster=cluster)  # before a journal
-    note = memory_warning(workers, spec.max_unknowns, scheduler)
-    if note:
-        log(note)
     _check_slice_by(spec, slice_by)
     header = {"spec": spec.fingerprint, "numerics_version": NUMERICS.version,
               "numerics": NUMERICS.fingerprint, "pbgrid_version": pbgrid.__version__}
@@ -346,6 +343,8 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
                                       done, len(todo) - done, last - began)
                             + (slice_progress() if slice_by is not None else ""))
 
+        if todo:   # said once every refusal is past and there is work to do
+            warn_memory(log, workers, spec.max_unknowns, scheduler)
         try:
             take(run(todo), todo)
             if orphans:

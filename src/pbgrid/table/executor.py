@@ -33,7 +33,7 @@ from .entry import expected_cost, failed_record, provenance, run_chunk
 from .errors import ExecutorError, TableInputError
 
 __all__ = ["map_entries", "check_options", "default_workers", "close_idle_pools",
-           "memory_warning"]
+           "memory_warning", "warn_memory"]
 
 # Entries per chunk: at most this many, and about this many chunks per worker thread, so
 # that a chunk stays short (journaling and load balance) but the number of tasks stays far
@@ -201,26 +201,46 @@ def physical_memory() -> int | None:
         return None
 
 
-def memory_warning(workers=None, max_unknowns=None, scheduler=None) -> str | None:
+def memory_warning(workers=None, max_unknowns=None, scheduler=None,
+                   in_process: bool = False) -> str | None:
     """A line saying that this machine's workers at their grid budget could together need
     more memory than it has, or None. Each entry is refused beyond its own budget, but
     several at once are not checked: a worker the system kills for memory is restarted
-    and its entry tried again alone, then recorded as failed, which this says first."""
+    and its entry tried again alone, then recorded as failed, which this says first.
+    ``in_process``: the solves run one at a time in this process (a validation with one
+    worker), which the system would stop instead."""
     from ..budget import BYTES_PER_NODE
 
     total = physical_memory()
     if scheduler is not None or max_unknowns is None or not total:
         return None   # a running cluster's workers have memory of their own
-    count = workers or default_workers()
+    count = 1 if in_process else workers or default_workers()
     each = float(max_unknowns) * BYTES_PER_NODE
     if count * each <= total:
         return None
-    return (f"warning: {count} worker{'s' if count > 1 else ''} at the grid budget of "
-            f"{max_unknowns:,} nodes (about {each / 2**30:.3g} GiB each) could need "
-            f"{count * each / 2**30:.3g} GiB, more than this machine's "
-            f"{total / 2**30:.3g} GiB; an entry whose worker runs out of memory is tried "
-            "again alone and then recorded as failed (fewer --workers or a smaller "
-            "max_unknowns avoid it)")
+    budget = f"the grid budget of {max_unknowns:,} nodes (about {each / 2**30:.3g} GiB"
+    machine = f"this machine's {total / 2**30:.3g} GiB"
+    if in_process:
+        return (f"warning: a solve at {budget}) could need more than {machine}; the solves "
+                "run in this command's own process, which the system would then stop (a "
+                "smaller max_unknowns avoids it)")
+    return (f"warning: {count} worker{'s' if count > 1 else ''} at {budget} each) could "
+            f"need {count * each / 2**30:.3g} GiB, more than {machine}; an entry whose "
+            "worker runs out of memory is tried again alone and then recorded as failed "
+            "(fewer --workers or a smaller max_unknowns avoid it)")
+
+
+_WARNED: set = set()
+
+
+def warn_memory(log, workers=None, max_unknowns=None, scheduler=None,
+                in_process: bool = False) -> None:
+    """Log `memory_warning`'s line, once per process for the same workers and budget (a
+    build and then its validation say it once)."""
+    line = memory_warning(workers, max_unknowns, scheduler, in_process)
+    if line and line not in _WARNED:
+        _WARNED.add(line)
+        log(line)
 
 
 def check_options(workers=None, scheduler=None, cluster=None, chunk_size=None,
@@ -264,7 +284,12 @@ def _backend(workers, scheduler, cluster, log):
     local = scheduler is None and cluster is None
     if local:
         size = workers or default_workers()
-        backend = _IDLE_POOLS.pop(size, None) or _LocalPool(size)
+        backend = _IDLE_POOLS.pop(size, None)
+        if backend is not None and not backend.alive():
+            # A worker died while idle: this run's chunks are not to pay for it.
+            backend.close(cancel=True)
+            backend = None
+        backend = backend or _LocalPool(size)
     else:
         backend = _Dask(scheduler, workers or default_workers(), log)
     try:
@@ -324,10 +349,27 @@ class _SpawnContext(multiprocessing.context.SpawnContext):
     Process = _SpawnProcess
 
 
-def _init_worker() -> None:
+def _init_worker(parent: int) -> None:
     # Ctrl-C reaches the whole process group; the parent stops the build, so the workers
     # leave it to the parent instead of each printing a traceback.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with(parent)
+
+
+def _die_with(parent: int) -> None:
+    """End this worker when its parent ends, however it ends (Linux): a worker holds
+    both ends of its task queue's pipe, so a parent killed outright would leave it
+    waiting for tasks for ever."""
+    try:
+        import ctypes
+
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL),
+                                                0, 0, 0)
+    except (OSError, AttributeError):   # not Linux
+        return
+    if os.getppid() != parent:   # the parent ended before the call
+        os._exit(1)
 
 
 class _LocalPool:
@@ -345,7 +387,13 @@ class _LocalPool:
 
     def _new_pool(self):
         return ProcessPoolExecutor(self.capacity, mp_context=self._context,
-                                   initializer=_init_worker)
+                                   initializer=_init_worker, initargs=(os.getpid(),))
+
+    def alive(self) -> bool:
+        """Whether every worker started so far is still running."""
+        processes = getattr(self._pool, "_processes", None) or {}
+        return (not self.broken and not getattr(self._pool, "_broken", False)
+                and all(process.is_alive() for process in processes.values()))
 
     def submit(self, items):
         return self._pool.submit(run_chunk, items)

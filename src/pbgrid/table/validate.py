@@ -245,11 +245,10 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
             book = None if along is not None else _open_journal(path, points, options, log)
             if book is not None:
                 stack.callback(book.close)
-            from .executor import memory_warning
+            from .executor import warn_memory
 
-            note = memory_warning(workers, options["max_unknowns"])
-            if note and log is not None:
-                log(note)
+            warn_memory(log or (lambda line: None), workers, options["max_unknowns"],
+                        in_process=workers == 1)
             records = _solve(jobs, workers, progress, log, book)
         looked = table.force(**{name: points[name] for name in
                                 ("length", "gap", "angle", surface_name, "thickness")})
@@ -289,9 +288,8 @@ def validate_table(path, samples: int | None = None, seed: int = 0, *,
             "validation_F_total_max_error": summary["F_total"]["max"],
             "validation_F_total_median_error": summary["F_total"]["median"],
             "validation_x_center_max_error": summary["x_center"]["max"],
-            "validation_targets": (f"|F_total error| <= {TARGETS['max_relative']:g} above the "
-                                   f"floor, median <= {TARGETS['median_relative']:g}, "
-                                   f"|x_center error| / length <= {TARGETS['x_center']:g}"),
+            "validation_F_total_max_of_target": summary["F_total"]["max_of_target"],
+            "validation_targets": target_text(),
             "validation_targets_met": np.int8(summary["met"]),
         })
         how = "the stored samples looked up again" if stored else f"{count} samples, seed {seed}"
@@ -463,10 +461,11 @@ def validation_summary(source) -> dict:
         above the floor, ``max_below_floor``, the largest absolute error of the others,
         and ``max_of_target``, the largest |error| / max(1 % |F|, floor) over all),
         ``x_center`` (``median``, ``max`` of |error| / length),
-        ``targets``, ``met`` and ``worst`` (the sample of the largest relative error above
+        ``targets``, ``met``, ``worst`` (the sample of the largest relative error above
         the floor: ``relative``, ``F_total``, its solve's relative ``estimate`` where
-        stored, and its ``parameters``; None without one); ``{"samples": 0}`` for a
-        table never validated.
+        stored, and its ``parameters``; None without one) and ``worst_of_target`` (the
+        sample of ``max_of_target``: ``of_target``, ``F_total``, ``relative``,
+        ``parameters``); ``{"samples": 0}`` for a table never validated.
     """
     ds = open_table(source) if not hasattr(source, "data_vars") else source
     if "validation_F_total" not in ds:
@@ -519,12 +518,36 @@ def validation_summary(source) -> dict:
         if "validation_error_estimate" in ds:
             summary["worst"]["estimate"] = float(
                 ds["validation_error_estimate"].values[k] / abs(solved[k]))
+    summary["worst_of_target"] = None
+    if of_target.size:
+        k = int(np.flatnonzero(ok)[int(np.argmax(of_target))])
+        summary["worst_of_target"] = {
+            "of_target": float(of_target.max()), "F_total": float(solved[k]),
+            "relative": float(abs(table[k] / solved[k] - 1.0)) if solved[k] else float("inf"),
+            "parameters": {name: float(ds[f"validation_{name}"].values[k])
+                           for name in PARAMETERS if f"validation_{name}" in ds}}
     summary["met"] = bool(
         summary["solved"] > 0
         and F["max_of_target"] <= 1.0
         and (not rel.size or F["median"] <= TARGETS["median_relative"])
         and summary["x_center"]["max"] <= TARGETS["x_center"])
     return summary
+
+
+def _where(summary: dict) -> str:
+    at = summary.get("worst_of_target")
+    if not at:
+        return ""
+    where = " ".join(f"{k}={v:.4g}" for k, v in at["parameters"].items())
+    return (f" at {where} (F_total {at['F_total']:.3g}, error "
+            f"{100 * at['relative']:.3g} % of it)")
+
+
+def target_text() -> str:
+    """The targets as the file's ``validation_targets`` attribute states them."""
+    return (f"|F_total error| <= max({TARGETS['max_relative']:g} |F_total|, floor), "
+            f"median |F_total error| / |F_total| <= {TARGETS['median_relative']:g} above "
+            f"the floor, |x_center error| / length <= {TARGETS['x_center']:g}")
 
 
 def _reference_text(reference: dict | None) -> str:
@@ -553,7 +576,7 @@ def format_validation(summary: dict) -> list[str]:
         f"max {pct(F['max'])} (targets: median {pct(t['median_relative'])}, "
         f"max {pct(t['max_relative'])} or the floor)",
         f"  of the target  largest |error| / max({pct(t['max_relative'])} |F_total|, "
-        f"{summary['floor']:g}): {F['max_of_target']:.3g}",
+        f"{summary['floor']:g}): {F['max_of_target']:.3g}" + _where(summary),
         f"  x_center error median {pct(x['median'])}, max {pct(x['max'])} of the plate length "
         f"(target {pct(t['x_center'])})",
     ]
