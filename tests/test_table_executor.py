@@ -260,6 +260,18 @@ def test_a_finished_runs_workers_serve_the_next_run_and_an_interrupted_runs_stop
     executor.close_idle_pools()
 
 
+def test_the_memory_is_the_machines_or_its_containers_limit(monkeypatch, tmp_path):
+    machine = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    v2, v1 = tmp_path / "memory.max", tmp_path / "limit_in_bytes"
+    monkeypatch.setattr(executor, "CGROUP_LIMITS", (str(v2), str(v1)))
+    assert executor.physical_memory() == machine            # neither file
+    v2.write_text("max\n")
+    v1.write_text(f"{machine * 4}\n")
+    assert executor.physical_memory() == machine            # no limit, or a higher one
+    v2.write_text(f"{2**30}\n")
+    assert executor.physical_memory() == 2**30
+
+
 def test_workers_whose_budgets_exceed_the_memory_are_warned_of(monkeypatch, tmp_path):
     """Each entry is held to its grid budget, but not several at once: a build whose
     workers at their budget could need more than the machine has says so first."""

@@ -193,12 +193,24 @@ def _reason(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
 
+# A container's memory limit (cgroup v2, then v1), which is below the machine's there.
+CGROUP_LIMITS = ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes")
+
+
 def physical_memory() -> int | None:
-    """This machine's memory in bytes, or None where the system does not say."""
+    """The memory this process may use in bytes: the machine's, or its container's limit
+    where that is lower; None where the system does not say."""
     try:
-        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+        total = int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
     except (AttributeError, ValueError, OSError):
         return None
+    for path in CGROUP_LIMITS:
+        try:
+            with open(path) as limit:
+                total = min(total, int(limit.read().strip()))   # "max": no limit
+        except (OSError, ValueError):
+            continue
+    return total
 
 
 def memory_warning(workers=None, max_unknowns=None, scheduler=None,
