@@ -483,8 +483,8 @@ def validation_summary(source) -> dict:
     # floor itself up to 100 times it, since an entry solved to atol may be off by atol.
     allowed = np.maximum(TARGETS["max_relative"] * np.abs(solved[ok]), floor)
     error = np.abs(table[ok] - solved[ok])
-    of_target = np.where(error > 0, error / np.where(allowed > 0, allowed, 1.0), 0.0)
-    of_target[(error > 0) & (allowed == 0)] = np.inf
+    with np.errstate(divide="ignore", invalid="ignore"):   # no floor, F 0: inf, or 0
+        of_target = np.where(error > 0, error / allowed, 0.0)
 
     def stat(values, fn):
         return float(fn(values)) if values.size else float("nan")
@@ -513,8 +513,7 @@ def validation_summary(source) -> dict:
         k = int(np.flatnonzero(above)[int(np.argmax(rel))])
         summary["worst"] = {
             "relative": float(rel.max()), "F_total": float(solved[k]),
-            "parameters": {name: float(ds[f"validation_{name}"].values[k])
-                           for name in PARAMETERS if f"validation_{name}" in ds}}
+            "parameters": _parameters(ds, k)}
         if "validation_error_estimate" in ds:
             summary["worst"]["estimate"] = float(
                 ds["validation_error_estimate"].values[k] / abs(solved[k]))
@@ -524,8 +523,7 @@ def validation_summary(source) -> dict:
         summary["worst_of_target"] = {
             "of_target": float(of_target.max()), "F_total": float(solved[k]),
             "relative": float(abs(table[k] / solved[k] - 1.0)) if solved[k] else float("inf"),
-            "parameters": {name: float(ds[f"validation_{name}"].values[k])
-                           for name in PARAMETERS if f"validation_{name}" in ds}}
+            "parameters": _parameters(ds, k)}
     summary["met"] = bool(
         summary["solved"] > 0
         and F["max_of_target"] <= 1.0
@@ -534,12 +532,21 @@ def validation_summary(source) -> dict:
     return summary
 
 
+def _parameters(ds, k: int) -> dict:
+    """The point of sample ``k``, by parameter name."""
+    return {name: float(ds[f"validation_{name}"].values[k])
+            for name in PARAMETERS if f"validation_{name}" in ds}
+
+
+def _place(parameters: dict) -> str:
+    return " ".join(f"{k}={v:.4g}" for k, v in parameters.items())
+
+
 def _where(summary: dict) -> str:
     at = summary.get("worst_of_target")
     if not at:
         return ""
-    where = " ".join(f"{k}={v:.4g}" for k, v in at["parameters"].items())
-    return (f" at {where} (F_total {at['F_total']:.3g}, error "
+    return (f" at {_place(at['parameters'])} (F_total {at['F_total']:.3g}, error "
             f"{100 * at['relative']:.3g} % of it)")
 
 
@@ -584,10 +591,9 @@ def format_validation(summary: dict) -> list[str]:
         lines.append(f"  below floor    largest absolute error {F['max_below_floor']:.3g}")
     worst = summary.get("worst")
     if worst:
-        where = " ".join(f"{k}={v:.4g}" for k, v in worst["parameters"].items())
         estimate = (f", its solve's estimate {pct(worst['estimate'])}"
                     if "estimate" in worst else "")
-        lines.append(f"  worst sample   {pct(worst['relative'])} at {where} (F_total "
+        lines.append(f"  worst sample   {pct(worst['relative'])} at {_place(worst['parameters'])} (F_total "
                      f"{worst['F_total']:.3g}{estimate})")
     lines.append(f"  targets        {'met' if summary['met'] else 'NOT met'}")
     return lines
