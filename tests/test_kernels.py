@@ -75,6 +75,25 @@ def test_operator_and_residual(case):
     np.testing.assert_allclose(out, R.residual(u, f, *args(st)), rtol=1e-13, atol=1e-12)
 
 
+def test_the_operators_sinh_is_libms_to_two_ulp():
+    """The residual's sinh (series below |u| = 1, one exp above) against numpy's, which
+    is libm's, from the smallest normal values to the largest potentials validated."""
+    from numba import njit
+
+    sinh = njit(K._sinh.py_func)
+    rng = np.random.default_rng(3)
+    magnitude = np.concatenate([10.0 ** rng.uniform(-300, 2.85, 20000),
+                                rng.uniform(0.0, 2.0, 20000), [0.0, 1.0, 1 - 2**-53, 700.0]])
+    u = magnitude * rng.choice([-1.0, 1.0], magnitude.size)
+    got = np.array([sinh(x) for x in u])
+    want = np.sinh(u)
+    assert np.array_equal(np.signbit(got), np.signbit(want))
+    ulps = np.abs(got - want) / np.spacing(np.abs(want))
+    assert np.max(ulps[want != 0]) <= 2.0
+    assert sinh(-0.0) == 0.0 and np.signbit(sinh(-0.0))
+    assert np.isnan(sinh(np.nan))
+
+
 @pytest.mark.parametrize("case", CASES)
 @pytest.mark.parametrize("omega,window", [(1.0, None), (1.6, None), (1.0, (2, 7, 1, 5))])
 def test_smooth(case, omega, window):
