@@ -24,7 +24,7 @@ from .geometry import ConstantCharge, PlatePair
 from .settings import NUMERICS
 
 __all__ = ["BudgetError", "Estimate", "count_lines", "solve_estimate", "ladder_start",
-           "ladder_plan", "ladder_estimate", "check_budget", "check_ladder",
+           "ladder_fine", "ladder_plan", "ladder_estimate", "check_budget", "check_ladder",
            "DEFAULT_MAX_UNKNOWNS", "BYTES_PER_NODE"]
 
 # Largest finest grid (nodes) by default: about 4.5 GB for a solve's hierarchy.
@@ -119,7 +119,7 @@ def count_lines(pair: PlatePair, spacing: float, margin: float | None = None,
     return nx, ny
 
 
-def _ladder_fine(pair: PlatePair, surface, h: float) -> float:
+def ladder_fine(pair: PlatePair, surface, h: float) -> float:
     """The cells that `compute_force`'s coarsest grid gives the gap and the plate ends:
     1 / `Numerics.ladder_gap_cells` of the gap, and at most `Numerics.ladder_screening`
     times 1 / sqrt(cosh u) (u the isolated plate's potential; cosh is finite, surfaces
@@ -131,11 +131,11 @@ def _ladder_fine(pair: PlatePair, surface, h: float) -> float:
 def ladder_start(pair: PlatePair, surface) -> tuple[float, float]:
     """(h, fine): the coarsest spacing of `compute_force`'s ladder
     (`pbgrid.refine.default_start_spacing`) and its cells across the gap and at the
-    plate ends (`_ladder_fine`)."""
+    plate ends (`ladder_fine`)."""
     from .refine import default_start_spacing
 
     h = default_start_spacing(pair)
-    return h, _ladder_fine(pair, surface, h)
+    return h, ladder_fine(pair, surface, h)
 
 
 def solve_estimate(pair: PlatePair, surface, spacing: float | None = None,
@@ -181,7 +181,7 @@ def ladder_plan(pair: PlatePair, surface, spacing: float | None = None,
     h, fine = ladder_start(pair, surface)
     if spacing is not None:
         h = spacing
-        fine = _ladder_fine(pair, surface, h)
+        fine = ladder_fine(pair, surface, h)
     hmax = coarsest_spacing_limit(pair) / 2.0
     est = _ladder_at(pair, surface, h, fine, margin)
     while est.nodes > max_unknowns and 2.0 * h <= hmax:

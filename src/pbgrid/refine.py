@@ -157,7 +157,7 @@ def cropped_problem_key(pair: PlatePair, surface, accuracy: float = 1e-3,
     # and from the plate inside the box, and it costs a tenth of the plan.
     h = default_start_spacing(pair)
     coords = ladder_coordinates(pair, surface, h, 1, NUMERICS.margin,
-                                _finest_cells(pair, surface, h), top)[0]
+                                budget.ladder_fine(pair, surface, h), top)[0]
     head = (type(surface).__name__, surface.value, pair.gap, pair.angle, pair.thickness,
             accuracy, atol, max_unknowns, top, coarsest_spacing_limit(pair), coords.h,
             coords.coarsenings, coords.nested, coords.fine_ratio)
@@ -169,11 +169,6 @@ def cropped_problem_key(pair: PlatePair, surface, accuracy: float = 1e-3,
     return digest.hexdigest()[:24]
 
 
-def _finest_cells(pair, surface, h):
-    return min(h, pair.gap / NUMERICS.ladder_gap_cells,
-               NUMERICS.ladder_screening / math.sqrt(math.cosh(surface.isolated_potential)))
-
-
 def _plan(pair, surface, h, max_unknowns, margin, top=None):
     """The first ladder's coarsest spacing and its cells at the gap and the plate ends:
     an eighth of the gap (`Numerics.ladder_gap_cells`) and at most twice the local
@@ -181,7 +176,7 @@ def _plan(pair, surface, h, max_unknowns, margin, top=None):
     within 0.03 Debye lengths of the plate; for constant charge u0 is the isolated
     plate's potential); coarser where the ladder's grids would not fit the budget."""
     hmax = coarsest_spacing_limit(pair) / 2.0
-    fine = _finest_cells(pair, surface, h)
+    fine = budget.ladder_fine(pair, surface, h)
     count = NUMERICS.ladder_grids
     # A given spacing far too fine for the budget: the doublings that the grids below
     # would certainly make are made on the line count (`pbgrid.budget`), since building
