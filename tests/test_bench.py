@@ -88,3 +88,28 @@ def test_sample_is_fixed():
         else:
             assert 0.5 <= e["charge"] <= 100
             assert (e["thickness"] > 0) == (e["index"] >= 50)
+
+
+@pytest.mark.slow
+def test_the_lookup_floor_benchmark_meets_the_targets_on_its_refined_grid(tmp_path):
+    """benchmarks/bench_lookup_floor.py (docs/lookup.md, Speed): its minimal lookup on
+    the refined grid meets the default table's targets on the stored validation, on the
+    table's own nodes it does not, and every row is timed. Figures are not asserted."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_lookup_floor.py"
+    spec = importlib.util.spec_from_file_location("bench_lookup_floor", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    out = tmp_path / "floor.json"
+    assert module.main(["--queries", "2000", "--repeats", "1", "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    fine, nodes = data["accuracy"]["fine"], data["accuracy"]["nodes"]
+    assert fine["samples"] >= 900
+    assert fine["F_total_max_of_target"] <= 1.0 and fine["F_total_median_relative"] <= 1e-3
+    assert fine["x_center_max_of_length"] <= 1e-2
+    assert nodes["F_total_max_of_target"] > 1.0
+    assert {r["label"] for r in data["rows"]} >= {"pbgrid lookup", "minimal, fine grid",
+                                                  "scipy RGI linear"}
+    assert all(r["queries_per_second"] > 0 for r in data["rows"])
