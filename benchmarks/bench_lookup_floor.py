@@ -9,21 +9,25 @@ the 16 corners of the cell for the three stored quantities, sinh for the force a
 cosine for the moment; no range checks, no out-of-range policies, no status. It runs on
 a grid made from `tables/default.nc` by splitting every cell of every axis into R equal
 parts in that axis' coordinate and evaluating the table's spline there: linear
-interpolation needs those extra nodes to meet the targets (median 0.1 %, 1 % of F_total
-above the floor, 1 % of the length for x_center), and the script checks that it does, on
-the table's 1000 stored validation solves. The rows, timed interleaved on one thread
-over the same uniform random queries inside the table:
+interpolation needs those extra nodes to meet the table's targets (`pbgrid.table.validate`:
+median 0.1 %, |error| <= max(1 % |F_total|, floor), 1 % of the length for x_center). The
+script measures its errors on the table's stored validation solves as `pbgrid table info`
+does for the table itself (`validation_summary`), says whether the targets are met, and
+exits 1 when the refined grid misses them. The rows, timed interleaved on one thread over
+the same uniform random queries inside the table, each with the CPUs other processes kept
+busy meanwhile:
 
     pbgrid lookup           `pbgrid._kernels.lookup.lookup` called per query (the spline)
     minimal, fine grid      the minimal lookup on the refined grid (meets the targets)
     minimal, table's nodes  the same on the table's own nodes (0.4 MB; misses them)
     minimal, no transforms  the same again, the queries given in the coordinates (the
                             outputs' sinh and cosine kept)
-    scipy RGI linear        scipy's RegularGridInterpolator, linear, on the refined grid
-                            and the queries in the coordinates (one call for all)
+    scipy RGI linear        scipy's RegularGridInterpolator, linear, on the refined grid's
+                            three quantities and the queries in the coordinates (one call
+                            for all), as the lookups suite measures it
 
-The difference between the two minimal rows on the refined grid and on the table's
-nodes is what the larger grid's cache misses cost; the last minimal row takes the
+The difference between the minimal rows on the refined grid and on the table's nodes is
+what the larger grid's cache misses cost; the "no transforms" row takes the coordinates'
 transcendentals away. Writes benchmarks/results/bench_lookup_floor.json; see
 docs/lookup.md (Speed).
 """
@@ -44,7 +48,8 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import RESULTS, check_out, environment, write_json  # noqa: E402
+from _common import (RESULTS, OtherLoad, busy_note, check_out, environment,  # noqa: E402
+                     write_json)
 
 OUT = RESULTS / "bench_lookup_floor.json"
 TABLE = Path(__file__).resolve().parents[1] / "tables" / "default.nc"
@@ -185,28 +190,31 @@ def kernels():
 
 
 def accuracy(loop, packed) -> dict:
-    """The minimal lookup's errors on the table's stored validation solves, as
-    `pbgrid table info` states them for the table itself."""
+    """The minimal lookup's errors on the table's stored validation solves, computed by
+    `pbgrid.table.validate.validation_summary` (the same samples, floor and targets as
+    `pbgrid table info`) with the minimal lookup's values in place of the table's."""
     import xarray as xr
 
+    from pbgrid.table.validate import validation_summary
+
     with xr.open_dataset(TABLE) as ds:
-        ok = ds["validation_status"].values == 1
-        q = np.zeros((int(ok.sum()), 5))
-        for k, name in enumerate(AXES):
-            q[:, k] = ds[f"validation_{name}"].values[ok]
-        ref = ds["validation_F_total"].values[ok]
-        ref_xc = ds["validation_x_center"].values[ok]
-        floor = float(ds.attrs["validation_reference_atol"])
+        ds = ds.load()
+    q = np.zeros((ds.sizes["sample"], 5))
+    for k, name in enumerate(AXES):
+        q[:, k] = ds[f"validation_{name}"].values
     out = np.empty((q.shape[0], 5))
     loop(q, out, False, *packed)
-    err = np.abs(out[:, 0] - ref)
-    above = np.abs(ref) > floor
-    rel = err[above] / np.abs(ref[above])
-    return {"samples": int(q.shape[0]), "floor": floor,
-            "F_total_median_relative": float(np.median(rel)),
-            "F_total_max_relative": float(rel.max()),
-            "F_total_max_of_target": float(np.max(err / np.maximum(0.01 * np.abs(ref), floor))),
-            "x_center_max_of_length": float(np.max(np.abs(out[:, 3] - ref_xc) / q[:, 0]))}
+    ds["validation_F_total_table"] = ("sample", out[:, 0])
+    ds["validation_x_center_error"] = ("sample",
+                                       (out[:, 3] - ds["validation_x_center"].values) / q[:, 0])
+    summary = validation_summary(ds)
+    return {"samples": summary["samples"], "solved": summary["solved"],
+            "floor": summary["floor"],
+            "F_total_median_relative": summary["F_total"]["median"],
+            "F_total_max_relative": summary["F_total"]["max"],
+            "F_total_max_of_target": summary["F_total"]["max_of_target"],
+            "x_center_max_of_length": summary["x_center"]["max"],
+            "targets": summary["targets"], "met": summary["met"]}
 
 
 def main(argv=None) -> int:
@@ -246,13 +254,14 @@ def main(argv=None) -> int:
     user = numba_loop()
     fine = grids["fine"]
     rgi = RegularGridInterpolator(tuple(fine["coords"]),
-                                  fine["values"][:, 0].reshape(fine["shape"]))
+                                  fine["values"].reshape(*fine["shape"], 3))
+    qX4 = np.ascontiguousarray(qX[:, :4])
     rows = {
         "pbgrid lookup": lambda: user(q, out, policy, *arrays),
         "minimal, fine grid": lambda: loop(q, out, False, *packed["fine"]),
         "minimal, table's nodes": lambda: loop(q, out, False, *packed["nodes"]),
         "minimal, no transforms": lambda: loop(qX, out, True, *packed["fine"]),
-        "scipy RGI linear": lambda: rgi(qX[:, :4]),
+        "scipy RGI linear": lambda: rgi(qX4),
     }
     compile_seconds = {}
     for name, run in rows.items():
@@ -267,16 +276,20 @@ def main(argv=None) -> int:
     if not np.allclose(out[:1000, 0], plain, rtol=1e-12, atol=0):
         raise SystemExit("bench_lookup_floor: the two modes of the minimal lookup disagree")
     seconds = {name: [] for name in rows}
+    others = {name: [] for name in rows}
     for _ in range(args.repeats):     # interleaved, so that drift touches every row alike
         for name, run in rows.items():
-            t0 = time.perf_counter()
-            run()
-            seconds[name].append(time.perf_counter() - t0)
+            with OtherLoad() as load:
+                t0 = time.perf_counter()
+                run()
+                seconds[name].append(time.perf_counter() - t0)
+            others[name].append(load.cores)
     result_rows = []
     for name, s in seconds.items():
-        best = min(s)
-        result_rows.append({"label": name, "ns_per_lookup": 1e9 * best / args.queries,
-                            "queries_per_second": args.queries / best, "seconds": s,
+        k = int(np.argmin(s))
+        result_rows.append({"label": name, "ns_per_lookup": 1e9 * s[k] / args.queries,
+                            "queries_per_second": args.queries / s[k], "seconds": s,
+                            "other_cores": others[name][k],
                             "compile_seconds": compile_seconds[name]})
     rate = {r["label"]: r["queries_per_second"] for r in result_rows}
     ratios = {f"{name} / scipy RGI linear": rate[name] / rate["scipy RGI linear"]
@@ -286,20 +299,29 @@ def main(argv=None) -> int:
     print(f"refined grid {sizes['fine']['shape']} ({sizes['fine']['megabytes']:.1f} MB); "
           f"the table's nodes {sizes['nodes']['shape']} ({sizes['nodes']['megabytes']:.1f} MB)")
     for k, a in acc.items():
-        print(f"  minimal lookup on the {k} grid: median {100 * a['F_total_median_relative']:.3f} %,"
-              f" largest {100 * a['F_total_max_relative']:.2f} %, "
-              f"{a['F_total_max_of_target']:.2f} of the target, x_center "
-              f"{100 * a['x_center_max_of_length']:.2f} % of the length")
+        print(f"  minimal lookup on the {k} grid ({a['solved']} solves): median "
+              f"{100 * a['F_total_median_relative']:.3f} %, largest "
+              f"{100 * a['F_total_max_relative']:.2f} %, {a['F_total_max_of_target']:.2f} of "
+              f"the target, x_center {100 * a['x_center_max_of_length']:.2f} % of the length:"
+              f" targets {'met' if a['met'] else 'MISSED'}")
     for r in result_rows:
         ratio = ratios.get(f"{r['label']} / scipy RGI linear")
         extra = f"  {ratio:5.2f} x scipy" if ratio else ""
         print(f"{r['label']:24s} {r['ns_per_lookup']:7.1f} ns  "
               f"{r['queries_per_second'] / 1e6:6.2f} M/s{extra}")
-    write_json({"environment": environment(), "table": str(TABLE.name),
+    env = environment()
+    note = busy_note(result_rows, env)
+    if note:
+        print(note)
+    write_json({"environment": env, "table": str(TABLE.name),
                 "refine": args.refine, "queries": args.queries, "repeats": args.repeats,
                 "grids": sizes, "accuracy": acc, "rows": result_rows, "ratios": ratios},
                args.out)
     print(f"wrote {args.out}")
+    if not acc["fine"]["met"]:
+        print(f"bench_lookup_floor: the grid refined {args.refine} times misses the targets, "
+              "so its rows do not bound a lookup that meets them; try --refine 3 or more")
+        return 1
     return 0
 
 

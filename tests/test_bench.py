@@ -106,7 +106,7 @@ def test_the_lookup_floor_benchmark_meets_the_targets_on_its_refined_grid(tmp_pa
     assert module.main(["--queries", "2000", "--repeats", "1", "--out", str(out)]) == 0
     data = json.loads(out.read_text())
     fine, nodes = data["accuracy"]["fine"], data["accuracy"]["nodes"]
-    assert fine["samples"] >= 900
+    assert fine["solved"] >= 900 and fine["met"] and not nodes["met"]
     assert fine["F_total_max_of_target"] <= 1.0 and fine["F_total_median_relative"] <= 1e-3
     assert fine["x_center_max_of_length"] <= 1e-2
     assert nodes["F_total_max_of_target"] > 1.0

@@ -77,19 +77,24 @@ def test_operator_and_residual(case):
 
 def test_the_operators_sinh_is_libms_to_two_ulp():
     """The residual's sinh (series below |u| = 1, one exp above) against numpy's, which
-    is libm's, from the smallest normal values to the largest potentials validated."""
+    is libm's, from the smallest normal values to where both overflow."""
     from numba import njit
 
     sinh = njit(K._sinh.py_func)
     rng = np.random.default_rng(3)
     magnitude = np.concatenate([10.0 ** rng.uniform(-300, 2.85, 20000),
-                                rng.uniform(0.0, 2.0, 20000), [0.0, 1.0, 1 - 2**-53, 700.0]])
+                                rng.uniform(0.0, 2.0, 20000), rng.uniform(2.0, 711.0, 5000),
+                                [0.0, 1.0, 1 - 2**-53, 1 + 2**-52, 700.0, 709.9, 710.4, 711.0,
+                                 np.inf]])
     u = magnitude * rng.choice([-1.0, 1.0], magnitude.size)
     got = np.array([sinh(x) for x in u])
-    want = np.sinh(u)
+    with np.errstate(over="ignore"):
+        want = np.sinh(u)
     assert np.array_equal(np.signbit(got), np.signbit(want))
-    ulps = np.abs(got - want) / np.spacing(np.abs(want))
-    assert np.max(ulps[want != 0]) <= 2.0
+    finite = np.isfinite(want)
+    assert np.array_equal(got[~finite], want[~finite])      # overflow where libm's does
+    ulps = np.abs(got[finite] - want[finite]) / np.spacing(np.abs(want[finite]))
+    assert np.max(ulps[want[finite] != 0]) <= 2.0
     assert sinh(-0.0) == 0.0 and np.signbit(sinh(-0.0))
     assert np.isnan(sinh(np.nan))
 

@@ -59,6 +59,8 @@ def _sinh(u):
         p = _S3 + z * (_S5 + z * (_S7 + z * (_S9 + z * (_S11 + z * (_S13 + z * (
             _S15 + z * _S17))))))
         return u + u * (z * p)
+    if a > 700.0:
+        return math.sinh(u)     # exp overflows from 709.78, sinh only from 710.48
     e = math.exp(a)
     s = 0.5 * (e - 1.0 / e)
     return s if u > 0.0 else -s

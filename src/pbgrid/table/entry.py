@@ -14,6 +14,7 @@ import threading
 import time
 import warnings
 
+from ..budget import ladder_fine
 from .schema import FLOAT_VARIABLES, STATUS
 
 __all__ = ["compute_entry", "run_chunk", "provenance", "expected_cost", "failed_record"]
@@ -116,8 +117,7 @@ def expected_cost(pair, surface, options: dict) -> float:
     plate; the box extends about 7 Debye lengths beyond it. Tighter targets add grids.
     """
     h = min(0.25, pair.length / 16.0)
-    u0 = abs(surface.isolated_potential)
-    fine = min(h, pair.gap / 8.0, 2.0 / math.sqrt(math.cosh(min(u0, 700.0))))
+    fine = ladder_fine(pair, surface, h)
     levels = math.log2(h / fine) + 1.0
     tilt = math.radians(pair.angle) / 2.0
     width = pair.length * math.cos(tilt) + 14.0
