@@ -113,3 +113,29 @@ def test_the_lookup_floor_benchmark_meets_the_targets_on_its_refined_grid(tmp_pa
     assert {r["label"] for r in data["rows"]} >= {"pbgrid lookup", "minimal, fine grid",
                                                   "scipy RGI linear"}
     assert all(r["queries_per_second"] > 0 for r in data["rows"])
+
+
+def test_a_running_childs_cpu_counts_as_this_processs_own():
+    """`OtherLoad` subtracts this process's CPU time, its running children's included: a
+    table build's idle worker pool outlives the timed block, and os.times() counts a
+    child only once it has been waited for (the tables suite had reported its own
+    workers as other load)."""
+    import subprocess
+    import sys
+    import time
+
+    from pbgrid.bench import harness
+
+    before = harness._own_cpu_seconds()
+    spin = ("import time\nt = time.process_time()\n"
+            "while time.process_time() - t < 0.6:\n    pass\ntime.sleep(30)\n")
+    child = subprocess.Popen([sys.executable, "-c", spin])
+    try:
+        deadline = time.monotonic() + 30.0
+        while harness._live_descendants() < 0.5 and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert child.poll() is None       # still running: os.times() does not count it
+        assert harness._own_cpu_seconds() - before >= 0.5
+    finally:
+        child.kill()
+        child.wait()

@@ -37,8 +37,45 @@ def _busy_cpu_seconds() -> float | None:
 
 
 def _own_cpu_seconds() -> float:
+    """CPU seconds of this process and of all its children, those still running included:
+    os.times() counts a child only once it has ended and been waited for, and the table
+    builder's idle worker pools outlive a timed build."""
     t = os.times()
-    return t.user + t.system + t.children_user + t.children_system
+    return t.user + t.system + t.children_user + t.children_system + _live_descendants()
+
+
+def _live_descendants() -> float:
+    """CPU seconds (their own and their ended children's) of this process's running
+    descendants, from Linux /proc; 0 where it is missing."""
+    parents = {}
+    ticks = {}
+    try:
+        entries = os.listdir("/proc")
+    except OSError:
+        return 0.0
+    for name in entries:
+        if not name.isdigit():
+            continue
+        try:
+            with open(f"/proc/{name}/stat") as fh:
+                text = fh.read()
+        except OSError:
+            continue    # ended meanwhile
+        # The command name is in parentheses and may hold spaces: split after it.
+        fields = text[text.rfind(")") + 2:].split()
+        pid = int(name)
+        parents[pid] = int(fields[1])
+        ticks[pid] = sum(int(v) for v in fields[11:15])    # utime stime cutime cstime
+    children = {}
+    for pid, parent in parents.items():
+        children.setdefault(parent, []).append(pid)
+    total = 0
+    stack = list(children.get(os.getpid(), []))
+    while stack:
+        pid = stack.pop()
+        total += ticks[pid]
+        stack.extend(children.get(pid, []))
+    return total / os.sysconf("SC_CLK_TCK")
 
 
 class OtherLoad:
