@@ -59,3 +59,23 @@ def test_shipped_table_meets_the_interpolation_targets(path):
     assert np.all(np.abs(looked.total - solved) <= allowed)
     x_error = np.abs(looked.x_center - ds["validation_x_center"].values) / query["length"]
     assert x_error.max() <= TARGETS["x_center"]
+
+
+@pytest.mark.skipif(not (TABLES / "charge.nc.journal").exists(),
+                    reason="no unfinished charge build is shipped")
+def test_the_shipped_charge_journal_resumes_with_this_code():
+    """The charge table's unfinished build (tables/charge.nc.journal, hours of solves) is
+    resumed from its journal, which a build accepts only under the spec and the numerics
+    it was written with: a change of either here would make the next run start again."""
+    import json
+
+    from pbgrid.settings import NUMERICS
+    from pbgrid.table.spec import load_spec
+
+    with open(TABLES / "charge.nc.journal") as fh:
+        header = json.loads(fh.readline())
+    assert header["spec"] == load_spec(TABLES / "charge.toml").fingerprint
+    assert (header["numerics_version"], header["numerics"]) == (NUMERICS.version,
+                                                                NUMERICS.fingerprint), (
+        "the numerics changed since the charge journal was written: its entries would be "
+        "solved again")
