@@ -225,6 +225,34 @@ def test_local_dask_workers_get_one_thread_without_changing_this_process():
     assert list(seen.values()) == ["1"] and during == before
 
 
+def test_at_most_one_pool_is_kept_idle(monkeypatch):
+    """A run of another size parks its pool in place of the idle one, which stops: a
+    session that changes its worker count keeps one set of idle workers, not one per
+    size."""
+    closed = []
+
+    class Pool:
+        broken = False
+
+        def __init__(self, workers):
+            self.capacity = workers
+
+        def alive(self):
+            return True
+
+        def close(self, cancel):
+            closed.append((self.capacity, cancel))
+
+    monkeypatch.setattr(executor, "_LocalPool", Pool)
+    monkeypatch.setattr(executor, "_IDLE_POOLS", {})
+    for size in (1, 2, 2):
+        with executor._backend(size, None, None, log=None):
+            pass
+    assert list(executor._IDLE_POOLS) == [2] and closed == [(1, False)]
+    executor.close_idle_pools()
+    assert executor._IDLE_POOLS == {} and closed == [(1, False), (2, False)]
+
+
 def test_a_finished_runs_workers_serve_the_next_run_and_an_interrupted_runs_stop():
     """A finished run leaves its pool idle for the next run of the same size (a build and
     then its validation start their workers once); a run stopped part way kills its

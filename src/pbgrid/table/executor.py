@@ -285,9 +285,11 @@ def _progress_bar(total: int, description: str, progress: bool | None):
         yield bar
 
 
-# Local pools left idle by a finished run, by size, for the next run of this process:
-# a build followed by its validation, or a session building several tables, starts its
-# workers (about two seconds of imports and kernel loads each) once.
+# The local pool left idle by the last finished run, by size, for the next run of this
+# process: a build followed by its validation, or a session building several tables,
+# starts its workers (about two seconds of imports and kernel loads each) once. One pool
+# at most: a session that changes its worker count would otherwise keep every size's
+# workers, each holding its kernels and grids in memory.
 _IDLE_POOLS: dict = {}
 
 
@@ -310,6 +312,7 @@ def _backend(workers, scheduler, cluster, log):
         backend.close(cancel=True)
         raise
     if local and not backend.broken and backend.capacity not in _IDLE_POOLS:
+        close_idle_pools()
         _IDLE_POOLS[backend.capacity] = backend
     else:
         backend.close(cancel=False)
