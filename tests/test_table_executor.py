@@ -141,6 +141,22 @@ def test_groups_are_submitted_in_order_and_never_share_a_chunk(monkeypatch):
         executor.map_entries([(c,) for c in costs], groups=[0, 1])
 
 
+def test_each_entry_is_a_task_of_its_own_by_default(monkeypatch):
+    """A task's results come back when all of its entries are done: one entry per task,
+    so that a finished entry reaches the build's journal without waiting for others
+    (chunks of 16 had held up to 15 finished solves per worker from a stopped build)."""
+    import contextlib
+
+    backend = Scripted()
+    monkeypatch.setattr(executor, "_backend",
+                        contextlib.contextmanager(lambda *args: (yield backend)))
+    monkeypatch.setattr(executor, "expected_cost", lambda cost: cost)
+    results = dict(executor.map_entries([(c,) for c in range(5000)], progress=False))
+    assert sorted(results) == list(range(5000))
+    assert all(len(keys) == 1 for keys in backend.submitted)
+    assert backend.most_in_flight <= 2 * backend.capacity
+
+
 def test_results_of_another_pbgrid_are_refused():
     backend = Scripted(provenance=("9.9", "other"))
     with pytest.raises(ExecutorError, match="install the same pbgrid on every worker"):

@@ -1,9 +1,9 @@
 """Run many entries in parallel: a local pool of worker processes, or a dask cluster.
 
 One code path (`map_entries`) over two backends. Entries are sorted longest expected
-first (within each of the caller's groups, if it gives them), grouped into chunks, and
-submitted with a bounded number of chunks in flight (a scheduler holding hundreds of
-thousands of futures stalls). A chunk whose worker dies is resubmitted, split into single
+first (within each of the caller's groups, if it gives them), one per task unless the
+caller asks for chunks of several, and submitted with a bounded number of tasks in flight
+(a scheduler holding hundreds of thousands of futures stalls). A chunk whose worker dies is resubmitted, split into single
 entries so that an entry that kills its worker only fails itself; after ``retries``
 resubmissions its entries are recorded as failed.
 
@@ -35,11 +35,12 @@ from .errors import ExecutorError, TableInputError
 __all__ = ["map_entries", "check_options", "default_workers", "close_idle_pools",
            "memory_warning", "warn_memory"]
 
-# Entries per chunk: at most this many, and about this many chunks per worker thread, so
-# that a chunk stays short (journaling and load balance) but the number of tasks stays far
-# below what stalls a scheduler.
-MAX_CHUNK = 16
-CHUNKS_PER_THREAD = 32
+# Entries per task by default: one. A task's results come back only when all of its
+# entries are done, so a chunk of several held finished entries out of the journal for as
+# long as the rest took (up to 15 solves per worker lost to a stopped build), while a task
+# costs a few milliseconds and a table entry at least a tenth of a second. A scheduler stays
+# responsive because the tasks in flight are bounded (`max_in_flight`), not their number.
+DEFAULT_CHUNK = 1
 WORKER_ENVIRONMENT = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
 
 
@@ -70,7 +71,8 @@ def map_entries(jobs, *, workers: int | None = None, scheduler: str | None = Non
     cluster : {"local"}, optional
         Start a dask `LocalCluster` on the loopback interface for this run.
     chunk_size : int, optional
-        Entries per task; default from the number of entries and of worker threads.
+        Entries per task (default 1). A task's entries are yielded, and a build journals
+        them, only once all of them are done.
     max_in_flight : int, optional
         Chunks submitted and not yet finished; default twice the worker threads.
     retries : int
@@ -117,8 +119,7 @@ def _map(jobs, groups, workers, scheduler, cluster, chunk_size, max_in_flight, r
     order = sorted(range(len(jobs)), key=lambda i: (groups[i], -expected_cost(*jobs[i])))
     expected = provenance()
     with _backend(workers, scheduler, cluster, log) as backend:
-        size = chunk_size or max(1, min(MAX_CHUNK, len(jobs) //
-                                        (CHUNKS_PER_THREAD * backend.capacity)))
+        size = chunk_size or DEFAULT_CHUNK
         chunks, start = deque(), 0
         while start < len(order):
             # Up to size entries, ending where their group does.
