@@ -21,6 +21,7 @@ from pbgrid.settings import NUMERICS
 from pbgrid.table import open_table
 from pbgrid.table import executor as executor_module
 from pbgrid.table.build import build_table, journal_path
+from pbgrid.table.errors import TableInputError
 from pbgrid.table.schema import REQUIRED_ATTRS, STATUS, VARIABLES
 from pbgrid.table.spec import parse_spec
 
@@ -266,8 +267,9 @@ def test_reuse_copies_the_entries_at_old_nodes_and_equals_a_fresh_build(built, t
 
 def test_a_table_already_at_out_is_taken_not_computed_again(built, spec_file, tmp_path):
     """A build run again over its finished table (stopped while validating, say): the
-    file's entries are taken, its failed ones tried again; one of other settings is
-    replaced."""
+    file's entries are taken, its failed ones tried again; one whose finished entries the
+    build would drop (other settings, other nodes, not a table) is refused unless
+    --fresh."""
     _, old, old_ds = built
     out = tmp_path / "tiny.nc"
     shutil.copy(old, out)
@@ -284,17 +286,34 @@ def test_a_table_already_at_out_is_taken_not_computed_again(built, spec_file, tm
     ok = old_ds["status"].values == STATUS["ok"]
     np.testing.assert_array_equal(open_table(out)["seconds"].values[ok],
                                   old_ds["seconds"].values[ok])
-    # One of other settings, or with none of its entries at this spec's nodes: replaced.
+    # One of other settings, or with entries at nodes this spec lacks: refused, since
+    # the build would drop finished entries; --fresh replaces it.
     from pbgrid.table.build import _with_the_table_at_out
 
-    for changed, words in ((("accuracy = 1e-2", "accuracy = 2e-2"),
-                            "is replaced: its entries are not this build's (--reuse"),
-                           (("length = [2]", "length = [2.5]"),
-                            "is replaced: none of its entries is at a node of this spec")):
-        said.clear()
+    for changed, words in (
+            (("accuracy = 1e-2", "accuracy = 2e-2"),
+             rf"already holds a table of {finished} finished entries built under other "
+             r"settings \(--reuse .*accuracy"),
+            (("length = [2]", "length = [2.5]"),
+             rf"already holds {finished} finished entries, {finished} of them at nodes this "
+             r"spec does not have, which this build would drop")):
         other = parse_spec(TINY.replace(*changed))
-        assert _with_the_table_at_out(other, out, [], said.append) == []
-        assert len(said) == 1 and said[0].startswith(f"{out} {words}"), said
+        with pytest.raises(TableInputError, match=words + r".*--fresh to replace it"):
+            _with_the_table_at_out(other, out, [], said.append)
+    # A spec with fewer nodes would drop the others too; --fresh builds it over the file.
+    fewer = tmp_path / "fewer.toml"
+    fewer.write_text(TINY.replace("gap = [1, 2]", "gap = [1]"))
+    with pytest.raises(TableInputError, match="which this build would drop"):
+        build_table(fewer, out, workers=1, checkpoint=None)
+    assert_same_entries(open_table(out), old_ds)            # untouched
+    report = build_table(fewer, out, workers=1, checkpoint=None, fresh=True)
+    assert report.entries == open_table(out)["status"].size < old_ds["status"].size
+    # A file that is not a table is not overwritten either.
+    stray = tmp_path / "stray.nc"
+    stray.write_bytes(b"not a table")
+    with pytest.raises(TableInputError, match="a file that is not a pbgrid table"):
+        build_table(spec_file, stray, workers=1, checkpoint=None)
+    assert stray.read_bytes() == b"not a table"
 
 
 def test_reuse_maps_a_fixed_parameter_onto_an_axis(built, tmp_path):

@@ -461,21 +461,47 @@ def _finished_table(spec: TableSpec, out: Path, header: dict) -> dict | None:
 def _with_the_table_at_out(spec: TableSpec, out: Path, reuse: list, log) -> list:
     """``reuse`` and the table already at ``out``, when it has no journal beside it (a
     finished build, or one stopped while validating) and was built under the spec's
-    settings: its entries are taken instead of computed again. A file of other settings
-    is replaced, as before."""
+    settings: its entries are taken instead of computed again. A file whose finished
+    entries this build would not keep (another spec's table, other settings, not a table)
+    is refused: replacing it takes ``fresh`` (a mistyped --out had replaced a finished
+    table with a line in the log)."""
     if any(Path(name).resolve() == out.resolve() for name in reuse):
         return reuse
+    held = _finished_entries(out)
     try:
         found = reusable_entries(spec, [out])
     except TableInputError as exc:
-        log(f"{out} is replaced: its entries are not this build's ({exc})")
-        return reuse
+        if held == 0:
+            log(f"{out} is replaced: it holds no finished entry")
+            return reuse
+        what = "a file that is not a pbgrid table" if held is None else (
+            f"a table of {held} finished entries built under other settings")
+        raise TableInputError(
+            f"--out {out} already holds {what} ({exc}); give another --out, or --fresh to "
+            "replace it") from None
+    dropped = (held or 0) - len(found)
+    if dropped > 0:
+        raise TableInputError(
+            f"--out {out} already holds {held} finished entries, {dropped} of them at nodes "
+            f"this spec does not have, which this build would drop; give another --out, or "
+            "--fresh to replace it")
     if not found:
-        log(f"{out} is replaced: none of its entries is at a node of this spec")
+        log(f"{out} is replaced: it holds no finished entry")
         return reuse
     log(f"taking the entries of the table already at {out} (no journal beside it); "
         "--fresh computes them again")
     return [out, *reuse]
+
+
+def _finished_entries(path: Path) -> int | None:
+    """Finished entries of the table at ``path``, None for a file that is not one."""
+    from .schema import open_table
+
+    try:
+        with open_table(path) as ds:
+            return int(np.count_nonzero(np.isin(np.asarray(ds["status"].values), FINISHED)))
+    except (TableInputError, KeyError, ValueError, TypeError, OSError):
+        return None
 
 
 def _check_out(out: Path, journal) -> None:

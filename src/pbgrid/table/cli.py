@@ -58,7 +58,7 @@ def add_table_commands(commands) -> argparse.ArgumentParser:
     build.add_argument("--fresh", action="store_true",
                        help="compute every entry again: discard an existing journal "
                             "instead of resuming from it, and take nothing from a table "
-                            "already at --out")
+                            "already at --out (replacing one that holds other entries)")
     build.add_argument("--reuse", nargs="+", default=[], metavar="FILE.nc",
                        help="copy the entries at these tables' nodes instead of computing "
                             "them (tables built with the same numerics and solver settings)")
