@@ -82,3 +82,41 @@ def test_journal_in_use_is_refused(tmp_path):
             Journal(path, HEADER)
     with Journal(path, HEADER):  # free again once closed
         pass
+
+
+def test_a_journal_removed_as_it_was_locked_is_refused(tmp_path, monkeypatch):
+    """A build that opens the journal just before the build holding it finishes (and
+    removes it) gets the lock on a file that is gone: refused, so that its entries go
+    into a journal that exists. The finishing build removes the journal before it lets
+    the lock go."""
+    pytest.importorskip("fcntl")
+    path = tmp_path / "t.nc.journal"
+    first = Journal(path, HEADER)
+    real_lock = Journal._lock
+
+    def finish_first_then_lock(self):
+        first.close(remove=True)        # the other build ends between open and lock
+        real_lock(self)
+
+    monkeypatch.setattr(Journal, "_lock", finish_first_then_lock)
+    with pytest.raises(JournalError, match="just finished with this journal"):
+        Journal(path, HEADER)
+    monkeypatch.undo()
+    assert not path.exists()
+    with Journal(path, HEADER) as book:     # the next attempt starts a journal that exists
+        book.append(1, record(1.0))
+    assert path.exists() and set(Journal(path, HEADER).entries) == {1}
+
+
+def test_a_filesystem_without_locks_is_named_not_taken_for_a_busy_journal(tmp_path,
+                                                                         monkeypatch):
+    fcntl = pytest.importorskip("fcntl")
+    import errno
+
+    def no_locks(fd, operation):
+        raise OSError(errno.ENOLCK, "No locks available")
+
+    monkeypatch.setattr(fcntl, "flock", no_locks)
+    with pytest.raises(JournalError, match=r"cannot lock the journal \(No locks available\)"
+                                           r".*may not support locks"):
+        Journal(tmp_path / "t.nc.journal", HEADER)

@@ -253,6 +253,12 @@ def test_a_resumed_build_reads_the_plans_keys_instead_of_computing_them(tmp_path
     keys = read_keys(keys_file, header)
     assert len(keys) == 4 and len(set(keys.values())) == 2       # one problem per angle
     assert read_keys(keys_file, {**header, "spec": "another"}) == {}
+    # Keys of another version of the key are not used either.
+    monkeypatch.setattr(pbgrid.refine, "KEY_VERSION", pbgrid.refine.KEY_VERSION + 1)
+    assert read_keys(keys_file, header) == {}
+    monkeypatch.undo()
+    monkeypatch.setattr(executor_module, "map_entries", interrupted)
+    assert len(read_keys(keys_file, header)) == 4
 
     def no_key(*args, **kwargs):
         raise AssertionError("a key was computed again")

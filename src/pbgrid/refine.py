@@ -119,6 +119,12 @@ def ladder_rtol(accuracy: float, nested: bool = True) -> float:
     return min(NUMERICS.ladder_rtol_max, max(NUMERICS.ladder_rtol, accuracy))
 
 
+# The version of what `cropped_problem_key` digests: a build keeps the keys it computed
+# beside its journal for the next run (`pbgrid.table.twins.read_keys`), so a change to the
+# key must change this, or a resumed build would pair entries by the old key.
+KEY_VERSION = 1
+
+
 def cropped_problem_key(pair: PlatePair, surface, accuracy: float = 1e-3,
                         atol: float = NUMERICS.force_atol,
                         max_unknowns: int = NUMERICS.max_unknowns) -> str | None:

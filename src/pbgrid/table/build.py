@@ -363,7 +363,9 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
         write(complete=True)
         failures = _listed(spec, values, book.entries, "failed")
         missed = _listed(spec, values, book.entries, "accuracy_not_met")
-    book.close(remove=True)
+        # Removed while still locked: a build that opened the journal between an unlock
+        # and the unlink would journal into a file no one sees.
+        book.close(remove=True)
     keys_file = _keys_path(book.path)
     for name in (keys_file, keys_file.with_name(keys_file.name + ".tmp")):
         with contextlib.suppress(OSError):

@@ -10,11 +10,13 @@ The journal is locked while a build uses it, so two builds cannot write one jour
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 from pathlib import Path
 
 from .errors import JournalBusy, JournalError
+from .schema import sync_directory
 
 __all__ = ["Journal", "JOURNAL_FORMAT"]
 
@@ -46,6 +48,11 @@ class Journal:
         fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
         self._file = os.fdopen(fd, "r+b")
         self._lock()
+        if self._unlinked():
+            # Locked after the build that held it removed it: this file is gone.
+            self._file.close()
+            raise JournalBusy(f"{self.path}: another build just finished with this journal "
+                              "(run the command again)")
         try:
             if fresh:
                 self._file.truncate(0)
@@ -71,10 +78,25 @@ class Journal:
             return
         try:
             fcntl.flock(self._file.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
+        except OSError as exc:
             self._file.close()
+            if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                raise JournalError(
+                    f"{self.path}: cannot lock the journal ({exc.strerror or exc}): its "
+                    "filesystem may not support locks; give an --out on a local disk"
+                ) from None
             raise JournalBusy(f"{self.path}: another build is using this journal (wait for "
                                "it to finish, or give this build another --out)") from None
+
+    def _unlinked(self) -> bool:
+        """Whether the locked file is no longer the one at the path."""
+        try:
+            here = os.stat(self.path)
+        except FileNotFoundError:
+            return True
+        mine = os.fstat(self._file.fileno())
+        return (mine.st_nlink == 0 or (here.st_dev, here.st_ino) != (mine.st_dev,
+                                                                      mine.st_ino))
 
     def _parse(self, data: bytes) -> int:
         """Load the entries; return the byte offset after the last complete line."""
@@ -123,11 +145,13 @@ class Journal:
         self.entries.update({int(i): dict(r) for i, r in records.items()})
 
     def close(self, remove: bool = False) -> None:
-        """Close the journal; ``remove`` deletes it (the table file now holds everything)."""
-        if not self._file.closed:
-            self._file.close()
+        """Close the journal; ``remove`` deletes it (the table file now holds everything),
+        before the lock is let go when the journal is still open."""
         if remove and self.path.exists():
             self.path.unlink()
+            sync_directory(self.path.parent)
+        if not self._file.closed:
+            self._file.close()
 
     def __enter__(self):
         return self
@@ -135,3 +159,4 @@ class Journal:
     def __exit__(self, *exc):
         self.close()
         return False
+

@@ -167,6 +167,7 @@ def write_table(ds, path) -> Path:
         with open(tmp, "rb") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp, path)
+        sync_directory(path.parent)    # the rename durable before a journal goes
     finally:
         if tmp.exists():
             tmp.unlink()
@@ -301,3 +302,17 @@ def _check_layout(path: Path, ds) -> None:
             problems.append(f"no {name} axis and no fixed {name}")
     if problems:
         raise TableFileError(f"{path}: not a valid pbgrid table: {'; '.join(problems)}")
+
+
+def sync_directory(path) -> None:
+    """Make a rename or an unlink in directory ``path`` durable (where the system can)."""
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)

@@ -98,12 +98,20 @@ def twin_plan(spec, finished: dict, todo, keys: dict | None = None) -> tuple[dic
     return copies, waiting
 
 
+def _keyed(header: dict) -> dict:
+    """The keys file's header: the journal's and the version of the key itself."""
+    from pbgrid.refine import KEY_VERSION
+
+    return {**header, "key_version": KEY_VERSION}
+
+
 def read_keys(path, header: dict) -> dict:
     """The keys a plan wrote to ``path`` (`write_keys`) under the same ``header`` (the
-    journal's: spec, numerics and pbgrid version), or {} for none or another header."""
+    journal's: spec, numerics and pbgrid version) and the same key version
+    (`pbgrid.refine.KEY_VERSION`), or {} for none or another header."""
     try:
         lines = Path(path).read_text().splitlines()
-        if not lines or json.loads(lines[0]) != header:
+        if not lines or json.loads(lines[0]) != _keyed(header):
             return {}
         return {int(k): v for k, v in json.loads(lines[1]).items()}
     except (OSError, ValueError, IndexError, AttributeError):
@@ -117,7 +125,7 @@ def write_keys(path, header: dict, keys: dict) -> bool:
     path = Path(path)
     temporary = path.with_name(path.name + ".tmp")
     try:
-        temporary.write_text(json.dumps(header) + "\n"
+        temporary.write_text(json.dumps(_keyed(header)) + "\n"
                              + json.dumps({str(k): v for k, v in keys.items()}) + "\n")
         os.replace(temporary, path)
     except OSError:
