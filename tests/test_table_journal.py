@@ -70,8 +70,13 @@ def test_foreign_or_damaged_journal_is_refused(tmp_path):
     with open(path, "a") as fh:
         fh.write("{broken\n")
         fh.write('{"index": 1, "status": 1}\n')
-    with pytest.raises(JournalError, match="line 3 is damaged"):
+    with pytest.raises(JournalError, match="line 3 is damaged; delete that line .* --fresh "
+                                           "would discard the other 2 journaled entries"):
         Journal(path, HEADER)
+    # As the message says: without the damaged line the journal resumes.
+    lines = path.read_text().splitlines(keepends=True)
+    path.write_text("".join(lines[:2] + lines[3:]))
+    assert set(Journal(path, HEADER).entries) == {0, 1}
 
 
 def test_journal_in_use_is_refused(tmp_path):

@@ -122,8 +122,10 @@ class Journal:
                 record = json.loads(line)
                 self.entries[int(record.pop("index"))] = record
             except (ValueError, KeyError, TypeError, AttributeError):
-                raise JournalError(f"{self.path}: line {number} is damaged; rerun with "
-                                   "--fresh to start over") from None
+                raise JournalError(
+                    f"{self.path}: line {number} is damaged; delete that line (its entry is "
+                    f"computed again) and rerun: --fresh would discard the other "
+                    f"{len(lines) - 2} journaled entries too") from None
         return end
 
     def _write(self, obj: dict) -> None:
