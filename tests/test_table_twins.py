@@ -346,6 +346,34 @@ def test_keys_found_before_a_ctrl_c_in_the_plan_are_kept(tmp_path, monkeypatch):
     assert len(read_keys(_keys_path(journal_path(out)), header)) == 2
 
 
+def test_a_sigterm_in_the_plan_stops_like_ctrl_c_and_keeps_the_keys(tmp_path, monkeypatch):
+    """A batch system's time limit (SIGTERM) during the plan, minutes for a large table:
+    handled like Ctrl-C, so the keys found so far are written, rather than the signal's
+    default, which ends the process at once."""
+    import os
+    import signal
+
+    import pbgrid.refine
+    from pbgrid.table.build import _keys_path
+    from pbgrid.table.executor import Terminated
+    from pbgrid.table.twins import read_keys
+
+    real, calls = pbgrid.refine.cropped_problem_key, []
+
+    def terminated_after_two(*args, **kwargs):
+        if len(calls) == 2:
+            os.kill(os.getpid(), signal.SIGTERM)     # delivered before the next bytecode
+        calls.append(args)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(pbgrid.refine, "cropped_problem_key", terminated_after_two)
+    out = tmp_path / "t.nc"
+    with pytest.raises(Terminated):
+        build_table(parse_spec(TWINS), out, workers=1, checkpoint=None)
+    header = json.loads(journal_path(out).read_text().splitlines()[0])
+    assert len(read_keys(_keys_path(journal_path(out)), header)) == 2
+
+
 def test_a_resumed_journal_keeps_its_copies_and_counts_them(tmp_path, monkeypatch):
     # Interrupted after the first solve (its twin copied into the journal), then resumed:
     # the copy is read back with its source, not solved again, and the history counts

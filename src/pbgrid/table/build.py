@@ -214,7 +214,10 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
             log(f"looking for entries of the same cropped problem among the {len(todo)} to "
                 "compute (a grid plan each, a few ms)")
         try:
-            copies, waiting = twin_plan(spec, book.entries, todo, keys) if twins else ({}, {})
+            # SIGTERM (a batch system's time limit) too: minutes of plan for a large table.
+            with sigterm_as_interrupt():
+                copies, waiting = (twin_plan(spec, book.entries, todo, keys) if twins
+                                   else ({}, {}))
         finally:
             # Also on Ctrl-C: the keys found so far are not looked for again.
             if len(keys) > known and not write_keys(keys_file, book.header, keys):
