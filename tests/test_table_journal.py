@@ -125,3 +125,30 @@ def test_a_filesystem_without_locks_is_named_not_taken_for_a_busy_journal(tmp_pa
     with pytest.raises(JournalError, match=r"cannot lock the journal \(No locks available\)"
                                            r".*may not support locks"):
         Journal(tmp_path / "t.nc.journal", HEADER)
+
+
+def test_a_build_finishing_between_the_look_and_the_lock_is_not_overwritten(tmp_path,
+                                                                            monkeypatch):
+    """Build B looks for a journal beside --out (there is one: build A is running), A then
+    finishes, writing its table and removing the journal, and B opens a new one: B must
+    not take the table at --out for its own partial file, which it would overwrite."""
+    from pbgrid.table import build as build_module
+    from pbgrid.table.errors import JournalBusy
+
+    out = tmp_path / "t.nc"
+    out.write_bytes(b"A's finished table")
+    journal = tmp_path / "t.nc.journal"
+    journal.write_text("A's journal\n")
+    real = build_module.Journal
+
+    def a_finishes_first(path, header, fresh=False):
+        journal.unlink()                    # A's end, just before B's open
+        return real(path, header, fresh=fresh)
+
+    monkeypatch.setattr(build_module, "Journal", a_finishes_first)
+    spec = tmp_path / "s.toml"
+    spec.write_text('title = "t"\nsurface = "potential"\n[axes]\nlength = [2]\ngap = [1]\n'
+                    'angle = [0]\npotential = [1]\n[solver]\naccuracy = 1e-2\n')
+    with pytest.raises(JournalBusy, match="another build just finished"):
+        build_module.build_table(spec, out, workers=1, checkpoint=None)
+    assert out.read_bytes() == b"A's finished table" and not journal.exists()

@@ -171,7 +171,8 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
     values = _empty(spec.shape)
     reuse = list(reuse)
     book_path = Path(journal or journal_path(out))
-    if not fresh and out.is_file() and not os.path.lexists(book_path):
+    had_journal = os.path.lexists(book_path)
+    if not fresh and out.is_file() and not had_journal:
         counts = _finished_table(spec, out, header)
         if counts is not None:
             if reuse:
@@ -190,6 +191,12 @@ def build_table(spec, out, *, workers: int | None = None, scheduler: str | None 
     except JournalError as exc:
         # Name the settings that differ where the build's own checkpoint file shows them.
         raise JournalError(f"{exc}{_what_differs(spec, out)}") from None
+    if had_journal and opened.started and not fresh and out.is_file():
+        # The build that held the journal finished (and removed it) after the look above:
+        # the table at --out is its finished one, which the checks above must see.
+        opened.close(remove=True)
+        raise JournalBusy(f"{book_path}: another build just finished {out} (run the command "
+                          "again to take its entries)")
     with opened as book:
         reused = [i for i, record in book.entries.items() if record["status"] in FINISHED]
         for i in reused:

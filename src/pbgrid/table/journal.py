@@ -45,6 +45,7 @@ class Journal:
         self.path = Path(path)
         self.header = {"pbgrid_table_journal": JOURNAL_FORMAT, **header}
         self.entries: dict[int, dict] = {}
+        self.started = False        # True when this opening wrote the header
         fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
         self._file = os.fdopen(fd, "r+b")
         self._lock()
@@ -67,6 +68,7 @@ class Journal:
                 self._file.truncate(0)
                 self._file.seek(0)
                 self._write(self.header)
+                self.started = True
         except BaseException:
             self._file.close()
             raise
