@@ -325,31 +325,11 @@ def test_a_keys_file_that_cannot_be_written_does_not_stop_the_build(tmp_path, mo
     assert not keys_file.with_name(keys_file.name + ".tmp").exists()
 
 
-def test_keys_found_before_a_ctrl_c_in_the_plan_are_kept(tmp_path, monkeypatch):
-    import pbgrid.refine
-    from pbgrid.table.build import _keys_path
-    from pbgrid.table.twins import read_keys
-
-    real, calls = pbgrid.refine.cropped_problem_key, []
-
-    def interrupted_after_two(*args, **kwargs):
-        if len(calls) == 2:
-            raise KeyboardInterrupt
-        calls.append(args)
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(pbgrid.refine, "cropped_problem_key", interrupted_after_two)
-    out = tmp_path / "t.nc"
-    with pytest.raises(KeyboardInterrupt):
-        build_table(parse_spec(TWINS), out, workers=1, checkpoint=None)
-    header = json.loads(journal_path(out).read_text().splitlines()[0])
-    assert len(read_keys(_keys_path(journal_path(out)), header)) == 2
-
-
-def test_a_sigterm_in_the_plan_stops_like_ctrl_c_and_keeps_the_keys(tmp_path, monkeypatch):
-    """A batch system's time limit (SIGTERM) during the plan, minutes for a large table:
-    handled like Ctrl-C, so the keys found so far are written, rather than the signal's
-    default, which ends the process at once."""
+@pytest.mark.parametrize("stop", ["ctrl-c", "sigterm"])
+def test_keys_found_before_a_stop_in_the_plan_are_kept(tmp_path, monkeypatch, stop):
+    """Ctrl-C, or a batch system's time limit (SIGTERM), during the plan (minutes for a
+    large table): the keys found so far are written. SIGTERM is handled like Ctrl-C there,
+    rather than by the signal's default, which ends the process at once."""
     import os
     import signal
 
@@ -360,15 +340,17 @@ def test_a_sigterm_in_the_plan_stops_like_ctrl_c_and_keeps_the_keys(tmp_path, mo
 
     real, calls = pbgrid.refine.cropped_problem_key, []
 
-    def terminated_after_two(*args, **kwargs):
+    def stopped_after_two(*args, **kwargs):
         if len(calls) == 2:
+            if stop == "ctrl-c":
+                raise KeyboardInterrupt
             os.kill(os.getpid(), signal.SIGTERM)     # delivered before the next bytecode
         calls.append(args)
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(pbgrid.refine, "cropped_problem_key", terminated_after_two)
+    monkeypatch.setattr(pbgrid.refine, "cropped_problem_key", stopped_after_two)
     out = tmp_path / "t.nc"
-    with pytest.raises(Terminated):
+    with pytest.raises(KeyboardInterrupt if stop == "ctrl-c" else Terminated):
         build_table(parse_spec(TWINS), out, workers=1, checkpoint=None)
     header = json.loads(journal_path(out).read_text().splitlines()[0])
     assert len(read_keys(_keys_path(journal_path(out)), header)) == 2
