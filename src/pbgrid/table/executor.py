@@ -3,9 +3,9 @@
 One code path (`map_entries`) over two backends. Entries are sorted longest expected
 first (within each of the caller's groups, if it gives them), one per task unless the
 caller asks for chunks of several, and submitted with a bounded number of tasks in flight
-(a scheduler holding hundreds of thousands of futures stalls). A chunk whose worker dies is resubmitted, split into single
-entries so that an entry that kills its worker only fails itself; after ``retries``
-resubmissions its entries are recorded as failed.
+(a scheduler holding hundreds of thousands of futures stalls). A chunk whose worker dies
+is resubmitted, split into single entries so that an entry that kills its worker only
+fails itself; after ``retries`` resubmissions its entries are recorded as failed.
 
 Local pool: processes started with "spawn" (no forked numba or thread state), each with
 one numba thread (NUMBA_NUM_THREADS=1) and the same on-disk JIT cache as this process
