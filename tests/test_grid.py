@@ -260,3 +260,64 @@ def test_cut_fractions_equal_the_line_by_line_reference(angle, thickness):
             assert np.array_equal(got_seg[d], want_seg[d])
         if not through:
             assert sum((got_t[d] < 1).sum() for d in "EWNS") > 10
+
+
+def _array_stencil(pair, x, y, h, plate_value, outer_value):
+    """The constant-potential stencil as whole-array expressions: the formulation the
+    kernel `pbgrid._kernels.assembly.shortley_weller` replaced, kept as its reference."""
+    from pbgrid.grid.cuts import cut_fractions, on_plate
+    from pbgrid.grid.level import Frame
+
+    g = plate_value if callable(plate_value) else (
+        lambda xx, yy: np.full(np.shape(xx), float(plate_value)))
+    t, _ = cut_fractions(pair, x, y)
+    frame = Frame.build(x, y, h, on_plate(pair, x, y), g, outer_value)
+    t["S"][:, 0] = t["N"][:, 0]
+    arm = {d: t[d] * frame.lengths[d] for d in "EWNS"}
+    hE, hW, hN, hS = arm["E"], arm["W"], arm["N"], arm["S"]
+    c = {"E": 2.0 / (hE * (hE + hW)), "W": 2.0 / (hW * (hE + hW)),
+         "N": 2.0 / (hN * (hN + hS)), "S": 2.0 / (hS * (hN + hS))}
+    cC = c["E"] + c["W"] + c["N"] + c["S"]
+    c["N"][:, 0] += c["S"][:, 0]
+    c["S"][:, 0] = 0.0
+    b = np.zeros(cC.shape)
+    for d, step in (("E", (1, 0)), ("W", (-1, 0)), ("N", (0, 1)), ("S", (0, -1))):
+        shift = (-step[0], -step[1])
+        nb_fixed = np.roll(frame.fixed, shift, axis=(0, 1))
+        nb_active = np.roll(frame.active, shift, axis=(0, 1)).astype(bool)
+        cut = t[d] < 1.0
+        to_b = cut | ~nb_active
+        value = nb_fixed.copy()
+        i, j = np.nonzero(cut)
+        value[i, j] = g(x[i] + step[0] * arm[d][i, j], y[j] + step[1] * arm[d][i, j])
+        b += np.where(to_b, c[d] * value, 0.0)
+        c[d][to_b] = 0.0
+    keep = frame.active.astype(bool)
+    for a in (c["E"], c["W"], c["N"], c["S"], cC, b):
+        a[~keep] = 0.0
+    cC[~keep] = 1.0
+    return {"cE": c["E"], "cW": c["W"], "cN": c["N"], "cS": c["S"], "cC": cC, "b": b}
+
+
+@pytest.mark.parametrize("geometry", [(10.0, 1.0, 30.0, 0.0), (2.0, 0.25, 0.0, 0.0),
+                                      (4.0, 1.0, 150.0, 0.5), (3.0, 0.5, 180.0, 1.0)])
+@pytest.mark.parametrize("plate", ["number", "callable"])
+def test_stencil_kernel_matches_the_array_formulation(geometry, plate):
+    """The kernel that assembles the constant-potential stencil gives the coefficients
+    of the whole-array formulation to the bit, on every level, for a plate value that is
+    a number or a function (whose values at the cuts the kernel is handed)."""
+    length, gap, angle, thickness = geometry
+    pair = pbgrid.PlatePair(length, gap, angle, thickness=thickness)
+    value = 3.0 if plate == "number" else (lambda X, Y: 1.0 + 0.1 * X - 0.2 * Y ** 2)
+    outer = None if plate == "number" else (lambda X, Y: 0.01 * X)
+    levels = build_levels(pair, value, 0.125, outer_value=outer)
+    assert len(levels) >= 3
+    for lev in levels:
+        want = _array_stencil(pair, lev.x, lev.y, lev.h, value, outer)
+        for name, expected in want.items():
+            got = getattr(lev, name)
+            assert got.dtype == expected.dtype and got.shape == expected.shape, name
+            np.testing.assert_array_equal(got.view(np.uint64), expected.view(np.uint64),
+                                          err_msg=name)
+    # The plate reaches the stencil: cut arms, or plate nodes folded into b.
+    assert (levels[0].b != 0).any() and (levels[0].on_plate.any() or (levels[0].tN < 1).any())

@@ -1,5 +1,6 @@
 """Each numba kernel against its plain numpy twin, on random grids and on real levels."""
 
+import numba
 import numpy as np
 import pytest
 
@@ -373,3 +374,19 @@ def test_compiled_kernels_are_keyed_on_every_kernel_module(tmp_path):
     before = _config.kernel_stamps(tmp_path)
     os.utime(tmp_path / "b.py", ns=(0, 10**9))
     assert _config.kernel_stamps(tmp_path) != before and len(before) == 2
+
+
+def test_threaded_drivers_only_with_more_than_one_thread():
+    """Large grids take the threaded drivers only when numba has more than one thread;
+    on one thread the serial twins (the same bits, by the test above) are faster."""
+    from pbgrid._kernels._config import PARALLEL_NODES, threaded
+
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        assert not threaded(10 * PARALLEL_NODES)
+        if numba.config.NUMBA_NUM_THREADS > 1:
+            numba.set_num_threads(2)
+            assert threaded(PARALLEL_NODES) and not threaded(PARALLEL_NODES - 1)
+    finally:
+        numba.set_num_threads(before)

@@ -14,7 +14,7 @@ from . import operator as OP
 from ._kernels import accel as A
 from ._kernels import stencil as K
 from ._kernels import transfer as T
-from ._kernels._config import PARALLEL_NODES
+from ._kernels._config import threaded
 from .errors import ConvergenceError
 from .grid import Level
 from .settings import NUMERICS
@@ -69,13 +69,13 @@ def _smooth(lev, u, f, sweeps, omega, maxstep, window, scratch):
         # Point sweeps barely smooth along elongated cells (the small gap's rows: see
         # test_multigrid_on_graded_grid_for_small_gap); one alternating line sweep
         # smooths about as well as two point sweeps.
-        if u.size >= PARALLEL_NODES:
+        if threaded(u.size):
             K.smooth_lines(u, f, *_stencil(lev), max(1, sweeps // 2), maxstep, *scratch,
                            numba.get_num_threads())
         else:
             K.smooth_lines_serial(u, f, *_stencil(lev), max(1, sweeps // 2), maxstep, *scratch)
         return 0.0
-    if window is None and u.size >= PARALLEL_NODES:
+    if window is None and threaded(u.size):
         return K.smooth_parallel(u, f, *_stencil(lev), sweeps, omega, maxstep)
     window = window or (0, 1 << 62, 0, 1 << 62)
     return K.smooth(u, f, *_stencil(lev), sweeps, omega, maxstep, *window)
@@ -129,7 +129,7 @@ def _transfer_arrays(lev: Level):
 def restrict(fine: Level, coarse: Level, rf, rc) -> None:
     """rc = R rf: the dual-cell transpose of `prolong_add`, in the control volumes'
     inner product next to a Neumann plate (`pbgrid.grid.level.NeumannTransfer`)."""
-    kernel = T.restrict if rf.size >= PARALLEL_NODES else T.restrict_serial
+    kernel = T.restrict if threaded(rf.size) else T.restrict_serial
     nt = None if fine.charge is None else fine.charge.transfer
     if nt is not None:
         view = rf.ravel()
@@ -147,7 +147,7 @@ def restrict(fine: Level, coarse: Level, rf, rc) -> None:
 
 def prolong_add(fine: Level, ec, uf) -> None:
     """uf += P ec; next to a Neumann plate the weights kept are scaled to sum to 1."""
-    kernel = T.prolong_add if uf.size >= PARALLEL_NODES else T.prolong_add_serial
+    kernel = T.prolong_add if threaded(uf.size) else T.prolong_add_serial
     if fine.charge is None:
         kernel(ec, *_transfer_arrays(fine), uf)
         return

@@ -16,7 +16,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ._kernels import stencil as K
-from ._kernels._config import PARALLEL_NODES
+from ._kernels._config import threaded
 
 __all__ = ["apply", "residual", "coupling_values", "linear_on_box", "linear_matrix",
            "max_residual"]
@@ -36,7 +36,7 @@ def coupling_values(lev, u, corr=None):
 
 def apply(lev, u, out) -> None:
     """out = A(u) at the unknowns, 0 at fixed nodes."""
-    kernel = K.apply_operator if u.size >= PARALLEL_NODES else K.apply_operator_serial
+    kernel = K.apply_operator if threaded(u.size) else K.apply_operator_serial
     kernel(u, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, lev.active, out)
     extra = coupling_values(lev, u)
     if extra is not None:
@@ -45,7 +45,7 @@ def apply(lev, u, out) -> None:
 
 def residual(lev, u, f, r) -> None:
     """r = f - A(u) at the unknowns, 0 at fixed nodes."""
-    kernel = K.residual if u.size >= PARALLEL_NODES else K.residual_serial
+    kernel = K.residual if threaded(u.size) else K.residual_serial
     kernel(u, f, lev.cE, lev.cW, lev.cN, lev.cS, lev.cC, lev.b, lev.active, r)
     extra = coupling_values(lev, u)
     if extra is not None:

@@ -74,3 +74,11 @@ pjit = _numba_njit(cache=True, nogil=True, parallel=True)
 # starting threads would cost more than the work (the results are bit-identical:
 # tests/test_kernels.py::test_serial_and_parallel_drivers_agree).
 PARALLEL_NODES = 20_000
+
+
+def threaded(size: int) -> bool:
+    """Whether a kernel over ``size`` nodes should run its threaded driver rather than
+    its serial twin: on grids of at least `PARALLEL_NODES`, and only with more than one
+    numba thread, since a threaded driver on one thread is 10-45 % slower than its twin
+    (the scheduling and the separately compiled loop body stay)."""
+    return size >= PARALLEL_NODES and numba.get_num_threads() > 1

@@ -19,17 +19,18 @@ __all__ = ["cut_fractions", "on_plate", "distance_to_segment",
            "segment_normals", "slit_length_in_box"]
 
 
-def cut_fractions(pair: PlatePair, x: np.ndarray, y: np.ndarray):
+def cut_fractions(pair: PlatePair, x: np.ndarray, y: np.ndarray, faces: bool = True):
     """Cut fractions of the four edges at every node, and the face that cuts each.
 
     Returns two dicts keyed by arm ("E", "W", "N", "S"): the cut fraction of the edge
     towards that neighbour (nearest crossing of any face, 1 where uncut) and the index of
     that face in ``pair.segments`` (-1 where uncut), for boundary conditions that need
-    the face's normal.
+    the face's normal; with ``faces=False`` the second is None.
     """
     nx, ny = x.size, y.size
     t = {d: np.ones((nx, ny)) for d in "EWNS"}
-    seg = {d: np.full((nx, ny), -1, dtype=np.int64) for d in "EWNS"}
+    # Face indices are only kept where they are wanted: four more arrays of the grid's size.
+    seg = {d: np.full((nx, ny) if faces else (1, 1), -1, dtype=np.int64) for d in "EWNS"}
     for k, (x0, y0, x1, y1) in enumerate(pair.segments):
         # Rows y = y_j, indexed [j, i] (the arrays transposed), and columns x = x_i, [i, j].
         rows = _cut_lines(y, x, (y0, y1), (x0, x1))
@@ -40,8 +41,9 @@ def cut_fractions(pair: PlatePair, x: np.ndarray, y: np.ndarray):
             # The nearest crossing so far wins; on a tie, the earlier face.
             better = fraction < tt[lines, nodes]
             tt[lines[better], nodes[better]] = fraction[better]
-            ss[lines[better], nodes[better]] = k
-    return t, seg
+            if faces:
+                ss[lines[better], nodes[better]] = k
+    return t, (seg if faces else None)
 
 
 def on_plate(pair: PlatePair, x: np.ndarray, y: np.ndarray) -> np.ndarray:

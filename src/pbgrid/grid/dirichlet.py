@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._kernels.assembly import shortley_weller
 from ..geometry import PlatePair
 from .cuts import cut_fractions, on_plate
 from .level import Frame, Level, relaxation_windows
@@ -25,32 +26,24 @@ def build_level(pair: PlatePair, x: np.ndarray, y: np.ndarray, h: float, plate_v
     of arrays (used by manufactured-solution tests). ``outer_value`` is a callable for
     the far boundary, default 0.
     """
-    g = plate_value if callable(plate_value) else (
-        lambda xx, yy: np.full(np.shape(xx), float(plate_value)))
-    t, _ = cut_fractions(pair, x, y)
-    frame = Frame.build(x, y, h, on_plate(pair, x, y), g, outer_value)
+    t, _ = cut_fractions(pair, x, y, faces=False)
+    g = plate_value if callable(plate_value) else None
+    frame = Frame.build(x, y, h, on_plate(pair, x, y), g or (
+        lambda xx, yy: np.full(np.shape(xx), float(plate_value))), outer_value)
     # The mirror image of the north arm on the mid-plane row.
     t["S"][:, 0] = t["N"][:, 0]
-    arm = {d: t[d] * frame.lengths[d] for d in "EWNS"}
-    hE, hW, hN, hS = arm["E"], arm["W"], arm["N"], arm["S"]
-    c = {"E": 2.0 / (hE * (hE + hW)), "W": 2.0 / (hW * (hE + hW)),
-         "N": 2.0 / (hN * (hN + hS)), "S": 2.0 / (hS * (hN + hS))}
-    cC = c["E"] + c["W"] + c["N"] + c["S"]
-    # Mid-plane: u_S = u_N, so the south weight joins the north one.
-    c["N"][:, 0] += c["S"][:, 0]
-    c["S"][:, 0] = 0.0
-    b = np.zeros(cC.shape)
-    for d, step in (("E", (1, 0)), ("W", (-1, 0)), ("N", (0, 1)), ("S", (0, -1))):
-        # Value behind each arm: the plate where the arm is cut, else the neighbour's
-        # fixed value if that neighbour is not an unknown.
-        shift = (-step[0], -step[1])
-        nb_fixed = np.roll(frame.fixed, shift, axis=(0, 1))
-        nb_active = np.roll(frame.active, shift, axis=(0, 1)).astype(bool)
-        cut = t[d] < 1.0
-        to_b = cut | ~nb_active
-        value = nb_fixed.copy()
-        i, j = np.nonzero(cut)
-        value[i, j] = g(x[i] + step[0] * arm[d][i, j], y[j] + step[1] * arm[d][i, j])
-        b += np.where(to_b, c[d] * value, 0.0)
-        c[d][to_b] = 0.0
+    lengths = [frame.lengths[d].ravel() for d in "EWNS"]
+    if g is None:
+        plate = np.full((4, 1, 1), float(plate_value))
+    else:
+        # The plate's value where each arm is cut, at the cut.
+        plate = np.zeros((4, x.size, y.size))
+        for k, (d, (sx, sy)) in enumerate(zip("EWNS", ((1, 0), (-1, 0), (0, 1), (0, -1)))):
+            arm = t[d] * frame.lengths[d]
+            i, j = np.nonzero(t[d] < 1.0)
+            plate[k, i, j] = g(x[i] + sx * arm[i, j], y[j] + sy * arm[i, j])
+    c = {d: np.empty(frame.fixed.shape) for d in "EWNS"}
+    cC, b = np.empty(frame.fixed.shape), np.empty(frame.fixed.shape)
+    shortley_weller(t["E"], t["W"], t["N"], t["S"], *lengths, frame.fixed, frame.active,
+                    plate, c["E"], c["W"], c["N"], c["S"], cC, b)
     return frame.level(c, cC, b, t, relaxation_windows(pair, x, y, h))
