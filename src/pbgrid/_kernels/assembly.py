@@ -5,8 +5,8 @@ node by node, in the order the array formulation used (each coefficient, then th
 then the mid-plane fold, then the plate and fixed neighbours moved into b, east, west,
 north, south), so the coefficients are the same to the bit
 (tests/test_grid.py::test_stencil_kernel_matches_the_array_formulation). As arrays the
-same work took a fifth of a constant-potential force: a dozen temporaries of the grid's
-size for what is a handful of operations per node.
+same work took a sixth of a small constant-potential force: a dozen temporaries of the
+grid's size for what is a handful of operations per node.
 """
 
 from __future__ import annotations
