@@ -115,6 +115,31 @@ def test_the_lookup_floor_benchmark_meets_the_targets_on_its_refined_grid(tmp_pa
     assert all(r["queries_per_second"] > 0 for r in data["rows"])
 
 
+@pytest.mark.slow
+def test_the_force_parts_benchmark_counts_each_call_once(tmp_path):
+    """benchmarks/bench_force_parts.py: the parts of a constant-charge force are timed,
+    a kernel called only while the levels are built (the transfer weights' sums) counts
+    for the levels, not for itself, and the untimed rest is a fraction of the total."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_force_parts.py"
+    spec = importlib.util.spec_from_file_location("bench_force_parts", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    out = tmp_path / "parts.json"
+    assert module.main(["--repeats", "1", "--only", "1", "--out", str(out)]) == 0
+    (case,) = json.loads(out.read_text())["cases"]
+    parts = case["parts"]
+    assert case["kind"] == "charge" and case["total_ms_mean"] > 0
+    assert {"levels", "solution", "plan", "midplane", "stencil.smooth_lines_serial",
+            "stencil.relax_rows", "other"} <= set(parts)
+    assert "transfer.weight_sums_at" not in parts
+    assert all(0.0 <= part["share"] < 1.0 for name, part in parts.items() if name != "other")
+    assert -0.01 < parts["other"]["share"] < 0.5
+    assert parts["levels"]["calls"] >= 3
+
+
 def test_a_running_childs_cpu_counts_as_this_processs_own():
     """`OtherLoad` subtracts this process's CPU time, its running children's included: a
     table build's idle worker pool outlives the timed block, and os.times() counts a
