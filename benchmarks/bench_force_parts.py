@@ -53,9 +53,11 @@ class Timers:
 
     def __init__(self):
         self.seconds, self.calls, self.depth = Counter(), Counter(), 0
+        self.wrapped = []           # (module, name, the original), to put back
 
     def wrap(self, module, name: str, part: str) -> None:
         inner = getattr(module, name)
+        self.wrapped.append((module, name, inner))
 
         def timed(*args, **kwargs):
             if self.depth:
@@ -74,6 +76,12 @@ class Timers:
     def clear(self) -> None:
         self.seconds.clear()
         self.calls.clear()
+
+    def remove(self) -> None:
+        """Put the original functions back (main may run inside another program)."""
+        for module, name, inner in reversed(self.wrapped):
+            setattr(module, name, inner)
+        self.wrapped.clear()
 
 
 def install() -> Timers:
@@ -145,12 +153,17 @@ def main(argv=None) -> int:
     check_out(p, args.out)
     import numba
 
+    threads = numba.get_num_threads()
     numba.set_num_threads(1)
     timers = install()
     rows = []
-    for case in cases:
-        row = measure(case, timers, args.repeats)
-        rows.append(row)
+    try:
+        for case in cases:
+            rows.append(measure(case, timers, args.repeats))
+    finally:
+        timers.remove()
+        numba.set_num_threads(threads)
+    for row in rows:
         print(f"\n{row['label']}: {row['total_ms_mean']:.1f} ms mean, "
               f"{row['total_ms_best']:.1f} ms best of {row['repeats']}, finest grid "
               f"{row['unknowns']:,} nodes; other processes kept {row['other_cores'] or 0:.2f} "

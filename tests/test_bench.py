@@ -119,7 +119,8 @@ def test_the_lookup_floor_benchmark_meets_the_targets_on_its_refined_grid(tmp_pa
 def test_the_force_parts_benchmark_counts_each_call_once(tmp_path):
     """benchmarks/bench_force_parts.py: the parts of a constant-charge force are timed,
     a kernel called only while the levels are built (the transfer weights' sums) counts
-    for the levels, not for itself, and the untimed rest is a fraction of the total."""
+    for the levels, not for itself, the untimed rest is a fraction of the total, and the
+    functions it wrapped are put back."""
     import importlib.util
     from pathlib import Path
 
@@ -127,8 +128,16 @@ def test_the_force_parts_benchmark_counts_each_call_once(tmp_path):
     spec = importlib.util.spec_from_file_location("bench_force_parts", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
+    import numba
+
+    from pbgrid._kernels import stencil
+
     out = tmp_path / "parts.json"
+    threads = numba.get_num_threads()
     assert module.main(["--repeats", "1", "--only", "1", "--out", str(out)]) == 0
+    # The timers are gone again, and the thread count is what it was.
+    assert hasattr(stencil.smooth_lines_serial, "py_func")
+    assert numba.get_num_threads() == threads
     (case,) = json.loads(out.read_text())["cases"]
     parts = case["parts"]
     assert case["kind"] == "charge" and case["total_ms_mean"] > 0
