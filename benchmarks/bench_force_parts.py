@@ -6,7 +6,7 @@ One numba thread, the default accuracy. For each case the numba kernels of the s
 (`pbgrid._kernels.stencil`, `.transfer`, `.accel`) and four Python stages are wrapped in
 timers while `compute_force` runs R times after a warm-up:
 
-    levels        building a ladder grid's levels (`pbgrid.grid.build_levels`)
+    levels        building a ladder grid's levels (`pbgrid.solver._levels`)
     solution      the `Solution` of each grid (bounds check, potential array)
     plan          the ladder's first grid (`pbgrid.refine._plan`)
     midplane      the mid-plane force of each grid
@@ -15,7 +15,7 @@ timers while `compute_force` runs R times after a warm-up:
 A call made inside another timed call counts for the outer one only, so the parts add up
 to the total. Prints milliseconds per force (mean over R), the share of the total and the
 calls per force, and writes them to JSON (default benchmarks/results/bench_force_parts.json).
-The wrappers cost about a microsecond a call, a few per cent of the total.
+The wrappers cost about a microsecond a call, well under 1 % of the total.
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ from collections import Counter  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import RESULTS, OtherLoad, check_out, environment, write_json  # noqa: E402
+from _common import RESULTS, OtherLoad, check_out, environment, fmt, write_json  # noqa: E402
 
 OUT = RESULTS / "bench_force_parts.json"
 
@@ -84,13 +84,12 @@ class Timers:
         self.wrapped.clear()
 
 
-def install() -> Timers:
+def install(timers: Timers) -> None:
     """Wrap the solver's kernels and stages (module attributes, looked up per call)."""
     import pbgrid.refine as refine
     import pbgrid.solver as solver
     from pbgrid._kernels import accel, stencil, transfer
 
-    timers = Timers()
     for module in (stencil, transfer, accel):
         for name in dir(module):
             if hasattr(getattr(module, name), "py_func") and not name.startswith("_"):
@@ -99,7 +98,6 @@ def install() -> Timers:
     timers.wrap(solver, "_solution", "solution")
     timers.wrap(refine, "_plan", "plan")
     timers.wrap(refine, "midplane_force", "midplane")
-    return timers
 
 
 def measure(case, timers: Timers, repeats: int) -> dict:
@@ -155,23 +153,24 @@ def main(argv=None) -> int:
 
     threads = numba.get_num_threads()
     numba.set_num_threads(1)
-    timers = install()
-    rows = []
+    timers, rows = Timers(), []
     try:
+        install(timers)
         for case in cases:
             rows.append(measure(case, timers, args.repeats))
+        env = environment()
     finally:
         timers.remove()
         numba.set_num_threads(threads)
     for row in rows:
         print(f"\n{row['label']}: {row['total_ms_mean']:.1f} ms mean, "
               f"{row['total_ms_best']:.1f} ms best of {row['repeats']}, finest grid "
-              f"{row['unknowns']:,} nodes; other processes kept {row['other_cores'] or 0:.2f} "
-              "CPUs busy")
+              f"{row['unknowns']:,} unknowns; other processes kept "
+              f"{fmt(row['other_cores'], '.2f')} CPUs busy")
         for name, part in row["parts"].items():
             calls = "" if part["calls"] is None else f"{part['calls']:8.1f} calls"
             print(f"  {name:28s} {part['ms']:8.2f} ms {100 * part['share']:5.1f} %  {calls}")
-    write_json({"environment": environment(), "numba_threads": 1, "cases": rows}, args.out)
+    write_json({"environment": env, "numba_threads": 1, "cases": rows}, args.out)
     print(f"\nJSON written to {args.out}")
     return 0
 

@@ -130,13 +130,25 @@ def test_the_force_parts_benchmark_counts_each_call_once(tmp_path):
     spec.loader.exec_module(module)
     import numba
 
-    from pbgrid._kernels import stencil
+    import pbgrid.refine
+    import pbgrid.solver
+    from pbgrid._kernels import accel, stencil, transfer
 
+    def functions():
+        found = {(m.__name__, n): getattr(m, n) for m in (stencil, transfer, accel)
+                 for n in dir(m) if hasattr(getattr(m, n), "py_func")}
+        found.update({(m.__name__, n): getattr(m, n) for m, n in (
+            (pbgrid.solver, "_levels"), (pbgrid.solver, "_solution"),
+            (pbgrid.refine, "_plan"), (pbgrid.refine, "midplane_force"))})
+        return found
+
+    before, threads = functions(), numba.get_num_threads()
     out = tmp_path / "parts.json"
-    threads = numba.get_num_threads()
     assert module.main(["--repeats", "1", "--only", "1", "--out", str(out)]) == 0
-    # The timers are gone again, and the thread count is what it was.
-    assert hasattr(stencil.smooth_lines_serial, "py_func")
+    # Every wrapped function is the original again, and the thread count what it was.
+    after = functions()
+    assert after.keys() == before.keys()
+    assert all(after[key] is before[key] for key in before)
     assert numba.get_num_threads() == threads
     (case,) = json.loads(out.read_text())["cases"]
     parts = case["parts"]

@@ -321,3 +321,17 @@ def test_stencil_kernel_matches_the_array_formulation(geometry, plate):
                                           err_msg=name)
     # The plate reaches the stencil: cut arms, or plate nodes folded into b.
     assert (levels[0].b != 0).any() and (levels[0].on_plate.any() or (levels[0].tN < 1).any())
+
+
+def test_a_level_refuses_coordinates_that_do_not_increase():
+    """A repeated grid line would be an arm of length 0 (inf coefficients): refused with
+    the coordinate's name, before any coefficient is computed."""
+    from pbgrid.grid import build_level
+
+    pair = pbgrid.PlatePair(2.0, 1.0)
+    x, y = np.linspace(-3.0, 3.0, 25), np.linspace(0.0, 3.0, 13)
+    assert build_level(pair, x, y, 0.25, 2.0).shape == (25, 13)
+    with pytest.raises(ValueError, match="build_level: x must be 2 or more strictly"):
+        build_level(pair, np.concatenate([x[:5], x[4:]]), y, 0.25, 2.0)
+    with pytest.raises(ValueError, match="build_level: y must"):
+        build_level(pair, x, y[::-1], 0.25, 2.0)

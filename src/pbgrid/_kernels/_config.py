@@ -77,8 +77,9 @@ PARALLEL_NODES = 20_000
 
 
 def threaded(size: int) -> bool:
-    """Whether a kernel over ``size`` nodes should run its threaded driver rather than
-    its serial twin: on grids of at least `PARALLEL_NODES`, and only with more than one
-    numba thread, since a threaded driver on one thread is 10-45 % slower than its twin
-    (the scheduling and the separately compiled loop body stay)."""
+    """Whether a kernel over ``size`` nodes that has a serial twin (the sweeps, operator,
+    residual and transfers) should run its threaded driver: on grids of at least
+    `PARALLEL_NODES`, and only with more than one numba thread, since on one thread the
+    threaded drivers took 1.08-1.79 times as long as their twins
+    (benchmarks/bench_serial_drivers.py)."""
     return size >= PARALLEL_NODES and numba.get_num_threads() > 1

@@ -4,9 +4,9 @@
 node by node, in the order the array formulation used (each coefficient, then their sum,
 then the mid-plane fold, then the plate and fixed neighbours moved into b, east, west,
 north, south), so the coefficients are the same to the bit
-(tests/test_grid.py::test_stencil_kernel_matches_the_array_formulation). As arrays the
-same work took a sixth of a small constant-potential force: a dozen temporaries of the
-grid's size for what is a handful of operations per node.
+(tests/test_grid.py::test_stencil_kernel_matches_the_array_formulation). As arrays it
+was a dozen temporaries of the grid's size for a handful of operations per node, and
+building the levels took an eighth of a small constant-potential force.
 """
 
 from __future__ import annotations
@@ -35,11 +35,13 @@ def shortley_weller(tE, tW, tN, tS, lenE, lenW, lenN, lenS, fixed, active, plate
     ``plate[k, i, j]`` (k = 0..3 for E, W, N, S) is the plate's value where that arm is
     cut; an array of shape (4, 1, 1) stands for one value per arm everywhere. Where an
     arm is cut or its neighbour is not an unknown, the neighbour's term moves into b and
-    its coefficient becomes 0. Neighbours are taken cyclically at the box's edges, whose
-    nodes are fixed and are overwritten by `pbgrid.grid.level.Frame.level`.
+    its coefficient becomes 0. Neighbours are taken cyclically, as np.roll does: at the
+    box's left, right and top edges, whose nodes are fixed and are overwritten by
+    `pbgrid.grid.level.Frame.level`, and below the mid-plane row, whose south arm has
+    coefficient 0 by then (adding 0 times the top row's value to b).
     """
     nx, ny = fixed.shape
-    one = plate.shape[1] == 1
+    one = plate.shape[1] == 1 and plate.shape[2] == 1
     for i in range(nx):
         e = i + 1 if i + 1 < nx else 0
         w = i - 1 if i > 0 else nx - 1

@@ -19,11 +19,12 @@ grid's shape hold the eliminated tridiagonal systems; column i uses [i, :] and r
 [:, j], so parallel lines never share memory.
 
 Each threaded driver has a serial twin (small grids: starting threads costs more than
-the work). They are written out twice because numba's cache keys compiled code by the
-Python function and its argument types, not by its options: one function compiled both
-with and without ``parallel=True`` under ``cache=True`` would load the other's machine
-code from the cache. tests/test_kernels.py::test_serial_and_parallel_drivers_agree holds
-each pair to the same bits.
+the work; and any grid when numba has one thread, `pbgrid._kernels._config.threaded`).
+They are written out twice because numba's cache keys compiled code by the Python
+function and its argument types, not by its options: one function compiled both with and
+without ``parallel=True`` under ``cache=True`` would load the other's machine code from
+the cache. tests/test_kernels.py::test_serial_and_parallel_drivers_agree holds each pair
+to the same bits.
 """
 
 from __future__ import annotations

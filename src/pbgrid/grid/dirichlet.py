@@ -26,9 +26,14 @@ def build_level(pair: PlatePair, x: np.ndarray, y: np.ndarray, h: float, plate_v
     of arrays (used by manufactured-solution tests). ``outer_value`` is a callable for
     the far boundary, default 0.
     """
+    for name, c in (("x", x), ("y", y)):
+        # A repeated line would be an arm of length 0: inf coefficients, not a stencil.
+        if np.size(c) < 2 or not np.all(np.diff(c) > 0.0):
+            raise ValueError(f"build_level: {name} must be 2 or more strictly increasing "
+                             f"coordinates; got {np.size(c)} values, not all increasing")
     t, _ = cut_fractions(pair, x, y, faces=False)
     g = plate_value if callable(plate_value) else None
-    frame = Frame.build(x, y, h, on_plate(pair, x, y), g or (
+    frame = Frame.build(x, y, h, on_plate(pair, x, y), g if g is not None else (
         lambda xx, yy: np.full(np.shape(xx), float(plate_value))), outer_value)
     # The mirror image of the north arm on the mid-plane row.
     t["S"][:, 0] = t["N"][:, 0]
