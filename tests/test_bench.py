@@ -161,6 +161,32 @@ def test_the_force_parts_benchmark_counts_each_call_once(tmp_path):
     assert parts["levels"]["calls"] >= 3
 
 
+@pytest.mark.slow
+def test_the_serial_drivers_benchmark_times_every_pair(tmp_path):
+    """benchmarks/bench_serial_drivers.py times each threaded driver and its serial twin
+    on the first command's finest grid, and leaves numba's thread count as it found it.
+    Figures are not asserted."""
+    import importlib.util
+    from pathlib import Path
+
+    import numba
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_serial_drivers.py"
+    spec = importlib.util.spec_from_file_location("bench_serial_drivers", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    out = tmp_path / "drivers.json"
+    threads = numba.get_num_threads()
+    assert module.main(["--repeats", "2", "--out", str(out)]) == 0
+    assert numba.get_num_threads() == threads
+    data = json.loads(out.read_text())
+    assert data["grid"] == [609, 289] and data["numba_threads"] == 1
+    assert [r["kernel"] for r in data["rows"]] == [
+        "line smoother (one alternation)", "residual", "operator", "restriction",
+        "prolongation"]
+    assert all(r["threaded_ms"] > 0 and r["serial_ms"] > 0 for r in data["rows"])
+
+
 def test_a_running_childs_cpu_counts_as_this_processs_own():
     """`OtherLoad` subtracts this process's CPU time, its running children's included: a
     table build's idle worker pool outlives the timed block, and os.times() counts a
