@@ -12,6 +12,18 @@ from pbgrid.bench.schema import SCHEMA_VERSION, SUITES, check, check_file
 from pbgrid.cli import main
 
 
+def benchmark_script(name: str):
+    """The module of benchmarks/NAME.py, loaded from its file (benchmarks/ is no package)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 @pytest.fixture(scope="module")
 def bench_out(tmp_path_factory):
     """One tiny run of every suite (the tests' level: tiny grids, one worker)."""
@@ -95,13 +107,7 @@ def test_the_lookup_floor_benchmark_meets_the_targets_on_its_refined_grid(tmp_pa
     """benchmarks/bench_lookup_floor.py (docs/lookup.md, Speed): its minimal lookup on
     the refined grid meets the default table's targets on the stored validation, on the
     table's own nodes it does not, and every row is timed. Figures are not asserted."""
-    import importlib.util
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_lookup_floor.py"
-    spec = importlib.util.spec_from_file_location("bench_lookup_floor", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = benchmark_script("bench_lookup_floor")
     out = tmp_path / "floor.json"
     assert module.main(["--queries", "2000", "--repeats", "1", "--out", str(out)]) == 0
     data = json.loads(out.read_text())
@@ -121,18 +127,13 @@ def test_the_force_parts_benchmark_counts_each_call_once(tmp_path):
     a kernel called only while the levels are built (the transfer weights' sums) counts
     for the levels, not for itself, the untimed rest is a fraction of the total, and the
     functions it wrapped are put back."""
-    import importlib.util
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_force_parts.py"
-    spec = importlib.util.spec_from_file_location("bench_force_parts", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
     import numba
 
     import pbgrid.refine
     import pbgrid.solver
     from pbgrid._kernels import accel, stencil, transfer
+
+    module = benchmark_script("bench_force_parts")
 
     def functions():
         found = {(m.__name__, n): getattr(m, n) for m in (stencil, transfer, accel)
@@ -166,15 +167,9 @@ def test_the_serial_drivers_benchmark_times_every_pair(tmp_path):
     """benchmarks/bench_serial_drivers.py times each threaded driver and its serial twin
     on the first command's finest grid, and leaves numba's thread count as it found it.
     Figures are not asserted."""
-    import importlib.util
-    from pathlib import Path
-
     import numba
 
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_serial_drivers.py"
-    spec = importlib.util.spec_from_file_location("bench_serial_drivers", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = benchmark_script("bench_serial_drivers")
     out = tmp_path / "drivers.json"
     threads = numba.get_num_threads()
     assert module.main(["--repeats", "2", "--out", str(out)]) == 0
