@@ -18,7 +18,7 @@ tighter compute_force
 (accuracy and atol a fifth of the entry's estimate, or --reference-accuracy) next to the
 error estimate, and the
 `pbgrid force --length 10 --gap 1 --angle 30 --potential 4` case timed in-process (best
-of 3). Only the public API is used, so the script runs unchanged on any version of pbgrid.
+of 3), and again in a child process on numba's default thread count, as the command runs. Only the public API is used, so the script runs unchanged on any version of pbgrid.
 
 --quick: six entries (four constant potential, one thin and one thick constant charge)
 and two references, about a minute. --only: a comma-separated list of sample indices
@@ -37,7 +37,9 @@ if __name__ == "__main__":
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+import json  # noqa: E402
 import statistics  # noqa: E402
+import subprocess  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
@@ -126,7 +128,8 @@ def summary(rows: list[dict]) -> dict:
 
 def probe() -> dict:
     """The README's first command, `pbgrid force --length 10 --gap 1 --angle 30
-    --potential 4`, as compute_force in this process: best of 3 after compilation."""
+    --potential 4`, as compute_force in this process: best of 3 after compilation; and
+    the same in a child process on numba's default thread count, as the command runs."""
     pair = pbgrid.PlatePair(PROBE["length"], PROBE["gap"], PROBE["angle"])
     surface = pbgrid.ConstantPotential(PROBE["potential"])
     times, cpu = [], []
@@ -138,7 +141,32 @@ def probe() -> dict:
     return {"case": "pbgrid force --length 10 --gap 1 --angle 30 --potential 4",
             "seconds_best": min(times), "seconds": times, "cpu_seconds_best": min(cpu),
             "cpu_seconds": cpu, "total": force.total,
-            "error_estimate": force.error_estimate, "unknowns": force.unknowns}
+            "error_estimate": force.error_estimate, "unknowns": force.unknowns,
+            "default_threads": probe_default_threads()}
+
+
+_PROBE_CHILD = """
+import json, time, numba, pbgrid
+pair = pbgrid.PlatePair({length}, {gap}, {angle})
+surface = pbgrid.ConstantPotential({potential})
+pbgrid.compute_force(pair, surface)
+times = []
+for _ in range(3):
+    t0 = time.perf_counter()
+    force = pbgrid.compute_force(pair, surface)
+    times.append(time.perf_counter() - t0)
+print(json.dumps({{"threads": numba.get_num_threads(), "seconds": times,
+                  "seconds_best": min(times), "total": force.total}}))
+"""
+
+
+def probe_default_threads() -> dict:
+    """The probe in a child process whose numba thread count is its default (one per
+    core), since this process runs on one thread and numba cannot add threads later."""
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_NUM_THREADS"}
+    out = subprocess.run([sys.executable, "-c", _PROBE_CHILD.format(**PROBE)], env=env,
+                         capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def main(argv=None) -> int:
@@ -322,6 +350,10 @@ def print_report(result: dict) -> None:
     print(f"\n{pr['case']}: {pr['seconds_best']:.3f} s (best of 3; CPU "
           f"{pr['cpu_seconds_best']:.3f} s), F {pr['total']:.6g} "
           f"+- {pr['error_estimate']:.1g}, {pr['unknowns']} nodes")
+    if "default_threads" in pr:
+        d = pr["default_threads"]
+        print(f"  the same as the command runs, on {d['threads']} numba threads: "
+              f"{d['seconds_best']:.3f} s (best of 3)")
     env = result["environment"]
     print(f"total benchmark time {result['total_seconds']:.0f} s; load average at start "
           f"{env.get('load_average_start')}, end {env.get('load_average_end')}; other "

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Callable
 
 import numpy as np
@@ -40,8 +41,11 @@ class Solution:
 
     Attributes
     ----------
+    u : numpy.ndarray
+        The potential as a plain array indexed [i, j], in units of kT/(z e).
     potential : xarray.DataArray
-        u(x, y) in units of kT/(z e) on the finest grid (dims x, y).
+        The same, labelled: u(x, y) on the finest grid (dims x, y). Made when first
+        asked for, since a ladder's forces need only ``u``.
     pair, surface : the inputs.
     grid : Level
         The finest level (coordinates, stencil, masks).
@@ -60,7 +64,7 @@ class Solution:
         The hierarchy, finest first.
     """
 
-    potential: xr.DataArray
+    u: np.ndarray
     pair: PlatePair
     surface: Surface
     grid: Level
@@ -80,10 +84,14 @@ class Solution:
     def unknowns(self) -> int:
         return self.grid.unknowns
 
-    @property
-    def u(self) -> np.ndarray:
-        """The potential as a plain array indexed [i, j]."""
-        return self.potential.values
+    @cached_property
+    def potential(self) -> xr.DataArray:
+        """u(x, y) on the finest grid, labelled (a view of ``u``, not a copy)."""
+        return xr.DataArray(
+            self.u, coords={"x": self.grid.x, "y": self.grid.y}, dims=("x", "y"),
+            name="potential",
+            attrs={"long_name": "dimensionless electric potential z e psi / kT",
+                   "units": "1"})
 
     def __repr__(self) -> str:
         last = self.residual_history[-1] if self.residual_history else float("nan")
@@ -298,11 +306,7 @@ def _solution(pair, surface, levels, method, u, history, iterations, tau, second
     fine = levels[0]
     ranges.check_bounds(surface, u, fine)
     _fill_plate(fine, u)
-    potential = xr.DataArray(
-        u, coords={"x": fine.x, "y": fine.y}, dims=("x", "y"), name="potential",
-        attrs={"long_name": "dimensionless electric potential z e psi / kT",
-               "units": "1"})
-    return Solution(potential=potential, pair=pair, surface=surface, grid=fine, method=method,
+    return Solution(u=u, pair=pair, surface=surface, grid=fine, method=method,
                     residual_history=history, iterations=iterations, converged=True,
                     truncation_error=tau, seconds=seconds, levels=levels)
 

@@ -145,7 +145,7 @@ def run(level: str) -> dict:
                 continue
             u, steps, _ = t.value
             # The Newton potential on the FAS solution's grid gives its mid-plane force.
-            as_solution = dataclasses.replace(fas_sol, potential=fas_sol.potential.copy(data=u))
+            as_solution = dataclasses.replace(fas_sol, u=u)
             methods[name] = _record(t, fas_sol.unknowns, steps,
                                     pbgrid.midplane_force(as_solution).total)
             methods[name].update({"threads": 1,
