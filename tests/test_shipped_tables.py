@@ -28,6 +28,16 @@ def test_the_default_table_is_shipped():
     assert (TABLES / "default.nc").stat().st_size <= 10 * 2**20
 
 
+def test_the_charge_table_is_shipped_whole():
+    """tables/charge.toml's table, every entry computed, within the 10 MB a repository
+    file may take."""
+    assert TABLES / "charge.nc" in SHIPPED
+    assert (TABLES / "charge.nc").stat().st_size <= 10 * 2**20
+    ds = open_table(TABLES / "charge.nc")
+    assert int(ds.attrs["entries_not_computed"]) == 0 and int(ds.attrs["entries_failed"]) == 0
+    assert ds["F_total"].shape == (6, 16, 19, 9, 7)
+
+
 # Known shortfalls, each with its measured figures: strict, so that a table rebuilt
 # within the targets fails here until its entry is removed.
 SHORT: dict[str, str] = {}
@@ -61,21 +71,12 @@ def test_shipped_table_meets_the_interpolation_targets(path):
     assert x_error.max() <= TARGETS["x_center"]
 
 
-@pytest.mark.skipif(not (TABLES / "charge.nc.journal").exists(),
-                    reason="no unfinished charge build is shipped")
-def test_the_shipped_charge_journal_resumes_with_this_code():
-    """The charge table's unfinished build (tables/charge.nc.journal, hours of solves) is
-    resumed from its journal, which a build accepts only under the spec and the numerics
-    it was written with: a change of either here would make the next run start again."""
-    import json
-
-    from pbgrid.settings import NUMERICS
-    from pbgrid.table.spec import load_spec
-
-    with open(TABLES / "charge.nc.journal") as fh:
-        header = json.loads(fh.readline())
-    assert header["spec"] == load_spec(TABLES / "charge.toml").fingerprint
-    assert (header["numerics_version"], header["numerics"]) == (NUMERICS.version,
-                                                                NUMERICS.fingerprint), (
-        "the numerics changed since the charge journal was written: its entries would be "
-        "solved again")
+@pytest.mark.skipif(not (TABLES / "charge.nc").exists(), reason="tables/charge.nc not built")
+@pytest.mark.parametrize("path", sorted(TABLES.glob("charge_t*.nc")), ids=lambda p: p.name)
+def test_each_shipped_thickness_is_the_charge_tables_slice(path):
+    """Each one-thickness table is the full charge table's entries at its thickness, to
+    the bit: one build, so a lookup at a node gives the same force from either file."""
+    whole, part = open_table(TABLES / "charge.nc"), open_table(path)
+    slice_ = whole.sel(thickness=float(part["thickness"]))
+    for name in ("F_total", "F_osmotic", "x_center", "error_estimate", "status"):
+        assert np.array_equal(slice_[name].values, part[name].values, equal_nan=True), name

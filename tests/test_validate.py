@@ -480,11 +480,11 @@ def test_summary_targets(tmp_path):
     assert s["worst"] == {"relative": pytest.approx(5e-4), "F_total": 2.0, "parameters": {}}
     assert "worst sample   0.05 % at  (F_total 2)" in "\n".join(VAL.format_validation(s))
     assert s["short"] == 0 and "stopped short" not in "\n".join(VAL.format_validation(s))
-    # Two references stopped at the node budget: counted and said.
+    # Two references stopped short of their accuracy: counted and said.
     ds["validation_status"].values[[1, 4]] = 2
     s = VAL.validation_summary(ds)
     assert s["short"] == 2 and s["solved"] == 5
-    assert "; 2 stopped short of it at the node budget" in "\n".join(VAL.format_validation(s))
+    assert "; 2 stopped short of it\n" in "\n".join(VAL.format_validation(s))
     ds["validation_F_total_table"].values[0] = 10.0 * 1.02
     assert not VAL.validation_summary(ds)["met"]
 

@@ -204,8 +204,9 @@ def _build(args) -> int:
     out = Output()
     out.print(report.summary())
     if report.missed:
-        out.print(f"{len(report.missed)} entries missed the accuracy within max_unknowns "
-                  f"(status accuracy_not_met), e.g.: {report.missed[0]['message']}")
+        out.print(f"{len(report.missed)} entries stopped short of the accuracy, at the node "
+                  "budget or where the next grid did not converge (status accuracy_not_met), "
+                  f"e.g.: {report.missed[0]['message']}")
     for failure in report.failures[:10]:
         where = " ".join(f"{k}={v:g}" for k, v in failure.items() if k != "message")
         out.print(f"failed: {where}: {failure['message']}")

@@ -455,8 +455,8 @@ def validation_summary(source) -> dict:
     -------
     dict
         ``samples``, ``solved`` (samples whose solve succeeded), ``floor``,
-        ``above_floor``, ``short`` (solved samples that stopped at the node budget short
-        of their accuracy), ``reference`` (the accuracy and atol they were solved to),
+        ``above_floor``, ``short`` (solved samples that stopped short of their accuracy,
+        at the node budget or where the next grid did not converge), ``reference`` (the accuracy and atol they were solved to),
         ``F_total`` (``median``, ``p90``, ``max`` of |relative error| over the samples
         above the floor, ``max_below_floor``, the largest absolute error of the others,
         and ``max_of_target``, the largest |error| / max(1 % |F|, floor) over all),
@@ -492,7 +492,8 @@ def validation_summary(source) -> dict:
     summary = {
         "samples": int(solved.size), "solved": int(np.count_nonzero(ok)), "floor": floor,
         "above_floor": int(np.count_nonzero(above)),
-        # References that stopped at the node budget, short of their accuracy.
+        # References that stopped short of their accuracy (the node budget, or a next
+        # grid that did not converge).
         "short": int(np.count_nonzero(ok & (status == STATUS["accuracy_not_met"]))),
         "F_total": {"median": stat(rel, np.median),
                     "p90": stat(rel, lambda v: np.percentile(v, 90)),
@@ -577,7 +578,7 @@ def format_validation(summary: dict) -> list[str]:
         f"  validation     {summary['samples']} off-node samples, {summary['solved']} solved, "
         f"{summary['above_floor']} above the floor {summary['floor']:g}",
         f"  references     solved to {_reference_text(summary.get('reference'))}"
-        + (f"; {summary['short']} stopped short of it at the node budget"
+        + (f"; {summary['short']} stopped short of it"
            if summary.get("short") else ""),
         f"  F_total error  median {pct(F['median'])}, 90th percentile {pct(F['p90'])}, "
         f"max {pct(F['max'])} (targets: median {pct(t['median_relative'])}, "
