@@ -18,7 +18,8 @@ tighter compute_force
 (accuracy and atol a fifth of the entry's estimate, or --reference-accuracy) next to the
 error estimate, and the
 `pbgrid force --length 10 --gap 1 --angle 30 --potential 4` case timed in-process (best
-of 3), and again in a child process on numba's default thread count, as the command runs. Only the public API is used, so the script runs unchanged on any version of pbgrid.
+of 3), and again in a child process on numba's default thread count, as the command
+runs. Only the public API is used, so the script runs unchanged on any version of pbgrid.
 
 --quick: six entries (four constant potential, one thin and one thick constant charge)
 and two references, about a minute. --only: a comma-separated list of sample indices

@@ -35,7 +35,7 @@ def test_the_charge_table_is_shipped_whole():
     assert (TABLES / "charge.nc").stat().st_size <= 10 * 2**20
     ds = open_table(TABLES / "charge.nc")
     assert int(ds.attrs["entries_not_computed"]) == 0 and int(ds.attrs["entries_failed"]) == 0
-    assert ds["F_total"].shape == (6, 16, 19, 9, 7)
+    assert ds["F_total"].shape == (6, 16, 20, 9, 7)
 
 
 # Known shortfalls, each with its measured figures: strict, so that a table rebuilt
@@ -74,9 +74,15 @@ def test_shipped_table_meets_the_interpolation_targets(path):
 @pytest.mark.skipif(not (TABLES / "charge.nc").exists(), reason="tables/charge.nc not built")
 @pytest.mark.parametrize("path", sorted(TABLES.glob("charge_t*.nc")), ids=lambda p: p.name)
 def test_each_shipped_thickness_is_the_charge_tables_slice(path):
-    """Each one-thickness table is the full charge table's entries at its thickness, to
-    the bit: one build, so a lookup at a node gives the same force from either file."""
+    """Each one-thickness table is the full charge table's entries at its thickness and
+    its nodes, to the bit: one build, so a lookup at a node gives the same force from
+    either file."""
     whole, part = open_table(TABLES / "charge.nc"), open_table(path)
-    slice_ = whole.sel(thickness=float(part["thickness"]))
+    # Nodes computed from the spec on another CPU may differ in the last bit (geomspace).
+    slice_ = whole.sel(thickness=float(part["thickness"]),
+                       **{name: part[name].values for name in part["F_total"].dims},
+                       method="nearest", tolerance=1e-12)
+    for name in part["F_total"].dims:
+        np.testing.assert_allclose(slice_[name].values, part[name].values, rtol=1e-14)
     for name in ("F_total", "F_osmotic", "x_center", "error_estimate", "status"):
         assert np.array_equal(slice_[name].values, part[name].values, equal_nan=True), name

@@ -227,8 +227,9 @@ def test_shipped_specs_load_and_the_charge_spec_keeps_its_first_nodes():
     for name, values in first.items():
         nodes = charge.axes[name]
         assert all(np.min(np.abs(nodes - v)) <= 1e-12 * max(v, 1.0) for v in values), name
-    assert charge.size == 114912
-    # Its thin slices, shipped as tables of their own, hold the same entries.
+    assert charge.size == 120960
+    # Its thin slices, shipped as tables of their own, hold entries of it: their nodes are
+    # its nodes (the thinner ones lack the angle 177.5 that only the thickest needs).
     slices = {name: spec for name, spec in specs.items() if name.startswith("charge_t")}
     assert "charge_t0.1.toml" in slices
     for file, slice_ in slices.items():
@@ -237,7 +238,9 @@ def test_shipped_specs_load_and_the_charge_spec_keeps_its_first_nodes():
         assert thickness in charge.axes["thickness"], file
         assert set(slice_.axes) == set(charge.axes) - {"thickness"}, file
         for name, nodes in slice_.axes.items():
-            np.testing.assert_array_equal(nodes, charge.axes[name], err_msg=f"{file} {name}")
+            assert np.isin(nodes, charge.axes[name]).all(), f"{file} {name}"
+            assert np.isin(charge.axes[name], nodes).sum() >= charge.axes[name].size - 1, (
+                f"{file} {name}")
         assert ((slice_.surface, slice_.accuracy, slice_.atol, slice_.max_unknowns)
                 == (charge.surface, charge.accuracy, charge.atol, charge.max_unknowns)), file
 

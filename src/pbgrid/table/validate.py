@@ -456,7 +456,8 @@ def validation_summary(source) -> dict:
     dict
         ``samples``, ``solved`` (samples whose solve succeeded), ``floor``,
         ``above_floor``, ``short`` (solved samples that stopped short of their accuracy,
-        at the node budget or where the next grid did not converge), ``reference`` (the accuracy and atol they were solved to),
+        at the node budget or where the next grid did not converge), ``reference`` (the
+        accuracy and atol they were solved to),
         ``F_total`` (``median``, ``p90``, ``max`` of |relative error| over the samples
         above the floor, ``max_below_floor``, the largest absolute error of the others,
         and ``max_of_target``, the largest |error| / max(1 % |F|, floor) over all),
