@@ -35,7 +35,11 @@ def test_the_charge_table_is_shipped_whole():
     assert (TABLES / "charge.nc").stat().st_size <= 10 * 2**20
     ds = open_table(TABLES / "charge.nc")
     assert int(ds.attrs["entries_not_computed"]) == 0 and int(ds.attrs["entries_failed"]) == 0
-    assert ds["F_total"].shape == (6, 16, 20, 9, 7)
+    from pbgrid.table.spec import load_spec
+
+    spec = load_spec(TABLES / "charge.toml")
+    assert ds["F_total"].dims == tuple(spec.axes)
+    assert ds["F_total"].shape == tuple(nodes.size for nodes in spec.axes.values())
 
 
 # Known shortfalls, each with its measured figures: strict, so that a table rebuilt
