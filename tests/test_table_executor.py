@@ -2,6 +2,7 @@
 whose worker keeps dying fail alone, results of another pbgrid are refused, the number
 of chunks in flight stays bounded. (The real pools are exercised in test_table_build.)"""
 
+import multiprocessing.connection
 import os
 import signal
 import subprocess
@@ -286,7 +287,8 @@ def test_a_finished_runs_workers_serve_the_next_run_and_an_interrupted_runs_stop
     # A worker that died while idle: the next run starts new workers, and its entries
     # do not pay for the death.
     os.kill(next(iter(pids)), signal.SIGKILL)
-    next(iter(pool._pool._processes.values())).join(timeout=30)
+    assert multiprocessing.connection.wait(
+        [next(iter(pool._pool._processes.values())).sentinel], timeout=30)
     said = []
     third = dict(executor.map_entries(jobs, workers=1, progress=False, log=said.append))
     assert not said and [third[i]["F_total"] for i in range(3)] == [
@@ -298,9 +300,10 @@ def test_a_finished_runs_workers_serve_the_next_run_and_an_interrupted_runs_stop
     next(run)
     run.close()
     assert 1 not in executor._IDLE_POOLS
+    # A process's sentinel is ready once it has exited; is_alive can say a dead worker is
+    # alive while the pool's own thread is reaping it.
     for process in processes:
-        process.join(timeout=30)
-        assert not process.is_alive()
+        assert multiprocessing.connection.wait([process.sentinel], timeout=30)
     executor.close_idle_pools()
 
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 import atexit
 import contextlib
 import multiprocessing
+import multiprocessing.connection
 import os
 import signal
 import sys
@@ -388,6 +389,12 @@ def _die_with(parent: int) -> None:
         os._exit(1)
 
 
+def _ended(process) -> bool:
+    """Whether a worker process has exited. Its sentinel says so without reaping it:
+    `is_alive` can report a dead worker alive while the pool's own thread is reaping it."""
+    return bool(multiprocessing.connection.wait([process.sentinel], timeout=0))
+
+
 class _LocalPool:
     """A pool of spawned worker processes; replaced whole when one of them dies."""
 
@@ -408,8 +415,8 @@ class _LocalPool:
     def alive(self) -> bool:
         """Whether every worker started so far is still running."""
         processes = getattr(self._pool, "_processes", None) or {}
-        return (not self.broken and not getattr(self._pool, "_broken", False)
-                and all(process.is_alive() for process in processes.values()))
+        return (not any(_ended(process) for process in processes.values())
+                and not self.broken and not getattr(self._pool, "_broken", False))
 
     def submit(self, items):
         return self._pool.submit(run_chunk, items)
@@ -433,7 +440,7 @@ class _LocalPool:
             processes = list((getattr(self._pool, "_processes", None) or {}).values())
             self._pool.shutdown(wait=False, cancel_futures=True)
             for process in processes:
-                if process.is_alive():
+                if not _ended(process):
                     process.kill()
         else:
             self._pool.shutdown(wait=True)
