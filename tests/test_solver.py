@@ -338,6 +338,24 @@ def test_acceleration_of_depth_zero_does_nothing():
     np.testing.assert_array_equal(u, kept)
 
 
+def test_a_grids_start_adds_a_share_of_the_change_between_the_two_grids_below():
+    """`pbgrid.multigrid.extrapolated_start`: the coarser grid's solution plus the given
+    share of its change from the grid below it, the change taken at that grid's nodes and
+    interpolated (exact where it is bilinear); nodes that are not unknowns keep theirs."""
+    from pbgrid.multigrid import extrapolated_start
+
+    fine = build_levels(pbgrid.PlatePair(2.0, 1.0, 30.0), 2.0, 0.25, margin=2.0, count=2)[0]
+    u = np.random.default_rng(0).normal(size=fine.shape)
+    x, y = np.meshgrid(fine.x, fine.y, indexing="ij")
+    change = 0.3 + 0.2 * x - 0.1 * y + 0.05 * x * y
+    out = np.empty(fine.shape)
+    extrapolated_start(fine, u, u[::2, ::2] - change[::2, ::2], 0.5, out)
+    active = fine.active != 0
+    assert 0 < active.sum() < active.size
+    np.testing.assert_allclose(out[active], (u + 0.5 * change)[active], rtol=0, atol=1e-14)
+    np.testing.assert_array_equal(out[~active], u[~active])
+
+
 def test_refinements_add_one_level_per_grid_and_agree_with_solve_ladder():
     """`pbgrid.solver.refinements` grows one hierarchy a level at a time, and its grids'
     forces are those of the nested ladder solved in one pass."""

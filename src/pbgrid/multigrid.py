@@ -360,14 +360,32 @@ def _start_from_coarser(levels, ws, k: int, band_sweeps: int) -> None:
     relax_band(lev, ws.u[k], ws.f[k], band_sweeps)
 
 
+def extrapolated_start(lev: Level, u, coarser_u, share: float, out) -> None:
+    """out = u + share (u - coarser_u) on the active nodes of ``lev``, the difference taken
+    at the coarser level's nodes and interpolated: a prediction of the next finer grid's
+    solution, a discretisation error of order p changing by 2^-p of the last change
+    (the interpolated coarser solution would put its own interpolation error into the
+    difference, which is of the size of the change itself)."""
+    change = u[::2, ::2] - coarser_u
+    interpolate(lev, change, out)
+    active = lev.active != 0
+    out[active] = u[active] + share * out[active]
+    out[~active] = u[~active]
+
+
 def solve_fas_from(levels: list[Level], coarse_u, rtol: float, atol: float, maxiter: int,
-                   presmooth: int, postsmooth: int, callback=None):
+                   presmooth: int, postsmooth: int, callback=None, coarser_u=None):
     """A(u) = 0 on the finest of ``levels``, started from ``coarse_u``, the converged
     solution of the next coarser level (``levels[1]``): the last step of a nested full
     multigrid, for a ladder that adds one grid at a time on top of a hierarchy it has
-    already solved. Returns what `solve_fas` returns."""
+    already solved. Given ``coarser_u``, the converged solution of ``levels[2]``, the
+    start is extrapolated (`extrapolated_start`). Returns what `solve_fas` returns."""
     ws = Workspace(levels)
-    np.copyto(ws.u[1], coarse_u)
+    if coarser_u is None:
+        np.copyto(ws.u[1], coarse_u)
+    else:
+        extrapolated_start(levels[1], coarse_u, coarser_u, NUMERICS.fmg_extrapolation,
+                           ws.u[1])
     _start_from_coarser(levels, ws, 0, NUMERICS.fmg_band_sweeps)
     return _cycle_to_tolerance(levels, ws, 0, rtol, atol, maxiter, presmooth, postsmooth,
                                callback)

@@ -20,7 +20,7 @@ __all__ = ["Numerics", "NUMERICS"]
 class Numerics:
     """Constants of the grids, the solver and the force ladder (dimensionless units)."""
 
-    version: str = "5"
+    version: str = "6"
 
     # --- grid lines (`pbgrid.grid.coordinates`) ---------------------------------------
     margin: float = 7.0
@@ -96,6 +96,11 @@ class Numerics:
     of band_width nodes along a Neumann plate after each prolongation, and fmg_band_sweeps
     after the full-multigrid interpolation onto a level that is then cycled (its error
     along a long plate needs more)."""
+    fmg_extrapolation: float = 0.5
+    """A ladder's grid after its second starts from the grid below it plus this share of
+    the change between the two grids below (interpolated from the coarser of them): the
+    change the grid will make, for errors of first order (the plate ends); 0.25 would be
+    second order's. Measured in docs/numerics.md ("Starting a finer grid")."""
     line_anisotropy: float = 1.5
     """Cells more elongated than this get line relaxation instead of point Gauss-Seidel."""
     max_step: float = 1.0

@@ -404,6 +404,7 @@ def refinements(pair: PlatePair, surface: Surface, coords: Coordinates, method: 
     levels = _levels(pair, surface, c, margin)
     result = solve_fas(levels, np.zeros(levels[0].shape), rtol, 0.0, NUMERICS.max_cycles,
                        NUMERICS.presmooth, NUMERICS.postsmooth)
+    coarser = None
     while True:
         # _solution fills the plate nodes of u in place: hand it a copy, keep the iterate.
         u = result[0]
@@ -412,5 +413,7 @@ def refinements(pair: PlatePair, surface: Surface, coords: Coordinates, method: 
         start = time.perf_counter()
         c = c.refined()
         levels = _levels(pair, surface, c, margin, count=1) + levels
+        # From the third grid on, the two grids below predict the new one's start.
         result = solve_fas_from(levels, u, rtol, 0.0, NUMERICS.max_cycles,
-                                NUMERICS.presmooth, NUMERICS.postsmooth)
+                                NUMERICS.presmooth, NUMERICS.postsmooth, coarser_u=coarser)
+        coarser = u
