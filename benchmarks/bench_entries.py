@@ -127,20 +127,27 @@ def summary(rows: list[dict]) -> dict:
             "nodes_worst": max(nodes), "worst_entry": worst["label"]}
 
 
+# The probe's repeats: its 0.1 s is near what a shared machine's drift moves it by, and a
+# best of three still caught slow moments; the median is recorded beside the best.
+PROBE_REPEATS = 10
+
+
 def probe() -> dict:
     """The README's first command, `pbgrid force --length 10 --gap 1 --angle 30
-    --potential 4`, as compute_force in this process: best of 3 after compilation; and
+    --potential 4`, as compute_force in this process: best of `PROBE_REPEATS` after
+    compilation; and
     the same in a child process on numba's default thread count, as the command runs."""
     pair = pbgrid.PlatePair(PROBE["length"], PROBE["gap"], PROBE["angle"])
     surface = pbgrid.ConstantPotential(PROBE["potential"])
     times, cpu = [], []
-    for _ in range(3):
+    for _ in range(PROBE_REPEATS):
         t0, c0 = time.perf_counter(), time.process_time()
         force = pbgrid.compute_force(pair, surface)
         times.append(time.perf_counter() - t0)
         cpu.append(time.process_time() - c0)
     return {"case": "pbgrid force --length 10 --gap 1 --angle 30 --potential 4",
-            "seconds_best": min(times), "seconds": times, "cpu_seconds_best": min(cpu),
+            "seconds_best": min(times), "seconds_median": statistics.median(times),
+            "seconds": times, "cpu_seconds_best": min(cpu),
             "cpu_seconds": cpu, "total": force.total,
             "error_estimate": force.error_estimate, "unknowns": force.unknowns,
             "default_threads": probe_default_threads()}
@@ -152,7 +159,7 @@ pair = pbgrid.PlatePair({length}, {gap}, {angle})
 surface = pbgrid.ConstantPotential({potential})
 pbgrid.compute_force(pair, surface)
 times = []
-for _ in range(3):
+for _ in range({repeats}):
     t0 = time.perf_counter()
     force = pbgrid.compute_force(pair, surface)
     times.append(time.perf_counter() - t0)
@@ -165,7 +172,7 @@ def probe_default_threads() -> dict:
     """The probe in a child process whose numba thread count is its default (one per
     core), since this process runs on one thread and numba cannot add threads later."""
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_NUM_THREADS"}
-    out = subprocess.run([sys.executable, "-c", _PROBE_CHILD.format(**PROBE)], env=env,
+    out = subprocess.run([sys.executable, "-c", _PROBE_CHILD.format(**PROBE, repeats=PROBE_REPEATS)], env=env,
                          capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -348,13 +355,14 @@ def print_report(result: dict) -> None:
               f"{worst:.2f} ({'honest' if worst <= 2.0 else 'NOT honest'}: at most 2 wanted), "
               f"median {statistics.median(c['true_over_estimate'] for c in checks):.2f}")
     pr = result["probe"]
-    print(f"\n{pr['case']}: {pr['seconds_best']:.3f} s (best of 3; CPU "
+    print(f"\n{pr['case']}: {pr['seconds_best']:.3f} s (best of {len(pr['seconds'])}, "
+          f"median {statistics.median(pr['seconds']):.3f} s; CPU "
           f"{pr['cpu_seconds_best']:.3f} s), F {pr['total']:.6g} "
           f"+- {pr['error_estimate']:.1g}, {pr['unknowns']} nodes")
     if "default_threads" in pr:
         d = pr["default_threads"]
         print(f"  the same as the command runs, on {d['threads']} numba threads: "
-              f"{d['seconds_best']:.3f} s (best of 3)")
+              f"{d['seconds_best']:.3f} s (best of {len(d['seconds'])})")
     env = result["environment"]
     print(f"total benchmark time {result['total_seconds']:.0f} s; load average at start "
           f"{env.get('load_average_start')}, end {env.get('load_average_end')}; other "

@@ -104,18 +104,22 @@ def crop_distance(accuracy: float) -> float:
 def ladder_rtol(accuracy: float, nested: bool = True) -> float:
     """The solver tolerance of compute_force's ladder at this accuracy: on nested
     (bisected) grids the accuracy itself, within `Numerics.ladder_rtol` (1e-5) and
-    `Numerics.ladder_rtol_max` (1e-3); on corner-graded grids `Numerics.ladder_rtol`,
-    since there the truncation estimate is dominated by the tiny corner cells and a
-    looser tolerance can leave the force as far from converged as the discretisation
-    change.
+    `Numerics.ladder_rtol_max` (1e-3); on corner-graded grids a tenth of it
+    (`Numerics.ladder_graded_share`), within 1e-5 and `Numerics.ladder_rtol_graded_max`
+    (1e-4), since there the truncation estimate is dominated by the tiny corner cells and
+    a tolerance as loose as the accuracy can leave the force as far from converged as the
+    discretisation change.
 
     Examples
     --------
-    >>> ladder_rtol(1e-3), ladder_rtol(0.1), ladder_rtol(1e-7), ladder_rtol(1e-3, False)
-    (0.001, 0.001, 1e-05, 1e-05)
+    >>> ladder_rtol(1e-3), ladder_rtol(0.1), ladder_rtol(1e-7)
+    (0.001, 0.001, 1e-05)
+    >>> ladder_rtol(1e-3, False), ladder_rtol(0.1, False), ladder_rtol(1e-5, False)
+    (0.0001, 0.0001, 1e-05)
     """
     if not nested:
-        return NUMERICS.ladder_rtol
+        return min(NUMERICS.ladder_rtol_graded_max,
+                   max(NUMERICS.ladder_rtol, NUMERICS.ladder_graded_share * accuracy))
     return min(NUMERICS.ladder_rtol_max, max(NUMERICS.ladder_rtol, accuracy))
 
 
@@ -328,8 +332,8 @@ def compute_force(pair, surface, accuracy: float = 1e-3, spacing: float | None =
         Largest finest grid (nodes) to use.
     rtol : float, optional
         Solver tolerance relative to the truncation error; default `ladder_rtol`: the
-        accuracy itself within 1e-5 and 1e-3 on bisected grids, 1e-5 on corner-graded
-        ones.
+        accuracy itself within 1e-5 and 1e-3 on bisected grids, a tenth of it within 1e-5
+        and 1e-4 on corner-graded ones.
     margin : float, optional
         Distance from the plates to the outer boundary; default `Numerics.margin`.
     atol : float

@@ -131,6 +131,14 @@ class Numerics:
     all on bisected grids, 1e-2 cuts their mean time by 22 % but moves totals by up to a
     third of their error estimate, and 3e-2 or 0.1 make the ladder erratic (estimates
     0.08-12 times the default's, totals moved by up to five estimates, no time saved)."""
+    ladder_graded_share: float = 0.1
+    ladder_rtol_graded_max: float = 1e-4
+    """On corner-graded grids the ladder's tolerance is ladder_graded_share of the
+    accuracy, within ``ladder_rtol`` and ladder_rtol_graded_max: their truncation estimate
+    is dominated by the tiny corner cells, so the tolerance that serves bisected grids is
+    too loose there. On the entry benchmark's 20 charged entries, against 1e-5 (the rule
+    until numerics version 6), 1e-4 moved the totals by at most 0.018 of their estimates
+    and cut the mean time by a quarter; 1e-3 moved one by 0.65 (docs/numerics.md)."""
     estimate_floor: float = 0.02
     """Least error estimate, as a fraction of the distance between the finest grid and
     the extrapolation."""
