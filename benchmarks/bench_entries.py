@@ -135,8 +135,8 @@ PROBE_REPEATS = 10
 def probe() -> dict:
     """The README's first command, `pbgrid force --length 10 --gap 1 --angle 30
     --potential 4`, as compute_force in this process: best of `PROBE_REPEATS` after
-    compilation; and
-    the same in a child process on numba's default thread count, as the command runs."""
+    compilation; and the same in a child process on numba's default thread count, as the
+    command runs."""
     pair = pbgrid.PlatePair(PROBE["length"], PROBE["gap"], PROBE["angle"])
     surface = pbgrid.ConstantPotential(PROBE["potential"])
     times, cpu = [], []
@@ -172,8 +172,9 @@ def probe_default_threads() -> dict:
     """The probe in a child process whose numba thread count is its default (one per
     core), since this process runs on one thread and numba cannot add threads later."""
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_NUM_THREADS"}
-    out = subprocess.run([sys.executable, "-c", _PROBE_CHILD.format(**PROBE, repeats=PROBE_REPEATS)], env=env,
-                         capture_output=True, text=True, check=True)
+    code = _PROBE_CHILD.format(**PROBE, repeats=PROBE_REPEATS)
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 

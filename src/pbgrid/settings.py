@@ -138,7 +138,7 @@ class Numerics:
     is dominated by the tiny corner cells, so the tolerance that serves bisected grids is
     too loose there. On the entry benchmark's 20 charged entries, against 1e-5 (the rule
     until numerics version 6), 1e-4 moved the totals by at most 0.018 of their estimates
-    and cut the mean time by a quarter; 1e-3 moved one by 0.65 (docs/numerics.md)."""
+    and cut the mean time by a fifth; 1e-3 moved one by 0.65 (docs/numerics.md)."""
     estimate_floor: float = 0.02
     """Least error estimate, as a fraction of the distance between the finest grid and
     the extrapolation."""
