@@ -1,13 +1,16 @@
 """The ladder's solver tolerance against the entry sample's cost and forces.
 
-    python benchmarks/sweep_rtol.py [--rtol R ...] [--only I,J,..] [--out PATH]
+    python benchmarks/sweep_rtol.py [--rtol R ...] [--graded] [--only I,J,..] [--out PATH]
 
 `compute_force` solves each grid of its ladder to a tolerance relative to the grid's
 truncation-error estimate (`pbgrid.refine.ladder_rtol`): on bisected grids the accuracy,
-at most 1e-3; on corner-graded grids 1e-5. This script solves the 40 constant-potential
-entries of `pbgrid.bench.sample` with the default and with each given tolerance on the
-bisected grids (default 1e-2, 3e-2, 0.1; corner-graded ladders keep theirs and so do not
-change), one numba thread, the default first on even entries and last on odd ones. It
+at most 1e-3; on corner-graded grids a tenth of it, at most 1e-4. This script solves the
+40 constant-potential entries of `pbgrid.bench.sample` with the default and with each
+given tolerance on the bisected grids (default 1e-2, 3e-2, 0.1; corner-graded ladders
+keep theirs and so do not change), or with --graded its 20 constant-charge entries with
+each tolerance on the corner-graded grids (all of theirs), one numba thread, the default
+first on even entries and last on odd ones. A tolerance of 1e-7 gives the tightly solved
+ladder against which the default's algebraic error shows. It
 prints per tolerance the mean and worst seconds, and per entry how far the total moved
 from the default's in units of the default's error estimate (moved / estimate) and the
 ratio of the estimates. A looser tolerance is only a saving if the forces stay put well
@@ -35,9 +38,9 @@ from _common import RESULTS, check_out, environment, write_json  # noqa: E402
 OUT = RESULTS / "sweep_rtol.json"
 
 
-def solve(entry, rtol) -> dict:
-    """compute_force with ``rtol`` on bisected grids (None: the default), and whether the
-    ladder's grids were bisected."""
+def solve(entry, rtol, graded=False) -> dict:
+    """compute_force with ``rtol`` on bisected grids, or on corner-graded ones if
+    ``graded`` (None: the default), and whether the ladder's grids were bisected."""
     import pbgrid
     import pbgrid.refine as R
 
@@ -49,7 +52,8 @@ def solve(entry, rtol) -> dict:
 
     def patched(accuracy, nested=True):
         seen.append(nested)
-        return rtol if nested and rtol is not None else default(accuracy, nested)
+        chosen = rtol is not None and nested != graded
+        return rtol if chosen else default(accuracy, nested)
     R.ladder_rtol = patched
     try:
         with warnings.catch_warnings():
@@ -66,7 +70,9 @@ def solve(entry, rtol) -> dict:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--rtol", type=float, nargs="+", default=[1e-2, 3e-2, 0.1])
-    p.add_argument("--only", default=None, help="comma-separated sample indices (0-39)")
+    p.add_argument("--graded", action="store_true",
+                   help="the constant-charge entries, the tolerance on corner-graded grids")
+    p.add_argument("--only", default=None, help="comma-separated sample indices")
     p.add_argument("--out", type=Path, default=OUT)
     args = p.parse_args(argv)
     if any(not 0 < r < 1 for r in args.rtol):
@@ -75,7 +81,8 @@ def main(argv=None) -> int:
     import pbgrid
     from pbgrid.bench.sample import label, sample
 
-    entries = [e for e in sample() if e["kind"] == "potential"]
+    kind = "charge" if args.graded else "potential"
+    entries = [e for e in sample() if e["kind"] == kind]
     if args.only:
         try:
             keep = {int(i) for i in args.only.split(",")}
@@ -83,14 +90,19 @@ def main(argv=None) -> int:
             p.error(f"--only {args.only}: give comma-separated whole numbers, e.g. 0,5,12")
         entries = [e for e in entries if e["index"] in keep]
         if not entries:
-            p.error(f"--only {args.only}: no constant-potential entry (indices 0-39)")
+            p.error(f"--only {args.only}: no {kind} entry among them (indices "
+                    f"{'40-59' if args.graded else '0-39'})")
     # Compile once, outside the timings.
     pbgrid.compute_force(pbgrid.PlatePair(4.0, 1.0, 30.0), pbgrid.ConstantPotential(2.0))
+    if args.graded:
+        for thickness in (0.0, 0.3):
+            pbgrid.compute_force(pbgrid.PlatePair(3.0, 1.0, 20.0, thickness),
+                                 pbgrid.ConstantCharge(2.0), accuracy=1e-2)
     rows = []
     for n, e in enumerate(entries):
         # Alternate which runs first, so that neither always meets a cold cache.
         order = [None, *args.rtol] if n % 2 == 0 else [*args.rtol, None]
-        got = {r: solve(e, r) for r in order}
+        got = {r: solve(e, r, args.graded) for r in order}
         base = got[None]
         rec = {"index": e["index"], "label": label(e), "default": base, "loose": {}}
         # The far field's estimate can be exactly 0; moves are then in absolute units.

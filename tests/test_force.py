@@ -182,8 +182,9 @@ def test_absolute_floor_stops_the_ladder_early():
 def test_ladder_tolerance_follows_the_accuracy(monkeypatch):
     """On bisected grids the ladder solves to the accuracy (1e-3), not to 1e-5: the force
     stays that of tightly solved grids to 2e-5 and a tenth of the estimate, and the
-    estimate to a quarter (over the entry benchmark's 40 constant-potential entries the
-    estimate moved by up to 0.23 against rtol 1e-7, here 0.12)."""
+    estimate to a quarter (on the entry benchmark's 40 constant-potential entries the
+    tight estimates were 0.81-1.27 times the default's,
+    benchmarks/results/sweep_rtol_tight.json; here 0.89)."""
     from pbgrid import refine
 
     pair, surface = pbgrid.PlatePair(4.0, 0.5, 30.0), pbgrid.ConstantPotential(4.0)
@@ -200,6 +201,69 @@ def test_ladder_tolerance_follows_the_accuracy(monkeypatch):
     assert loose.spacing == tight.spacing
     assert abs(loose.total - tight.total) <= min(2e-5 * tight.total, 0.1 * tight.error_estimate)
     assert abs(loose.error_estimate - tight.error_estimate) <= 0.25 * tight.error_estimate
+
+
+def test_graded_ladders_solve_to_a_tenth_of_the_accuracy(monkeypatch):
+    """On corner-graded grids (a charged plate's) the ladder solves to a tenth of the
+    accuracy, 1e-4 at 1e-3, and the force stays that of tightly solved grids to a tenth
+    of its estimate."""
+    from pbgrid import refine
+
+    pair, surface = pbgrid.PlatePair(2.0, 1.0, 30.0), pbgrid.ConstantCharge(3.0)
+    given, real = [], refine.refinements
+
+    def recording(pair, surface, coords, method, rtol, margin):
+        given.append((coords.nested, rtol))
+        return real(pair, surface, coords, method, rtol, margin)
+
+    monkeypatch.setattr(refine, "refinements", recording)
+    loose = pbgrid.compute_force(pair, surface)
+    assert given == [(False, 1e-4)]
+    tight = pbgrid.compute_force(pair, surface, rtol=1e-7)
+    assert loose.spacing == tight.spacing
+    assert abs(loose.total - tight.total) <= 0.1 * tight.error_estimate
+
+
+def test_the_ladder_starts_each_grid_after_the_second_from_the_two_below(monkeypatch):
+    """Each bisected grid after the second is started from the solutions of the two grids
+    below it (`pbgrid.multigrid.extrapolated_start`), which saves V-cycles on the finer
+    grids here against the start from the coarser solution alone, for the same force to
+    a tenth of its estimate."""
+    from dataclasses import replace
+
+    from pbgrid import multigrid, refine, solver
+    from pbgrid.settings import NUMERICS
+
+    pair, surface = pbgrid.PlatePair(4.0, 0.5, 30.0), pbgrid.ConstantPotential(4.0)
+    starts, real_start = [], solver.solve_fas_from
+
+    def recording_start(levels, coarse_u, *args, coarser_u=None, **kwargs):
+        starts.append((coarse_u, coarser_u, levels[2].shape))
+        return real_start(levels, coarse_u, *args, coarser_u=coarser_u, **kwargs)
+
+    def ladder():
+        cycles, real = [], refine.refinements
+
+        def recording(*args):
+            for coords, sol in real(*args):
+                cycles.append(sol.iterations)
+                yield coords, sol
+        monkeypatch.setattr(refine, "refinements", recording)
+        force = pbgrid.compute_force(pair, surface)
+        monkeypatch.setattr(refine, "refinements", real)
+        return cycles, force
+
+    monkeypatch.setattr(solver, "solve_fas_from", recording_start)
+    cycles, force = ladder()
+    assert len(starts) == len(cycles) - 1 >= 3
+    assert starts[0][1] is None
+    for before, (_, coarser, shape) in zip(starts, starts[1:]):
+        assert coarser is before[0] and coarser.shape == shape
+    monkeypatch.setattr(multigrid, "NUMERICS", replace(NUMERICS, fmg_extrapolation=0.0))
+    plain_cycles, plain = ladder()
+    assert cycles[:2] == plain_cycles[:2]
+    assert all(a <= b for a, b in zip(cycles, plain_cycles)) and sum(cycles) < sum(plain_cycles)
+    assert abs(force.total - plain.total) <= 0.1 * plain.error_estimate
 
 
 @pytest.mark.slow

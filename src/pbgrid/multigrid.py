@@ -19,7 +19,7 @@ from .errors import ConvergenceError
 from .grid import Level
 from .settings import NUMERICS
 
-__all__ = ["solve_fas", "solve_fas_from", "vcycle", "smooth", "smooth_ends", "relax_band", "restrict",
+__all__ = ["solve_fas", "solve_fas_from", "extrapolated_start", "vcycle", "smooth", "smooth_ends", "relax_band", "restrict",
            "prolong_add", "interpolate", "norm", "truncation_norm", "coarse_solve",
            "Workspace", "Acceleration", "stop_target", "fail"]
 
@@ -384,6 +384,10 @@ def solve_fas_from(levels: list[Level], coarse_u, rtol: float, atol: float, maxi
     if coarser_u is None:
         np.copyto(ws.u[1], coarse_u)
     else:
+        if len(levels) < 3 or np.shape(coarser_u) != levels[2].shape:
+            raise ValueError(f"coarser_u has shape {np.shape(coarser_u)}; the solution of "
+                             f"levels[2] is wanted, shape "
+                             f"{levels[2].shape if len(levels) > 2 else 'none'}")
         extrapolated_start(levels[1], coarse_u, coarser_u, NUMERICS.fmg_extrapolation,
                            ws.u[1])
     _start_from_coarser(levels, ws, 0, NUMERICS.fmg_band_sweeps)

@@ -121,8 +121,8 @@ class Numerics:
     ladder_rtol_max: float = 1e-3
     """Solver tolerance on the ladder's grids (relative to the truncation-error estimate):
     on bisected grids the requested accuracy, within ``ladder_rtol`` and
-    ``ladder_rtol_max``; ``ladder_rtol`` on corner-graded grids (their truncation
-    estimate is dominated by the tiny corner cells) and for the isolated plates of the far
+    ``ladder_rtol_max``; ``ladder_rtol`` is also the least tolerance on corner-graded
+    grids (``ladder_graded_share``) and the tolerance for the isolated plates of the far
     field. The extrapolation weights amplify algebraic error, but at accuracy 1e-3 a
     tolerance of 1e-3 moved the force by at most 5e-6 relative on five thin
     constant-potential cases across the entry sample's range, for one or two V-cycles
@@ -137,8 +137,8 @@ class Numerics:
     accuracy, within ``ladder_rtol`` and ladder_rtol_graded_max: their truncation estimate
     is dominated by the tiny corner cells, so the tolerance that serves bisected grids is
     too loose there. On the entry benchmark's 20 charged entries, against 1e-5 (the rule
-    until numerics version 6), 1e-4 moved the totals by at most 0.018 of their estimates
-    and cut the mean time by a fifth; 1e-3 moved one by 0.65 (docs/numerics.md)."""
+    until numerics version 6), 1e-4 moved the totals by at most 0.02 of their estimates
+    and cut the mean time by a fifth; 1e-3 moved one by 0.67 (docs/numerics.md)."""
     estimate_floor: float = 0.02
     """Least error estimate, as a fraction of the distance between the finest grid and
     the extrapolation."""

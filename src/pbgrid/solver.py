@@ -388,10 +388,13 @@ def refinements(pair: PlatePair, surface: Surface, coords: Coordinates, method: 
     for: a generator of (`Coordinates`, `Solution`), coarsest first, without end.
 
     With FAS on nested grids each new grid is one more level on top of the hierarchy
-    already built and solved, started from the coarser grid's converged solution (the
-    last step of a nested full multigrid), so stopping after any grid costs about what
-    `solve_ladder` would have for the grids so far. With SOR, and on corner-graded grids
-    (rebuilt rather than bisected), each grid is solved on its own.
+    already built and solved: the second started from the first's converged solution
+    (the last step of a nested full multigrid), each later one from the two below it
+    extrapolated (`pbgrid.multigrid.extrapolated_start`), so stopping after any grid
+    costs about what `solve_ladder` would have for the grids so far (which starts from
+    the coarser solution alone, so the two agree to the algebraic error left at
+    ``rtol``). With SOR, and on corner-graded grids (rebuilt rather than bisected), each
+    grid is solved on its own.
     """
     c, margin, _ = _check_options(pair, surface, coords, method, rtol, 0.0, None, margin)
     if not isinstance(c, Coordinates):

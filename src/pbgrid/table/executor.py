@@ -414,8 +414,9 @@ class _LocalPool:
 
     def alive(self) -> bool:
         """Whether every worker started so far is still running."""
-        processes = getattr(self._pool, "_processes", None) or {}
-        return (not any(_ended(process) for process in processes.values())
+        # A copy: the pool's own thread removes the workers it has reaped.
+        processes = list((getattr(self._pool, "_processes", None) or {}).values())
+        return (not any(_ended(process) for process in processes)
                 and not self.broken and not getattr(self._pool, "_broken", False))
 
     def submit(self, items):
