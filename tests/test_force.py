@@ -179,15 +179,11 @@ def test_absolute_floor_stops_the_ladder_early():
         pbgrid.compute_force(pair, surface, atol=-1.0)
 
 
-def test_ladder_tolerance_follows_the_accuracy(monkeypatch):
-    """On bisected grids the ladder solves to the accuracy (1e-3), not to 1e-5: the force
-    stays that of tightly solved grids to 2e-5 and a tenth of the estimate, and the
-    estimate to a quarter (on the entry benchmark's 40 constant-potential entries the
-    tight estimates were 0.81-1.27 times the default's,
-    benchmarks/results/sweep_rtol_tight.json; here 0.89)."""
+def _default_and_tight_ladders(monkeypatch, pair, surface):
+    """The (nested, rtol) each ladder of the default compute_force was given, its force,
+    and the force with rtol 1e-7, on the same grids."""
     from pbgrid import refine
 
-    pair, surface = pbgrid.PlatePair(4.0, 0.5, 30.0), pbgrid.ConstantPotential(4.0)
     given, real = [], refine.refinements
 
     def recording(pair, surface, coords, method, rtol, margin):
@@ -196,9 +192,21 @@ def test_ladder_tolerance_follows_the_accuracy(monkeypatch):
 
     monkeypatch.setattr(refine, "refinements", recording)
     loose = pbgrid.compute_force(pair, surface)
-    assert given == [(True, 1e-3)]
+    monkeypatch.setattr(refine, "refinements", real)
     tight = pbgrid.compute_force(pair, surface, rtol=1e-7)
     assert loose.spacing == tight.spacing
+    return given, loose, tight
+
+
+def test_ladder_tolerance_follows_the_accuracy(monkeypatch):
+    """On bisected grids the ladder solves to the accuracy (1e-3), not to 1e-5: the force
+    stays that of tightly solved grids to 2e-5 and a tenth of the estimate, and the
+    estimate to a quarter (on the entry benchmark's 40 constant-potential entries the
+    tight estimates were 0.81-1.27 times the default's,
+    benchmarks/results/sweep_rtol_tight.json; here 0.89)."""
+    given, loose, tight = _default_and_tight_ladders(
+        monkeypatch, pbgrid.PlatePair(4.0, 0.5, 30.0), pbgrid.ConstantPotential(4.0))
+    assert given == [(True, 1e-3)]
     assert abs(loose.total - tight.total) <= min(2e-5 * tight.total, 0.1 * tight.error_estimate)
     assert abs(loose.error_estimate - tight.error_estimate) <= 0.25 * tight.error_estimate
 
@@ -207,20 +215,9 @@ def test_graded_ladders_solve_to_a_tenth_of_the_accuracy(monkeypatch):
     """On corner-graded grids (a charged plate's) the ladder solves to a tenth of the
     accuracy, 1e-4 at 1e-3, and the force stays that of tightly solved grids to a tenth
     of its estimate."""
-    from pbgrid import refine
-
-    pair, surface = pbgrid.PlatePair(2.0, 1.0, 30.0), pbgrid.ConstantCharge(3.0)
-    given, real = [], refine.refinements
-
-    def recording(pair, surface, coords, method, rtol, margin):
-        given.append((coords.nested, rtol))
-        return real(pair, surface, coords, method, rtol, margin)
-
-    monkeypatch.setattr(refine, "refinements", recording)
-    loose = pbgrid.compute_force(pair, surface)
+    given, loose, tight = _default_and_tight_ladders(
+        monkeypatch, pbgrid.PlatePair(2.0, 1.0, 30.0), pbgrid.ConstantCharge(3.0))
     assert given == [(False, 1e-4)]
-    tight = pbgrid.compute_force(pair, surface, rtol=1e-7)
-    assert loose.spacing == tight.spacing
     assert abs(loose.total - tight.total) <= 0.1 * tight.error_estimate
 
 
