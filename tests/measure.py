@@ -1,5 +1,8 @@
-"""Shared by the solver and constant-charge tests: fitted convergence orders and V-cycle
-convergence factors measured above the round-off floor."""
+"""Shared by the tests: fitted convergence orders and V-cycle convergence factors
+measured above the round-off floor, and the loading of the repository's scripts."""
+
+import importlib.util
+from pathlib import Path
 
 import numpy as np
 
@@ -42,3 +45,16 @@ def cycle_factors(pair, surface, h, cycles=16, floor=True, **options):
     keep = hist[1:] > ABOVE_FLOOR * hist.min()
     assert keep.sum() >= 3, f"too few cycles above the floor: {hist}"
     return ratios[keep]
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def load_script(relative: str):
+    """The module of a script of the repository (benchmarks/, examples/: no packages),
+    loaded from its file; ``relative`` is its path from the repository's root."""
+    path = ROOT / relative
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module

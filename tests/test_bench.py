@@ -11,17 +11,12 @@ from pbgrid.bench import sample
 from pbgrid.bench.schema import SCHEMA_VERSION, SUITES, check, check_file
 from pbgrid.cli import main
 
+from measure import load_script
+
 
 def benchmark_script(name: str):
-    """The module of benchmarks/NAME.py, loaded from its file (benchmarks/ is no package)."""
-    import importlib.util
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    """The module of benchmarks/NAME.py."""
+    return load_script(f"benchmarks/{name}.py")
 
 
 @pytest.fixture(scope="module")

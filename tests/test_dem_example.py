@@ -1,25 +1,18 @@
 """examples/dem_loop.py runs on a small table and packing, and its forces are sound."""
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 import pbgrid
 
+from measure import load_script
 from tablefile import write_table
 from test_interpolate import AXES, smooth_data
-
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "dem_loop.py"
 
 
 @pytest.fixture(scope="module")
 def example():
-    spec = importlib.util.spec_from_file_location("dem_loop", EXAMPLE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("examples/dem_loop.py")
 
 
 @pytest.fixture(scope="module")

@@ -1,24 +1,20 @@
 """The paper-comparison example and the plotting functions, on a coarse grid."""
 
 import csv
-import importlib.util
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 import pbgrid
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "paper_comparison.py"
+from measure import load_script
+
 ARGS = ["--spacing", "0.125", "--lengths", "2", "4", "--potentials", "2", "4",
         "--angles", "0", "45", "90", "--quiet"]
 
 
 def load_example():
-    spec = importlib.util.spec_from_file_location("paper_comparison", EXAMPLE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("examples/paper_comparison.py")
 
 
 @pytest.fixture(scope="module")

@@ -8,22 +8,16 @@ twice the estimate. The reference's own estimate must be well below the entry's,
 could not judge it.
 """
 
-import importlib.util
-from pathlib import Path
 
 import pytest
 
 import pbgrid
 
-ROOT = Path(__file__).resolve().parents[1]
+from measure import load_script
 
 
 def bench():
-    spec = importlib.util.spec_from_file_location("bench_entries",
-                                                  ROOT / "benchmarks" / "bench_entries.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("benchmarks/bench_entries.py")
 
 
 def test_reference_entries_are_the_benchmarks_ten():

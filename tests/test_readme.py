@@ -1,7 +1,6 @@
 """The README's code runs (its Python blocks and its command lines), its quickstart is what
 CI runs, and its generated tables and the generated docs pages match the benchmark JSON."""
 
-import importlib.util
 import shlex
 from pathlib import Path
 
@@ -10,6 +9,8 @@ import pytest
 
 import pbgrid
 from pbgrid.cli import main
+
+from measure import load_script
 
 ROOT = Path(__file__).parents[1]
 README = (ROOT / "README.md").read_text()
@@ -99,11 +100,7 @@ def test_readme_is_short_and_self_contained():
 def test_generated_docs_match_benchmark_json():
     """The README's accuracy and speed tables, docs/validation.md and docs/performance.md
     are what benchmarks/make_docs.py writes from the committed JSON (no hand edits)."""
-    spec = importlib.util.spec_from_file_location("make_docs",
-                                                  ROOT / "benchmarks" / "make_docs.py")
-    make_docs = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(make_docs)
-    assert make_docs.main(["--check"]) == 0
+    assert load_script("benchmarks/make_docs.py").main(["--check"]) == 0
 
 
 def test_tests_named_in_the_docs_exist():
